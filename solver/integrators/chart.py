@@ -1,0 +1,93 @@
+"""The rod's state in a local chart of (R^3 x SO(3))^M, for multi-stage integrators.
+
+Within one step from the base state (X0, D0) a stage's state is the array
+y (M, 6): y[k, :3] = X_k - X0_k (um) and y[k, 3:] = phi_k, the rotation vector
+(rad) with D_k = exp([phi_k]) D0_k (every row of the triad rotated by R(phi_k),
+Rodrigues). The ODE in the chart is
+
+    d(X_k)/dt   = u_k,
+    d(phi_k)/dt = J_l(phi_k)^{-1} w_k
+                = w_k - 1/2 phi_k x w_k + c(|phi_k|) phi_k x (phi_k x w_k),
+    c(th) = 1/th^2 - (1 + cos th) / (2 th sin th)  (-> 1/12 as th -> 0),
+
+where J_l is the left Jacobian (the differential of the exponential map) of
+SO(3): dD/dt = w x D exactly when phi follows this equation. This is the exact
+inverse, not an approximation, so a method of order p in the chart is of order
+p on the manifold, and every stage's triad is orthonormal to round-off (it is a
+rotation matrix applied to an orthonormal triad).
+
+With the motor on, point 0 has no degrees of freedom: its rates are zero here,
+and ``rhs`` sets its triad to the motor triad at the stage time.
+"""
+
+import numpy as np
+from numba import njit
+
+from ..hydro import _target_sum
+from ..rhs import rhs
+from ..rotations import rodrigues, rotate_triad
+
+
+@njit(cache=True)
+def jinv_apply(p0, p1, p2, w0, w1, w2, out, k):
+    """out[k, 3:6] = J_l(phi)^{-1} w for phi = (p0, p1, p2)."""
+    th2 = p0 * p0 + p1 * p1 + p2 * p2
+    if th2 < 1e-8:
+        c = 1.0 / 12.0 + th2 / 720.0
+    else:
+        th = np.sqrt(th2)
+        c = 1.0 / th2 - (1.0 + np.cos(th)) / (2.0 * th * np.sin(th))
+    # a = phi x w, b = phi x a
+    a0 = p1 * w2 - p2 * w1
+    a1 = p2 * w0 - p0 * w2
+    a2 = p0 * w1 - p1 * w0
+    b0 = p1 * a2 - p2 * a1
+    b1 = p2 * a0 - p0 * a2
+    b2 = p0 * a1 - p1 * a0
+    out[k, 3] = w0 - 0.5 * a0 + c * b0
+    out[k, 4] = w1 - 0.5 * a1 + c * b1
+    out[k, 5] = w2 - 0.5 * a2 + c * b2
+
+
+@njit(cache=True)
+def chart_state(X0, D0, y, Xs, Ds, R):
+    """Xs, Ds <- the state of the chart point y (rows of Ds[k] = R(phi_k) D0[k])."""
+    M = X0.shape[0]
+    for k in range(M):
+        for d in range(3):
+            Xs[k, d] = X0[k, d] + y[k, d]
+        rodrigues(y[k, 3], y[k, 4], y[k, 5], R)
+        rotate_triad(D0[k], R, Ds[k])
+
+
+@njit(cache=True)
+def chart_rhs(X0, D0, y, t, motor, mat, ws, Xs, Ds, R, u, w, F):
+    """F (M, 6) <- the chart ODE's right-hand side at y, time t; returns rhs's (strain, bend).
+
+    u, w hold the physical velocities of the stage state afterwards (and ws its loads).
+    """
+    chart_state(X0, D0, y, Xs, Ds, R)
+    worst, bend = rhs(Xs, Ds, t, motor, mat, ws, u, w)
+    M = X0.shape[0]
+    for k in range(M):
+        F[k, 0] = u[k, 0]
+        F[k, 1] = u[k, 1]
+        F[k, 2] = u[k, 2]
+        jinv_apply(y[k, 3], y[k, 4], y[k, 5], w[k, 0], w[k, 1], w[k, 2], F, k)
+    if motor[0]:
+        for d in range(6):
+            F[0, d] = 0.0
+    return worst, bend
+
+
+@njit(cache=True)
+def marker_rates(Ym, Xs, ws, eps, mu, uy):
+    """uy <- flow at the markers Ym from the loads of the last rhs call (ws)."""
+    if Ym.shape[0] > 0:
+        _target_sum(Ym, Xs, ws[5], ws[6], eps, mu, uy, uy, False)
+
+
+def flat_free(M: int, motor_on: bool) -> np.ndarray:
+    """Indices into y.ravel() of the free degrees of freedom (point 0 excluded when tethered)."""
+    idx = np.arange(6 * M)
+    return idx[6:] if motor_on else idx

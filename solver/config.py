@@ -103,6 +103,13 @@ class Time:
     dt: float = _f(3e-8, "s", "time step (initial step for adaptive integrators)", POS)
     output_interval: float = _f(1e-4, "s", "interval between recorded observables", POS)
     integrator: str = _f("euler", "1", "time integrator (see `whirl integrators`)")
+    rtol: float = _f(1e-2, "1", "adaptive integrators: relative tolerance per step", POS)
+    atol: float = _f(1e-3, "um, rad", "adaptive integrators: absolute tolerance per step "
+                     "(positions in um, rotation vectors in rad)", POS)
+    dt_max: float | None = _f(None, "s", "adaptive integrators: largest step (default none)", POS)
+    max_stages: int = _f(500, "1", "stabilised integrators: most stages per step", POS)
+    allow_unstable: bool = _f(False, "1", "run euler although time.dt exceeds its estimated "
+                              "stability limit (`whirl run` refuses otherwise)")
 
 
 @dataclass

@@ -11,100 +11,134 @@ r = |y|, R = sqrt(r^2 + eps^2) and c = 1/(8 pi mu) (physics.md, "Hydrodynamics")
 Units: X, x in um; f in g um/s^2; n in g um^2/s^2; mu in g/(um s);
 u in um/s; w in rad/s. The sum includes each source's finite self term.
 
-The rod kernel visits each unordered pair once: the five radial scalars are
-even in y and each term is either even or odd in y, so one evaluation serves
-both (i <- j) and (j <- i). That halves the transcendental work (one sqrt and
-one division per pair).
+The kernels work on a structure-of-arrays copy of the sources (a (15, M)
+buffer allocated once per run) and loop over all (target, source) pairs
+without branches, so that the compiler vectorises the inner loop. Visiting
+each unordered pair once halves the arithmetic but its scattered updates do
+not vectorise, and measured slower (see `make bench`).
 """
 
 import numpy as np
 from numba import njit
 
 
-@njit(cache=True, fastmath=True)
-def _pair_sum(X, f, n, eps, mu, u, w):
-    """u, w (M, 3) <- velocities and angular velocities at the sources themselves."""
-    M = X.shape[0]
+# Rows of the structure-of-arrays buffer (15, M) used by the kernels below.
+_X, _F, _N, _U, _W = 0, 3, 6, 9, 12
+
+
+@njit(cache=True, error_model="numpy")
+def pack_sources(X, f, n, buf):
+    """Copy (M, 3) positions, forces and torques into the rows of buf (15, M)."""
+    for k in range(X.shape[0]):
+        for d in range(3):
+            buf[_X + d, k] = X[k, d]
+            buf[_F + d, k] = f[k, d]
+            buf[_N + d, k] = n[k, d]
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _pair_sum_soa(buf, eps, mu):
+    """Rows _U, _W of buf <- u, w at every source from every source (self term included).
+
+    A full, branch-free (target, source) loop on contiguous rows: the inner loop
+    is six reductions that LLVM vectorises (fastmath for the reassociation,
+    error_model="numpy" so that divisions carry no zero check). The self term
+    needs no special case: at r = 0 the formulas give c 2/eps f and c 2.5/eps^3 n.
+    """
+    M = buf.shape[1]
     c = 1.0 / (8.0 * np.pi * mu)
     e2 = eps * eps
     e4 = e2 * e2
-    s_u = 2.0 * c / eps  # self term of the Stokeslet: c (2 eps^2)/eps^3
-    s_w = 2.5 * c / (eps * e2)  # self term of the dipole: c 10 eps^4 / (4 eps^7)
+    x = buf[_X]
+    y = buf[_X + 1]
+    z = buf[_X + 2]
+    fx = buf[_F]
+    fy = buf[_F + 1]
+    fz = buf[_F + 2]
+    nx = buf[_N]
+    ny = buf[_N + 1]
+    nz = buf[_N + 2]
     for i in range(M):
-        for d in range(3):
-            u[i, d] = s_u * f[i, d]
-            w[i, d] = s_w * n[i, d]
-    for i in range(M):
-        xi0 = X[i, 0]
-        xi1 = X[i, 1]
-        xi2 = X[i, 2]
-        fi0 = f[i, 0]
-        fi1 = f[i, 1]
-        fi2 = f[i, 2]
-        ni0 = n[i, 0]
-        ni1 = n[i, 1]
-        ni2 = n[i, 2]
-        ui0 = 0.0
-        ui1 = 0.0
-        ui2 = 0.0
-        wi0 = 0.0
-        wi1 = 0.0
-        wi2 = 0.0
-        for j in range(i + 1, M):
-            y0 = xi0 - X[j, 0]
-            y1 = xi1 - X[j, 1]
-            y2 = xi2 - X[j, 2]
+        xi = x[i]
+        yi = y[i]
+        zi = z[i]
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        b0 = 0.0
+        b1 = 0.0
+        b2 = 0.0
+        for j in range(M):
+            y0 = xi - x[j]
+            y1 = yi - y[j]
+            y2 = zi - z[j]
             r2 = y0 * y0 + y1 * y1 + y2 * y2
-            R2 = r2 + e2
-            iR2 = 1.0 / R2
+            iR2 = 1.0 / (r2 + e2)
             iR3 = np.sqrt(iR2) * iR2
             iR5 = iR3 * iR2
             iR7 = iR5 * iR2
-            h1 = c * (r2 + 2.0 * e2) * iR3
-            h2 = c * iR3
-            q = 0.5 * c * (2.0 * r2 + 5.0 * e2) * iR5
-            d1 = 0.25 * c * (10.0 * e4 - 7.0 * e2 * r2 - 2.0 * r2 * r2) * iR7
-            d2 = 0.75 * c * (2.0 * r2 + 7.0 * e2) * iR7
-            fj0 = f[j, 0]
-            fj1 = f[j, 1]
-            fj2 = f[j, 2]
-            nj0 = n[j, 0]
-            nj1 = n[j, 1]
-            nj2 = n[j, 2]
-            fjy = fj0 * y0 + fj1 * y1 + fj2 * y2
-            njy = nj0 * y0 + nj1 * y1 + nj2 * y2
-            fiy = fi0 * y0 + fi1 * y1 + fi2 * y2
-            niy = ni0 * y0 + ni1 * y1 + ni2 * y2
-            # target i, source j (separation +y)
-            ui0 += h1 * fj0 + h2 * fjy * y0 + q * (nj1 * y2 - nj2 * y1)
-            ui1 += h1 * fj1 + h2 * fjy * y1 + q * (nj2 * y0 - nj0 * y2)
-            ui2 += h1 * fj2 + h2 * fjy * y2 + q * (nj0 * y1 - nj1 * y0)
-            wi0 += q * (fj1 * y2 - fj2 * y1) + d1 * nj0 + d2 * njy * y0
-            wi1 += q * (fj2 * y0 - fj0 * y2) + d1 * nj1 + d2 * njy * y1
-            wi2 += q * (fj0 * y1 - fj1 * y0) + d1 * nj2 + d2 * njy * y2
-            # target j, source i (separation -y: odd terms change sign)
-            u[j, 0] += h1 * fi0 + h2 * fiy * y0 - q * (ni1 * y2 - ni2 * y1)
-            u[j, 1] += h1 * fi1 + h2 * fiy * y1 - q * (ni2 * y0 - ni0 * y2)
-            u[j, 2] += h1 * fi2 + h2 * fiy * y2 - q * (ni0 * y1 - ni1 * y0)
-            w[j, 0] += -q * (fi1 * y2 - fi2 * y1) + d1 * ni0 + d2 * niy * y0
-            w[j, 1] += -q * (fi2 * y0 - fi0 * y2) + d1 * ni1 + d2 * niy * y1
-            w[j, 2] += -q * (fi0 * y1 - fi1 * y0) + d1 * ni2 + d2 * niy * y2
-        u[i, 0] += ui0
-        u[i, 1] += ui1
-        u[i, 2] += ui2
-        w[i, 0] += wi0
-        w[i, 1] += wi1
-        w[i, 2] += wi2
+            h1 = (r2 + 2.0 * e2) * iR3
+            q = 0.5 * (2.0 * r2 + 5.0 * e2) * iR5
+            d1 = 0.25 * (10.0 * e4 - 7.0 * e2 * r2 - 2.0 * r2 * r2) * iR7
+            d2 = 0.75 * (2.0 * r2 + 7.0 * e2) * iR7
+            f0 = fx[j]
+            f1 = fy[j]
+            f2 = fz[j]
+            n0 = nx[j]
+            n1 = ny[j]
+            n2 = nz[j]
+            fyv = (f0 * y0 + f1 * y1 + f2 * y2) * iR3
+            nyv = (n0 * y0 + n1 * y1 + n2 * y2) * d2
+            a0 += h1 * f0 + fyv * y0 + q * (n1 * y2 - n2 * y1)
+            a1 += h1 * f1 + fyv * y1 + q * (n2 * y0 - n0 * y2)
+            a2 += h1 * f2 + fyv * y2 + q * (n0 * y1 - n1 * y0)
+            b0 += q * (f1 * y2 - f2 * y1) + d1 * n0 + nyv * y0
+            b1 += q * (f2 * y0 - f0 * y2) + d1 * n1 + nyv * y1
+            b2 += q * (f0 * y1 - f1 * y0) + d1 * n2 + nyv * y2
+        buf[_U, i] = c * a0
+        buf[_U + 1, i] = c * a1
+        buf[_U + 2, i] = c * a2
+        buf[_W, i] = c * b0
+        buf[_W + 1, i] = c * b1
+        buf[_W + 2, i] = c * b2
 
 
-@njit(cache=True, fastmath=True)
-def _target_sum(x, X, f, n, eps, mu, u, w, want_w):
-    """u (and w if want_w) at targets x (T, 3) from sources X (M, 3)."""
-    T = x.shape[0]
-    M = X.shape[0]
+@njit(cache=True, error_model="numpy")
+def pair_sum(X, f, n, eps, mu, u, w, buf):
+    """u, w (M, 3) <- velocities and angular velocities at the sources X themselves.
+
+    buf is a (15, M) scratch array (see :func:`soa_buffer`), so nothing is allocated.
+    """
+    pack_sources(X, f, n, buf)
+    _pair_sum_soa(buf, eps, mu)
+    for k in range(X.shape[0]):
+        for d in range(3):
+            u[k, d] = buf[_U + d, k]
+            w[k, d] = buf[_W + d, k]
+
+
+def soa_buffer(M):
+    """Scratch (15, M) array for pair_sum / target_sum."""
+    return np.empty((15, M))
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def target_sum(xt, buf, eps, mu, u, w, want_w):
+    """u (and w if want_w) at targets xt (T, 3) from the sources packed in buf (pack_sources)."""
+    T = xt.shape[0]
+    M = buf.shape[1]
     c = 1.0 / (8.0 * np.pi * mu)
     e2 = eps * eps
     e4 = e2 * e2
+    x = buf[_X]
+    y = buf[_X + 1]
+    z = buf[_X + 2]
+    fx = buf[_F]
+    fy = buf[_F + 1]
+    fz = buf[_F + 2]
+    nx = buf[_N]
+    ny = buf[_N + 1]
+    nz = buf[_N + 2]
     for t in range(T):
         a0 = 0.0
         a1 = 0.0
@@ -113,36 +147,41 @@ def _target_sum(x, X, f, n, eps, mu, u, w, want_w):
         b1 = 0.0
         b2 = 0.0
         for j in range(M):
-            y0 = x[t, 0] - X[j, 0]
-            y1 = x[t, 1] - X[j, 1]
-            y2 = x[t, 2] - X[j, 2]
+            y0 = xt[t, 0] - x[j]
+            y1 = xt[t, 1] - y[j]
+            y2 = xt[t, 2] - z[j]
             r2 = y0 * y0 + y1 * y1 + y2 * y2
-            R2 = r2 + e2
-            iR2 = 1.0 / R2
+            iR2 = 1.0 / (r2 + e2)
             iR3 = np.sqrt(iR2) * iR2
             iR5 = iR3 * iR2
-            h1 = c * (r2 + 2.0 * e2) * iR3
-            h2 = c * iR3
-            q = 0.5 * c * (2.0 * r2 + 5.0 * e2) * iR5
-            fy = f[j, 0] * y0 + f[j, 1] * y1 + f[j, 2] * y2
-            a0 += h1 * f[j, 0] + h2 * fy * y0 + q * (n[j, 1] * y2 - n[j, 2] * y1)
-            a1 += h1 * f[j, 1] + h2 * fy * y1 + q * (n[j, 2] * y0 - n[j, 0] * y2)
-            a2 += h1 * f[j, 2] + h2 * fy * y2 + q * (n[j, 0] * y1 - n[j, 1] * y0)
+            h1 = (r2 + 2.0 * e2) * iR3
+            q = 0.5 * (2.0 * r2 + 5.0 * e2) * iR5
+            fyv = (fx[j] * y0 + fy[j] * y1 + fz[j] * y2) * iR3
+            a0 += h1 * fx[j] + fyv * y0 + q * (ny[j] * y2 - nz[j] * y1)
+            a1 += h1 * fy[j] + fyv * y1 + q * (nz[j] * y0 - nx[j] * y2)
+            a2 += h1 * fz[j] + fyv * y2 + q * (nx[j] * y1 - ny[j] * y0)
             if want_w:
                 iR7 = iR5 * iR2
-                d1 = 0.25 * c * (10.0 * e4 - 7.0 * e2 * r2 - 2.0 * r2 * r2) * iR7
-                d2 = 0.75 * c * (2.0 * r2 + 7.0 * e2) * iR7
-                ny = n[j, 0] * y0 + n[j, 1] * y1 + n[j, 2] * y2
-                b0 += q * (f[j, 1] * y2 - f[j, 2] * y1) + d1 * n[j, 0] + d2 * ny * y0
-                b1 += q * (f[j, 2] * y0 - f[j, 0] * y2) + d1 * n[j, 1] + d2 * ny * y1
-                b2 += q * (f[j, 0] * y1 - f[j, 1] * y0) + d1 * n[j, 2] + d2 * ny * y2
-        u[t, 0] = a0
-        u[t, 1] = a1
-        u[t, 2] = a2
+                d1 = 0.25 * (10.0 * e4 - 7.0 * e2 * r2 - 2.0 * r2 * r2) * iR7
+                nyv = (nx[j] * y0 + ny[j] * y1 + nz[j] * y2) * 0.75 * (2.0 * r2 + 7.0 * e2) * iR7
+                b0 += q * (fy[j] * y2 - fz[j] * y1) + d1 * nx[j] + nyv * y0
+                b1 += q * (fz[j] * y0 - fx[j] * y2) + d1 * ny[j] + nyv * y1
+                b2 += q * (fx[j] * y1 - fy[j] * y0) + d1 * nz[j] + nyv * y2
+        u[t, 0] = c * a0
+        u[t, 1] = c * a1
+        u[t, 2] = c * a2
         if want_w:
-            w[t, 0] = b0
-            w[t, 1] = b1
-            w[t, 2] = b2
+            w[t, 0] = c * b0
+            w[t, 1] = c * b1
+            w[t, 2] = c * b2
+
+
+@njit(cache=True, error_model="numpy")
+def _target_sum(x, X, f, n, eps, mu, u, w, want_w):
+    """target_sum from (M, 3) sources; allocates its buffer (prefer target_sum in loops)."""
+    buf = np.empty((15, X.shape[0]))
+    pack_sources(X, f, n, buf)
+    target_sum(x, buf, eps, mu, u, w, want_w)
 
 
 def _as_points(name, a):
@@ -166,7 +205,7 @@ def velocities(X, f, n, eps, mu):
         raise ValueError("X, f and n must have the same shape")
     u = np.empty_like(X)
     w = np.empty_like(X)
-    _pair_sum(X, f, n, float(eps), float(mu), u, w)
+    pair_sum(X, f, n, float(eps), float(mu), u, w, soa_buffer(X.shape[0]))
     return u, w
 
 
@@ -182,5 +221,7 @@ def velocities_at(x, X, f, n, eps, mu, angular=False):
     n = _as_points("n", n)
     u = np.empty_like(x)
     w = np.empty_like(x)
-    _target_sum(x, X, f, n, float(eps), float(mu), u, w, bool(angular))
+    buf = soa_buffer(X.shape[0])
+    pack_sources(X, f, n, buf)
+    target_sum(x, buf, float(eps), float(mu), u, w, bool(angular))
     return (u, w) if angular else u

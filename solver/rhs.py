@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from .elastic import bend_deviation, point_loads, strains
-from .hydro import _pair_sum
+from .hydro import pair_sum, soa_buffer
 
 
 @njit(cache=True)
@@ -33,12 +33,13 @@ def rhs(X, D, t, motor, mat, ws, u, w):
 
     motor = (on, theta_c, t_c, omega, Dm0): the motor angle is
     theta_c + 2 pi omega (t - t_c) (one schedule entry per call).
-    mat = (ds, eps, mu, a, b, Omega, gam0); ws = (Dh, kap, gam, Fh, Nh, fpt, npt).
+    mat = (ds, eps, mu, a, b, Omega, gam0); ws = (Dh, kap, gam, Fh, Nh, fpt, npt, buf);
+    buf (15, M) is the hydrodynamic scratch; after the call it holds the packed sources.
     With the motor on, D[0] is set to the motor triad at t.
     """
     on, th_c, t_c, om, Dm0 = motor
     ds, eps, mu, a, b, Omega, gam0 = mat
-    Dh, kap, gam, Fh, Nh, fpt, npt = ws
+    Dh, kap, gam, Fh, Nh, fpt, npt, buf = ws
     if on:
         motor_triad(Dm0, th_c + 2.0 * np.pi * om * (t - t_c), D[0])
     strains(X, D, ds, Dh, kap, gam)
@@ -48,7 +49,7 @@ def rhs(X, D, t, motor, mat, ws, u, w):
         for d in range(3):
             fpt[0, d] = 0.0
             npt[0, d] = 0.0
-    _pair_sum(X, fpt, npt, eps, mu, u, w)
+    pair_sum(X, fpt, npt, eps, mu, u, w, buf)
     if on:
         for d in range(3):
             u[0, d] = 0.0
@@ -67,8 +68,9 @@ def all_finite(u, w):
 
 
 def workspace(M):
-    """Scratch arrays for rhs: (Dh, kap, gam, Fh, Nh, fpt, npt)."""
+    """Scratch arrays for rhs: (Dh, kap, gam, Fh, Nh, fpt, npt, buf)."""
     return (
         np.empty((M - 1, 3, 3)), np.empty((M - 1, 3)), np.empty((M - 1, 3)),
         np.empty((M - 1, 3)), np.empty((M - 1, 3)), np.empty((M, 3)), np.empty((M, 3)),
+        soa_buffer(M),
     )

@@ -3,6 +3,7 @@ and is chosen by ``time.integrator`` in the scene."""
 
 from .base import Integrator, Stats  # noqa: F401
 from .euler import Euler
+from .rkc import RKC2
 
 REGISTRY: dict[str, Integrator] = {}
 
@@ -13,6 +14,7 @@ def register(integrator: Integrator) -> Integrator:
 
 
 register(Euler())
+register(RKC2())
 
 
 def describe() -> list[str]:

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..hydro import _target_sum
+from ..hydro import target_sum
 from ..rhs import all_finite, rhs
 from ..rotations import rodrigues, rotate_triad
 from .base import Integrator
@@ -29,8 +29,7 @@ def euler_steps(X, D, Y, t0, h, nsteps, motor, mat, ws, u, w, uy, bounds):
     bend = 0.0
     eps = mat[1]
     mu = mat[2]
-    fpt = ws[5]
-    npt = ws[6]
+    buf = ws[7]
     for step in range(nsteps):
         t = t0 + step * h
         worst, bend = rhs(X, D, t, motor, mat, ws, u, w)
@@ -41,7 +40,7 @@ def euler_steps(X, D, Y, t0, h, nsteps, motor, mat, ws, u, w, uy, bounds):
         if bend > bend_bound:
             return step, 3, worst, bend
         if Y.shape[0] > 0:
-            _target_sum(Y, X, fpt, npt, eps, mu, uy, uy, False)
+            target_sum(Y, buf, eps, mu, uy, uy, False)  # sources packed by rhs
             for m in range(Y.shape[0]):
                 for d in range(3):
                     Y[m, d] += h * uy[m, d]

@@ -1,0 +1,100 @@
+"""`make bench`: cost of one right-hand side and of the paper's scheme, one thread.
+
+Prints a table for M = 149 points (Table I spacing; filament 4.625 um so that
+the point count matches the paper's 149): the O(M^2) pair sum, the elastic
+part, the whole right-hand side, pair interactions per second, and steps per
+second of `euler` over two run lengths (a rate that does not fall with run
+length shows that the stepping loop allocates nothing per step).
+Timings are medians of repeated runs on a shared machine: compare ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+
+def _median_time(fn, repeat=7, number=50):
+    fn()  # warm (compiles on first call)
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        ts.append((time.perf_counter() - t0) / number)
+    return float(np.median(ts)), float(np.min(ts))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pipeline.bench", description=__doc__.split("\n")[0])
+    ap.add_argument("--points", type=int, default=149, help="number of points M (default 149)")
+    args = ap.parse_args(argv)
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    from solver.config import scene_from_dict
+    from solver.elastic import point_loads, strains
+    from solver.hydro import _pair_sum_soa, pack_sources, pair_sum
+    from solver.integrators import REGISTRY, Stats
+    from solver.rhs import rhs
+    from solver.run import Problem
+
+    ds = 0.03125
+    scene = scene_from_dict({
+        "rod": {"ds": ds, "filament_length": (args.points - 1) * ds},
+        "initial": {"tilt_curvature": 0.1},
+        "time": {"dt": 3e-8, "t_end": 1e-3, "output_interval": 1e-4},
+    })
+    p = Problem(scene)
+    M = p.X.shape[0]
+    p.evaluate(0.0)
+    f, n = p.ws[5].copy(), p.ws[6].copy()
+    u, w = np.empty((M, 3)), np.empty((M, 3))
+    eps, mu = scene.eps, scene.fluid.mu
+    Dh, kap, gam, Fh, Nh, fpt, npt, _ = p.ws
+    a, b, Om, g0 = p.mat[3], p.mat[4], p.mat[5], p.mat[6]
+
+    buf = p.ws[7]
+    pack_sources(p.X, f, n, buf)
+    t_pair, t_pair_min = _median_time(lambda: _pair_sum_soa(buf, eps, mu), number=200)
+    t_pack, _ = _median_time(lambda: pair_sum(p.X, f, n, eps, mu, u, w, buf), number=200)
+
+    def elastic():
+        strains(p.X, p.D, ds, Dh, kap, gam)
+        point_loads(p.X, Dh, kap, gam, a, b, Om, g0, Fh, Nh, fpt, npt)
+
+    t_el, _ = _median_time(elastic, number=200)
+    margs = p.motor_args(0.0)
+    t_rhs, t_rhs_min = _median_time(lambda: rhs(p.X, p.D, 0.0, margs, p.mat, p.ws, p.u, p.w),
+                                    number=200)
+    pairs = M * M  # ordered (target, source) interactions, the self terms included
+    rates = []
+    for n_steps in (1000, 10000):
+        q = Problem(scene)
+        REGISTRY["euler"].advance(q, 0.0, 10 * 3e-8, Stats())  # warm
+        t0 = time.perf_counter()
+        REGISTRY["euler"].advance(q, 0.0, n_steps * 3e-8, Stats())
+        rates.append(n_steps / (time.perf_counter() - t0))
+    rows = [
+        ("points M", f"{M}"),
+        ("pair sum (u, w at all points)", f"{t_pair * 1e3:.4f} ms (min {t_pair_min * 1e3:.4f})"),
+        ("  per ordered pair", f"{t_pair / pairs * 1e9:.2f} ns"),
+        ("  pair interactions per second", f"{pairs / t_pair:.3e}"),
+        ("pair sum with packing to/from (M, 3)", f"{t_pack * 1e3:.4f} ms"),
+        ("elastic strains + loads", f"{t_el * 1e3:.4f} ms"),
+        ("whole right-hand side", f"{t_rhs * 1e3:.4f} ms (min {t_rhs_min * 1e3:.4f})"),
+        ("euler steps/s, 1000-step run", f"{rates[0]:.0f}"),
+        ("euler steps/s, 10000-step run", f"{rates[1]:.0f}"),
+        ("wall time per simulated ms at dt = 3e-8 s", f"{1e-3 / 3e-8 / rates[1]:.2f} s"),
+    ]
+    width = max(len(r[0]) for r in rows)
+    print(f"| {'quantity':<{width}} | value |")
+    print(f"|{'-' * (width + 2)}|-------|")
+    for k, v in rows:
+        print(f"| {k:<{width}} | {v} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,385 @@
+"""State classifier: twirling, overwhirling, undecided or diverged, from the tilt's trend.
+
+A run is labelled from the time series of its axis angle theta(t) (the angle
+between z and the fitted helical axis, solver.observables). The decision is
+made *while the run goes on* (``Classifier.callback`` is passed to
+``solver.run.simulate`` and stops the run as soon as its label is certain),
+and it is made from the *trend* of the tilt rather than from saturation,
+because runs near omega_c settle slowly (critical slowing down, physics.md
+"Relaxation times").
+
+Model of the trend (fitted on a trailing window once the start-up transient
+has passed)::
+
+    theta(t) = c + B * expm1(sigma * tau) / sigma,     tau = t - t_window_start
+
+i.e. an exponential departure from (sigma > 0) or approach to (sigma < 0) the
+level c, with B = dtheta/dt at the window start; sigma -> 0 is the straight
+line c + B tau, so the family is continuous through the critical point. The
+twirling state does not return to exactly 0 degrees: the axis angle of a
+finite discrete helix has a floor of a few tenths to a few degrees (the
+asymptote c), which this model fits instead of assuming. sigma is found by
+profiling the residual sum of squares over a grid of sigma * window, and its
+confidence interval from the profile F-test (Venzon-Moolgavkar style)::
+
+    RSS(sigma) <= RSS_min * (1 + F_{1, n-3}(confidence) / (n - 3))
+
+The confidence recorded is 1 - p of the F-test of sigma = 0 (no exponential
+trend) against the best fit.
+
+Rules, checked at every output time (defaults in ``Thresholds``):
+
+1. the solver reports divergence                     -> ``diverged`` (from status)
+2. theta >= theta_over                               -> ``overwhirling`` at once
+3. after ``transient``: sigma's interval > 0, B > 0  -> overwhirling candidate
+   (the tilt grows exponentially)
+4. after ``transient``: sigma's interval < 0 and the asymptote c - B/sigma < theta_twirl
+                                                     -> twirling candidate
+   (the tilt relaxes to a small floor)
+3b/4b. the straight-line member of the family: a slope whose interval excludes 0,
+   a relative change across the window beyond ``min_change``, and a sigma interval
+   that does not contradict it (sigma_hi > 0 for growth, sigma_lo < 0 and theta <
+   theta_twirl for decay) -> the same candidates (slow, near-critical trends); a
+   steady growth counts only once the tilt exceeds its first recorded value (a tilt
+   that dipped in the transient and climbs back to the twirling floor is not growth)
+5. a candidate that holds for ``persist`` consecutive checks is certain: the run
+   is stopped and the reason (rule, sigma with its interval, confidence, time)
+   is recorded.
+6. no certainty by the horizon t_max (the scene's t_end) -> ``undecided``, with
+   the leaning (the sign of the last fitted trend) and its confidence recorded;
+   bisection uses the leaning and flags the bracket as soft.
+
+Label codes (integer, CF flag_values/flag_meanings; -1 is the missing code of
+the result cube for a point with no run).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+MISSING = -1
+TWIRLING = 0
+OVERWHIRLING = 1
+UNDECIDED = 2
+DIVERGED = 3
+FAILED = 4
+LABELS = {
+    MISSING: "missing",
+    TWIRLING: "twirling",
+    OVERWHIRLING: "overwhirling",
+    UNDECIDED: "undecided",
+    DIVERGED: "diverged",
+    FAILED: "failed",
+}
+LABEL_CODES = {v: k for k, v in LABELS.items()}
+FLAG_VALUES = np.array(sorted(LABELS), dtype=np.int8)
+FLAG_MEANINGS = " ".join(LABELS[k] for k in sorted(LABELS))
+
+
+@dataclass
+class Thresholds:
+    """Classifier settings ([classify] in a sweep file). Times are fractions of t_max
+    when given as ``*_frac``, so that they scale with the run's horizon."""
+
+    theta_over: float = field(default=60.0, metadata={"unit": "degree", "doc":
+        "axis angle beyond which a run is overwhirling at once (the twirling floor is a few degrees)"})
+    theta_twirl: float = field(default=20.0, metadata={"unit": "degree", "doc":
+        "largest fitted asymptote of a relaxing tilt that still counts as twirling"})
+    transient_frac: float = field(default=0.05, metadata={"unit": "1", "doc":
+        "start-up transient, as a fraction of t_max: no trend decision before it"})
+    transient_min: float = field(default=5e-4, metadata={"unit": "s", "doc":
+        "lower bound on the start-up transient"})
+    window_frac: float = field(default=0.2, metadata={"unit": "1", "doc":
+        "length of the trailing fit window, as a fraction of t_max"})
+    min_samples: int = field(default=10, metadata={"unit": "1", "doc":
+        "fewest samples in the fit window before a trend decision"})
+    confidence: float = field(default=0.99, metadata={"unit": "1", "doc":
+        "confidence level of the growth-rate interval used for decisions"})
+    min_change: float = field(default=0.05, metadata={"unit": "1", "doc":
+        "relative change of the tilt across the window needed for a decision on a linear trend"})
+    persist: int = field(default=5, metadata={"unit": "1", "doc":
+        "consecutive checks a candidate label must hold to be certain"})
+    noise_floor: float = field(default=0.01, metadata={"unit": "degree", "doc":
+        "smallest residual scatter assumed in the fit (guards noise-free signals)"})
+    early_stop: bool = field(default=True, metadata={"unit": "1", "doc":
+        "stop a run as soon as its label is certain"})
+
+    @classmethod
+    def from_dict(cls, data: dict | None, where: str = "classify") -> Thresholds:
+        from solver.config import ConfigError
+
+        data = dict(data or {})
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        kw = {}
+        for k, v in data.items():
+            if k not in fields:
+                raise ConfigError(f"{where}.{k}: unknown key (known: {', '.join(fields)})")
+            tp = str(fields[k].type)
+            if "bool" in tp:
+                if not isinstance(v, bool):
+                    raise ConfigError(f"{where}.{k}: must be a boolean, got {v!r}")
+            elif "int" in tp:
+                if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                    raise ConfigError(f"{where}.{k}: must be a positive integer, got {v!r}")
+            else:
+                if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+                    raise ConfigError(f"{where}.{k}: must be a number, got {v!r}")
+                v = float(v)
+                if v <= 0:
+                    raise ConfigError(f"{where}.{k}: must be positive, got {v!r}")
+            kw[k] = v
+        th = cls(**kw)
+        if not 0 < th.confidence < 1:
+            raise ConfigError(f"{where}.confidence: must be between 0 and 1, got {th.confidence}")
+        if th.theta_twirl >= th.theta_over:
+            raise ConfigError(f"{where}.theta_twirl: must be below theta_over ({th.theta_over})")
+        if th.transient_frac + th.window_frac >= 1:
+            raise ConfigError(f"{where}.window_frac: transient_frac + window_frac must be below 1")
+        return th
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+# ---- the trend fit -----------------------------------------------------------------------
+
+_K_GRID = np.concatenate([-np.geomspace(30.0, 1e-3, 90), [0.0], np.geomspace(1e-3, 30.0, 90)])
+
+
+@dataclass
+class Trend:
+    """Fit of theta = c + B expm1(sigma tau)/sigma on a window."""
+
+    sigma: float  # 1/s
+    sigma_lo: float
+    sigma_hi: float
+    B: float  # degree/s
+    c: float  # degree (level; the asymptote when sigma < 0)
+    confidence: float  # 1 - p of sigma = 0
+    n: int
+    rss: float
+    slope: float = math.nan  # degree/s, straight-line fit on the window
+    slope_lo: float = math.nan
+    slope_hi: float = math.nan
+    change: float = math.nan  # relative change of the straight line across the window
+
+    @property
+    def asymptote(self) -> float:
+        return self.c - self.B / self.sigma if self.sigma < 0 else math.inf
+
+
+def _design(s: np.ndarray, k: float) -> np.ndarray:
+    g = s if k == 0.0 else np.expm1(k * s) / k
+    return np.column_stack([np.ones_like(s), g])
+
+
+def fit_trend(t: np.ndarray, y: np.ndarray, confidence: float = 0.99,
+              noise_floor: float = 0.01) -> Trend:
+    """Profile least-squares fit of an exponential trend with a free level (see module doc)."""
+    from scipy import stats
+
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    n = t.size
+    if n < 4:
+        raise ValueError("fit_trend needs at least 4 samples")
+    T = t[-1] - t[0]
+    s = (t - t[0]) / T
+    rss = np.empty(_K_GRID.size)
+    coefs = np.empty((_K_GRID.size, 2))
+    for i, k in enumerate(_K_GRID):
+        A = _design(s, k)
+        # guard overflow of expm1 for large positive k: scale columns
+        coef, res, *_ = np.linalg.lstsq(A, y, rcond=None)
+        r = y - A @ coef
+        rss[i] = float(r @ r)
+        coefs[i] = coef
+    floor = n * noise_floor**2
+    i0 = int(np.argmin(rss))
+    rmin = max(rss[i0], floor)
+    dof = n - 3
+    fcrit = stats.f.ppf(confidence, 1, dof)
+    inside = np.nonzero(rss <= rmin * (1 + fcrit / dof))[0]
+    klo, khi = _K_GRID[inside.min()], _K_GRID[inside.max()]
+    if inside.min() == 0:
+        klo = -math.inf
+    if inside.max() == _K_GRID.size - 1:
+        khi = math.inf
+    izero = int(np.nonzero(_K_GRID == 0.0)[0][0])
+    F0 = max(rss[izero] - rmin, 0.0) / (rmin / dof)
+    conf = float(stats.f.cdf(F0, 1, dof))
+    k = float(_K_GRID[i0])
+    # straight line with its t-interval (the sigma = 0 member of the family)
+    b1, b0 = coefs[izero, 1], coefs[izero, 0]
+    se2 = max(rss[izero], floor) / (n - 2) / float(np.sum((s - s.mean()) ** 2))
+    tcrit = stats.t.ppf(0.5 + confidence / 2, n - 2)
+    half = tcrit * math.sqrt(se2)
+    start = b0 if abs(b0) > 0 else 1.0
+    return Trend(
+        sigma=k / T, sigma_lo=klo / T, sigma_hi=khi / T,
+        B=float(coefs[i0, 1]) / T, c=float(coefs[i0, 0]), confidence=conf, n=n, rss=float(rss[i0]),
+        slope=float(b1) / T, slope_lo=float(b1 - half) / T, slope_hi=float(b1 + half) / T,
+        change=float(b1 / abs(start)),
+    )
+
+
+# ---- the on-line classifier --------------------------------------------------------------
+
+
+class Classifier:
+    """Collects (t, theta) through ``callback`` and decides the label (see module doc)."""
+
+    def __init__(self, thresholds: Thresholds | None = None, t_max: float = 0.01):
+        self.th = thresholds or Thresholds()
+        self.t_max = float(t_max)
+        self.t: list[float] = []
+        self.theta: list[float] = []
+        self.phase: list[float] = []
+        self.candidate: int | None = None
+        self.streak = 0
+        self.decided: int | None = None
+        self.reason = ""
+        self.t_decided = math.nan
+        self.trend: Trend | None = None
+
+    @property
+    def transient(self) -> float:
+        return max(self.th.transient_min, self.th.transient_frac * self.t_max)
+
+    @property
+    def window(self) -> float:
+        return self.th.window_frac * self.t_max
+
+    def _verdict(self) -> tuple[int | None, str]:
+        th = self.th
+        t_now = self.t[-1]
+        theta_now = self.theta[-1]
+        if theta_now >= th.theta_over:
+            return OVERWHIRLING, f"axis angle {theta_now:.1f} deg passed theta_over = {th.theta_over:g} deg"
+        if t_now < self.transient:
+            return None, ""
+        t = np.asarray(self.t)
+        sel = (t >= max(self.transient, t_now - self.window))
+        if sel.sum() < th.min_samples:
+            return None, ""
+        tr = fit_trend(t[sel], np.asarray(self.theta)[sel], th.confidence, th.noise_floor)
+        self.trend = tr
+        pct = f"{100 * th.confidence:g} %"
+        desc = (f"growth rate {tr.sigma:.4g} 1/s ({pct} CI [{tr.sigma_lo:.4g}, {tr.sigma_hi:.4g}]), "
+                f"confidence {tr.confidence:.4f}")
+        lin = (f"slope {tr.slope:.4g} deg/s ({pct} CI [{tr.slope_lo:.4g}, {tr.slope_hi:.4g}]), "
+               f"change {100 * tr.change:+.1f} % across the window")
+        if tr.sigma_lo > 0 and tr.B > 0:
+            return OVERWHIRLING, f"tilt grows exponentially: {desc}"
+        if tr.sigma_hi < 0 and tr.asymptote < th.theta_twirl:
+            return TWIRLING, f"tilt relaxes to {tr.asymptote:.2f} deg: {desc}"
+        if (tr.slope_lo > 0 and tr.sigma_hi > 0 and tr.change > th.min_change
+                and theta_now > self.theta[0]):
+            return OVERWHIRLING, f"tilt grows steadily: {lin}; {desc}"
+        if (tr.slope_hi < 0 and tr.sigma_lo < 0 and tr.change < -th.min_change
+                and theta_now < th.theta_twirl):
+            return TWIRLING, f"tilt falls steadily: {lin}; {desc}"
+        return None, ""
+
+    def callback(self, t: float, obs: dict) -> str | None:
+        """For ``simulate(callback=...)``: returns a stop reason once the label is certain."""
+        self.t.append(float(t))
+        self.theta.append(float(obs["axis_angle"]))
+        self.phase.append(float(obs.get("crank_phase", math.nan)))
+        if self.decided is not None:
+            return None
+        label, why = self._verdict()
+        if label is None:
+            self.candidate, self.streak = None, 0
+            return None
+        immediate = why.startswith("axis angle")
+        if label == self.candidate:
+            self.streak += 1
+        else:
+            self.candidate, self.streak = label, 1
+        if immediate or self.streak >= self.th.persist:
+            self.decided = label
+            self.t_decided = float(t)
+            self.reason = f"{LABELS[label]} at t = {t:.4g} s: {why}"
+            if not immediate:
+                self.reason += f" (held for {self.streak} checks)"
+            if self.th.early_stop:
+                return self.reason
+        return None
+
+    def leaning(self) -> tuple[int, float]:
+        """(+1 overwhirling, -1 twirling, 0 none) from the last trend, and its confidence."""
+        tr = self.trend
+        if tr is None:
+            return 0, 0.0
+        if tr.sigma > 0 and tr.B > 0:
+            return 1, tr.confidence
+        if tr.sigma < 0 and tr.asymptote < self.th.theta_twirl:
+            return -1, tr.confidence
+        if tr.sigma == 0.0:
+            return (1 if tr.B > 0 else -1), tr.confidence
+        return 0, tr.confidence
+
+    def summary(self, status: str = "ok", reason: str = "") -> dict:
+        """Label, its reason and the trend numbers, for the run's attributes."""
+        if status == "diverged":
+            label, why = DIVERGED, f"solver diverged: {reason}"
+        elif self.decided is not None:
+            label, why = self.decided, self.reason
+        else:
+            lean, conf = self.leaning()
+            label = UNDECIDED
+            t_last = self.t[-1] if self.t else 0.0
+            why = (f"undecided at t = {t_last:.4g} s (horizon {self.t_max:.4g} s); leaning "
+                   f"{ {1: 'overwhirling', -1: 'twirling', 0: 'none'}[lean] } "
+                   f"(confidence {conf:.3f})")
+        lean, lean_conf = self.leaning()
+        if label == TWIRLING:
+            lean = -1
+        elif label == OVERWHIRLING:
+            lean = 1
+        tr = self.trend
+        nan = math.nan
+        return {
+            "label": LABELS[label],
+            "label_code": int(label),
+            "label_reason": why,
+            "t_decided_s": self.t_decided,
+            "leaning": int(lean),
+            "leaning_confidence": float(lean_conf),
+            "growth_rate": tr.sigma if tr else nan,
+            "growth_rate_lo": tr.sigma_lo if tr else nan,
+            "growth_rate_hi": tr.sigma_hi if tr else nan,
+            "trend_confidence": tr.confidence if tr else nan,
+            "tilt_asymptote": (tr.asymptote if tr and tr.sigma < 0 else nan),
+            "max_axis_angle": float(np.max(self.theta)) if self.theta else nan,
+            "crank_frequency": self.crank_frequency(),
+        }
+
+    def crank_frequency(self) -> float:
+        """Rotation rate of the axis' azimuth over the last window (Hz; > 0 counter-clockwise)."""
+        if len(self.t) < 3:
+            return math.nan
+        t = np.asarray(self.t)
+        sel = t >= t[-1] - max(self.window, 3 * (t[-1] - t[-2]))
+        ph = np.unwrap(np.asarray(self.phase)[sel])
+        if sel.sum() < 3 or not np.all(np.isfinite(ph)):
+            return math.nan
+        slope = np.polyfit(t[sel], ph, 1)[0]
+        return float(slope / (2 * math.pi))
+
+
+def classify_series(t, theta, thresholds: Thresholds | None = None, t_max: float | None = None,
+                    phase=None) -> dict:
+    """Classify a recorded series (offline, same rules as the on-line callback)."""
+    t = np.asarray(t, float)
+    clf = Classifier(thresholds, t_max=t[-1] if t_max is None else t_max)
+    ph = np.zeros_like(t) if phase is None else np.asarray(phase, float)
+    for i in range(1, t.size):
+        if clf.callback(t[i], {"axis_angle": theta[i], "crank_phase": ph[i]}) and clf.th.early_stop:
+            break
+    return clf.summary()

@@ -1,0 +1,488 @@
+"""Sweep files: schema, validation, the grid of runs and the bisection drivers.
+
+A sweep file (sweeps/*.toml)::
+
+    [sweep]
+    name = "bending"                 # optional; default: the file's stem
+    scene = "scenes/table1.toml"     # base scene, relative to the sweep file
+    mode = "grid"                    # "grid" or "bisect"
+    description = "..."              # optional
+
+    [set]                            # overrides of the base scene, "section.key" = value
+    "moduli.a" = 0.005
+
+    [axes]                           # sweep axes: any scene key
+    "moduli.a" = [0.0025, 0.005, 0.01]                             # explicit values
+    "rod.radius" = { start = 0.1, stop = 0.3, num = 5 }            # linear range
+    "fluid.mu" = { start = 5e-7, stop = 4e-6, num = 4, spacing = "log" }
+
+    [bisect]                         # mode = "bisect" only
+    key = "motor.frequency"          # the bisected key (or e.g. "initial.tilt_curvature")
+    guess = 1500.0                   # starting guess at the base scene
+    scaling = "wolgemuth"            # "wolgemuth": guess * (a/a0) (mu0/mu) (L0/L)^2; "none"
+    rtol = 0.01                      # stop when (hi - lo) / sqrt(hi lo) <= rtol
+    factor = 2.0                     # bracket expansion factor
+    max_runs = 16                    # runs per bisection at most
+    undecided = "leaning"            # "leaning": use an undecided run's leaning; "stop"
+
+    [horizon]                        # simulated time of each run (time.t_end)
+    t_ref = 0.06                     # s, at the base scene
+    scaling = "relaxation"           # t_ref (mu/mu0) (L/L0)^4 (a0/a): the slow time scale
+    t_min = 0.005                    # s
+    t_max = 0.3                      # s
+
+    [classify]                       # thresholds, see pipeline.classify.Thresholds
+
+In grid mode every combination of the axes is one run. In bisect mode the axes
+are the *other* parameters and, for each of their combinations, the critical
+value of ``bisect.key`` is found between a twirling and an overwhirling run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from solver.config import (
+    SECTIONS,
+    ConfigError,
+    Scene,
+    apply_overrides,
+    read_toml,
+    scene_from_dict,
+)
+
+from .classify import OVERWHIRLING, TWIRLING, UNDECIDED, Thresholds
+
+# short names of the usual axes (dimension names of the cube, --where keys)
+ALIASES = {
+    "motor.frequency": "omega",
+    "moduli.a": "a",
+    "moduli.a3": "a3",
+    "fluid.mu": "mu",
+    "rod.filament_length": "L_f",
+    "rod.radius": "r0",
+    "rod.hook_length": "L_h",
+    "rod.pitch": "pitch",
+    "rod.ds": "ds",
+    "initial.tilt_curvature": "tilt",
+    "moduli.hook_a_relaxed": "hook_a_relaxed",
+    "moduli.hook_a_loaded": "hook_a_loaded",
+    "moduli.hook_a3": "hook_a3",
+}
+# the paper's fitted exponents of omega_c = c x^m (Figs. 3, 4), kept as reference attributes
+PAPER_EXPONENTS = {
+    "moduli.a": 0.9472,
+    "moduli.a3": 0.0,
+    "fluid.mu": -0.9994,
+    "rod.filament_length": -2.0536,
+    "rod.radius": -0.4,
+}
+_TOP = {"sweep", "set", "axes", "bisect", "horizon", "classify"}
+
+
+def alias(key: str) -> str:
+    return ALIASES.get(key, key.replace(".", "_"))
+
+
+def key_meta(key: str) -> tuple[str, str]:
+    """(unit, description) of a scene key from the schema."""
+    import dataclasses
+
+    sec, name = key.split(".")
+    for f in dataclasses.fields(SECTIONS[sec]):
+        if f.name == name:
+            return f.metadata["unit"], f.metadata["doc"]
+    return "1", key
+
+
+def _check_key(key: str, where: str) -> None:
+    import dataclasses
+
+    parts = key.split(".")
+    if len(parts) != 2:
+        raise ConfigError(f"{where}.{key}: must be a scene key section.key")
+    sec, name = parts
+    if sec not in SECTIONS:
+        raise ConfigError(f"{where}.{key}: unknown section {sec!r} (known: {', '.join(SECTIONS)})")
+    names = [f.name for f in dataclasses.fields(SECTIONS[sec])]
+    if name not in names:
+        raise ConfigError(f"{where}.{key}: unknown key (known in [{sec}]: {', '.join(names)})")
+
+
+def _num(v, where, positive=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ConfigError(f"{where}: must be a number, got {v!r}")
+    if positive and v <= 0:
+        raise ConfigError(f"{where}: must be positive, got {v!r}")
+    return float(v)
+
+
+def _axis_values(key, spec, where) -> list:
+    if isinstance(spec, list):
+        if not spec:
+            raise ConfigError(f"{where}: must have at least one value")
+        vals = spec
+    elif isinstance(spec, dict):
+        known = {"start", "stop", "num", "spacing"}
+        for k in spec:
+            if k not in known:
+                raise ConfigError(f"{where}.{k}: unknown key (known: {', '.join(sorted(known))})")
+        for k in ("start", "stop", "num"):
+            if k not in spec:
+                raise ConfigError(f"{where}.{k}: missing (a range needs start, stop, num)")
+        start = _num(spec["start"], f"{where}.start")
+        stop = _num(spec["stop"], f"{where}.stop")
+        num = spec["num"]
+        if not isinstance(num, int) or isinstance(num, bool) or num < 1:
+            raise ConfigError(f"{where}.num: must be a positive integer, got {num!r}")
+        spacing = spec.get("spacing", "linear")
+        if spacing == "linear":
+            vals = np.linspace(start, stop, num)
+        elif spacing == "log":
+            if start <= 0 or stop <= 0:
+                raise ConfigError(f"{where}.start: a log range needs positive start and stop")
+            vals = np.geomspace(start, stop, num)
+        else:
+            raise ConfigError(f"{where}.spacing: must be linear or log, got {spacing!r}")
+        vals = [float(f"{v:.12g}") for v in vals]
+    else:
+        raise ConfigError(f"{where}: must be a list of values or a range table, got {spec!r}")
+    for i, v in enumerate(vals):
+        if isinstance(v, (dict, list)):
+            raise ConfigError(f"{where}[{i}]: must be a scalar, got {v!r}")
+    if len(set(map(repr, vals))) != len(vals):
+        raise ConfigError(f"{where}: values repeat")
+    return list(vals)
+
+
+@dataclass
+class Bisect:
+    key: str = "motor.frequency"
+    guess: float = 1500.0
+    scaling: str = "wolgemuth"
+    rtol: float = 0.01
+    factor: float = 2.0
+    max_runs: int = 16
+    undecided: str = "leaning"
+
+
+@dataclass
+class Horizon:
+    t_ref: float | None = None  # default: the base scene's t_end
+    scaling: str = "relaxation"
+    t_min: float = 0.0
+    t_max: float = math.inf
+
+
+@dataclass
+class Sweep:
+    name: str
+    path: Path
+    text: str
+    scene_path: Path
+    mode: str
+    base: dict  # parsed base scene with the [set] overrides
+    base_scene: Scene
+    axes: dict  # key -> list of values (in order)
+    bisect: Bisect | None
+    horizon: Horizon
+    thresholds: Thresholds
+    description: str = ""
+    sets: dict = field(default_factory=dict)
+
+    @property
+    def dims(self) -> list[str]:
+        return [alias(k) for k in self.axes]
+
+    def horizon_for(self, scene: Scene) -> float:
+        h, b = self.horizon, self.base_scene
+        t = h.t_ref if h.t_ref is not None else b.time.t_end
+        if h.scaling == "relaxation":
+            t *= (scene.fluid.mu / b.fluid.mu) * (scene.rod.filament_length / b.rod.filament_length) ** 4
+            t *= b.moduli.a / scene.moduli.a
+        return float(f"{min(max(t, h.t_min), h.t_max):.6g}")
+
+    def scene_for(self, point: dict) -> Scene:
+        """The resolved scene of one run: base + [set] + the point's values, horizon applied."""
+        data = json.loads(json.dumps(self.base))
+        apply_overrides(data, [f"{k}={_toml_scalar(v)}" for k, v in point.items()])
+        scene = scene_from_dict(data, name=self.name)
+        t_end = self.horizon_for(scene)
+        scene.time.t_end = t_end
+        if scene.time.output_interval > t_end:
+            scene.time.output_interval = t_end
+        return scene
+
+    def guess_for(self, point: dict) -> float:
+        bs = self.bisect
+        g = bs.guess
+        if bs.scaling == "wolgemuth" and bs.key == "motor.frequency":
+            s, b = self.scene_for(point), self.base_scene
+            g *= (s.moduli.a / b.moduli.a) * (b.fluid.mu / s.fluid.mu)
+            g *= (b.rod.filament_length / s.rod.filament_length) ** 2
+        return g
+
+    def points(self) -> list[dict]:
+        """Every combination of the axes (grid: runs; bisect: the bisection points)."""
+        keys = list(self.axes)
+        return [dict(zip(keys, combo)) for combo in itertools.product(*self.axes.values())]
+
+
+def _toml_scalar(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    return repr(v)
+
+
+def _flatten_set(table: dict, where: str) -> dict:
+    out = {}
+    for k, v in table.items():
+        if k in SECTIONS and isinstance(v, dict):
+            for kk, vv in v.items():
+                out[f"{k}.{kk}"] = vv
+        else:
+            out[k] = v
+    for k in out:
+        _check_key(k, where)
+    return out
+
+
+def _build_small(cls, data, where, checks):
+    import dataclasses
+
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: must be a table")
+    names = [f.name for f in dataclasses.fields(cls)]
+    for k in data:
+        if k not in names:
+            raise ConfigError(f"{where}.{k}: unknown key (known: {', '.join(names)})")
+    kw = {}
+    for k, v in data.items():
+        kw[k] = checks[k](v, f"{where}.{k}")
+    return cls(**kw)
+
+
+def _choice(*opts):
+    def f(v, where):
+        if v not in opts:
+            raise ConfigError(f"{where}: must be one of {', '.join(opts)}, got {v!r}")
+        return v
+    return f
+
+
+def _pos(v, where):
+    return _num(v, where, positive=True)
+
+
+def _posint(v, where):
+    if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+        raise ConfigError(f"{where}: must be a positive integer, got {v!r}")
+    return v
+
+
+def _scene_key(v, where):
+    if not isinstance(v, str):
+        raise ConfigError(f"{where}: must be a scene key string, got {v!r}")
+    _check_key(v, where.rsplit(".", 1)[0])
+    return v
+
+
+def _nonneg(v, where):
+    v = _num(v, where)
+    if v < 0:
+        raise ConfigError(f"{where}: must be non-negative, got {v!r}")
+    return v
+
+
+def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
+    """Read and validate a sweep file; every run's scene is validated too."""
+    path = Path(path)
+    doc = read_toml(path)
+    text = path.read_text() if text is None else text
+    for k in doc:
+        if k not in _TOP:
+            raise ConfigError(f"{k}: unknown section of a sweep file (known: {', '.join(sorted(_TOP))})")
+    sw = doc.get("sweep")
+    if not isinstance(sw, dict):
+        raise ConfigError("sweep: missing [sweep] table (with scene and mode)")
+    for k in sw:
+        if k not in {"name", "scene", "mode", "description"}:
+            raise ConfigError(f"sweep.{k}: unknown key (known: name, scene, mode, description)")
+    name = sw.get("name", path.stem)
+    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
+        raise ConfigError(f"sweep.name: must be letters, digits, - or _, got {name!r}")
+    if "scene" not in sw:
+        raise ConfigError("sweep.scene: missing (the base scene file, relative to the sweep file)")
+    if not isinstance(sw["scene"], str):
+        raise ConfigError(f"sweep.scene: must be a string, got {sw['scene']!r}")
+    scene_path = (path.parent / sw["scene"]).resolve()
+    if not scene_path.is_file():
+        raise ConfigError(f"sweep.scene: no such file {sw['scene']!r} (relative to {path.parent})")
+    mode = sw.get("mode", "grid")
+    if mode not in ("grid", "bisect"):
+        raise ConfigError(f"sweep.mode: must be grid or bisect, got {mode!r}")
+    desc = sw.get("description", "")
+    if not isinstance(desc, str):
+        raise ConfigError("sweep.description: must be a string")
+
+    sets = _flatten_set(doc.get("set", {}), "set") if "set" in doc else {}
+    base = read_toml(scene_path)
+    try:
+        apply_overrides(base, [f"{k}={_toml_scalar(v)}" for k, v in sets.items()])
+        base_scene = scene_from_dict(json.loads(json.dumps(base)), name=name)
+    except ConfigError as exc:
+        raise ConfigError(f"set: {exc}") from None
+
+    axes_doc = doc.get("axes", {})
+    if not isinstance(axes_doc, dict):
+        raise ConfigError("axes: must be a table of scene keys")
+    axes = {}
+    for k, spec in axes_doc.items():
+        _check_key(k, "axes")
+        axes[k] = _axis_values(k, spec, f"axes.{k}")
+    aliases = [alias(k) for k in axes]
+    if len(set(aliases)) != len(aliases):
+        raise ConfigError("axes: two axes have the same short name")
+
+    bisect = None
+    if mode == "bisect":
+        bisect = _build_small(Bisect, doc.get("bisect", {}), "bisect", {
+            "key": _scene_key,
+            "guess": _pos, "scaling": _choice("wolgemuth", "none"), "rtol": _pos, "factor": _pos,
+            "max_runs": _posint, "undecided": _choice("leaning", "stop"),
+        })
+        if bisect.factor <= 1:
+            raise ConfigError(f"bisect.factor: must be above 1, got {bisect.factor}")
+        if bisect.key in axes:
+            raise ConfigError(f"axes.{bisect.key}: is the bisected key; remove it from [axes]")
+        if "bisect" not in doc or "guess" not in doc["bisect"]:
+            raise ConfigError("bisect.guess: missing (a starting guess of the critical value)")
+    elif "bisect" in doc:
+        raise ConfigError("bisect: only for sweep.mode = \"bisect\"")
+    elif not axes:
+        raise ConfigError("axes: a grid sweep needs at least one axis")
+
+    horizon = _build_small(Horizon, doc.get("horizon", {}), "horizon", {
+        "t_ref": _pos, "scaling": _choice("relaxation", "fixed"), "t_min": _nonneg, "t_max": _pos,
+    })
+    if horizon.t_min > horizon.t_max:
+        raise ConfigError("horizon.t_min: must not exceed horizon.t_max")
+    thresholds = Thresholds.from_dict(doc.get("classify"), "classify")
+
+    sweep = Sweep(name=name, path=path, text=text, scene_path=scene_path, mode=mode, base=base,
+                  base_scene=base_scene, axes=axes, bisect=bisect, horizon=horizon,
+                  thresholds=thresholds, description=desc, sets=sets)
+    # validate every point's scene now: a bad value fails before anything runs
+    for p in sweep.points():
+        try:
+            s = sweep.scene_for(p)
+            if bisect is not None:
+                q = dict(p)
+                q[bisect.key] = sweep.guess_for(p)
+                s = sweep.scene_for(q)
+        except ConfigError as exc:
+            where = ", ".join(f"{alias(k)}={v}" for k, v in p.items()) or "base"
+            raise ConfigError(f"axes ({where}): {exc}") from None
+        if bisect is not None and bisect.key == "motor.frequency" and s.motor.schedule[0]["frequency"] <= 0:
+            raise ConfigError("bisect.guess: the bisected frequency must be positive (CCW)")
+    return sweep
+
+
+# ---- run identity ---------------------------------------------------------------------
+
+
+def run_hash(scene: Scene, thresholds: Thresholds, version: str) -> str:
+    """Key of a run: its resolved configuration, the classifier settings and the code version."""
+    blob = json.dumps({"config": scene.to_toml(), "classify": thresholds.to_dict(),
+                       "code_version": version}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+# ---- bisection ------------------------------------------------------------------------
+
+
+def outcome(summary: dict, policy: str = "leaning") -> int:
+    """+1 overwhirling side, -1 twirling side, 0 cannot tell (diverged, failed, no leaning)."""
+    code = summary["label_code"]
+    if code == OVERWHIRLING:
+        return 1
+    if code == TWIRLING:
+        return -1
+    if code == UNDECIDED and policy == "leaning":
+        return int(summary.get("leaning", 0))
+    return 0
+
+
+@dataclass
+class BisectState:
+    """The bisection at one point: a generator of values to try, fed with outcomes."""
+
+    point: dict
+    guess: float
+    rtol: float
+    factor: float
+    max_runs: int
+    lo: float = math.nan  # largest value seen on the twirling side
+    hi: float = math.nan  # smallest value seen on the overwhirling side
+    trials: list = field(default_factory=list)  # (value, outcome, hash)
+    status: str = "running"
+    soft: bool = False
+
+    def next_value(self) -> float | None:
+        """The next value to run, or None when done (status says why)."""
+        if self.status != "running":
+            return None
+        if len(self.trials) >= self.max_runs:
+            self.status = "max_runs"
+            return None
+        if not self.trials:
+            return self.guess
+        have_lo, have_hi = not math.isnan(self.lo), not math.isnan(self.hi)
+        if have_lo and have_hi:
+            if (self.hi - self.lo) / math.sqrt(self.hi * self.lo) <= self.rtol:
+                self.status = "soft" if self.soft else "converged"
+                return None
+            return float(f"{math.sqrt(self.lo * self.hi):.10g}")
+        if have_lo:
+            return float(f"{self.lo * self.factor:.10g}")
+        return float(f"{self.hi / self.factor:.10g}")
+
+    def feed(self, value: float, out: int, h: str, undecided: bool = False) -> None:
+        self.trials.append((value, out, h))
+        if out == 0:
+            self.status = "no_decision"
+            return
+        if undecided:
+            self.soft = True
+        if out > 0:
+            if not math.isnan(self.lo) and value <= self.lo:
+                self.status = "non_monotonic"
+            self.hi = value if math.isnan(self.hi) else min(self.hi, value)
+        else:
+            if not math.isnan(self.hi) and value >= self.hi:
+                self.status = "non_monotonic"
+            self.lo = value if math.isnan(self.lo) else max(self.lo, value)
+
+    @property
+    def critical(self) -> float:
+        if math.isnan(self.lo) or math.isnan(self.hi):
+            return math.nan
+        return math.sqrt(self.lo * self.hi)
+
+    def expected_runs(self) -> int:
+        """A rough estimate of the total runs of this bisection (for progress)."""
+        est = 1 + 1 + math.ceil(math.log(self.factor ** 2 / self.rtol) / math.log(2))
+        return min(self.max_runs, max(len(self.trials) + (self.status == "running"), est))
+
+
+def undecided_code() -> int:
+    return UNDECIDED

@@ -42,7 +42,16 @@ Rules, checked at every output time (defaults in ``Thresholds``):
    theta_twirl for decay) -> the same candidates (slow, near-critical trends); a
    steady growth counts only once the tilt exceeds its first recorded value (a tilt
    that dipped in the transient and climbs back to the twirling floor is not growth)
-5. a candidate that holds for ``persist`` consecutive checks is certain: the run
+4c. envelope: the range (max - min) of the tilt in the last window against the
+   window before it; a ratio below ``envelope_ratio`` with the tilt below
+   theta_twirl -> twirling candidate (decaying excursions: the tilt of a twirling
+   rod beats around its floor, as the perturbation turns relative to the floor's
+   offset), above its inverse with a rising maximum -> overwhirling candidate.
+4d. settled: the range over a full window below ``settle_band`` with the tilt below
+   theta_twirl and no significant rise -> twirling candidate.
+   All trend rules need a full window past the transient.
+5. a candidate that holds for ``persist`` consecutive checks and ``hold_frac`` of a
+   window is certain: the run
    is stopped and the reason (rule, sigma with its interval, confidence, time)
    is recorded.
 6. no certainty by the horizon t_max (the scene's t_end) -> ``undecided``, with
@@ -101,8 +110,15 @@ class Thresholds:
         "confidence level of the growth-rate interval used for decisions"})
     min_change: float = field(default=0.05, metadata={"unit": "1", "doc":
         "relative change of the tilt across the window needed for a decision on a linear trend"})
+    envelope_ratio: float = field(default=0.5, metadata={"unit": "1", "doc":
+        "range of the tilt in the last window over the range in the window before: below it the "
+        "tilt's excursions decay (twirling), above its inverse they grow (overwhirling)"})
+    settle_band: float = field(default=0.1, metadata={"unit": "degree", "doc":
+        "a tilt whose range over the last window is below this is settled (twirling)"})
     persist: int = field(default=5, metadata={"unit": "1", "doc":
         "consecutive checks a candidate label must hold to be certain"})
+    hold_frac: float = field(default=0.25, metadata={"unit": "1", "doc":
+        "... and for at least this fraction of the window (simulated time)"})
     noise_floor: float = field(default=0.01, metadata={"unit": "degree", "doc":
         "smallest residual scatter assumed in the fit (guards noise-free signals)"})
     early_stop: bool = field(default=True, metadata={"unit": "1", "doc":
@@ -241,6 +257,7 @@ class Classifier:
         self.phase: list[float] = []
         self.candidate: int | None = None
         self.streak = 0
+        self.t_candidate = math.nan
         self.decided: int | None = None
         self.reason = ""
         self.t_decided = math.nan
@@ -263,7 +280,9 @@ class Classifier:
         if t_now < self.transient:
             return None, ""
         t = np.asarray(self.t)
-        sel = (t >= max(self.transient, t_now - self.window))
+        if t_now - self.transient < self.window:
+            return None, ""  # trend decisions only on a full window past the transient
+        sel = t >= t_now - self.window
         if sel.sum() < th.min_samples:
             return None, ""
         tr = fit_trend(t[sel], np.asarray(self.theta)[sel], th.confidence, th.noise_floor)
@@ -273,6 +292,23 @@ class Classifier:
                 f"confidence {tr.confidence:.4f}")
         lin = (f"slope {tr.slope:.4g} deg/s ({pct} CI [{tr.slope_lo:.4g}, {tr.slope_hi:.4g}]), "
                f"change {100 * tr.change:+.1f} % across the window")
+        # envelope of the excursions: the window before the last one, if past the transient
+        yw = np.asarray(self.theta)[sel]
+        rng_last = float(yw.max() - yw.min())
+        prev = (t >= t_now - 2 * self.window) & (t < t_now - self.window) & (t >= self.transient)
+        env = ""
+        if t_now - 2 * self.window >= self.transient and prev.sum() >= th.min_samples:
+            yp = np.asarray(self.theta)[prev]
+            rng_prev = float(yp.max() - yp.min())
+            ratio = rng_last / rng_prev if rng_prev > 0 else math.inf
+            env = f"tilt range {rng_last:.3g} deg in the last window, {rng_prev:.3g} deg before"
+            if ratio < th.envelope_ratio and yw.max() < th.theta_twirl and not tr.slope_lo > 0:
+                return TWIRLING, f"excursions decay: {env} (ratio {ratio:.3g}); {desc}"
+            if ratio > 1 / th.envelope_ratio and yw.max() > yp.max() and rng_last > th.settle_band:
+                return OVERWHIRLING, f"excursions grow: {env} (ratio {ratio:.3g}); {desc}"
+        if (rng_last < th.settle_band and theta_now < th.theta_twirl and not tr.slope_lo > 0
+                and t_now - self.transient >= self.window):
+            return TWIRLING, f"settled: tilt range {rng_last:.3g} deg over the last window; {desc}"
         if tr.sigma_lo > 0 and tr.B > 0:
             return OVERWHIRLING, f"tilt grows exponentially: {desc}"
         if tr.sigma_hi < 0 and tr.asymptote < th.theta_twirl:
@@ -300,13 +336,15 @@ class Classifier:
         if label == self.candidate:
             self.streak += 1
         else:
-            self.candidate, self.streak = label, 1
-        if immediate or self.streak >= self.th.persist:
+            self.candidate, self.streak, self.t_candidate = label, 1, float(t)
+        held = float(t) - self.t_candidate >= self.th.hold_frac * self.window
+        if immediate or (self.streak >= self.th.persist and held):
             self.decided = label
             self.t_decided = float(t)
             self.reason = f"{LABELS[label]} at t = {t:.4g} s: {why}"
             if not immediate:
-                self.reason += f" (held for {self.streak} checks)"
+                self.reason += (f" (held for {self.streak} checks, "
+                                f"{float(t) - self.t_candidate:.3g} s)")
             if self.th.early_stop:
                 return self.reason
         return None

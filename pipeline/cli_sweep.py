@@ -1,5 +1,106 @@
-"""`whirl` subcommands of the sweep area (sweep, query, rerun)."""
+"""`whirl` subcommands of the sweep area (sweep, query, rerun, sweep-figure)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def cmd_sweep(args) -> int:
+    from .cube import build_cube
+    from .execute import run_sweep
+    from .store import write_atomic
+    from .sweep import load_sweep
+
+    sweep = load_sweep(args.file)  # validates every run's scene: nothing runs on a bad file
+    if args.workers is not None and args.workers < 1:
+        from solver.config import ConfigError
+
+        raise ConfigError(f"--workers {args.workers}: must be at least 1")
+    results = Path(args.results)
+    out = Path(args.out) if args.out else results / f"{sweep.name}.nc"
+    outcome = run_sweep(sweep, scheduler=args.scheduler, workers=args.workers, results=results)
+    ds = build_cube(sweep, outcome)
+    write_atomic(ds, out)
+    msg = (f"{out}: {outcome['n_computed']} runs computed, {outcome['n_cached']} read from "
+           f"{results / sweep.name / 'runs'}, sweep wall time {outcome['wall_time_s']:.1f} s, "
+           f"run time {ds.attrs['runs_wall_time_s']:.1f} s")
+    print(msg)
+    for v in ds.data_vars:
+        if v.startswith("fit_m_") and not v.startswith(("fit_m_lo_", "fit_m_hi_")):
+            x = v[len("fit_m_"):]
+            lo, hi = ds[f"fit_m_lo_{x}"], ds[f"fit_m_hi_{x}"]
+            vals = "; ".join(f"{float(m):.4g} [{float(a):.4g}, {float(b):.4g}]"
+                             for m, a, b in zip(ds[v].values.ravel(), lo.values.ravel(), hi.values.ravel()))
+            paper = ds[v].attrs.get("paper_m")
+            print(f"fit over {x}: m = {vals}" + (f" (paper: {paper:g})" if paper is not None else ""))
+    if not args.no_figure:
+        from .figures_sweep import sweep_figure
+
+        fig = Path(args.figure) if args.figure else out.with_suffix(".png")
+        sweep_figure(ds, fig)
+        print(f"{fig}: figure")
+    return 0
+
+
+def cmd_query(args) -> int:
+    from .query import query
+
+    text = query(args.cube, args.where, args.var or None, args.format)
+    sys.stdout.write(text if text.endswith("\n") else text + "\n")
+    return 0
+
+
+def cmd_rerun(args) -> int:
+    from .query import compare_text, rerun
+
+    stored, new = rerun(args.cube, args.where, args.out)
+    print(compare_text(stored, new))
+    return 0
+
+
+def cmd_figure(args) -> int:
+    from .figures_sweep import sweep_figure
+    from .query import open_cube
+
+    ds = open_cube(args.cube)
+    out = Path(args.out) if args.out else Path(args.cube).with_suffix(".png")
+    sweep_figure(ds, out)
+    print(f"{out}: figure")
+    return 0
 
 
 def register(sub) -> None:
     """Add this area's subcommands to the `whirl` parser's subparsers `sub`."""
+    s = sub.add_parser("sweep", help="run a sweep file on Dask; writes results/<sweep>.nc and a figure")
+    s.add_argument("file", help="sweep TOML file (sweeps/*.toml)")
+    s.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="address of an existing Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, "
+                        "else a LocalCluster)")
+    s.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="LocalCluster worker processes (default: one per core)")
+    s.add_argument("--results", default="results", help="results folder (default results/)")
+    s.add_argument("--out", help="cube file (default results/<sweep>.nc)")
+    s.add_argument("--figure", help="figure file (default: the cube's name with .png)")
+    s.add_argument("--no-figure", action="store_true", help="do not draw the figure")
+    s.set_defaults(func=cmd_sweep)
+
+    q = sub.add_parser("query", help="print a selection of a result cube")
+    q.add_argument("cube", help="result cube (results/<sweep>.nc)")
+    q.add_argument("--where", action="append", default=[], metavar="NAME=VALUE[,...]",
+                   help="select axis values, e.g. a=0.01,omega=1500; repeatable")
+    q.add_argument("--var", action="append", default=[], metavar="NAME", help="variable; repeatable")
+    q.add_argument("--format", choices=("table", "csv", "json"), default="table")
+    q.set_defaults(func=cmd_query)
+
+    r = sub.add_parser("rerun", help="rerun one point of a result cube alone and compare")
+    r.add_argument("cube", help="result cube (results/<sweep>.nc)")
+    r.add_argument("--where", action="append", default=[], metavar="NAME=VALUE[,...]", required=True,
+                   help="the point, e.g. a=0.01,omega=1500 (bisect cubes: the bisected value too)")
+    r.add_argument("--out", help="netCDF file of the rerun (default results/scratch/rerun-<hash>.nc)")
+    r.set_defaults(func=cmd_rerun)
+
+    f = sub.add_parser("sweep-figure", help="draw the figure of a result cube")
+    f.add_argument("cube")
+    f.add_argument("--out")
+    f.set_defaults(func=cmd_figure)

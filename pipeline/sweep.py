@@ -24,6 +24,8 @@ A sweep file (sweeps/*.toml)::
     factor = 2.0                     # bracket expansion factor
     max_runs = 16                    # runs per bisection at most
     undecided = "leaning"            # "leaning": use an undecided run's leaning; "stop"
+    grid = [500.0, 4000.0]           # optional: values run at every point first (markers of a
+                                     # grid, as in the paper's figures); they seed the bracket
 
     [horizon]                        # simulated time of each run (time.t_end)
     t_ref = 0.06                     # s, at the base scene
@@ -171,6 +173,7 @@ class Bisect:
     factor: float = 2.0
     max_runs: int = 16
     undecided: str = "leaning"
+    grid: list = field(default_factory=list)
 
 
 @dataclass
@@ -359,6 +362,7 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
             "key": _scene_key,
             "guess": _pos, "scaling": _choice("wolgemuth", "none"), "rtol": _pos, "factor": _pos,
             "max_runs": _posint, "undecided": _choice("leaning", "stop"),
+            "grid": lambda v, w: _axis_values("bisect.grid", v, w),
         })
         if bisect.factor <= 1:
             raise ConfigError(f"bisect.factor: must be above 1, got {bisect.factor}")
@@ -424,39 +428,58 @@ def outcome(summary: dict, policy: str = "leaning") -> int:
 
 @dataclass
 class BisectState:
-    """The bisection at one point: a generator of values to try, fed with outcomes."""
+    """The bisection at one point: hands out values to run, is fed their outcomes.
+
+    The ``seeds`` (bisect.grid) are run first, all at once; their outcomes seed the
+    bracket. Then: no bracket side yet -> the guess; one side -> expand by
+    ``factor`` (or the guess, if it lies on the open side); a bracket -> its
+    geometric mean, until (hi - lo)/sqrt(hi lo) <= rtol.
+    """
 
     point: dict
     guess: float
     rtol: float
     factor: float
     max_runs: int
+    seeds: list = field(default_factory=list)
     lo: float = math.nan  # largest value seen on the twirling side
     hi: float = math.nan  # smallest value seen on the overwhirling side
-    trials: list = field(default_factory=list)  # (value, outcome, hash)
+    trials: list = field(default_factory=list)  # (value, outcome, hash) in submission order
+    pending: list = field(default_factory=list)
     status: str = "running"
     soft: bool = False
+    _seeded: bool = False
 
-    def next_value(self) -> float | None:
-        """The next value to run, or None when done (status says why)."""
-        if self.status != "running":
-            return None
-        if len(self.trials) >= self.max_runs:
+    def next_values(self) -> list[float]:
+        """Values to submit now ([] while runs are in flight or when done)."""
+        if self.status != "running" or self.pending:
+            return []
+        if not self._seeded and self.seeds:
+            self._seeded = True
+            self.pending = list(self.seeds)
+            return list(self.seeds)
+        if len(self.trials) - len(self.seeds) >= self.max_runs:
             self.status = "max_runs"
-            return None
-        if not self.trials:
-            return self.guess
+            return []
         have_lo, have_hi = not math.isnan(self.lo), not math.isnan(self.hi)
         if have_lo and have_hi:
             if (self.hi - self.lo) / math.sqrt(self.hi * self.lo) <= self.rtol:
                 self.status = "soft" if self.soft else "converged"
-                return None
-            return float(f"{math.sqrt(self.lo * self.hi):.10g}")
-        if have_lo:
-            return float(f"{self.lo * self.factor:.10g}")
-        return float(f"{self.hi / self.factor:.10g}")
+                return []
+            v = math.sqrt(self.lo * self.hi)
+        elif have_lo:
+            v = self.guess if self.guess > self.lo else self.lo * self.factor
+        elif have_hi:
+            v = self.guess if self.guess < self.hi else self.hi / self.factor
+        else:
+            v = self.guess
+        v = float(f"{v:.10g}")
+        self.pending = [v]
+        return [v]
 
     def feed(self, value: float, out: int, h: str, undecided: bool = False) -> None:
+        if value in self.pending:
+            self.pending.remove(value)
         self.trials.append((value, out, h))
         if out == 0:
             self.status = "no_decision"
@@ -480,8 +503,10 @@ class BisectState:
 
     def expected_runs(self) -> int:
         """A rough estimate of the total runs of this bisection (for progress)."""
-        est = 1 + 1 + math.ceil(math.log(self.factor ** 2 / self.rtol) / math.log(2))
-        return min(self.max_runs, max(len(self.trials) + (self.status == "running"), est))
+        if self.status != "running":
+            return len(self.trials)
+        est = len(self.seeds) + 2 + math.ceil(math.log2(math.log(self.factor ** 2) / self.rtol))
+        return min(self.max_runs + len(self.seeds), max(len(self.trials) + 1, est))
 
 
 def undecided_code() -> int:

@@ -3,7 +3,11 @@
 Definitions (recorded in every output's attributes):
 - tip: X of the free end, um.
 - helical axis: the moving average of the filament's points over one helical
-  period, a window of round(pitch/ds) consecutive points (physics.md).
+  period, a window of round(pitch/ds) consecutive points (physics.md), taken
+  from where the ramp r(s) = r0 (1 - exp(-q (s - L_h)^2)) has reached 95 % of r0
+  (s - L_h >= sqrt(ln 20 / q), 1.22 um at q = 2): the moving average of a helix
+  whose radius still grows leaves a spiral residue, which read 0.30 degrees on
+  the untilted Table I helix with the ramp included and 0.02 without.
 - axis direction: the principal direction of the axis points (the line fitted
   through them by least squares), oriented from the motor end to the free end.
 - axis angle: angle between +z and the axis direction, degrees (0..180; > 90
@@ -34,6 +38,19 @@ OBSERVABLES = {
 
 def axis_window(pitch: float, ds: float) -> int:
     return max(2, int(round(pitch / ds)))
+
+
+def axis_first_point(n_points: int, n_hook: int, ds: float, ramp_q: float, radius: float,
+                     window: int, helix: bool = True) -> int:
+    """First point of the filament used for the helical axis (past 95 % of the ramp).
+
+    Falls back to the hook's end when fewer than window + 4 points would remain.
+    """
+    if not helix or radius == 0.0:
+        return n_hook
+    skip = int(np.ceil(np.sqrt(np.log(20.0) / ramp_q) / ds))
+    first = n_hook + skip
+    return first if n_points - first >= window + 4 else n_hook
 
 
 def helical_axis(X: np.ndarray, first: int, window: int) -> np.ndarray:

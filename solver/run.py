@@ -18,7 +18,7 @@ from .geometry import Body, build_body, marker_positions
 from .integrators import REGISTRY, Stats
 from .integrators.base import REASONS, STATUS_OK
 from .motor import MotorSchedule
-from .observables import OBSERVABLES, axis_window, observe
+from .observables import OBSERVABLES, axis_first_point, axis_window, observe
 from .rhs import rhs, workspace
 
 
@@ -116,8 +116,9 @@ def simulate(scene: Scene, callback=None, progress=None, stop_time: float | None
     prob = Problem(scene)
     integ = REGISTRY[scene.time.integrator]
     body = prob.body
-    first = body.n_hook
     window = axis_window(scene.rod.pitch, scene.rod.ds)
+    first = axis_first_point(body.M, body.n_hook, scene.rod.ds, scene.rod.ramp, scene.rod.radius,
+                             window, scene.initial.shape == "helix")
     seg0 = np.linalg.norm(np.diff(body.X0, axis=0), axis=1)
     t_end = scene.time.t_end if stop_time is None else min(stop_time, scene.time.t_end)
     touts = output_times(t_end, scene.time.output_interval)
@@ -180,8 +181,10 @@ def simulate(scene: Scene, callback=None, progress=None, stop_time: float | None
         wall_time_s=_time.perf_counter() - t_wall,
         definitions={
             "axis_window_points": window,
+            "axis_first_point": first,
             "axis_angle_definition": "angle between +z and the principal direction of the "
-            "moving average of the filament over one pitch (round(pitch/ds) points)",
+            "moving average of the filament over one pitch (round(pitch/ds) points), "
+            "from point axis_first_point (past 95 % of the radius ramp)",
             "motor_coupling": "tether absorbs the motor point's elastic force and torque",
             "motor_sense": "omega > 0: motor angular velocity +2 pi omega z (CCW, pushes fluid to +z)",
         },

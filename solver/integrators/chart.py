@@ -23,7 +23,7 @@ and ``rhs`` sets its triad to the motor triad at the stage time.
 import numpy as np
 from numba import njit
 
-from ..hydro import _target_sum
+from ..hydro import target_sum
 from ..rhs import rhs
 from ..rotations import rodrigues, rotate_triad
 
@@ -82,9 +82,9 @@ def chart_rhs(X0, D0, y, t, motor, mat, ws, Xs, Ds, R, u, w, F):
 
 @njit(cache=True)
 def marker_rates(Ym, Xs, ws, eps, mu, uy):
-    """uy <- flow at the markers Ym from the loads of the last rhs call (ws)."""
+    """uy <- flow at the markers Ym from the loads of the last rhs call (packed in ws[7])."""
     if Ym.shape[0] > 0:
-        _target_sum(Ym, Xs, ws[5], ws[6], eps, mu, uy, uy, False)
+        target_sum(Ym, ws[7], eps, mu, uy, uy, False)
 
 
 def flat_free(M: int, motor_on: bool) -> np.ndarray:

@@ -36,7 +36,6 @@ import math
 import numpy as np
 from numba import njit
 
-from ..rotations import rodrigues  # noqa: F401  (kept for the kernels' imports)
 from .base import Integrator
 from .chart import chart_rhs, marker_rates
 
@@ -151,7 +150,8 @@ def rkc_kernel(X, D, Y, t0, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, st):
     nrej_row = 0
     while t < t1:
         # spectral radius
-        if ctrl[C_RHO] <= 0.0 or ctrl[C_SINCE] >= 25.0 or (ctrl[C_LASTREJ] > 0.0 and ctrl[C_FRESH] == 0.0):
+        stale = ctrl[C_LASTREJ] > 0.0 and ctrl[C_FRESH] == 0.0
+        if ctrl[C_RHO] <= 0.0 or ctrl[C_SINCE] >= 25.0 or stale:
             sig, nev = power_rho(X0, D0, t, motor, mat, ws, Xs, Ds, R, u, w, F0, ev, yv, Fv, 50)
             st[S_RHS] += nev
             st[S_RHOEVALS] += nev
@@ -205,7 +205,7 @@ def rkc_kernel(X, D, Y, t0, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, st):
         dzjm2 = 0.0
         d2zjm1 = 0.0
         d2zjm2 = 0.0
-        for j in range(2, s + 1):
+        for _j in range(2, s + 1):
             zj = 2.0 * w0 * zjm1 - zjm2
             dzj = 2.0 * w0 * dzjm1 - dzjm2 + 2.0 * zjm1
             d2zj = 2.0 * w0 * d2zjm1 - d2zjm2 + 4.0 * dzjm1
@@ -218,7 +218,8 @@ def rkc_kernel(X, D, Y, t0, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, st):
             marker_rates(Yjm1, Xs, ws, eps, mu_f, UYj)
             for k in range(M):
                 for d in range(6):
-                    yj[k, d] = mu * yjm1[k, d] + nu * yjm2[k, d] + h * mus * (Fj[k, d] - ajm1 * F0[k, d])
+                    yj[k, d] = (mu * yjm1[k, d] + nu * yjm2[k, d]
+                                + h * mus * (Fj[k, d] - ajm1 * F0[k, d]))
             for m in range(NY):
                 for d in range(3):
                     Yj[m, d] = (mu * Yjm1[m, d] + nu * Yjm2[m, d] + (1.0 - mu - nu) * Y0[m, d]

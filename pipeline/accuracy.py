@@ -1,0 +1,249 @@
+"""Error against run time of the integrators (issue 3): `whirl accuracy SCENE.toml`.
+
+For each resolution ds (the scene's and coarser/finer multiples) the report
+computes a reference solution, rkc2 at rtol = 1e-7, atol = 1e-8, and checks it
+against the paper's scheme at half its step (euler, dt/2): the table records
+that difference. Every other run (euler at the scene's dt, which is the paper's
+3e-8 s for table1.toml, and rkc2 over a range of tolerances) is measured
+against that reference at t_end: the error of the tip position (divided by the
+rod's length) and of the axis angle, with wall time, RHS evaluations, steps,
+rejected steps and the step range. All runs of one resolution run one after the
+other in one process (timings on a shared machine are noisy: compare ratios
+within one report). Output files record the time between outputs used
+(`output_interval`, default t_end/10): every output time is a step boundary.
+
+Writes <out>/accuracy.nc, <out>/accuracy.md and <out>/accuracy.png.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+TOLS = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3)
+REF_TOL = 1e-7
+ACCEPT_ERR = 1e-3
+
+
+def _with(scene, **time_kw):
+    return replace(scene, time=replace(scene.time, **time_kw))
+
+
+def _resolution(scene, ds):
+    from solver.config import scene_from_dict
+
+    d = scene.to_dict()
+    d["rod"]["ds"] = float(ds)
+    d["fluid"].pop("eps", None)  # eps = eps_over_ds * ds at every resolution
+    return scene_from_dict(d, name=scene.name)
+
+
+def _run(scene):
+    from solver.run import simulate
+
+    t = time.perf_counter()
+    r = simulate(scene)
+    return r, time.perf_counter() - t
+
+
+def _warm_up(scene):
+    """Compile/load every kernel once so that no run's wall time includes it."""
+    tiny = _with(scene, t_end=4 * scene.time.dt, output_interval=4 * scene.time.dt)
+    for name in ("euler", "rkc2"):
+        _run(_with(tiny, integrator=name))
+
+
+def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
+                    output_interval=None, crosscheck=True, log=print):
+    """Run the study; returns a list of row dicts (one per run)."""
+    t_end = scene.time.t_end if t_end is None else t_end
+    out_iv = t_end / 10 if output_interval is None else output_interval
+    base = _with(scene, t_end=t_end, output_interval=out_iv)
+    _warm_up(base)
+    rows = []
+    for f in ds_factors:
+        sc = _resolution(base, scene.rod.ds * f)
+        L = sc.rod.filament_length + sc.rod.hook_length
+        ref, ref_wall = _run(_with(sc, integrator="rkc2", rtol=REF_TOL, atol=REF_TOL / 10))
+        if ref.status != "ok":
+            raise RuntimeError(f"reference run failed at ds = {sc.rod.ds}: {ref.reason}")
+        tip_ref = ref.obs["tip"][-1]
+        ang_ref = ref.obs["axis_angle"][-1]
+        log(f"ds = {sc.rod.ds:g} um (M = {sc.n_points}): reference rkc2 rtol {REF_TOL:g} "
+            f"in {ref_wall:.1f} s, {ref.stats.rhs_evals} RHS")
+        runs = [("euler", math.nan, sc.time.dt)]
+        if crosscheck:
+            runs.append(("euler", math.nan, sc.time.dt / 2))
+        runs += [("rkc2", tol, math.nan) for tol in tolerances]
+        runs.append(("rkc2", REF_TOL, math.nan))
+        for name, tol, dt in runs:
+            if name == "euler":
+                r, wall = _run(_with(sc, integrator="euler", dt=dt))
+            elif tol == REF_TOL:
+                r, wall = ref, ref_wall
+            else:
+                r, wall = _run(_with(sc, integrator="rkc2", rtol=tol, atol=tol / 10))
+            ok = r.status == "ok"
+            e_tip = float(np.linalg.norm(r.obs["tip"][-1] - tip_ref) / L) if ok else math.nan
+            e_ang = float(abs(r.obs["axis_angle"][-1] - ang_ref)) if ok else math.nan
+            st = r.stats
+            row = dict(
+                ds=sc.rod.ds, n_points=sc.n_points, integrator=name, rtol=tol,
+                dt=dt if name == "euler" else math.nan, status=r.status, reason=r.reason,
+                err_tip=e_tip, err_angle=e_ang, wall_s=wall, rhs_evals=st.rhs_evals,
+                steps=st.steps, rejected=st.rejected,
+                dt_min=st.dt_min if st.steps else math.nan,
+                dt_max=st.dt_max if st.steps else math.nan,
+                reference=bool(tol == REF_TOL),
+            )
+            rows.append(row)
+            log(f"  {name:6s} {'dt %.3g' % dt if name == 'euler' else 'rtol %.3g' % tol:>12s}: "
+                f"{r.status}, tip err {e_tip:.3g} L, angle err {e_ang:.3g} deg, "
+                f"{st.rhs_evals} RHS, {wall:.2f} s")
+    return rows, dict(t_end=t_end, output_interval=out_iv)
+
+
+def speedups(rows, scene_dt, accept=ACCEPT_ERR):
+    """Per resolution: the fastest run with err_tip <= accept against euler at scene_dt."""
+    out = []
+    for ds in sorted({r["ds"] for r in rows}):
+        rr = [r for r in rows if r["ds"] == ds]
+        eul = [r for r in rr if r["integrator"] == "euler" and r["dt"] == scene_dt
+               and r["status"] == "ok"]
+        good = [r for r in rr if r["integrator"] != "euler" and not r["reference"]
+                and r["status"] == "ok" and r["err_tip"] <= accept]
+        if not eul or not good:
+            out.append(dict(ds=ds, best=None))
+            continue
+        e = eul[0]
+        b = min(good, key=lambda r: r["wall_s"])
+        out.append(dict(ds=ds, best=b, euler=e, speedup_wall=e["wall_s"] / b["wall_s"],
+                        speedup_rhs=e["rhs_evals"] / b["rhs_evals"]))
+    return out
+
+
+def write_outputs(rows, meta, scene, out_dir):
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    from solver.version import code_version
+
+    from .store import write_atomic
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    sp = speedups(rows, scene.time.dt)
+    n = len(rows)
+    cols = {}
+    units = dict(ds="um", rtol="1", dt="s", err_tip="1", err_angle="degree", wall_s="s",
+                 rhs_evals="1", steps="1", rejected="1", dt_min="s", dt_max="s", n_points="1")
+    longs = dict(
+        ds="point spacing", n_points="number of points", integrator="time integrator",
+        rtol="relative tolerance (adaptive runs; atol = rtol/10)", dt="fixed step (euler)",
+        status="run status", reason="why a run diverged",
+        err_tip="|tip - tip_ref| / rod length at t_end",
+        err_angle="|axis angle - reference| at t_end", wall_s="wall time of the run",
+        rhs_evals="right-hand-side evaluations", steps="accepted steps", rejected="rejected steps",
+        dt_min="smallest step", dt_max="largest step", reference="this run is the reference")
+    for k in rows[0]:
+        v = np.array([r[k] for r in rows])
+        if v.dtype.kind in "US":
+            v = v.astype(object)
+        cols[k] = xr.Variable("run", v, {"units": units.get(k, "1"), "long_name": longs.get(k, k)})
+    attrs = {
+        "title": "whirl work-precision report (issue 3)",
+        "scene_name": scene.name, "config_toml": scene.to_toml(), "code_version": code_version(),
+        "t_end_s": meta["t_end"], "output_interval_s": meta["output_interval"],
+        "reference": f"rkc2 rtol {REF_TOL:g}, atol {REF_TOL / 10:g} at each ds; cross-checked "
+                     "against euler at dt/2 (see the rows)",
+        "acceptance_tip_error": ACCEPT_ERR,
+    }
+    for s in sp:
+        if s["best"] is not None:
+            attrs[f"speedup_wall_ds_{s['ds']:g}"] = s["speedup_wall"]
+            attrs[f"speedup_rhs_ds_{s['ds']:g}"] = s["speedup_rhs"]
+    ds_ = xr.Dataset(cols, coords={"run": np.arange(n)}, attrs=attrs)
+    write_atomic(ds_, out / "accuracy.nc")
+
+    # plot: error vs wall time, one line per integrator and resolution
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    marks = ["o", "s", "^", "D"]
+    for i, ds in enumerate(sorted({r["ds"] for r in rows})):
+        for name, color in (("euler", "C3"), ("rkc2", "C0")):
+            rr = [r for r in rows if r["ds"] == ds and r["integrator"] == name
+                  and not r["reference"] and r["status"] == "ok" and r["err_tip"] > 0]
+            if not rr:
+                continue
+            rr.sort(key=lambda r: r["wall_s"])
+            ax.loglog([r["wall_s"] for r in rr], [r["err_tip"] for r in rr], marker=marks[i % 4],
+                      color=color, ls="-" if name == "rkc2" else ":",
+                      label=f"{name}, ds = {ds:g} um")
+    ax.axhline(ACCEPT_ERR, color="k", lw=0.8, ls="--", label="acceptance 1e-3 L")
+    ax.set_xlabel("wall time (s)")
+    ax.set_ylabel("tip error at t_end / rod length")
+    ax.set_title(f"{scene.name}: t_end = {meta['t_end'] * 1e3:g} ms")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "accuracy.png", dpi=120)
+    plt.close(fig)
+
+    lines = [
+        f"# Work-precision report: {scene.name}",
+        "",
+        f"t_end = {meta['t_end']:g} s, outputs every {meta['output_interval']:g} s; reference "
+        f"rkc2 rtol {REF_TOL:g} (atol = rtol/10) at each ds; tip error / rod length and "
+        "axis-angle error at t_end. All runs of the table ran one after the other in one "
+        "process on a shared 2-core machine: compare ratios, not absolute times.",
+        "",
+        "| ds (um) | M | integrator | rtol / dt | status | tip err / L | angle err (deg) | "
+        "wall (s) | RHS | steps | rejected | dt min (s) | dt max (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        setting = f"dt {r['dt']:.3g}" if r["integrator"] == "euler" else f"rtol {r['rtol']:.3g}"
+        if r["reference"]:
+            setting += " (reference)"
+        stat = r["status"] + (f" ({r['reason']})" if r["reason"] else "")
+        lines.append(
+            f"| {r['ds']:g} | {r['n_points']} | {r['integrator']} | {setting} | {stat} | "
+            f"{r['err_tip']:.3g} | {r['err_angle']:.3g} | {r['wall_s']:.2f} | {r['rhs_evals']} | "
+            f"{r['steps']} | {r['rejected']} | {r['dt_min']:.3g} | {r['dt_max']:.3g} |")
+    lines += ["", "## Speed-up at tip error <= 1e-3 L (against euler at the scene's dt)", ""]
+    for s in sp:
+        if s["best"] is None:
+            lines.append(f"- ds = {s['ds']:g}: no run reached the acceptance error")
+            continue
+        b, e = s["best"], s["euler"]
+        lines.append(
+            f"- ds = {s['ds']:g} um: rkc2 rtol {b['rtol']:g} (tip err {b['err_tip']:.2g} L, "
+            f"{b['wall_s']:.2f} s, {b['rhs_evals']} RHS) vs euler dt {e['dt']:.3g} "
+            f"(tip err {e['err_tip']:.2g} L, {e['wall_s']:.2f} s, {e['rhs_evals']} RHS): "
+            f"**{s['speedup_wall']:.1f}x** in wall time, "
+            f"{s['speedup_rhs']:.1f}x in RHS evaluations")
+    sims = meta["t_end"] * 1e3
+    lines += ["", "## Cost per simulated ms", ""]
+    for ds in sorted({r["ds"] for r in rows}):
+        for r in rows:
+            if r["ds"] == ds and r["status"] == "ok" and (
+                    r["integrator"] == "euler" and r["dt"] == scene.time.dt
+                    or (s_best_is(r, sp))):
+                how = (f"dt {r['dt']:.3g}" if r["integrator"] == "euler"
+                       else f"rtol {r['rtol']:g}")
+                lines.append(f"- ds = {ds:g}, {r['integrator']} {how}: "
+                             f"{r['rhs_evals'] / sims:.0f} RHS and "
+                             f"{r['wall_s'] / sims:.3f} s wall per ms")
+    lines += ["", "![work-precision](accuracy.png)", ""]
+    (out / "accuracy.md").write_text("\n".join(lines))
+    return sp
+
+
+def s_best_is(r, sp):
+    return any(s["best"] is r for s in sp)

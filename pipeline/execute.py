@@ -1,0 +1,416 @@
+"""Execution of a sweep on Dask: one task per run, stored at once, resumable.
+
+- Cluster: a ``distributed.LocalCluster`` with one worker process per core and one
+  thread each (the Numba kernels are single-threaded), or an existing cluster given
+  by ``--scheduler tcp://HOST:PORT`` or the ``DASK_SCHEDULER_ADDRESS`` variable.
+- Store: every finished run is written at once, atomically (temp file + rename),
+  to ``results/<sweep>/runs/<hash>.nc``; the hash covers the run's resolved
+  configuration, the classifier settings and the code version. A rerun of the sweep
+  reads what is there and submits only the rest, so a killed sweep resumes.
+  Failed runs (an exception in the solver, divergence) are stored with their label.
+- Worker deaths: a worker that dies mid-run is replaced (nanny) and its run is
+  rescheduled by Dask; a run that kills ``allowed_failures + 1`` workers ends with
+  ``KilledWorker`` and is stored as ``failed`` (not retried forever). Exceptions
+  escaping a task are retried once (``retries=1``).
+- Numba's on-disk cache: concurrent compilation by several worker processes can
+  corrupt the cache (index/data files written at once). The driver compiles the
+  kernels once in its own process before any worker starts work, then every worker
+  warms up under an exclusive file lock in the cache folder (a WorkerPlugin, so
+  workers that a nanny restarts later do the same); workers then only read the
+  cache. The warm-up statistics (cache hits/misses per process) go into the cube's
+  attributes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import math
+import os
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from .classify import FAILED, LABELS, Classifier, Thresholds
+
+# ---- Numba warm-up ----------------------------------------------------------------------
+
+
+def numba_cache_dir() -> Path:
+    import numba
+
+    import solver
+
+    d = numba.config.CACHE_DIR
+    path = Path(d) if d else Path(solver.__file__).resolve().parent / "__pycache__"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _dispatcher_stats() -> tuple[int, int]:
+    from numba.core.registry import CPUDispatcher
+
+    hits = misses = 0
+    for name, mod in list(sys.modules.items()):
+        if not (name == "solver" or name.startswith("solver.")) or mod is None:
+            continue
+        for v in list(vars(mod).values()):
+            if isinstance(v, CPUDispatcher):
+                st = v.stats
+                hits += sum(st.cache_hits.values())
+                misses += sum(st.cache_misses.values())
+    return hits, misses
+
+
+def warm_numba(lock: bool = True) -> dict:
+    """Compile (or load from the cache) every kernel of a run, under a file lock.
+
+    Returns where and how: pid, host, cache hits and misses (misses = compilations
+    in this process), seconds.
+    """
+    import socket
+
+    t0 = time.perf_counter()
+    cache = numba_cache_dir()
+    lockf = open(cache / ".whirl-warm.lock", "w") if lock else None
+    try:
+        if lockf:
+            fcntl.flock(lockf, fcntl.LOCK_EX)
+        from solver.config import scene_from_dict
+        from solver.run import simulate
+
+        scene = scene_from_dict({
+            "rod": {"ds": 0.5, "filament_length": 2.0},
+            "initial": {"tilt_curvature": 0.05},
+            "time": {"t_end": 2e-6, "dt": 1e-6, "output_interval": 1e-6},
+        }, name="warmup")
+        simulate(scene)
+        hits, misses = _dispatcher_stats()
+    finally:
+        if lockf:
+            fcntl.flock(lockf, fcntl.LOCK_UN)
+            lockf.close()
+    return {"pid": os.getpid(), "host": socket.gethostname(), "cache_dir": str(cache),
+            "hits": hits, "misses": misses, "seconds": round(time.perf_counter() - t0, 3)}
+
+
+try:
+    from distributed.diagnostics.plugin import WorkerPlugin
+except ImportError:  # pragma: no cover
+    WorkerPlugin = object
+
+
+class NumbaWarmup(WorkerPlugin):
+    """Warm the Numba cache on every worker (also ones started later), one at a time."""
+
+    name = "whirl-numba-warmup"
+
+    def setup(self, worker):
+        info = warm_numba(lock=True)
+        worker.whirl_warmup = info  # read back by the driver for the record
+
+    def teardown(self, worker):
+        pass
+
+
+def _worker_warmup_info(dask_worker=None):
+    return getattr(dask_worker, "whirl_warmup", None)
+
+
+# ---- one run (a Dask task) ----------------------------------------------------------------
+
+
+def _clean_attrs(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, bool):
+            v = int(v)
+        elif v is None:
+            v = ""
+        elif isinstance(v, (np.floating, np.integer)):
+            v = v.item()
+        out[k] = v
+    return out
+
+
+def failed_dataset(config_toml: str, why: str, extra: dict):
+    import xarray as xr
+
+    from solver.version import code_version
+
+    summary = {
+        "label": LABELS[FAILED], "label_code": FAILED, "label_reason": why, "t_decided_s": math.nan,
+        "leaning": 0, "leaning_confidence": 0.0, "growth_rate": math.nan,
+        "growth_rate_lo": math.nan, "growth_rate_hi": math.nan, "trend_confidence": math.nan,
+        "tilt_asymptote": math.nan, "max_axis_angle": math.nan, "crank_frequency": math.nan,
+        "status": "failed", "reason": why, "stop_reason": "", "t_stop_s": math.nan,
+        "steps": 0, "rhs_evals": 0, "error_estimate": math.nan, "wall_time_s": 0.0,
+        "final_axis_angle": math.nan, "final_axis_curvature": math.nan, "final_tip_radius": math.nan,
+        "config_toml": config_toml, "code_version": code_version(),
+    }
+    summary.update(extra)
+    ds = xr.Dataset(attrs=_clean_attrs(summary))
+    return ds, summary
+
+
+def execute_run(config_toml: str, name: str, thresholds: dict, path: str, extra: dict) -> dict:
+    """Run one scene with the classifier, store it at `path` atomically, return its summary.
+
+    A Python exception in the solver is stored as a ``failed`` run (not raised), so
+    deterministic failures are not retried.
+    """
+    from solver.config import scene_from_toml
+    from solver.run import simulate
+
+    from .store import result_to_dataset, write_atomic
+
+    try:
+        scene = scene_from_toml(config_toml, name=name)
+        clf = Classifier(Thresholds(**thresholds), t_max=scene.time.t_end)
+        result = simulate(scene, callback=clf.callback)
+        summary = clf.summary(result.status, result.reason)
+        ds = result_to_dataset(result)
+        tip = result.obs["tip"][-1]
+        summary.update({
+            "final_axis_angle": float(result.obs["axis_angle"][-1]),
+            "final_axis_curvature": float(result.obs["axis_curvature"][-1]),
+            "final_tip_radius": float(np.hypot(tip[0], tip[1])),
+        })
+        summary.update(extra)
+        ds.attrs.update(_clean_attrs(summary))
+        ds.attrs["classify_json"] = json.dumps(thresholds)
+        write_atomic(ds, path)
+        summary.update({k: ds.attrs[k] for k in (
+            "status", "reason", "stop_reason", "t_stop_s", "steps", "rhs_evals", "error_estimate",
+            "wall_time_s", "config_toml", "code_version")})
+    except Exception as exc:  # stored, labelled, not retried
+        why = f"exception {type(exc).__name__}: {exc}".replace("\n", " ")
+        ds, summary = failed_dataset(config_toml, why, extra)
+        ds.attrs["traceback"] = traceback.format_exc()
+        from .store import write_atomic
+
+        write_atomic(ds, path)
+    return summary
+
+
+SUMMARY_KEYS = (
+    "label", "label_code", "label_reason", "t_decided_s", "leaning", "leaning_confidence",
+    "growth_rate", "growth_rate_lo", "growth_rate_hi", "trend_confidence", "tilt_asymptote",
+    "max_axis_angle", "crank_frequency", "final_axis_angle", "final_axis_curvature",
+    "final_tip_radius", "status", "reason", "stop_reason", "t_stop_s", "steps", "rhs_evals",
+    "error_estimate", "wall_time_s", "config_toml", "code_version", "run_hash", "horizon_s",
+)
+
+
+def read_summary(path: str | Path) -> dict | None:
+    """The summary stored in a run file's attributes (None when unreadable)."""
+    import netCDF4
+
+    try:
+        with netCDF4.Dataset(path) as nc:
+            attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
+    except (OSError, RuntimeError):
+        return None
+    out = {}
+    for k in SUMMARY_KEYS:
+        v = attrs.get(k)
+        if isinstance(v, np.generic):
+            v = v.item()
+        out[k] = v
+    if out.get("label_code") is None:
+        return None
+    return out
+
+
+# ---- the cluster ---------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def open_client(scheduler: str | None = None, workers: int | None = None, progress=None):
+    """A distributed.Client: to `scheduler` (or $DASK_SCHEDULER_ADDRESS), else a LocalCluster."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    if address:
+        from solver.config import ConfigError
+
+        try:
+            client = Client(address, timeout="15s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"--scheduler {address}: cannot connect ({exc})") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or os.cpu_count() or 1
+    with dask.config.set({"distributed.scheduler.allowed-failures": 2,
+                          "distributed.worker.daemon": False}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=40)
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+            cluster.close()
+
+
+# ---- progress ------------------------------------------------------------------------------
+
+
+class SweepProgress:
+    """One line per finished run on stderr: done / total, elapsed, estimated time left."""
+
+    def __init__(self, name: str, stream=None):
+        self.name = name
+        self.stream = stream if stream is not None else sys.stderr
+        self.t0 = time.perf_counter()
+        self.computed = 0
+        self.cached = 0
+        self.compute_time = 0.0
+
+    def update(self, done: int, total: int, cached: int, last: str = ""):
+        el = time.perf_counter() - self.t0
+        fresh = max(done - cached, 0)
+        left = total - done
+        eta = el / fresh * left if fresh else math.nan
+        eta_s = f"{eta:.0f} s" if math.isfinite(eta) else "?"
+        self.stream.write(f"sweep {self.name}: {done}/{total} runs ({cached} stored before), "
+                          f"elapsed {el:.0f} s, left ~{eta_s}{'  ' + last if last else ''}\n")
+        self.stream.flush()
+
+
+# ---- the driver ------------------------------------------------------------------------------
+
+
+def run_sweep(sweep, scheduler: str | None = None, workers: int | None = None, client=None,
+              results: str | Path = "results", stream=None) -> dict:
+    """Run every run of the sweep (skipping stored ones); returns the records for the cube."""
+    from distributed import as_completed
+
+    from solver.version import code_version
+
+    from .sweep import BisectState, alias, outcome, run_hash
+
+    results = Path(results)
+    runs_dir = results / sweep.name / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    version = code_version()
+    th = sweep.thresholds.to_dict()
+    prog = SweepProgress(sweep.name, stream)
+    warm_local = warm_numba(lock=True)  # compile once, here, before any worker starts work
+
+    records: list[dict] = []  # one per run: point (dict key->value) + summary
+    states: list[BisectState] = []
+    t_start = time.perf_counter()
+
+    def prepare(point):
+        scene = sweep.scene_for(point)
+        h = run_hash(scene, sweep.thresholds, version)
+        return scene, h, runs_dir / f"{h}.nc"
+
+    ctx = contextlib.nullcontext(client) if client is not None else open_client(scheduler, workers)
+    with ctx as cl:
+        cl.register_plugin(NumbaWarmup())
+        warm_workers = [v for v in cl.run(_worker_warmup_info).values() if v]
+        ac = as_completed()
+        futures = {}
+        counts = {"done": 0, "cached": 0}
+
+        def submit(point, tag):
+            scene, h, path = prepare(point)
+            if path.exists():
+                s = read_summary(path)
+                if s is not None:
+                    counts["cached"] += 1
+                    return s
+            extra = {"run_hash": h, "horizon_s": scene.time.t_end, "sweep_name": sweep.name}
+            fut = cl.submit(execute_run, scene.to_toml(), sweep.name, th, str(path.resolve()),
+                            extra, key=f"whirl-run-{h}", pure=False, retries=1)
+            futures[fut] = (point, tag, scene, h, path)
+            ac.add(fut)
+            return None
+
+        def total():
+            if sweep.mode == "grid":
+                return len(sweep.points())
+            return sum(st.expected_runs() for st in states)
+
+        def finished(point, tag, summary):
+            rec = dict(summary)
+            rec["point"] = point
+            records.append(rec)
+            counts["done"] += 1
+            if tag is not None:
+                st = states[tag]
+                val = point[sweep.bisect.key]
+                out = outcome(summary, sweep.bisect.undecided)
+                st.feed(val, out, summary.get("run_hash", ""), undecided=summary["label"] == "undecided")
+                advance(tag)
+
+        def advance(tag):
+            st = states[tag]
+            vals = st.next_values()
+            cached = []
+            for v in vals:
+                point = dict(st.point)
+                point[sweep.bisect.key] = v
+                s = submit(point, tag)
+                if s is not None:
+                    cached.append((point, s))
+            for point, s in cached:
+                finished(point, tag, s)  # feeds the state; the last one advances it again
+
+        if sweep.mode == "grid":
+            for p in sweep.points():
+                s = submit(p, None)
+                if s is not None:
+                    finished(p, None, s)
+        else:
+            b = sweep.bisect
+            for i, p in enumerate(sweep.points()):
+                states.append(BisectState(point=p, guess=sweep.guess_for(p), rtol=b.rtol,
+                                          factor=b.factor, max_runs=b.max_runs,
+                                          seeds=list(b.grid)))
+            for i in range(len(states)):
+                advance(i)
+        if counts["done"]:
+            prog.update(counts["done"], total(), counts["cached"], "(stored runs read)")
+        for fut in ac:
+            point, tag, scene, h, path = futures.pop(fut)
+            try:
+                summary = fut.result()
+            except Exception as exc:  # KilledWorker, or an exception that escaped twice
+                why = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+                from .store import write_atomic
+
+                ds, summary = failed_dataset(scene.to_toml(), why, {
+                    "run_hash": h, "horizon_s": scene.time.t_end, "sweep_name": sweep.name})
+                write_atomic(ds, path)
+                summary.update({"run_hash": h, "horizon_s": scene.time.t_end})
+            desc = ", ".join(f"{alias(k)}={v:.4g}" if isinstance(v, float) else f"{alias(k)}={v}"
+                             for k, v in point.items())
+            finished(point, tag, summary)
+            prog.update(counts["done"], total(), counts["cached"],
+                        f"[{desc}: {summary['label']}]")
+        warm_workers = [v for v in cl.run(_worker_warmup_info).values() if v] or warm_workers
+        try:
+            n_workers = len(cl.scheduler_info()["workers"])
+        except Exception:  # pragma: no cover
+            n_workers = 0
+    return {
+        "records": records,
+        "states": states,
+        "code_version": version,
+        "wall_time_s": time.perf_counter() - t_start,
+        "n_cached": counts["cached"],
+        "n_computed": counts["done"] - counts["cached"],
+        "numba_warmup": {"driver": warm_local, "workers": warm_workers},
+        "n_workers": n_workers,
+    }

@@ -1,0 +1,175 @@
+"""Selections from a result cube (``whirl query``) and single-point reruns (``whirl rerun``)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from solver.config import ConfigError
+
+DEFAULT_VARS = ("label", "omega_c", "final_axis_angle", "crank_frequency", "growth_rate",
+                "t_stop", "wall_time", "status")
+
+
+def open_cube(path):
+    import xarray as xr
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such file")
+    try:
+        ds = xr.open_dataset(path)
+    except Exception as exc:
+        raise ConfigError(f"{path}: not a readable netCDF file ({type(exc).__name__})") from None
+    if "sweep_name" not in ds.attrs:
+        raise ConfigError(f"{path}: not a whirl result cube (no sweep_name attribute)")
+    return ds
+
+
+def parse_where(items: list[str] | None) -> dict:
+    """'a=0.01,omega=1500' (repeatable) -> {'a': 0.01, 'omega': 1500.0}."""
+    out = {}
+    for item in items or []:
+        for part in item.split(","):
+            part = part.strip()
+            if not part:
+                continue
+            if "=" not in part:
+                raise ConfigError(f"--where {part}: must be name=value")
+            k, v = part.split("=", 1)
+            try:
+                out[k.strip()] = float(v)
+            except ValueError:
+                out[k.strip()] = v.strip()
+    return out
+
+
+def select(ds, where: dict):
+    """Select by coordinate values (relative tolerance 1e-6); bisected values match a trial."""
+    sel = {}
+    rest = {}
+    for k, v in where.items():
+        if k in ds.dims and k in ds.coords:
+            vals = ds[k].values
+            if isinstance(v, float):
+                d = np.abs(vals.astype(float) - v)
+                i = int(np.argmin(d))
+                if d[i] > 1e-6 * max(abs(v), 1e-300):
+                    raise ConfigError(f"--where {k}={v:g}: not on the axis (values: "
+                                      f"{', '.join(f'{x:g}' for x in vals)})")
+                sel[k] = i
+            else:
+                raise ConfigError(f"--where {k}={v}: must be a number")
+        elif k in ds.data_vars and "trial" in ds[k].dims:
+            rest[k] = v
+        else:
+            raise ConfigError(f"--where {k}: unknown (known: {', '.join(map(str, ds.dims))})")
+    out = ds.isel(sel)
+    for k, v in rest.items():
+        vals = out[k]
+        if set(vals.dims) != {"trial"}:
+            raise ConfigError(f"--where {k}: select the other axes first ({', '.join(d for d in vals.dims if d != 'trial')})")
+        d = np.abs(vals.values.astype(float) - float(v))
+        if not np.any(d <= 1e-6 * abs(float(v))):
+            raise ConfigError(f"--where {k}={v:g}: no run at this value (tried: "
+                              f"{', '.join(f'{x:g}' for x in vals.values if np.isfinite(x))})")
+        out = out.isel(trial=int(np.nanargmin(d)))
+    return out
+
+
+def query(path, where=None, variables=None, fmt="table") -> str:
+    import pandas as pd
+
+    ds = open_cube(path)
+    sub = select(ds, parse_where(where))
+    names = list(variables) if variables else [v for v in DEFAULT_VARS if v in sub.data_vars]
+    if ds.attrs.get("critical_key") and not variables:
+        crit = [v for v in sub.data_vars if v.endswith("_c") and v not in names]
+        names += crit
+        if ds.attrs.get("sweep_mode") == "bisect":
+            from .sweep import alias
+
+            names.insert(0, alias(ds.attrs["critical_key"]))
+    for n in names:
+        if n not in sub.data_vars:
+            raise ConfigError(f"--var {n}: unknown variable (known: {', '.join(map(str, ds.data_vars))})")
+    # variables of different dimensions: one frame each, joined on the common index
+    frames = []
+    groups: dict[tuple, list] = {}
+    for n in names:
+        groups.setdefault(tuple(sub[n].dims), []).append(n)
+    for dims, ns in groups.items():
+        part = sub[ns]
+        if "label" in ns:
+            codes = dict(zip(sub["label"].attrs["flag_values"].tolist(),
+                             sub["label"].attrs["flag_meanings"].split()))
+        if dims:
+            df = part.to_dataframe()[ns].reset_index()
+        else:
+            df = pd.DataFrame({n: [part[n].values.item()] for n in ns})
+        if "label" in ns:
+            df["label"] = [codes.get(int(c), str(c)) for c in df["label"]]
+        frames.append(df)
+    df = frames[0]
+    for other in frames[1:]:
+        common = [c for c in df.columns if c in other.columns]
+        df = df.merge(other, on=common, how="left") if common else df.merge(other, how="cross")
+    if fmt == "csv":
+        return df.to_csv(index=False)
+    if fmt == "json":
+        return df.to_json(orient="records", indent=1, double_precision=10)
+    with pd.option_context("display.max_rows", 500, "display.max_columns", 50, "display.width", 200):
+        return df.to_string(index=False)
+
+
+def rerun(path, where=None, out=None) -> tuple[dict, dict]:
+    """Rerun the single run at the selected point from its stored configuration.
+
+    Returns (stored summary, new summary); the new run is written to `out` (default
+    results/scratch/rerun-<hash>.nc).
+    """
+    from solver.version import code_version
+
+    from .execute import execute_run
+
+    ds = open_cube(path)
+    sub = select(ds, parse_where(where))
+    if sub["label"].ndim != 0:
+        free = [f"{d} ({sub.sizes[d]} values)" for d in sub["label"].dims]
+        raise ConfigError(f"--where: selects {sub['label'].size} runs; fix {', '.join(free)}")
+    cfg = str(sub["config_toml"].values.item())
+    if not cfg:
+        raise ConfigError("--where: no run stored at this point (label missing)")
+    th = json.loads(ds.attrs["classify_json"])
+    h = str(sub["run_hash"].values.item())
+    out = Path(out) if out else Path("results") / "scratch" / f"rerun-{h}.nc"
+    codes = dict(zip(ds["label"].attrs["flag_values"].tolist(), ds["label"].attrs["flag_meanings"].split()))
+    stored = {
+        "label": codes[int(sub["label"].values)],
+        "final_axis_angle": float(sub["final_axis_angle"].values),
+        "crank_frequency": float(sub["crank_frequency"].values),
+        "t_stop_s": float(sub["t_stop"].values),
+        "growth_rate": float(sub["growth_rate"].values),
+        "code_version": ds.attrs.get("code_version", ""),
+    }
+    new = execute_run(cfg, ds.attrs["sweep_name"], th, str(out), {"run_hash": h, "rerun_of": str(path)})
+    new["code_version"] = code_version()
+    new["out"] = str(out)
+    return stored, new
+
+
+def compare_text(stored: dict, new: dict) -> str:
+    rows = [f"{'':18s} {'stored':>16s} {'rerun':>16s}"]
+    for k in ("label", "final_axis_angle", "crank_frequency", "growth_rate", "t_stop_s", "code_version"):
+        a, b = stored.get(k), new.get(k)
+        fa = f"{a:.6g}" if isinstance(a, float) else str(a)
+        fb = f"{b:.6g}" if isinstance(b, float) else str(b)
+        rows.append(f"{k:18s} {fa:>16s} {fb:>16s}")
+    same = stored["label"] == new["label"]
+    da = abs(stored["final_axis_angle"] - new["final_axis_angle"])
+    rows.append(f"label {'agrees' if same else 'DIFFERS'}; final axis angle differs by "
+                f"{da:.3g} deg{'' if math.isfinite(da) else ''}; rerun written to {new['out']}")
+    return "\n".join(rows)

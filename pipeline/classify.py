@@ -188,9 +188,21 @@ class Trend:
         return self.c - self.B / self.sigma if self.sigma < 0 else math.inf
 
 
-def _design(s: np.ndarray, k: float) -> np.ndarray:
-    g = s if k == 0.0 else np.expm1(k * s) / k
-    return np.column_stack([np.ones_like(s), g])
+def _profile(s: np.ndarray, y: np.ndarray, ks: np.ndarray):
+    """RSS, level and slope coefficient of y ~ c + b expm1(k s)/k for every k (closed form)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        kk = np.where(ks == 0.0, 1.0, ks)[:, None]
+        G = np.where(ks[:, None] == 0.0, s[None, :], np.expm1(kk * s[None, :]) / kk)
+    gm = G.mean(axis=1, keepdims=True)
+    ym = y.mean()
+    Gc = G - gm
+    yc = y - ym
+    var = np.einsum("ij,ij->i", Gc, Gc)
+    cov = Gc @ yc
+    b = cov / var
+    rss = float(yc @ yc) - cov * b
+    c = ym - b * gm[:, 0]
+    return np.maximum(rss, 0.0), c, b
 
 
 def fit_trend(t: np.ndarray, y: np.ndarray, confidence: float = 0.99,
@@ -205,30 +217,37 @@ def fit_trend(t: np.ndarray, y: np.ndarray, confidence: float = 0.99,
         raise ValueError("fit_trend needs at least 4 samples")
     T = t[-1] - t[0]
     s = (t - t[0]) / T
-    rss = np.empty(_K_GRID.size)
-    coefs = np.empty((_K_GRID.size, 2))
-    for i, k in enumerate(_K_GRID):
-        A = _design(s, k)
-        # guard overflow of expm1 for large positive k: scale columns
-        coef, res, *_ = np.linalg.lstsq(A, y, rcond=None)
-        r = y - A @ coef
-        rss[i] = float(r @ r)
-        coefs[i] = coef
-    floor = n * noise_floor**2
+    rss, cs, bs = _profile(s, y, _K_GRID)
     i0 = int(np.argmin(rss))
-    rmin = max(rss[i0], floor)
+    # refine the minimum between the neighbouring grid points
+    lo_k, hi_k = _K_GRID[max(i0 - 1, 0)], _K_GRID[min(i0 + 1, _K_GRID.size - 1)]
+    fine = np.linspace(lo_k, hi_k, 41)
+    frss, fc, fb = _profile(s, y, fine)
+    j = int(np.argmin(frss))
+    k_best, c_best, b_best, rss_best = float(fine[j]), float(fc[j]), float(fb[j]), float(frss[j])
+    floor = n * noise_floor**2
+    rmin = max(rss_best, floor)
     dof = n - 3
     fcrit = stats.f.ppf(confidence, 1, dof)
-    inside = np.nonzero(rss <= rmin * (1 + fcrit / dof))[0]
-    klo, khi = _K_GRID[inside.min()], _K_GRID[inside.max()]
-    if inside.min() == 0:
-        klo = -math.inf
-    if inside.max() == _K_GRID.size - 1:
-        khi = math.inf
+    thr = rmin * (1 + fcrit / dof)
+    inside = np.nonzero(rss <= thr)[0]
+    if inside.size == 0:  # only the refined minimum is inside
+        inside = np.array([i0])
+
+    def cross(i_out, i_in):  # linear interpolation of the threshold crossing in k
+        k1, k2, r1, r2 = _K_GRID[i_out], _K_GRID[i_in], rss[i_out], rss[i_in]
+        if r1 == r2:
+            return float(k2)
+        return float(k2 + (k1 - k2) * (thr - r2) / (r1 - r2))
+
+    ilo, ihi = int(inside.min()), int(inside.max())
+    klo = -math.inf if ilo == 0 else min(cross(ilo - 1, ilo), k_best)
+    khi = math.inf if ihi == _K_GRID.size - 1 else max(cross(ihi + 1, ihi), k_best)
     izero = int(np.nonzero(_K_GRID == 0.0)[0][0])
     F0 = max(rss[izero] - rmin, 0.0) / (rmin / dof)
     conf = float(stats.f.cdf(F0, 1, dof))
-    k = float(_K_GRID[i0])
+    k = k_best
+    coefs = np.column_stack([cs, bs])
     # straight line with its t-interval (the sigma = 0 member of the family)
     b1, b0 = coefs[izero, 1], coefs[izero, 0]
     se2 = max(rss[izero], floor) / (n - 2) / float(np.sum((s - s.mean()) ** 2))
@@ -237,7 +256,7 @@ def fit_trend(t: np.ndarray, y: np.ndarray, confidence: float = 0.99,
     start = b0 if abs(b0) > 0 else 1.0
     return Trend(
         sigma=k / T, sigma_lo=klo / T, sigma_hi=khi / T,
-        B=float(coefs[i0, 1]) / T, c=float(coefs[i0, 0]), confidence=conf, n=n, rss=float(rss[i0]),
+        B=b_best / T, c=c_best, confidence=conf, n=n, rss=rss_best,
         slope=float(b1) / T, slope_lo=float(b1 - half) / T, slope_hi=float(b1 + half) / T,
         change=float(b1 / abs(start)),
     )

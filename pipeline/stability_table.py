@@ -41,6 +41,9 @@ def stability_table(scene, t_end=2e-3, rtol=0.03, log=print):
     from solver.run import simulate
     from solver.stability import estimate
 
+    from .accuracy import _warm_up
+
+    _warm_up(scene)  # no run's wall time includes compiling the kernels
     rows = []
     for label, changes in CASES:
         sc = case_scene(scene, changes)

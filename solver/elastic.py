@@ -27,7 +27,7 @@ from numba import njit
 from .rotations import half_quaternion, quaternion_matrix, relative_quaternion, rotate_triad
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def strains(X, D, ds, Dh, kap, gam):
     """Fill the half-point triads Dh (M-1,3,3), curvatures kap and shears gam (M-1, 3)."""
     M = X.shape[0]
@@ -40,20 +40,24 @@ def strains(X, D, ds, Dh, kap, gam):
         half_quaternion(q, qh)
         quaternion_matrix(qh, R)
         rotate_triad(D[k], R, Dh[k])
+        e0 = X[k + 1, 0] - X[k, 0]
+        e1 = X[k + 1, 1] - X[k, 1]
+        e2 = X[k + 1, 2] - X[k, 2]
+        k1 = 0.0  # (D2' . D3), (D3' . D1), (D1' . D2) with (i, j, k) cyclic
+        k2 = 0.0
+        k3 = 0.0
+        for d in range(3):
+            k1 += (D[k + 1, 1, d] - D[k, 1, d]) * Dh[k, 2, d]
+            k2 += (D[k + 1, 2, d] - D[k, 2, d]) * Dh[k, 0, d]
+            k3 += (D[k + 1, 0, d] - D[k, 0, d]) * Dh[k, 1, d]
+        kap[k, 0] = k1 * inv
+        kap[k, 1] = k2 * inv
+        kap[k, 2] = k3 * inv
         for i in range(3):
-            j = (i + 1) % 3
-            l = (i + 2) % 3
-            s = 0.0
-            for d in range(3):
-                s += (D[k + 1, j, d] - D[k, j, d]) * Dh[k, l, d]
-            kap[k, i] = s * inv
-            g = 0.0
-            for d in range(3):
-                g += Dh[k, i, d] * (X[k + 1, d] - X[k, d])
-            gam[k, i] = g * inv
+            gam[k, i] = (Dh[k, i, 0] * e0 + Dh[k, i, 1] * e1 + Dh[k, i, 2] * e2) * inv
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def point_loads(X, Dh, kap, gam, a, b, Omega, gam0, Fh, Nh, fpt, npt):
     """Section forces Fh, moments Nh (M-1, 3) and the point force/torque (M, 3) on the fluid.
 
@@ -107,7 +111,7 @@ def point_loads(X, Dh, kap, gam, a, b, Omega, gam0, Fh, Nh, fpt, npt):
     return worst
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def bend_deviation(kap, Omega, ds):
     """Largest |kappa - Omega| ds over half points and components (rad per segment)."""
     worst = 0.0
@@ -119,7 +123,7 @@ def bend_deviation(kap, Omega, ds):
     return worst
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def energy(kap, gam, a, b, Omega, gam0, ds):
     """Elastic energy (paper eq 11), g um^2/s^2."""
     E = 0.0

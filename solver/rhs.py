@@ -14,7 +14,7 @@ from .elastic import bend_deviation, point_loads, strains
 from .hydro import pair_sum, soa_buffer
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def motor_triad(Dm0, theta, out):
     """out = rows of Dm0 rotated about +z by theta (rad)."""
     c = np.cos(theta)
@@ -27,7 +27,7 @@ def motor_triad(Dm0, theta, out):
         out[i, 2] = Dm0[i, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rhs(X, D, t, motor, mat, ws, u, w):
     """Fill u, w (M, 3) for the state (X, D) at time t; returns (strain, bend) deviations.
 
@@ -58,7 +58,7 @@ def rhs(X, D, t, motor, mat, ws, u, w):
     return worst, bend
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def all_finite(u, w):
     s = 0.0
     for k in range(u.shape[0]):

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rodrigues(wx, wy, wz, R):
     """Fill ``R`` with the rotation by angle |w| about w (Rodrigues' formula).
 
@@ -39,7 +39,7 @@ def rodrigues(wx, wy, wz, R):
     R[2, 2] = 1.0 - c * (wx * wx + wy * wy)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotate_triad(D, R, out):
     """out[i] = R @ D[i] for the three rows of the triad D (out may alias D)."""
     for i in range(3):
@@ -51,7 +51,7 @@ def rotate_triad(D, R, out):
         out[i, 2] = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def relative_quaternion(Da, Db, q):
     """Unit quaternion q = (w, x, y, z), w >= 0, of the rotation A with Db[i] = A Da[i].
 
@@ -114,7 +114,7 @@ def relative_quaternion(Da, Db, q):
     q[3] = z / nrm
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quaternion_matrix(q, R):
     """Rotation matrix of the unit quaternion q = (w, x, y, z)."""
     w = q[0]
@@ -132,7 +132,7 @@ def quaternion_matrix(q, R):
     R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def half_quaternion(q, qh):
     """Square root of a unit quaternion with w >= 0: the same axis, half the angle."""
     w = 1.0 + q[0]

@@ -1,0 +1,38 @@
+"""Power-law fits: a known exponent is recovered from noisy data and covered by its interval."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.fit import fit_power_law
+
+
+def test_recovers_known_exponent_with_noise():
+    rng = np.random.default_rng(1)
+    x = np.geomspace(0.002, 0.02, 8)
+    y = 3.0e5 * x**0.95 * np.exp(rng.normal(0, 0.03, x.size))
+    f = fit_power_law(x, y)
+    assert f.m == pytest.approx(0.95, abs=0.06)
+    assert f.m_lo < 0.95 < f.m_hi
+    assert f.c == pytest.approx(3.0e5, rel=0.5)
+    assert "m = " in f.label()
+
+
+def test_interval_coverage_is_about_95_percent():
+    rng = np.random.default_rng(7)
+    x = np.geomspace(1.0, 10.0, 6)
+    hits = 0
+    n = 400
+    for _ in range(n):
+        y = 2.0 * x**-2.05 * np.exp(rng.normal(0, 0.05, x.size))
+        f = fit_power_law(x, y)
+        hits += f.m_lo <= -2.05 <= f.m_hi
+    assert 0.91 <= hits / n <= 0.99
+
+
+def test_exact_two_points_and_bad_input():
+    f = fit_power_law([1.0, 2.0], [3.0, 12.0])
+    assert f.m == pytest.approx(2.0) and math.isnan(f.m_lo)
+    g = fit_power_law([1.0, np.nan, -1.0], [1.0, 2.0, 3.0])
+    assert math.isnan(g.m) and g.n == 1

@@ -41,6 +41,8 @@ class Problem:
         self.uy = np.zeros_like(self.Y)
         self.bounds = (scene.limits.strain_bound, scene.limits.bend_bound)
         self.last_strain = (0.0, 0.0)
+        # Per-run scratch of the integrator (arrays allocated once, reused by every advance).
+        self.integrator_state = None
         self.set_hook_state("loaded")
 
     # ---- material and motor arguments --------------------------------------------

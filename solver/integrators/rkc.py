@@ -372,10 +372,10 @@ class RKC2(Integrator):
                "time.rtol/atol")
 
     def state(self, prob) -> _State:
-        stt = getattr(prob, "_rkc_state", None)
-        if stt is None:
+        stt = prob.integrator_state
+        if not isinstance(stt, _State):
             stt = _State(prob, prob.scene.time)
-            prob._rkc_state = stt
+            prob.integrator_state = stt
         return stt
 
     def advance(self, prob, t0, t1, stats):

@@ -76,6 +76,21 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         REGISTRY["euler"].advance(q, 0.0, n_steps * 3e-8, Stats())
         rates.append(n_steps / (time.perf_counter() - t0))
+    # rkc2: RHS evaluations per second over two run lengths (no per-step allocation
+    # shows as a rate that does not fall with run length)
+    from solver.run import simulate
+
+    rk = []
+    for t_end in (2e-3, 1e-2):
+        sc = scene_from_dict({
+            "rod": {"ds": ds, "filament_length": (args.points - 1) * ds},
+            "initial": {"tilt_curvature": 0.1}, "motor": {"frequency": 1500.0},
+            "time": {"integrator": "rkc2", "rtol": 0.3, "t_end": t_end, "output_interval": 1e-3},
+        })
+        simulate(sc, stop_time=1e-3)  # warm
+        r = simulate(sc)
+        rk.append((r.stats.rhs_evals / r.wall_time_s, r.stats.steps / r.wall_time_s,
+                   r.wall_time_s / (t_end * 1e3)))
     rows = [
         ("points M", f"{M}"),
         ("pair sum (u, w at all points)", f"{t_pair * 1e3:.4f} ms (min {t_pair_min * 1e3:.4f})"),
@@ -87,6 +102,9 @@ def main(argv=None) -> int:
         ("euler steps/s, 1000-step run", f"{rates[0]:.0f}"),
         ("euler steps/s, 10000-step run", f"{rates[1]:.0f}"),
         ("wall time per simulated ms at dt = 3e-8 s", f"{1e-3 / 3e-8 / rates[1]:.2f} s"),
+        ("rkc2 (rtol 0.3, 1500 Hz) RHS/s, 2 ms run", f"{rk[0][0]:.0f} ({rk[0][1]:.0f} steps/s)"),
+        ("rkc2 (rtol 0.3, 1500 Hz) RHS/s, 10 ms run", f"{rk[1][0]:.0f} ({rk[1][1]:.0f} steps/s)"),
+        ("rkc2 wall time per simulated ms", f"{rk[1][2]:.3f} s"),
     ]
     width = max(len(r[0]) for r in rows)
     print(f"| {'quantity':<{width}} | value |")

@@ -24,8 +24,16 @@ confidence interval from the profile F-test (Venzon-Moolgavkar style)::
 
     RSS(sigma) <= RSS_min * (1 + F_{1, n-3}(confidence) / (n - 3))
 
-The confidence recorded is 1 - p of the F-test of sigma = 0 (no exponential
-trend) against the best fit.
+The residuals are serially correlated (the tilt wobbles with nutation and beats, and
+the output interval is short): every interval and test uses the AR(1) effective sample
+size n (1 - rho) / (1 + rho), rho the lag-1 autocorrelation of the residuals, so that a
+wobble is not mistaken for a significant trend. The confidence recorded is 1 - p of the
+F-test of sigma = 0 (no exponential trend) against the best fit.
+
+The twirling *floor* of a run is the axis angle of its untilted helix
+(``static_floor``, measured with the solver's own observables; 0.03 degrees at Table I
+resolution, ~1.8 degrees on the coarse test rod); "near the floor" below means within
+``twirl_band`` (3 degrees) of it.
 
 Rules, checked at every output time (defaults in ``Thresholds``):
 
@@ -33,29 +41,30 @@ Rules, checked at every output time (defaults in ``Thresholds``):
 2. theta >= theta_over                               -> ``overwhirling`` at once
 3. after ``transient``: sigma's interval > 0, B > 0  -> overwhirling candidate
    (the tilt grows exponentially)
-4. after ``transient``: sigma's interval < 0 and the asymptote c - B/sigma < theta_twirl
-                                                     -> twirling candidate
-   (the tilt relaxes to a small floor)
+4. after ``transient``: sigma's interval < 0 and the asymptote c - B/sigma near the
+   floor                                             -> twirling candidate
+   (the tilt relaxes to the floor)
 3b/4b. the straight-line member of the family: a slope whose interval excludes 0,
    a relative change across the window beyond ``min_change``, and a sigma interval
-   that does not contradict it (sigma_hi > 0 for growth, sigma_lo < 0 and theta <
-   theta_twirl for decay) -> the same candidates (slow, near-critical trends); a
-   steady growth counts only once the tilt exceeds its first recorded value (a tilt
-   that dipped in the transient and climbs back to the twirling floor is not growth)
+   that does not contradict it (sigma_hi > 0 for growth; sigma_lo < 0 and theta below
+   floor + twirl_band or half its first recorded value, for decay) -> the same
+   candidates (slow, near-critical trends); a steady growth counts only once the
+   tilt exceeds its first recorded value (a tilt that dipped in the transient and
+   climbs back to the twirling floor is not growth)
 4c. envelope: the range (max - min) of the tilt in the last window against the
    window before it; a ratio below ``envelope_ratio`` with the tilt below
-   theta_twirl -> twirling candidate (decaying excursions: the tilt of a twirling
+   floor + twirl_band -> twirling candidate (decaying excursions: the tilt of a twirling
    rod beats around its floor, as the perturbation turns relative to the floor's
    offset), above its inverse with a rising maximum -> overwhirling candidate.
 4d. settled: the range over a full window below ``settle_band`` with the tilt below
-   theta_twirl and no significant rise -> twirling candidate.
+   floor + twirl_band and no significant rise -> twirling candidate.
    All trend rules need a full window past the transient.
 5. a candidate that holds for ``persist`` consecutive checks and ``hold_frac`` of a
-   window is certain: the run
-   is stopped and the reason (rule, sigma with its interval, confidence, time)
-   is recorded.
+   window is certain: the run is stopped and the reason (rule, sigma with its
+   interval, confidence, time) is recorded.
 6. no certainty by the horizon t_max (the scene's t_end) -> ``undecided``, with
-   the leaning (the sign of the last fitted trend) and its confidence recorded;
+   the leaning (relaxing to the floor or growing exponentially, else the sign of the
+   last window's slope) and its confidence recorded;
    bisection uses the leaning and flags the bracket as soft.
 
 Label codes (integer, CF flag_values/flag_meanings; -1 is the missing code of
@@ -94,35 +103,95 @@ class Thresholds:
     """Classifier settings ([classify] in a sweep file). Times are fractions of t_max
     when given as ``*_frac``, so that they scale with the run's horizon."""
 
-    theta_over: float = field(default=60.0, metadata={"unit": "degree", "doc":
-        "axis angle beyond which a run is overwhirling at once (the twirling floor is a few degrees)"})
-    theta_twirl: float = field(default=20.0, metadata={"unit": "degree", "doc":
-        "largest fitted asymptote of a relaxing tilt that still counts as twirling"})
-    transient_frac: float = field(default=0.05, metadata={"unit": "1", "doc":
-        "start-up transient, as a fraction of t_max: no trend decision before it"})
-    transient_min: float = field(default=5e-4, metadata={"unit": "s", "doc":
-        "lower bound on the start-up transient"})
-    window_frac: float = field(default=0.2, metadata={"unit": "1", "doc":
-        "length of the trailing fit window, as a fraction of t_max"})
-    min_samples: int = field(default=10, metadata={"unit": "1", "doc":
-        "fewest samples in the fit window before a trend decision"})
-    confidence: float = field(default=0.99, metadata={"unit": "1", "doc":
-        "confidence level of the growth-rate interval used for decisions"})
-    min_change: float = field(default=0.05, metadata={"unit": "1", "doc":
-        "relative change of the tilt across the window needed for a decision on a linear trend"})
-    envelope_ratio: float = field(default=0.5, metadata={"unit": "1", "doc":
-        "range of the tilt in the last window over the range in the window before: below it the "
-        "tilt's excursions decay (twirling), above its inverse they grow (overwhirling)"})
-    settle_band: float = field(default=0.1, metadata={"unit": "degree", "doc":
-        "a tilt whose range over the last window is below this is settled (twirling)"})
-    persist: int = field(default=5, metadata={"unit": "1", "doc":
-        "consecutive checks a candidate label must hold to be certain"})
-    hold_frac: float = field(default=0.25, metadata={"unit": "1", "doc":
-        "... and for at least this fraction of the window (simulated time)"})
-    noise_floor: float = field(default=0.01, metadata={"unit": "degree", "doc":
-        "smallest residual scatter assumed in the fit (guards noise-free signals)"})
-    early_stop: bool = field(default=True, metadata={"unit": "1", "doc":
-        "stop a run as soon as its label is certain"})
+    theta_over: float = field(
+        default=60.0,
+        metadata={
+            "unit": "degree",
+            "doc": "axis angle beyond which a run is overwhirling at once "
+            "(the twirling floor is a few degrees at most)",
+        },
+    )
+    twirl_band: float = field(
+        default=3.0,
+        metadata={
+            "unit": "degree",
+            "doc": "largest excess of the tilt (or of its fitted asymptote) over the run's "
+            "twirling floor that still counts as twirling",
+        },
+    )
+    transient_frac: float = field(
+        default=0.05,
+        metadata={
+            "unit": "1",
+            "doc": "start-up transient, as a fraction of t_max: no trend decision before it",
+        },
+    )
+    transient_min: float = field(
+        default=5e-4, metadata={"unit": "s", "doc": "lower bound on the start-up transient"}
+    )
+    window_frac: float = field(
+        default=0.2,
+        metadata={"unit": "1", "doc": "length of the trailing fit window, as a fraction of t_max"},
+    )
+    min_samples: int = field(
+        default=10,
+        metadata={"unit": "1", "doc": "fewest samples in the fit window before a trend decision"},
+    )
+    confidence: float = field(
+        default=0.99,
+        metadata={
+            "unit": "1",
+            "doc": "confidence level of the growth-rate interval used for decisions",
+        },
+    )
+    min_change: float = field(
+        default=0.05,
+        metadata={
+            "unit": "1",
+            "doc": "relative change of the tilt across the window needed for a decision "
+            "on a linear trend",
+        },
+    )
+    envelope_ratio: float = field(
+        default=0.5,
+        metadata={
+            "unit": "1",
+            "doc": "range of the tilt in the last window over the range in the window before: "
+            "below it the "
+            "tilt's excursions decay (twirling), above its inverse they grow (overwhirling)",
+        },
+    )
+    settle_band: float = field(
+        default=0.1,
+        metadata={
+            "unit": "degree",
+            "doc": "a tilt whose range over the last window is below this is settled (twirling)",
+        },
+    )
+    persist: int = field(
+        default=5,
+        metadata={
+            "unit": "1",
+            "doc": "consecutive checks a candidate label must hold to be certain",
+        },
+    )
+    hold_frac: float = field(
+        default=0.25,
+        metadata={
+            "unit": "1",
+            "doc": "... and for at least this fraction of the window (simulated time)",
+        },
+    )
+    noise_floor: float = field(
+        default=0.01,
+        metadata={
+            "unit": "degree",
+            "doc": "smallest residual scatter assumed in the fit (guards noise-free signals)",
+        },
+    )
+    early_stop: bool = field(
+        default=True, metadata={"unit": "1", "doc": "stop a run as soon as its label is certain"}
+    )
 
     @classmethod
     def from_dict(cls, data: dict | None, where: str = "classify") -> Thresholds:
@@ -151,8 +220,8 @@ class Thresholds:
         th = cls(**kw)
         if not 0 < th.confidence < 1:
             raise ConfigError(f"{where}.confidence: must be between 0 and 1, got {th.confidence}")
-        if th.theta_twirl >= th.theta_over:
-            raise ConfigError(f"{where}.theta_twirl: must be below theta_over ({th.theta_over})")
+        if th.twirl_band >= th.theta_over:
+            raise ConfigError(f"{where}.twirl_band: must be below theta_over ({th.theta_over})")
         if th.transient_frac + th.window_frac >= 1:
             raise ConfigError(f"{where}.window_frac: transient_frac + window_frac must be below 1")
         return th
@@ -182,6 +251,7 @@ class Trend:
     slope_lo: float = math.nan
     slope_hi: float = math.nan
     change: float = math.nan  # relative change of the straight line across the window
+    slope_confidence: float = math.nan  # 1 - p of a non-zero slope (two-sided t-test)
 
     @property
     def asymptote(self) -> float:
@@ -205,8 +275,18 @@ def _profile(s: np.ndarray, y: np.ndarray, ks: np.ndarray):
     return np.maximum(rss, 0.0), c, b
 
 
-def fit_trend(t: np.ndarray, y: np.ndarray, confidence: float = 0.99,
-              noise_floor: float = 0.01) -> Trend:
+def _lag1(r: np.ndarray) -> float:
+    """Lag-1 autocorrelation of residuals, clipped to [0, 0.99]."""
+    r = r - r.mean()
+    d = float(r @ r)
+    if d <= 0 or r.size < 3:
+        return 0.0
+    return float(min(max(float(r[:-1] @ r[1:]) / d, 0.0), 0.99))
+
+
+def fit_trend(
+    t: np.ndarray, y: np.ndarray, confidence: float = 0.99, noise_floor: float = 0.01
+) -> Trend:
     """Profile least-squares fit of an exponential trend with a free level (see module doc)."""
     from scipy import stats
 
@@ -227,9 +307,16 @@ def fit_trend(t: np.ndarray, y: np.ndarray, confidence: float = 0.99,
     k_best, c_best, b_best, rss_best = float(fine[j]), float(fc[j]), float(fb[j]), float(frss[j])
     floor = n * noise_floor**2
     rmin = max(rss_best, floor)
-    dof = n - 3
+    # serially correlated residuals (the tilt wobbles: nutation, beats) carry less
+    # information than n independent samples: AR(1) effective sample size
+    G = _profile(s, y, np.array([k_best]))
+    resid = y - (G[1][0] + G[2][0] * (s if k_best == 0.0 else np.expm1(k_best * s) / k_best))
+    rho = _lag1(resid)
+    n_eff = max(5.0, n * (1 - rho) / (1 + rho))
+    infl = n / n_eff  # variance inflation of the estimates
+    dof = max(n_eff - 3, 2.0)
     fcrit = stats.f.ppf(confidence, 1, dof)
-    thr = rmin * (1 + fcrit / dof)
+    thr = rmin * (1 + fcrit * infl / (n - 3))
     inside = np.nonzero(rss <= thr)[0]
     if inside.size == 0:  # only the refined minimum is inside
         inside = np.array([i0])
@@ -244,21 +331,36 @@ def fit_trend(t: np.ndarray, y: np.ndarray, confidence: float = 0.99,
     klo = -math.inf if ilo == 0 else min(cross(ilo - 1, ilo), k_best)
     khi = math.inf if ihi == _K_GRID.size - 1 else max(cross(ihi + 1, ihi), k_best)
     izero = int(np.nonzero(_K_GRID == 0.0)[0][0])
-    F0 = max(rss[izero] - rmin, 0.0) / (rmin / dof)
+    F0 = max(rss[izero] - rmin, 0.0) / (rmin / (n - 3)) / infl
     conf = float(stats.f.cdf(F0, 1, dof))
     k = k_best
     coefs = np.column_stack([cs, bs])
     # straight line with its t-interval (the sigma = 0 member of the family)
     b1, b0 = coefs[izero, 1], coefs[izero, 0]
-    se2 = max(rss[izero], floor) / (n - 2) / float(np.sum((s - s.mean()) ** 2))
-    tcrit = stats.t.ppf(0.5 + confidence / 2, n - 2)
+    line_res = y - (b0 + b1 * s)
+    rho_l = _lag1(line_res)
+    infl_l = 1.0 / max((1 - rho_l) / (1 + rho_l), 5.0 / n)
+    se2 = max(rss[izero], floor) / (n - 2) / float(np.sum((s - s.mean()) ** 2)) * infl_l
+    dof_l = max(n / infl_l - 2, 2.0)
+    tcrit = stats.t.ppf(0.5 + confidence / 2, dof_l)
     half = tcrit * math.sqrt(se2)
     start = b0 if abs(b0) > 0 else 1.0
+    tstat = abs(b1) / math.sqrt(se2) if se2 > 0 else math.inf
+    slope_conf = float(1.0 - 2.0 * stats.t.sf(tstat, dof_l))
     return Trend(
-        sigma=k / T, sigma_lo=klo / T, sigma_hi=khi / T,
-        B=b_best / T, c=c_best, confidence=conf, n=n, rss=rss_best,
-        slope=float(b1) / T, slope_lo=float(b1 - half) / T, slope_hi=float(b1 + half) / T,
+        sigma=k / T,
+        sigma_lo=klo / T,
+        sigma_hi=khi / T,
+        B=b_best / T,
+        c=c_best,
+        confidence=conf,
+        n=n,
+        rss=rss_best,
+        slope=float(b1) / T,
+        slope_lo=float(b1 - half) / T,
+        slope_hi=float(b1 + half) / T,
         change=float(b1 / abs(start)),
+        slope_confidence=slope_conf,
     )
 
 
@@ -268,9 +370,13 @@ def fit_trend(t: np.ndarray, y: np.ndarray, confidence: float = 0.99,
 class Classifier:
     """Collects (t, theta) through ``callback`` and decides the label (see module doc)."""
 
-    def __init__(self, thresholds: Thresholds | None = None, t_max: float = 0.01):
+    def __init__(
+        self, thresholds: Thresholds | None = None, t_max: float = 0.01, floor: float = 0.0
+    ):
         self.th = thresholds or Thresholds()
         self.t_max = float(t_max)
+        self.floor = float(floor)  # axis angle of the untilted helix (see static_floor)
+        self.twirl_max = self.floor + self.th.twirl_band
         self.t: list[float] = []
         self.theta: list[float] = []
         self.phase: list[float] = []
@@ -295,7 +401,10 @@ class Classifier:
         t_now = self.t[-1]
         theta_now = self.theta[-1]
         if theta_now >= th.theta_over:
-            return OVERWHIRLING, f"axis angle {theta_now:.1f} deg passed theta_over = {th.theta_over:g} deg"
+            return (
+                OVERWHIRLING,
+                f"axis angle {theta_now:.1f} deg passed theta_over = {th.theta_over:g} deg",
+            )
         if t_now < self.transient:
             return None, ""
         t = np.asarray(self.t)
@@ -307,10 +416,14 @@ class Classifier:
         tr = fit_trend(t[sel], np.asarray(self.theta)[sel], th.confidence, th.noise_floor)
         self.trend = tr
         pct = f"{100 * th.confidence:g} %"
-        desc = (f"growth rate {tr.sigma:.4g} 1/s ({pct} CI [{tr.sigma_lo:.4g}, {tr.sigma_hi:.4g}]), "
-                f"confidence {tr.confidence:.4f}")
-        lin = (f"slope {tr.slope:.4g} deg/s ({pct} CI [{tr.slope_lo:.4g}, {tr.slope_hi:.4g}]), "
-               f"change {100 * tr.change:+.1f} % across the window")
+        desc = (
+            f"growth rate {tr.sigma:.4g} 1/s ({pct} CI [{tr.sigma_lo:.4g}, {tr.sigma_hi:.4g}]), "
+            f"confidence {tr.confidence:.4f}"
+        )
+        lin = (
+            f"slope {tr.slope:.4g} deg/s ({pct} CI [{tr.slope_lo:.4g}, {tr.slope_hi:.4g}]), "
+            f"change {100 * tr.change:+.1f} % across the window"
+        )
         # envelope of the excursions: the window before the last one, if past the transient
         yw = np.asarray(self.theta)[sel]
         rng_last = float(yw.max() - yw.min())
@@ -321,22 +434,34 @@ class Classifier:
             rng_prev = float(yp.max() - yp.min())
             ratio = rng_last / rng_prev if rng_prev > 0 else math.inf
             env = f"tilt range {rng_last:.3g} deg in the last window, {rng_prev:.3g} deg before"
-            if ratio < th.envelope_ratio and yw.max() < th.theta_twirl and not tr.slope_lo > 0:
+            if ratio < th.envelope_ratio and yw.max() < self.twirl_max and not tr.slope_lo > 0:
                 return TWIRLING, f"excursions decay: {env} (ratio {ratio:.3g}); {desc}"
             if ratio > 1 / th.envelope_ratio and yw.max() > yp.max() and rng_last > th.settle_band:
                 return OVERWHIRLING, f"excursions grow: {env} (ratio {ratio:.3g}); {desc}"
-        if (rng_last < th.settle_band and theta_now < th.theta_twirl and not tr.slope_lo > 0
-                and t_now - self.transient >= self.window):
+        if (
+            rng_last < th.settle_band
+            and theta_now < self.twirl_max
+            and not tr.slope_lo > 0
+            and t_now - self.transient >= self.window
+        ):
             return TWIRLING, f"settled: tilt range {rng_last:.3g} deg over the last window; {desc}"
         if tr.sigma_lo > 0 and tr.B > 0:
             return OVERWHIRLING, f"tilt grows exponentially: {desc}"
-        if tr.sigma_hi < 0 and tr.asymptote < th.theta_twirl:
+        if tr.sigma_hi < 0 and tr.asymptote < self.twirl_max:
             return TWIRLING, f"tilt relaxes to {tr.asymptote:.2f} deg: {desc}"
-        if (tr.slope_lo > 0 and tr.sigma_hi > 0 and tr.change > th.min_change
-                and theta_now > self.theta[0]):
+        if (
+            tr.slope_lo > 0
+            and tr.sigma_hi > 0
+            and tr.change > th.min_change
+            and theta_now > self.theta[0]
+        ):
             return OVERWHIRLING, f"tilt grows steadily: {lin}; {desc}"
-        if (tr.slope_hi < 0 and tr.sigma_lo < 0 and tr.change < -th.min_change
-                and theta_now < th.theta_twirl):
+        if (
+            tr.slope_hi < 0
+            and tr.sigma_lo < 0
+            and tr.change < -th.min_change
+            and theta_now < max(self.twirl_max, 0.5 * self.theta[0])
+        ):
             return TWIRLING, f"tilt falls steadily: {lin}; {desc}"
         return None, ""
 
@@ -362,8 +487,9 @@ class Classifier:
             self.t_decided = float(t)
             self.reason = f"{LABELS[label]} at t = {t:.4g} s: {why}"
             if not immediate:
-                self.reason += (f" (held for {self.streak} checks, "
-                                f"{float(t) - self.t_candidate:.3g} s)")
+                self.reason += (
+                    f" (held for {self.streak} checks, {float(t) - self.t_candidate:.3g} s)"
+                )
             if self.th.early_stop:
                 return self.reason
         return None
@@ -373,13 +499,13 @@ class Classifier:
         tr = self.trend
         if tr is None:
             return 0, 0.0
+        if tr.sigma < 0 and tr.asymptote < self.twirl_max:
+            return -1, tr.confidence  # relaxing to the twirling floor
         if tr.sigma > 0 and tr.B > 0:
-            return 1, tr.confidence
-        if tr.sigma < 0 and tr.asymptote < self.th.theta_twirl:
-            return -1, tr.confidence
-        if tr.sigma == 0.0:
-            return (1 if tr.B > 0 else -1), tr.confidence
-        return 0, tr.confidence
+            return 1, tr.confidence  # growing exponentially
+        if tr.slope != 0 and math.isfinite(tr.slope):
+            return (1 if tr.slope > 0 else -1), tr.slope_confidence  # where the tilt heads now
+        return 0, 0.0
 
     def summary(self, status: str = "ok", reason: str = "") -> dict:
         """Label, its reason and the trend numbers, for the run's attributes."""
@@ -391,9 +517,11 @@ class Classifier:
             lean, conf = self.leaning()
             label = UNDECIDED
             t_last = self.t[-1] if self.t else 0.0
-            why = (f"undecided at t = {t_last:.4g} s (horizon {self.t_max:.4g} s); leaning "
-                   f"{ {1: 'overwhirling', -1: 'twirling', 0: 'none'}[lean] } "
-                   f"(confidence {conf:.3f})")
+            why = (
+                f"undecided at t = {t_last:.4g} s (horizon {self.t_max:.4g} s); leaning "
+                f"{ {1: 'overwhirling', -1: 'twirling', 0: 'none'}[lean] } "
+                f"(confidence {conf:.3f})"
+            )
         lean, lean_conf = self.leaning()
         if label == TWIRLING:
             lean = -1
@@ -414,6 +542,7 @@ class Classifier:
             "trend_confidence": tr.confidence if tr else nan,
             "tilt_asymptote": (tr.asymptote if tr and tr.sigma < 0 else nan),
             "max_axis_angle": float(np.max(self.theta)) if self.theta else nan,
+            "twirling_floor": self.floor,
             "crank_frequency": self.crank_frequency(),
         }
 
@@ -430,11 +559,34 @@ class Classifier:
         return float(slope / (2 * math.pi))
 
 
-def classify_series(t, theta, thresholds: Thresholds | None = None, t_max: float | None = None,
-                    phase=None) -> dict:
+def static_floor(scene) -> float:
+    """The twirling floor of a scene: the axis angle of its *untilted* helix at t = 0.
+
+    A finite discrete helix's fitted axis is not exactly z (a few tenths of a degree at
+    Table I resolution, ~1.8 degrees on the coarse test rod); a twirling run relaxes to
+    about this angle, not to 0. Measured through ``simulate`` (one step), so that it uses
+    exactly the solver's observable definitions."""
+    import copy
+
+    from solver.run import simulate
+
+    s0 = copy.deepcopy(scene)
+    s0.initial.tilt_curvature = 0.0
+    r = simulate(s0, stop_time=min(s0.time.dt, s0.time.output_interval))
+    return float(r.obs["axis_angle"][0])
+
+
+def classify_series(
+    t,
+    theta,
+    thresholds: Thresholds | None = None,
+    t_max: float | None = None,
+    phase=None,
+    floor: float = 0.0,
+) -> dict:
     """Classify a recorded series (offline, same rules as the on-line callback)."""
     t = np.asarray(t, float)
-    clf = Classifier(thresholds, t_max=t[-1] if t_max is None else t_max)
+    clf = Classifier(thresholds, t_max=t[-1] if t_max is None else t_max, floor=floor)
     ph = np.zeros_like(t) if phase is None else np.asarray(phase, float)
     for i in range(1, t.size):
         if clf.callback(t[i], {"axis_angle": theta[i], "crank_phase": ph[i]}) and clf.th.early_stop:

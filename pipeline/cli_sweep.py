@@ -22,18 +22,26 @@ def cmd_sweep(args) -> int:
     outcome = run_sweep(sweep, scheduler=args.scheduler, workers=args.workers, results=results)
     ds = build_cube(sweep, outcome)
     write_atomic(ds, out)
-    msg = (f"{out}: {outcome['n_computed']} runs computed, {outcome['n_cached']} read from "
-           f"{results / sweep.name / 'runs'}, sweep wall time {outcome['wall_time_s']:.1f} s, "
-           f"run time {ds.attrs['runs_wall_time_s']:.1f} s")
+    msg = (
+        f"{out}: {outcome['n_computed']} runs computed, {outcome['n_cached']} read from "
+        f"{results / sweep.name / 'runs'}, sweep wall time {outcome['wall_time_s']:.1f} s, "
+        f"run time {ds.attrs['runs_wall_time_s']:.1f} s"
+    )
     print(msg)
     for v in ds.data_vars:
         if v.startswith("fit_m_") and not v.startswith(("fit_m_lo_", "fit_m_hi_")):
-            x = v[len("fit_m_"):]
+            x = v[len("fit_m_") :]
             lo, hi = ds[f"fit_m_lo_{x}"], ds[f"fit_m_hi_{x}"]
-            vals = "; ".join(f"{float(m):.4g} [{float(a):.4g}, {float(b):.4g}]"
-                             for m, a, b in zip(ds[v].values.ravel(), lo.values.ravel(), hi.values.ravel()))
+            vals = "; ".join(
+                f"{float(m):.4g} [{float(a):.4g}, {float(b):.4g}]"
+                for m, a, b in zip(
+                    ds[v].values.ravel(), lo.values.ravel(), hi.values.ravel(), strict=False
+                )
+            )
             paper = ds[v].attrs.get("paper_m")
-            print(f"fit over {x}: m = {vals}" + (f" (paper: {paper:g})" if paper is not None else ""))
+            print(
+                f"fit over {x}: m = {vals}" + (f" (paper: {paper:g})" if paper is not None else "")
+            )
     if not args.no_figure:
         from .figures_sweep import sweep_figure
 
@@ -72,13 +80,24 @@ def cmd_figure(args) -> int:
 
 def register(sub) -> None:
     """Add this area's subcommands to the `whirl` parser's subparsers `sub`."""
-    s = sub.add_parser("sweep", help="run a sweep file on Dask; writes results/<sweep>.nc and a figure")
+    s = sub.add_parser(
+        "sweep", help="run a sweep file on Dask; writes results/<sweep>.nc and a figure"
+    )
     s.add_argument("file", help="sweep TOML file (sweeps/*.toml)")
-    s.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="address of an existing Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, "
-                        "else a LocalCluster)")
-    s.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="LocalCluster worker processes (default: one per core)")
+    s.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="address of an existing Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, "
+        "else a LocalCluster)",
+    )
+    s.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="LocalCluster worker processes (default: one per core)",
+    )
     s.add_argument("--results", default="results", help="results folder (default results/)")
     s.add_argument("--out", help="cube file (default results/<sweep>.nc)")
     s.add_argument("--figure", help="figure file (default: the cube's name with .png)")
@@ -87,17 +106,32 @@ def register(sub) -> None:
 
     q = sub.add_parser("query", help="print a selection of a result cube")
     q.add_argument("cube", help="result cube (results/<sweep>.nc)")
-    q.add_argument("--where", action="append", default=[], metavar="NAME=VALUE[,...]",
-                   help="select axis values, e.g. a=0.01,omega=1500; repeatable")
-    q.add_argument("--var", action="append", default=[], metavar="NAME", help="variable; repeatable")
+    q.add_argument(
+        "--where",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE[,...]",
+        help="select axis values, e.g. a=0.01,omega=1500; repeatable",
+    )
+    q.add_argument(
+        "--var", action="append", default=[], metavar="NAME", help="variable; repeatable"
+    )
     q.add_argument("--format", choices=("table", "csv", "json"), default="table")
     q.set_defaults(func=cmd_query)
 
     r = sub.add_parser("rerun", help="rerun one point of a result cube alone and compare")
     r.add_argument("cube", help="result cube (results/<sweep>.nc)")
-    r.add_argument("--where", action="append", default=[], metavar="NAME=VALUE[,...]", required=True,
-                   help="the point, e.g. a=0.01,omega=1500 (bisect cubes: the bisected value too)")
-    r.add_argument("--out", help="netCDF file of the rerun (default results/scratch/rerun-<hash>.nc)")
+    r.add_argument(
+        "--where",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE[,...]",
+        required=True,
+        help="the point, e.g. a=0.01,omega=1500 (bisect cubes: the bisected value too)",
+    )
+    r.add_argument(
+        "--out", help="netCDF file of the rerun (default results/scratch/rerun-<hash>.nc)"
+    )
     r.set_defaults(func=cmd_rerun)
 
     f = sub.add_parser("sweep-figure", help="draw the figure of a result cube")

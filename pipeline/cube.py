@@ -45,29 +45,71 @@ FORMAT_VERSION = "whirl-cube-1"
 # per-run variables: name -> (summary key, kind, units, long_name)
 RUN_VARS = {
     "final_axis_angle": ("final_axis_angle", "f", "degree", "axis angle at the end of the run"),
-    "final_axis_curvature": ("final_axis_curvature", "f", "um-1",
-                             "mean curvature of the helical axis at the end of the run"),
+    "final_axis_curvature": (
+        "final_axis_curvature",
+        "f",
+        "um-1",
+        "mean curvature of the helical axis at the end of the run",
+    ),
     "max_axis_angle": ("max_axis_angle", "f", "degree", "largest axis angle during the run"),
-    "final_tip_radius": ("final_tip_radius", "f", "um",
-                         "distance of the free end from the z axis at the end of the run"),
-    "crank_frequency": ("crank_frequency", "f", "Hz",
-                        "crankshafting frequency (rotation rate of the axis azimuth about z)"),
-    "growth_rate": ("growth_rate", "f", "s-1", "fitted growth rate sigma of the tilt (last window)"),
+    "twirling_floor": (
+        "twirling_floor",
+        "f",
+        "degree",
+        "axis angle of the untilted helix (the level a twirling run relaxes to)",
+    ),
+    "final_tip_radius": (
+        "final_tip_radius",
+        "f",
+        "um",
+        "distance of the free end from the z axis at the end of the run",
+    ),
+    "crank_frequency": (
+        "crank_frequency",
+        "f",
+        "Hz",
+        "crankshafting frequency (rotation rate of the axis azimuth about z)",
+    ),
+    "growth_rate": (
+        "growth_rate",
+        "f",
+        "s-1",
+        "fitted growth rate sigma of the tilt (last window)",
+    ),
     "growth_rate_lo": ("growth_rate_lo", "f", "s-1", "lower end of the growth rate's interval"),
     "growth_rate_hi": ("growth_rate_hi", "f", "s-1", "upper end of the growth rate's interval"),
-    "trend_confidence": ("trend_confidence", "f", "1",
-                         "confidence (1 - p) of a non-zero exponential trend of the tilt"),
-    "leaning": ("leaning", "i", "1", "sign of the last trend: +1 overwhirling, -1 twirling, 0 none"),
+    "trend_confidence": (
+        "trend_confidence",
+        "f",
+        "1",
+        "confidence (1 - p) of a non-zero exponential trend of the tilt",
+    ),
+    "leaning": (
+        "leaning",
+        "i",
+        "1",
+        "sign of the last trend: +1 overwhirling, -1 twirling, 0 none",
+    ),
     "t_decided": ("t_decided_s", "f", "s", "simulated time at which the label became certain"),
     "t_stop": ("t_stop_s", "f", "s", "simulated time reached (early stop or horizon)"),
     "horizon": ("horizon_s", "f", "s", "horizon t_max of the run (time.t_end)"),
     "wall_time": ("wall_time_s", "f", "s", "wall-clock time of the run"),
     "steps": ("steps", "i", "1", "time steps taken"),
     "rhs_evals": ("rhs_evals", "i", "1", "right-hand-side evaluations"),
-    "error_estimate": ("error_estimate", "f", "1", "integrator's last error estimate (adaptive only)"),
+    "error_estimate": (
+        "error_estimate",
+        "f",
+        "1",
+        "integrator's last error estimate (adaptive only)",
+    ),
     "status": ("status", "s", "1", "solver status (ok, diverged, failed)"),
     "label_reason": ("label_reason", "s", "1", "why the run got its label (rule, numbers, time)"),
-    "stop_reason": ("stop_reason", "s", "1", "why the run was stopped early (empty: ran to horizon)"),
+    "stop_reason": (
+        "stop_reason",
+        "s",
+        "1",
+        "why the run was stopped early (empty: ran to horizon)",
+    ),
     "run_hash": ("run_hash", "s", "1", "hash of the resolved configuration and code version"),
     "config_toml": ("config_toml", "s", "1", "resolved scene configuration of the run (TOML)"),
 }
@@ -83,17 +125,24 @@ def _empty(kind, shape):
 
 def _coord(key, values):
     unit, doc = key_meta(key)
-    return xr.Variable(alias(key), np.asarray(values),
-                       {"units": unit, "long_name": doc, "scene_key": key})
+    return xr.Variable(
+        alias(key), np.asarray(values), {"units": unit, "long_name": doc, "scene_key": key}
+    )
 
 
 def _label_var(dims, data):
-    return xr.Variable(dims, data.astype(np.int8), {
-        "long_name": "dynamical state of the run", "units": "1",
-        "flag_values": FLAG_VALUES, "flag_meanings": FLAG_MEANINGS,
-        "missing_code": np.int8(MISSING),
-        "comment": "decided by pipeline.classify from the trend of the axis angle",
-    })
+    return xr.Variable(
+        dims,
+        data.astype(np.int8),
+        {
+            "long_name": "dynamical state of the run",
+            "units": "1",
+            "flag_values": FLAG_VALUES,
+            "flag_meanings": FLAG_MEANINGS,
+            "missing_code": np.int8(MISSING),
+            "comment": "decided by pipeline.classify from the trend of the axis angle",
+        },
+    )
 
 
 def _fill(vars_, idx, summary):
@@ -112,8 +161,12 @@ def _critical_from_grid(labels, omegas):
     over = om[lb == OVERWHIRLING]
     twirl = om[lb == TWIRLING]
     if over.size == 0 or twirl.size == 0:
-        return math.nan, (twirl.max() if twirl.size else math.nan), \
-            (over.min() if over.size else math.nan), "no_bracket"
+        return (
+            math.nan,
+            (twirl.max() if twirl.size else math.nan),
+            (over.min() if over.size else math.nan),
+            "no_bracket",
+        )
     hi = over.min()
     below = twirl[twirl < hi]
     if below.size == 0:
@@ -153,7 +206,8 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
                 full = list(oidx)
                 full.insert(ax, slice(None))
                 c[oidx], lo[oidx], hi[oidx], st[oidx] = _critical_from_grid(
-                    labels[tuple(full)], axes[crit_key])
+                    labels[tuple(full)], axes[crit_key]
+                )
             runs = None
     else:
         b = sweep.bisect
@@ -171,8 +225,9 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
         c, lo, hi = (np.full(oshape, np.nan) for _ in range(3))
         st = np.full(oshape, "", dtype=object)
         runs = np.zeros(oshape, dtype=np.int64)
-        for state, p, oidx in zip(states, points,
-                                  itertools.product(*(range(n) for n in shape))):
+        for state, _p, oidx in zip(
+            states, points, itertools.product(*(range(n) for n in shape)), strict=False
+        ):
             for j, (val, _, h) in enumerate(state.trials):
                 rec = by_hash.get(h)
                 tried[oidx + (j,)] = val
@@ -183,14 +238,24 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
             c[oidx], lo[oidx], hi[oidx] = state.critical, state.lo, state.hi
             st[oidx], runs[oidx] = state.status, len(state.trials)
         run_dims = dims + ["trial"]
-        coords["trial"] = xr.Variable("trial", np.arange(n_trial),
-                                      {"units": "1", "long_name": "index of the run in the bisection"})
+        coords["trial"] = xr.Variable(
+            "trial",
+            np.arange(n_trial),
+            {"units": "1", "long_name": "index of the run in the bisection"},
+        )
         data["label"] = _label_var(run_dims, labels)
         unit, doc = key_meta(crit_key)
-        data[alias(crit_key)] = xr.Variable(run_dims, tried, {
-            "units": unit, "long_name": f"bisected value of the run: {doc}", "scene_key": crit_key})
+        data[alias(crit_key)] = xr.Variable(
+            run_dims,
+            tried,
+            {
+                "units": unit,
+                "long_name": f"bisected value of the run: {doc}",
+                "scene_key": crit_key,
+            },
+        )
 
-    for name, (key, kind, unit, long_name) in RUN_VARS.items():
+    for name, (_key, kind, unit, long_name) in RUN_VARS.items():
         arr = vars_[name]
         if kind == "s":
             arr = arr.astype(str)
@@ -200,20 +265,41 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
         cname = alias(crit_key) + "_c"
         unit, doc = key_meta(crit_key)
         odims = [alias(k) for k in other]
-        how = ("geometric mean of the bisection bracket" if sweep.mode == "bisect"
-               else "geometric mean of the highest twirling and lowest overwhirling grid value")
-        data[cname] = xr.Variable(odims, c, {"units": unit, "long_name": f"critical value of {crit_key}",
-                                             "comment": how, "scene_key": crit_key})
-        data[cname + "_lo"] = xr.Variable(odims, lo, {"units": unit, "long_name":
-                                                      f"largest twirling value of {crit_key}"})
-        data[cname + "_hi"] = xr.Variable(odims, hi, {"units": unit, "long_name":
-                                                      f"smallest overwhirling value of {crit_key}"})
-        data[cname + "_status"] = xr.Variable(odims, st.astype(str), {"units": "1", "long_name":
-            "state of the bracket: converged, soft (an undecided run's leaning was used), bracketed, "
-            "no_bracket, no_decision, non_monotonic, max_runs"})
+        how = (
+            "geometric mean of the bisection bracket"
+            if sweep.mode == "bisect"
+            else "geometric mean of the highest twirling and lowest overwhirling grid value"
+        )
+        data[cname] = xr.Variable(
+            odims,
+            c,
+            {
+                "units": unit,
+                "long_name": f"critical value of {crit_key}",
+                "comment": how,
+                "scene_key": crit_key,
+            },
+        )
+        data[cname + "_lo"] = xr.Variable(
+            odims, lo, {"units": unit, "long_name": f"largest twirling value of {crit_key}"}
+        )
+        data[cname + "_hi"] = xr.Variable(
+            odims, hi, {"units": unit, "long_name": f"smallest overwhirling value of {crit_key}"}
+        )
+        data[cname + "_status"] = xr.Variable(
+            odims,
+            st.astype(str),
+            {
+                "units": "1",
+                "long_name": "state of the bracket: converged, soft (an undecided run's leaning "
+                "was used), bracketed, "
+                "no_bracket, no_decision, non_monotonic, max_runs",
+            },
+        )
         if runs is not None:
-            data[cname + "_runs"] = xr.Variable(odims, runs, {"units": "1",
-                                                              "long_name": "runs of the bisection"})
+            data[cname + "_runs"] = xr.Variable(
+                odims, runs, {"units": "1", "long_name": "runs of the bisection"}
+            )
         crit = xr.DataArray(c, dims=odims, coords={d: coords[d] for d in odims})
         for k in other:
             vals = axes[k]
@@ -224,27 +310,54 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
             rshape = tuple(crit.sizes[d] for d in rest)
             m, mlo, mhi, cc, nn = (np.full(rshape, np.nan) for _ in range(5))
             for ridx in itertools.product(*(range(n) for n in rshape)):
-                sel = crit.isel(dict(zip(rest, ridx)))
+                sel = crit.isel(dict(zip(rest, ridx, strict=False)))
                 f = fit_power_law(sel[xa].values, sel.values)
                 m[ridx], mlo[ridx], mhi[ridx], cc[ridx], nn[ridx] = f.m, f.m_lo, f.m_hi, f.c, f.n
             cunit = key_meta(crit_key)[0]
             xunit = key_meta(k)[0]
-            base = {"fit_of": cname, "fit_over": xa, "formula": f"{cname} = c * {xa}^m",
-                    "method": "least squares on log-log; Student-t interval on m"}
+            base = {
+                "fit_of": cname,
+                "fit_over": xa,
+                "formula": f"{cname} = c * {xa}^m",
+                "method": "least squares on log-log; Student-t interval on m",
+            }
             if k in PAPER_EXPONENTS and crit_key == "motor.frequency":
                 base["paper_m"] = PAPER_EXPONENTS[k]
-            data[f"fit_m_{xa}"] = xr.Variable(rest, m, {**base, "units": "1", "long_name":
-                                                        f"exponent m of {cname} = c {xa}^m"})
-            data[f"fit_m_lo_{xa}"] = xr.Variable(rest, mlo, {**base, "units": "1",
-                                                             "long_name": "lower end of m's 95 % interval",
-                                                             "confidence_level": 0.95})
-            data[f"fit_m_hi_{xa}"] = xr.Variable(rest, mhi, {**base, "units": "1",
-                                                             "long_name": "upper end of m's 95 % interval",
-                                                             "confidence_level": 0.95})
-            data[f"fit_c_{xa}"] = xr.Variable(rest, cc, {**base, "units": f"({cunit}) ({xunit})-m",
-                                                         "long_name": f"prefactor c of {cname} = c {xa}^m"})
-            data[f"fit_n_{xa}"] = xr.Variable(rest, nn, {**base, "units": "1",
-                                                         "long_name": "points in the fit"})
+            data[f"fit_m_{xa}"] = xr.Variable(
+                rest, m, {**base, "units": "1", "long_name": f"exponent m of {cname} = c {xa}^m"}
+            )
+            data[f"fit_m_lo_{xa}"] = xr.Variable(
+                rest,
+                mlo,
+                {
+                    **base,
+                    "units": "1",
+                    "long_name": "lower end of m's 95 % interval",
+                    "confidence_level": 0.95,
+                },
+            )
+            data[f"fit_m_hi_{xa}"] = xr.Variable(
+                rest,
+                mhi,
+                {
+                    **base,
+                    "units": "1",
+                    "long_name": "upper end of m's 95 % interval",
+                    "confidence_level": 0.95,
+                },
+            )
+            data[f"fit_c_{xa}"] = xr.Variable(
+                rest,
+                cc,
+                {
+                    **base,
+                    "units": f"({cunit}) ({xunit})-m",
+                    "long_name": f"prefactor c of {cname} = c {xa}^m",
+                },
+            )
+            data[f"fit_n_{xa}"] = xr.Variable(
+                rest, nn, {**base, "units": "1", "long_name": "points in the fit"}
+            )
 
     n_runs = len(records)
     attrs = {
@@ -261,10 +374,15 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
         "axes": json.dumps({alias(k): k for k in axes}),
         "critical_key": crit_key or "",
         "classify_json": json.dumps(sweep.thresholds.to_dict()),
-        "horizon_json": json.dumps({k: (v if not (isinstance(v, float) and math.isinf(v)) else "inf")
-                                    for k, v in vars(sweep.horizon).items()}),
+        "horizon_json": json.dumps(
+            {
+                k: (v if not (isinstance(v, float) and math.isinf(v)) else "inf")
+                for k, v in vars(sweep.horizon).items()
+            }
+        ),
         "bisect_json": json.dumps(vars(sweep.bisect)) if sweep.bisect else "",
         "code_version": outcome["code_version"],
+        "code_fingerprint": outcome.get("code_fingerprint", ""),
         "runs": n_runs,
         "runs_computed": outcome["n_computed"],
         "runs_stored_before": outcome["n_cached"],

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .classify import FAILED, LABELS, Classifier, Thresholds
+from .classify import FAILED, LABELS, Classifier, Thresholds, static_floor
 
 # ---- Numba warm-up ----------------------------------------------------------------------
 
@@ -83,19 +83,28 @@ def warm_numba(lock: bool = True) -> dict:
         from solver.config import scene_from_dict
         from solver.run import simulate
 
-        scene = scene_from_dict({
-            "rod": {"ds": 0.5, "filament_length": 2.0},
-            "initial": {"tilt_curvature": 0.05},
-            "time": {"t_end": 2e-6, "dt": 1e-6, "output_interval": 1e-6},
-        }, name="warmup")
+        scene = scene_from_dict(
+            {
+                "rod": {"ds": 0.5, "filament_length": 2.0},
+                "initial": {"tilt_curvature": 0.05},
+                "time": {"t_end": 2e-6, "dt": 1e-6, "output_interval": 1e-6},
+            },
+            name="warmup",
+        )
         simulate(scene)
         hits, misses = _dispatcher_stats()
     finally:
         if lockf:
             fcntl.flock(lockf, fcntl.LOCK_UN)
             lockf.close()
-    return {"pid": os.getpid(), "host": socket.gethostname(), "cache_dir": str(cache),
-            "hits": hits, "misses": misses, "seconds": round(time.perf_counter() - t0, 3)}
+    return {
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "cache_dir": str(cache),
+        "hits": hits,
+        "misses": misses,
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
 
 
 try:
@@ -143,14 +152,32 @@ def failed_dataset(config_toml: str, why: str, extra: dict):
     from solver.version import code_version
 
     summary = {
-        "label": LABELS[FAILED], "label_code": FAILED, "label_reason": why, "t_decided_s": math.nan,
-        "leaning": 0, "leaning_confidence": 0.0, "growth_rate": math.nan,
-        "growth_rate_lo": math.nan, "growth_rate_hi": math.nan, "trend_confidence": math.nan,
-        "tilt_asymptote": math.nan, "max_axis_angle": math.nan, "crank_frequency": math.nan,
-        "status": "failed", "reason": why, "stop_reason": "", "t_stop_s": math.nan,
-        "steps": 0, "rhs_evals": 0, "error_estimate": math.nan, "wall_time_s": 0.0,
-        "final_axis_angle": math.nan, "final_axis_curvature": math.nan, "final_tip_radius": math.nan,
-        "config_toml": config_toml, "code_version": code_version(),
+        "label": LABELS[FAILED],
+        "label_code": FAILED,
+        "label_reason": why,
+        "t_decided_s": math.nan,
+        "leaning": 0,
+        "leaning_confidence": 0.0,
+        "growth_rate": math.nan,
+        "growth_rate_lo": math.nan,
+        "growth_rate_hi": math.nan,
+        "trend_confidence": math.nan,
+        "tilt_asymptote": math.nan,
+        "max_axis_angle": math.nan,
+        "crank_frequency": math.nan,
+        "status": "failed",
+        "reason": why,
+        "stop_reason": "",
+        "t_stop_s": math.nan,
+        "steps": 0,
+        "rhs_evals": 0,
+        "error_estimate": math.nan,
+        "wall_time_s": 0.0,
+        "final_axis_angle": math.nan,
+        "final_axis_curvature": math.nan,
+        "final_tip_radius": math.nan,
+        "config_toml": config_toml,
+        "code_version": code_version(),
     }
     summary.update(extra)
     ds = xr.Dataset(attrs=_clean_attrs(summary))
@@ -170,23 +197,40 @@ def execute_run(config_toml: str, name: str, thresholds: dict, path: str, extra:
 
     try:
         scene = scene_from_toml(config_toml, name=name)
-        clf = Classifier(Thresholds(**thresholds), t_max=scene.time.t_end)
+        floor = static_floor(scene) if scene.initial.shape == "helix" else 0.0
+        clf = Classifier(Thresholds(**thresholds), t_max=scene.time.t_end, floor=floor)
         result = simulate(scene, callback=clf.callback)
         summary = clf.summary(result.status, result.reason)
         ds = result_to_dataset(result)
         tip = result.obs["tip"][-1]
-        summary.update({
-            "final_axis_angle": float(result.obs["axis_angle"][-1]),
-            "final_axis_curvature": float(result.obs["axis_curvature"][-1]),
-            "final_tip_radius": float(np.hypot(tip[0], tip[1])),
-        })
+        summary.update(
+            {
+                "final_axis_angle": float(result.obs["axis_angle"][-1]),
+                "final_axis_curvature": float(result.obs["axis_curvature"][-1]),
+                "final_tip_radius": float(np.hypot(tip[0], tip[1])),
+            }
+        )
         summary.update(extra)
         ds.attrs.update(_clean_attrs(summary))
         ds.attrs["classify_json"] = json.dumps(thresholds)
         write_atomic(ds, path)
-        summary.update({k: ds.attrs[k] for k in (
-            "status", "reason", "stop_reason", "t_stop_s", "steps", "rhs_evals", "error_estimate",
-            "wall_time_s", "config_toml", "code_version")})
+        summary.update(
+            {
+                k: ds.attrs[k]
+                for k in (
+                    "status",
+                    "reason",
+                    "stop_reason",
+                    "t_stop_s",
+                    "steps",
+                    "rhs_evals",
+                    "error_estimate",
+                    "wall_time_s",
+                    "config_toml",
+                    "code_version",
+                )
+            }
+        )
     except Exception as exc:  # stored, labelled, not retried
         why = f"exception {type(exc).__name__}: {exc}".replace("\n", " ")
         ds, summary = failed_dataset(config_toml, why, extra)
@@ -198,11 +242,35 @@ def execute_run(config_toml: str, name: str, thresholds: dict, path: str, extra:
 
 
 SUMMARY_KEYS = (
-    "label", "label_code", "label_reason", "t_decided_s", "leaning", "leaning_confidence",
-    "growth_rate", "growth_rate_lo", "growth_rate_hi", "trend_confidence", "tilt_asymptote",
-    "max_axis_angle", "crank_frequency", "final_axis_angle", "final_axis_curvature",
-    "final_tip_radius", "status", "reason", "stop_reason", "t_stop_s", "steps", "rhs_evals",
-    "error_estimate", "wall_time_s", "config_toml", "code_version", "run_hash", "horizon_s",
+    "label",
+    "label_code",
+    "label_reason",
+    "t_decided_s",
+    "leaning",
+    "leaning_confidence",
+    "growth_rate",
+    "growth_rate_lo",
+    "growth_rate_hi",
+    "trend_confidence",
+    "tilt_asymptote",
+    "max_axis_angle",
+    "twirling_floor",
+    "crank_frequency",
+    "final_axis_angle",
+    "final_axis_curvature",
+    "final_tip_radius",
+    "status",
+    "reason",
+    "stop_reason",
+    "t_stop_s",
+    "steps",
+    "rhs_evals",
+    "error_estimate",
+    "wall_time_s",
+    "config_toml",
+    "code_version",
+    "run_hash",
+    "horizon_s",
 )
 
 
@@ -240,7 +308,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None, progre
         from solver.config import ConfigError
 
         try:
-            client = Client(address, timeout="15s")
+            client = Client(address, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"--scheduler {address}: cannot connect ({exc})") from None
         try:
@@ -250,8 +318,13 @@ def open_client(scheduler: str | None = None, workers: int | None = None, progre
         return
     n = workers or os.cpu_count() or 1
     with dask.config.set({"distributed.scheduler.allowed-failures": 2}):
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,
+        )
         client = Client(cluster)
         try:
             yield client
@@ -280,27 +353,35 @@ class SweepProgress:
         left = total - done
         eta = el / fresh * left if fresh else math.nan
         eta_s = f"{eta:.0f} s" if math.isfinite(eta) else "?"
-        self.stream.write(f"sweep {self.name}: {done}/{total} runs ({cached} stored before), "
-                          f"elapsed {el:.0f} s, left ~{eta_s}{'  ' + last if last else ''}\n")
+        self.stream.write(
+            f"sweep {self.name}: {done}/{total} runs ({cached} stored before), "
+            f"elapsed {el:.0f} s, left ~{eta_s}{'  ' + last if last else ''}\n"
+        )
         self.stream.flush()
 
 
 # ---- the driver ------------------------------------------------------------------------------
 
 
-def run_sweep(sweep, scheduler: str | None = None, workers: int | None = None, client=None,
-              results: str | Path = "results", stream=None) -> dict:
+def run_sweep(
+    sweep,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    client=None,
+    results: str | Path = "results",
+    stream=None,
+) -> dict:
     """Run every run of the sweep (skipping stored ones); returns the records for the cube."""
     from distributed import as_completed
 
     from solver.version import code_version
 
-    from .sweep import BisectState, alias, outcome, run_hash
+    from .sweep import BisectState, alias, code_fingerprint, outcome, run_hash
 
     results = Path(results)
     runs_dir = results / sweep.name / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
     version = code_version()
+    fingerprint = code_fingerprint()
     th = sweep.thresholds.to_dict()
     prog = SweepProgress(sweep.name, stream)
     warm_local = warm_numba(lock=True)  # compile once, here, before any worker starts work
@@ -311,11 +392,12 @@ def run_sweep(sweep, scheduler: str | None = None, workers: int | None = None, c
 
     def prepare(point):
         scene = sweep.scene_for(point)
-        h = run_hash(scene, sweep.thresholds, version)
+        h = run_hash(scene, sweep.thresholds, fingerprint)
         return scene, h, runs_dir / f"{h}.nc"
 
     ctx = contextlib.nullcontext(client) if client is not None else open_client(scheduler, workers)
     with ctx as cl:
+        runs_dir.mkdir(parents=True, exist_ok=True)  # only once a cluster is there
         cl.register_plugin(NumbaWarmup())
         warm_workers = [v for v in cl.run(_worker_warmup_info).values() if v]
         ac = as_completed()
@@ -329,9 +411,23 @@ def run_sweep(sweep, scheduler: str | None = None, workers: int | None = None, c
                 if s is not None:
                     counts["cached"] += 1
                     return s
-            extra = {"run_hash": h, "horizon_s": scene.time.t_end, "sweep_name": sweep.name}
-            fut = cl.submit(execute_run, scene.to_toml(), sweep.name, th, str(path.resolve()),
-                            extra, key=f"whirl-run-{h}", pure=False, retries=1)
+            extra = {
+                "run_hash": h,
+                "horizon_s": scene.time.t_end,
+                "sweep_name": sweep.name,
+                "code_fingerprint": fingerprint,
+            }
+            fut = cl.submit(
+                execute_run,
+                scene.to_toml(),
+                sweep.name,
+                th,
+                str(path.resolve()),
+                extra,
+                key=f"whirl-run-{h}",
+                pure=False,
+                retries=1,
+            )
             futures[fut] = (point, tag, scene, h, path)
             ac.add(fut)
             return None
@@ -350,7 +446,9 @@ def run_sweep(sweep, scheduler: str | None = None, workers: int | None = None, c
                 st = states[tag]
                 val = point[sweep.bisect.key]
                 out = outcome(summary, sweep.bisect.undecided)
-                st.feed(val, out, summary.get("run_hash", ""), undecided=summary["label"] == "undecided")
+                st.feed(
+                    val, out, summary.get("run_hash", ""), undecided=summary["label"] == "undecided"
+                )
                 advance(tag)
 
         def advance(tag):
@@ -373,10 +471,17 @@ def run_sweep(sweep, scheduler: str | None = None, workers: int | None = None, c
                     finished(p, None, s)
         else:
             b = sweep.bisect
-            for i, p in enumerate(sweep.points()):
-                states.append(BisectState(point=p, guess=sweep.guess_for(p), rtol=b.rtol,
-                                          factor=b.factor, max_runs=b.max_runs,
-                                          seeds=list(b.grid)))
+            for p in sweep.points():
+                states.append(
+                    BisectState(
+                        point=p,
+                        guess=sweep.guess_for(p),
+                        rtol=b.rtol,
+                        factor=b.factor,
+                        max_runs=b.max_runs,
+                        seeds=sweep.seeds_for(p),
+                    )
+                )
             for i in range(len(states)):
                 advance(i)
         if counts["done"]:
@@ -389,15 +494,19 @@ def run_sweep(sweep, scheduler: str | None = None, workers: int | None = None, c
                 why = f"{type(exc).__name__}: {exc}".replace("\n", " ")
                 from .store import write_atomic
 
-                ds, summary = failed_dataset(scene.to_toml(), why, {
-                    "run_hash": h, "horizon_s": scene.time.t_end, "sweep_name": sweep.name})
+                ds, summary = failed_dataset(
+                    scene.to_toml(),
+                    why,
+                    {"run_hash": h, "horizon_s": scene.time.t_end, "sweep_name": sweep.name},
+                )
                 write_atomic(ds, path)
                 summary.update({"run_hash": h, "horizon_s": scene.time.t_end})
-            desc = ", ".join(f"{alias(k)}={v:.4g}" if isinstance(v, float) else f"{alias(k)}={v}"
-                             for k, v in point.items())
+            desc = ", ".join(
+                f"{alias(k)}={v:.4g}" if isinstance(v, float) else f"{alias(k)}={v}"
+                for k, v in point.items()
+            )
             finished(point, tag, summary)
-            prog.update(counts["done"], total(), counts["cached"],
-                        f"[{desc}: {summary['label']}]")
+            prog.update(counts["done"], total(), counts["cached"], f"[{desc}: {summary['label']}]")
         warm_workers = [v for v in cl.run(_worker_warmup_info).values() if v] or warm_workers
         try:
             n_workers = len(cl.scheduler_info()["workers"])
@@ -407,6 +516,7 @@ def run_sweep(sweep, scheduler: str | None = None, workers: int | None = None, c
         "records": records,
         "states": states,
         "code_version": version,
+        "code_fingerprint": fingerprint,
         "wall_time_s": time.perf_counter() - t_start,
         "n_cached": counts["cached"],
         "n_computed": counts["done"] - counts["cached"],

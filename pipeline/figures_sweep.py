@@ -64,10 +64,16 @@ def sweep_figure(ds, path: str | Path) -> Path:
     fm = f"fit_m_{x}"
     crit = ds[cname]
     if fm in ds:
-        combos = [dict()] if not series else [
-            dict(zip(series, c)) for c in np.array(np.meshgrid(*[ds[s].values for s in series],
-                                                               indexing="ij")).reshape(len(series), -1).T
-        ]
+        combos = (
+            [dict()]
+            if not series
+            else [
+                dict(zip(series, c, strict=False))
+                for c in np.array(np.meshgrid(*[ds[s].values for s in series], indexing="ij"))
+                .reshape(len(series), -1)
+                .T
+            ]
+        )
         xx = np.geomspace(float(ds[x].min()) * 0.9, float(ds[x].max()) * 1.1, 50)
         for i, sel in enumerate(combos):
             m = float(ds[fm].sel(sel)) if sel else float(ds[fm])
@@ -79,8 +85,13 @@ def sweep_figure(ds, path: str | Path) -> Path:
             ax.plot(ds[x].values, cs.values, "k*", ms=7, label=f"{yname}_c" if i == 0 else None)
             if np.isfinite(m):
                 iv = f" [{lo:.2f}, {hi:.2f}]" if np.isfinite(lo) else ""
-                ax.plot(xx, c * xx**m, "--", color=f"C{i % 10}",
-                        label=f"fit{' (' + tag + ')' if tag else ''}: m = {m:.3f}{iv}")
+                ax.plot(
+                    xx,
+                    c * xx**m,
+                    "--",
+                    color=f"C{i % 10}",
+                    label=f"fit{' (' + tag + ')' if tag else ''}: m = {m:.3f}{iv}",
+                )
         paper = ds[fm].attrs.get("paper_m")
         if paper is not None:
             ax.set_title(f"{ds.attrs['sweep_name']}: paper m = {paper:g}", fontsize=10)

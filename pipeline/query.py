@@ -10,8 +10,16 @@ import numpy as np
 
 from solver.config import ConfigError
 
-DEFAULT_VARS = ("label", "omega_c", "final_axis_angle", "crank_frequency", "growth_rate",
-                "t_stop", "wall_time", "status")
+DEFAULT_VARS = (
+    "label",
+    "omega_c",
+    "final_axis_angle",
+    "crank_frequency",
+    "growth_rate",
+    "t_stop",
+    "wall_time",
+    "status",
+)
 
 
 def open_cube(path):
@@ -58,8 +66,10 @@ def select(ds, where: dict):
                 d = np.abs(vals.astype(float) - v)
                 i = int(np.argmin(d))
                 if d[i] > 1e-6 * max(abs(v), 1e-300):
-                    raise ConfigError(f"--where {k}={v:g}: not on the axis (values: "
-                                      f"{', '.join(f'{x:g}' for x in vals)})")
+                    raise ConfigError(
+                        f"--where {k}={v:g}: not on the axis (values: "
+                        f"{', '.join(f'{x:g}' for x in vals)})"
+                    )
                 sel[k] = i
             else:
                 raise ConfigError(f"--where {k}={v}: must be a number")
@@ -71,11 +81,16 @@ def select(ds, where: dict):
     for k, v in rest.items():
         vals = out[k]
         if set(vals.dims) != {"trial"}:
-            raise ConfigError(f"--where {k}: select the other axes first ({', '.join(d for d in vals.dims if d != 'trial')})")
+            raise ConfigError(
+                f"--where {k}: select the other axes first "
+                f"({', '.join(d for d in vals.dims if d != 'trial')})"
+            )
         d = np.abs(vals.values.astype(float) - float(v))
         if not np.any(d <= 1e-6 * abs(float(v))):
-            raise ConfigError(f"--where {k}={v:g}: no run at this value (tried: "
-                              f"{', '.join(f'{x:g}' for x in vals.values if np.isfinite(x))})")
+            raise ConfigError(
+                f"--where {k}={v:g}: no run at this value (tried: "
+                f"{', '.join(f'{x:g}' for x in vals.values if np.isfinite(x))})"
+            )
         out = out.isel(trial=int(np.nanargmin(d)))
     return out
 
@@ -95,7 +110,9 @@ def query(path, where=None, variables=None, fmt="table") -> str:
             names.insert(0, alias(ds.attrs["critical_key"]))
     for n in names:
         if n not in sub.data_vars:
-            raise ConfigError(f"--var {n}: unknown variable (known: {', '.join(map(str, ds.data_vars))})")
+            raise ConfigError(
+                f"--var {n}: unknown variable (known: {', '.join(map(str, ds.data_vars))})"
+            )
     # variables of different dimensions: one frame each, joined on the common index
     frames = []
     groups: dict[tuple, list] = {}
@@ -104,8 +121,13 @@ def query(path, where=None, variables=None, fmt="table") -> str:
     for dims, ns in groups.items():
         part = sub[ns]
         if "label" in ns:
-            codes = dict(zip(sub["label"].attrs["flag_values"].tolist(),
-                             sub["label"].attrs["flag_meanings"].split()))
+            codes = dict(
+                zip(
+                    sub["label"].attrs["flag_values"].tolist(),
+                    sub["label"].attrs["flag_meanings"].split(),
+                    strict=False,
+                )
+            )
         if dims:
             df = part.to_dataframe()[ns].reset_index()
         else:
@@ -121,7 +143,9 @@ def query(path, where=None, variables=None, fmt="table") -> str:
         return df.to_csv(index=False)
     if fmt == "json":
         return df.to_json(orient="records", indent=1, double_precision=10)
-    with pd.option_context("display.max_rows", 500, "display.max_columns", 50, "display.width", 200):
+    with pd.option_context(
+        "display.max_rows", 500, "display.max_columns", 50, "display.width", 200
+    ):
         return df.to_string(index=False)
 
 
@@ -146,7 +170,13 @@ def rerun(path, where=None, out=None) -> tuple[dict, dict]:
     th = json.loads(ds.attrs["classify_json"])
     h = str(sub["run_hash"].values.item())
     out = Path(out) if out else Path("results") / "scratch" / f"rerun-{h}.nc"
-    codes = dict(zip(ds["label"].attrs["flag_values"].tolist(), ds["label"].attrs["flag_meanings"].split()))
+    codes = dict(
+        zip(
+            ds["label"].attrs["flag_values"].tolist(),
+            ds["label"].attrs["flag_meanings"].split(),
+            strict=False,
+        )
+    )
     stored = {
         "label": codes[int(sub["label"].values)],
         "final_axis_angle": float(sub["final_axis_angle"].values),
@@ -155,7 +185,9 @@ def rerun(path, where=None, out=None) -> tuple[dict, dict]:
         "growth_rate": float(sub["growth_rate"].values),
         "code_version": ds.attrs.get("code_version", ""),
     }
-    new = execute_run(cfg, ds.attrs["sweep_name"], th, str(out), {"run_hash": h, "rerun_of": str(path)})
+    new = execute_run(
+        cfg, ds.attrs["sweep_name"], th, str(out), {"run_hash": h, "rerun_of": str(path)}
+    )
     new["code_version"] = code_version()
     new["out"] = str(out)
     return stored, new
@@ -163,13 +195,22 @@ def rerun(path, where=None, out=None) -> tuple[dict, dict]:
 
 def compare_text(stored: dict, new: dict) -> str:
     rows = [f"{'':18s} {'stored':>16s} {'rerun':>16s}"]
-    for k in ("label", "final_axis_angle", "crank_frequency", "growth_rate", "t_stop_s", "code_version"):
+    for k in (
+        "label",
+        "final_axis_angle",
+        "crank_frequency",
+        "growth_rate",
+        "t_stop_s",
+        "code_version",
+    ):
         a, b = stored.get(k), new.get(k)
         fa = f"{a:.6g}" if isinstance(a, float) else str(a)
         fb = f"{b:.6g}" if isinstance(b, float) else str(b)
         rows.append(f"{k:18s} {fa:>16s} {fb:>16s}")
     same = stored["label"] == new["label"]
     da = abs(stored["final_axis_angle"] - new["final_axis_angle"])
-    rows.append(f"label {'agrees' if same else 'DIFFERS'}; final axis angle differs by "
-                f"{da:.3g} deg{'' if math.isfinite(da) else ''}; rerun written to {new['out']}")
+    rows.append(
+        f"label {'agrees' if same else 'DIFFERS'}; final axis angle differs by "
+        f"{da:.3g} deg{'' if math.isfinite(da) else ''}; rerun written to {new['out']}"
+    )
     return "\n".join(rows)

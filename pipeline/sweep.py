@@ -26,6 +26,12 @@ A sweep file (sweeps/*.toml)::
     undecided = "leaning"            # "leaning": use an undecided run's leaning; "stop"
     grid = [500.0, 4000.0]           # optional: values run at every point first (markers of a
                                      # grid, as in the paper's figures); they seed the bracket
+    grid_relative = false            # true: grid values are multiples of each point's guess
+
+    [step]                           # time step of each run (time.dt)
+    dt_ref = 3e-8                    # s, at the base scene (default: its time.dt)
+    scaling = "fixed"                # "stability": dt_ref min(1, (mu/mu0) (k0/k) (ds/ds0)^4),
+                                     # k = max(a, a3) (forward Euler's limit, physics.md)
 
     [horizon]                        # simulated time of each run (time.t_end)
     t_ref = 0.06                     # s, at the base scene
@@ -86,7 +92,7 @@ PAPER_EXPONENTS = {
     "rod.filament_length": -2.0536,
     "rod.radius": -0.4,
 }
-_TOP = {"sweep", "set", "axes", "bisect", "horizon", "classify"}
+_TOP = {"sweep", "set", "axes", "bisect", "horizon", "step", "classify"}
 
 
 def alias(key: str) -> str:
@@ -174,6 +180,7 @@ class Bisect:
     max_runs: int = 16
     undecided: str = "leaning"
     grid: list = field(default_factory=list)
+    grid_relative: bool = False  # grid values are multiples of each point's guess
 
 
 @dataclass
@@ -182,6 +189,14 @@ class Horizon:
     scaling: str = "relaxation"
     t_min: float = 0.0
     t_max: float = math.inf
+
+
+@dataclass
+class Step:
+    dt_ref: float | None = None  # default: the base scene's dt
+    scaling: str = (
+        "fixed"  # "stability": dt_ref * min(1, (mu/mu0) (k0/k) (ds/ds0)^4), k = max(a, a3)
+    )
 
 
 @dataclass
@@ -197,6 +212,7 @@ class Sweep:
     bisect: Bisect | None
     horizon: Horizon
     thresholds: Thresholds
+    step: Step = field(default_factory=Step)
     description: str = ""
     sets: dict = field(default_factory=dict)
 
@@ -208,9 +224,28 @@ class Sweep:
         h, b = self.horizon, self.base_scene
         t = h.t_ref if h.t_ref is not None else b.time.t_end
         if h.scaling == "relaxation":
-            t *= (scene.fluid.mu / b.fluid.mu) * (scene.rod.filament_length / b.rod.filament_length) ** 4
+            t *= (scene.fluid.mu / b.fluid.mu) * (
+                scene.rod.filament_length / b.rod.filament_length
+            ) ** 4
             t *= b.moduli.a / scene.moduli.a
         return float(f"{min(max(t, h.t_min), h.t_max):.6g}")
+
+    def dt_for(self, scene: Scene) -> float:
+        """The time step: fixed, or scaled like forward Euler's stability limit (physics.md:
+        dt_max ~ mu / stiffness, stiffness set by a and a3, ~ ds^4 at eps = 5 ds); it is never
+        made larger than dt_ref."""
+        st, b = self.step, self.base_scene
+        dt = (
+            st.dt_ref
+            if st.dt_ref is not None
+            else (b.time.dt if "time.dt" not in self.axes else scene.time.dt)
+        )
+        if st.scaling == "stability":
+            k0 = max(b.moduli.a, b.moduli.a3)
+            k = max(scene.moduli.a, scene.moduli.a3)
+            ratio = (scene.fluid.mu / b.fluid.mu) * (k0 / k) * (scene.rod.ds / b.rod.ds) ** 4
+            dt *= min(1.0, ratio)
+        return float(f"{dt:.6g}")
 
     def scene_for(self, point: dict) -> Scene:
         """The resolved scene of one run: base + [set] + the point's values, horizon applied."""
@@ -219,9 +254,17 @@ class Sweep:
         scene = scene_from_dict(data, name=self.name)
         t_end = self.horizon_for(scene)
         scene.time.t_end = t_end
+        scene.time.dt = self.dt_for(scene)
         if scene.time.output_interval > t_end:
             scene.time.output_interval = t_end
         return scene
+
+    def seeds_for(self, point: dict) -> list[float]:
+        bs = self.bisect
+        if bs.grid_relative:
+            g = self.guess_for(point)
+            return [float(f"{g * v:.6g}") for v in bs.grid]
+        return list(bs.grid)
 
     def guess_for(self, point: dict) -> float:
         bs = self.bisect
@@ -235,7 +278,9 @@ class Sweep:
     def points(self) -> list[dict]:
         """Every combination of the axes (grid: runs; bisect: the bisection points)."""
         keys = list(self.axes)
-        return [dict(zip(keys, combo)) for combo in itertools.product(*self.axes.values())]
+        return [
+            dict(zip(keys, combo, strict=False)) for combo in itertools.product(*self.axes.values())
+        ]
 
 
 def _toml_scalar(v) -> str:
@@ -279,6 +324,7 @@ def _choice(*opts):
         if v not in opts:
             raise ConfigError(f"{where}: must be one of {', '.join(opts)}, got {v!r}")
         return v
+
     return f
 
 
@@ -299,6 +345,12 @@ def _scene_key(v, where):
     return v
 
 
+def _bool(v, where):
+    if not isinstance(v, bool):
+        raise ConfigError(f"{where}: must be true or false, got {v!r}")
+    return v
+
+
 def _nonneg(v, where):
     v = _num(v, where)
     if v < 0:
@@ -313,7 +365,9 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
     text = path.read_text() if text is None else text
     for k in doc:
         if k not in _TOP:
-            raise ConfigError(f"{k}: unknown section of a sweep file (known: {', '.join(sorted(_TOP))})")
+            raise ConfigError(
+                f"{k}: unknown section of a sweep file (known: {', '.join(sorted(_TOP))})"
+            )
     sw = doc.get("sweep")
     if not isinstance(sw, dict):
         raise ConfigError("sweep: missing [sweep] table (with scene and mode)")
@@ -358,12 +412,26 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
 
     bisect = None
     if mode == "bisect":
-        bisect = _build_small(Bisect, doc.get("bisect", {}), "bisect", {
-            "key": _scene_key,
-            "guess": _pos, "scaling": _choice("wolgemuth", "none"), "rtol": _pos, "factor": _pos,
-            "max_runs": _posint, "undecided": _choice("leaning", "stop"),
-            "grid": lambda v, w: _axis_values("bisect.grid", v, w),
-        })
+        bisect = _build_small(
+            Bisect,
+            doc.get("bisect", {}),
+            "bisect",
+            {
+                "key": _scene_key,
+                "guess": _pos,
+                "scaling": _choice("wolgemuth", "none"),
+                "rtol": _pos,
+                "factor": _pos,
+                "max_runs": _posint,
+                "undecided": _choice("leaning", "stop"),
+                "grid": lambda v, w: _axis_values("bisect.grid", v, w),
+                "grid_relative": _bool,
+            },
+        )
+        if any(
+            not isinstance(v, (int, float)) or isinstance(v, bool) or v <= 0 for v in bisect.grid
+        ):
+            raise ConfigError("bisect.grid: must be positive numbers")
         if bisect.factor <= 1:
             raise ConfigError(f"bisect.factor: must be above 1, got {bisect.factor}")
         if bisect.key in axes:
@@ -371,20 +439,47 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
         if "bisect" not in doc or "guess" not in doc["bisect"]:
             raise ConfigError("bisect.guess: missing (a starting guess of the critical value)")
     elif "bisect" in doc:
-        raise ConfigError("bisect: only for sweep.mode = \"bisect\"")
+        raise ConfigError('bisect: only for sweep.mode = "bisect"')
     elif not axes:
         raise ConfigError("axes: a grid sweep needs at least one axis")
 
-    horizon = _build_small(Horizon, doc.get("horizon", {}), "horizon", {
-        "t_ref": _pos, "scaling": _choice("relaxation", "fixed"), "t_min": _nonneg, "t_max": _pos,
-    })
+    horizon = _build_small(
+        Horizon,
+        doc.get("horizon", {}),
+        "horizon",
+        {
+            "t_ref": _pos,
+            "scaling": _choice("relaxation", "fixed"),
+            "t_min": _nonneg,
+            "t_max": _pos,
+        },
+    )
     if horizon.t_min > horizon.t_max:
         raise ConfigError("horizon.t_min: must not exceed horizon.t_max")
     thresholds = Thresholds.from_dict(doc.get("classify"), "classify")
+    step = _build_small(
+        Step,
+        doc.get("step", {}),
+        "step",
+        {"dt_ref": _pos, "scaling": _choice("stability", "fixed")},
+    )
 
-    sweep = Sweep(name=name, path=path, text=text, scene_path=scene_path, mode=mode, base=base,
-                  base_scene=base_scene, axes=axes, bisect=bisect, horizon=horizon,
-                  thresholds=thresholds, description=desc, sets=sets)
+    sweep = Sweep(
+        name=name,
+        path=path,
+        text=text,
+        scene_path=scene_path,
+        mode=mode,
+        base=base,
+        base_scene=base_scene,
+        axes=axes,
+        bisect=bisect,
+        horizon=horizon,
+        thresholds=thresholds,
+        step=step,
+        description=desc,
+        sets=sets,
+    )
     # validate every point's scene now: a bad value fails before anything runs
     for p in sweep.points():
         try:
@@ -396,7 +491,11 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
         except ConfigError as exc:
             where = ", ".join(f"{alias(k)}={v}" for k, v in p.items()) or "base"
             raise ConfigError(f"axes ({where}): {exc}") from None
-        if bisect is not None and bisect.key == "motor.frequency" and s.motor.schedule[0]["frequency"] <= 0:
+        if (
+            bisect is not None
+            and bisect.key == "motor.frequency"
+            and s.motor.schedule[0]["frequency"] <= 0
+        ):
             raise ConfigError("bisect.guess: the bisected frequency must be positive (CCW)")
     return sweep
 
@@ -404,10 +503,37 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
 # ---- run identity ---------------------------------------------------------------------
 
 
+def code_fingerprint() -> str:
+    """Hash of the source that determines a run's result: solver/**/*.py and the
+    classifier/store modules. A commit that touches only documentation, tests or other
+    areas keeps stored runs valid; any change to the solver invalidates them. (The git
+    code_version is recorded beside it in every file.)
+
+    ``WHIRL_CODE_FINGERPRINT`` in the environment replaces it: for tests (the tree is
+    edited concurrently), or to reuse stored runs knowingly across a code change."""
+    import os
+
+    if os.environ.get("WHIRL_CODE_FINGERPRINT"):
+        return os.environ["WHIRL_CODE_FINGERPRINT"]
+    root = Path(__file__).resolve().parent.parent
+    files = sorted((root / "solver").rglob("*.py")) + [
+        root / "pipeline" / "classify.py",
+        root / "pipeline" / "store.py",
+    ]
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return "src-" + h.hexdigest()[:16]
+
+
 def run_hash(scene: Scene, thresholds: Thresholds, version: str) -> str:
-    """Key of a run: its resolved configuration, the classifier settings and the code version."""
-    blob = json.dumps({"config": scene.to_toml(), "classify": thresholds.to_dict(),
-                       "code_version": version}, sort_keys=True)
+    """Key of a run: its resolved configuration, the classifier settings and the code
+    version (``code_fingerprint()``)."""
+    blob = json.dumps(
+        {"config": scene.to_toml(), "classify": thresholds.to_dict(), "code_version": version},
+        sort_keys=True,
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -505,7 +631,7 @@ class BisectState:
         """A rough estimate of the total runs of this bisection (for progress)."""
         if self.status != "running":
             return len(self.trials)
-        est = len(self.seeds) + 2 + math.ceil(math.log2(math.log(self.factor ** 2) / self.rtol))
+        est = len(self.seeds) + 2 + math.ceil(math.log2(math.log(self.factor**2) / self.rtol))
         return min(self.max_runs + len(self.seeds), max(len(self.trials) + 1, est))
 
 

@@ -108,6 +108,10 @@ class Time:
                      "(positions in um, rotation vectors in rad)", POS)
     dt_max: float | None = _f(None, "s", "adaptive integrators: largest step (default none)", POS)
     max_stages: int = _f(500, "1", "stabilised integrators: most stages per step", POS)
+    dense_output: bool = _f(True, "1", "adaptive integrators: step past output times and "
+                            "interpolate the state there (cubic Hermite in the step's chart); "
+                            "false cuts a step at every output time. Switch times and t_end "
+                            "are always step boundaries")
     allow_unstable: bool = _f(False, "1", "run euler although time.dt exceeds its estimated "
                               "stability limit (`whirl run` refuses otherwise)")
 

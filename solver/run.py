@@ -145,12 +145,21 @@ def simulate(scene: Scene, callback=None, progress=None, stop_time: float | None
     t = 0.0
     prob.sync(t)
     record(t)
+    # Hard stops: schedule switches and t_end are step boundaries. An integrator with
+    # dense output may step past an output time (never past the next hard stop) and
+    # interpolate the state there (solver.integrators.base.Integrator.advance).
+    dense = bool(getattr(integ, "dense", False)) and scene.time.dense_output
+    hard_stops = sorted(set(prob.schedule.switch_times(0.0, t_end) + [float(t_end)]))
     for t_out in touts[1:]:
         cuts = prob.schedule.switch_times(t, t_out) + [float(t_out)]
         code = STATUS_OK
         for t_next in cuts:
             prob.sync(t)
-            t_reached, code = integ.advance(prob, t, t_next, stats)
+            if dense and t_next == t_out:
+                t_hard = next((s for s in hard_stops if s >= t_out), t_out)
+                t_reached, code = integ.advance(prob, t, t_next, stats, t_hard=t_hard)
+            else:
+                t_reached, code = integ.advance(prob, t, t_next, stats)
             t = t_reached if code != STATUS_OK else t_next
             if code != STATUS_OK:
                 break

@@ -10,6 +10,7 @@ from pipeline.classify import (
     Thresholds,
     classify_series,
     fit_trend,
+    static_floor,
 )
 from solver.config import ConfigError
 
@@ -52,7 +53,7 @@ def test_flat_noise_is_undecided_with_leaning_recorded():
 
 def test_decaying_beat_around_the_floor_is_twirling_growing_beat_is_not():
     beat = 2.5 + 2 * np.exp(-T / 0.005) * np.cos(2 * np.pi * T / 0.012)
-    assert classify_series(T, noisy(beat))["label"] == "twirling"
+    assert classify_series(T, noisy(beat, noise=0.03, wobble=0.05))["label"] == "twirling"
     grow = 2.5 + 0.5 * np.exp(T / 0.01) * np.cos(2 * np.pi * T / 0.012)
     assert classify_series(T, noisy(grow))["label"] != "twirling"
 
@@ -83,13 +84,16 @@ def test_label_codes_have_a_missing_code():
     assert FLAG_MEANINGS.split()[0] == "missing"
 
 
-@pytest.mark.parametrize("bad,msg", [
-    ({"theta_over": -1}, "classify.theta_over: must be positive"),
-    ({"bogus": 1}, "classify.bogus: unknown key"),
-    ({"persist": 1.5}, "classify.persist: must be a positive integer"),
-    ({"theta_twirl": 80.0}, "classify.theta_twirl: must be below theta_over"),
-    ({"confidence": 1.5}, "classify.confidence"),
-])
+@pytest.mark.parametrize(
+    "bad,msg",
+    [
+        ({"theta_over": -1}, "classify.theta_over: must be positive"),
+        ({"bogus": 1}, "classify.bogus: unknown key"),
+        ({"persist": 1.5}, "classify.persist: must be a positive integer"),
+        ({"twirl_band": 80.0}, "classify.twirl_band: must be below theta_over"),
+        ({"confidence": 1.5}, "classify.confidence"),
+    ],
+)
 def test_thresholds_validation(bad, msg):
     with pytest.raises(ConfigError, match=msg):
         Thresholds.from_dict(bad)
@@ -97,13 +101,16 @@ def test_thresholds_validation(bad, msg):
 
 # ---- short real runs on the coarse rod (omega_c ~ 2200 Hz at a = 0.05) ------------------
 
+
 @pytest.mark.parametrize("freq,label", [(300.0, "twirling"), (4000.0, "overwhirling")])
 def test_real_runs_far_from_omega_c(freq, label):
     from solver.config import load_scene
     from solver.run import simulate
 
     scene = load_scene("sweeps/scenes/coarse.toml", [f"motor.frequency={freq}", "time.t_end=0.03"])
-    clf = Classifier(Thresholds(), t_max=scene.time.t_end)
+    floor = static_floor(scene)
+    assert 0.5 < floor < 4.0  # the coarse helix's axis is ~2 degrees off z when untilted
+    clf = Classifier(Thresholds(), t_max=scene.time.t_end, floor=floor)
     res = simulate(scene, callback=clf.callback)
     s = clf.summary(res.status, res.reason)
     assert s["label"] == label, s["label_reason"]

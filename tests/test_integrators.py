@@ -116,9 +116,9 @@ def test_switch_times_hit_exactly():
     calls = []
     orig = integ.advance
 
-    def spy(prob, t0, t1, stats):
-        t, status = orig(prob, t0, t1, stats)
-        calls.append((t0, t1, t))
+    def spy(prob, t0, t1, stats, t_hard=None):
+        t, status = orig(prob, t0, t1, stats, t_hard=t_hard)
+        calls.append((t0, t1, t, t_hard, prob.integrator_state.t))
         return t, status
 
     integ.advance = spy
@@ -129,6 +129,11 @@ def test_switch_times_hit_exactly():
     assert r.status == "ok"
     assert [c[1] for c in calls] == [3.337e-4, 5e-4, 1e-3]
     assert all(c[2] == c[1] for c in calls)
+    # the switch is a hard stop (no t_hard: a step ends exactly on it); the output at
+    # 5e-4 may be passed (dense output) but not t_end, which the last step hits exactly
+    assert calls[0][3] is None and calls[0][4] == 3.337e-4
+    assert calls[1][3] == 1e-3 and 5e-4 <= calls[1][4] <= 1e-3
+    assert calls[2][4] == 1e-3
     # the same run by the paper's scheme at a small step agrees
     e = simulate(scene_from_dict({**d, "time": {**d["time"], "integrator": "euler", "dt": 1e-7}}))
     assert np.abs(r.obs["tip"][-1] - e.obs["tip"][-1]).max() < 2e-3

@@ -60,18 +60,25 @@ BAD = [
     (GOOD.replace('mode = "grid"', 'mode = "spiral"'), "sweep.mode: must be grid or bisect"),
     (GOOD.replace('"moduli.a" =', '"moduli.bogus" ='), "axes.moduli.bogus: unknown key"),
     (GOOD.replace('"moduli.a" =', '"nosuch.a" ='), "axes.nosuch.a: unknown section"),
-    (GOOD.replace("[300.0, 4000.0]", "[300.0, \"fast\"]"), "motor.frequency: must be a number"),
+    (GOOD.replace("[300.0, 4000.0]", '[300.0, "fast"]'), "motor.frequency: must be a number"),
     (GOOD.replace("num = 2", "num = 0"), "axes.moduli.a.num: must be a positive integer"),
     (GOOD.replace("[300.0, 4000.0]", "[300.0, 300.0]"), "axes.motor.frequency: values repeat"),
     (GOOD.replace("0.025, stop", "-0.025, stop"), "log range needs positive"),
     (GOOD + "\n[bisect]\nguess = 1.0\n", "bisect: only for"),
     (GOOD.replace('mode = "grid"', 'mode = "bisect"'), "axes.motor.frequency: is the bisected key"),
-    (GOOD.replace('mode = "grid"', 'mode = "bisect"').replace('"motor.frequency" = [300.0, 4000.0]', ""),
-     "bisect.guess: missing"),
+    (
+        GOOD.replace('mode = "grid"', 'mode = "bisect"').replace(
+            '"motor.frequency" = [300.0, 4000.0]', ""
+        ),
+        "bisect.guess: missing",
+    ),
     (GOOD + "\n[classify]\ntheta_over = 'big'\n", "classify.theta_over: must be a number"),
     (GOOD + "\n[extra]\n", "extra: unknown section"),
     (GOOD.replace("t_ref = 0.02", "t_ref = -1"), "horizon.t_ref: must be positive"),
-    (GOOD.replace("[axes]", '[set]\n"moduli.a" = "soft"\n[axes]'), "set: moduli.a: must be a number"),
+    (
+        GOOD.replace("[axes]", '[set]\n"moduli.a" = "soft"\n[axes]'),
+        "set: moduli.a: must be a number",
+    ),
     ("this is = = not toml", "not valid TOML"),
 ]
 
@@ -93,25 +100,37 @@ def test_bad_axis_value_names_the_point(tmp_path):
 def test_cli_exit_2_one_line_nothing_written(tmp_path, text):
     p = write(tmp_path, text)
     res = tmp_path / "results"
-    r = subprocess.run([sys.executable, "-m", "pipeline.cli", "sweep", str(p), "--results", str(res)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "pipeline.cli", "sweep", str(p), "--results", str(res)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and r.stderr.startswith("whirl: error:")
     assert not res.exists()
 
 
 def test_cli_missing_file(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "pipeline.cli", "sweep", str(tmp_path / "no.toml")],
-                       capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "pipeline.cli", "sweep", str(tmp_path / "no.toml")],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert r.returncode == 2 and "no such file" in r.stderr
     assert not (tmp_path / "results").exists()
 
 
 # ---- bisection logic on a synthetic threshold ---------------------------------------------
 
+
 def run_bisection(omega_c, guess, seeds=(), rtol=0.01, factor=2.0, max_runs=40):
-    st = BisectState(point={}, guess=guess, rtol=rtol, factor=factor, max_runs=max_runs,
-                     seeds=list(seeds))
+    st = BisectState(
+        point={}, guess=guess, rtol=rtol, factor=factor, max_runs=max_runs, seeds=list(seeds)
+    )
     while True:
         vals = st.next_values()
         if not vals:
@@ -146,3 +165,37 @@ def test_bisection_uses_grid_seeds_and_flags():
     d.next_values()
     d.feed(1000.0, outcome({"label_code": 3}), "h")
     assert d.next_values() == [] and d.status == "no_decision" and math.isnan(d.critical)
+
+
+def test_bisection_on_the_initial_tilt_is_the_same_machinery(tmp_path):
+    text = f"""
+[sweep]
+scene = "{SCENE}"
+mode = "bisect"
+[axes]
+"motor.frequency" = [1800.0, 2000.0]
+[bisect]
+key = "initial.tilt_curvature"
+guess = 0.1
+scaling = "none"
+rtol = 0.05
+grid = [0.5, 2.0]
+grid_relative = true
+"""
+    sw = load_sweep(write(tmp_path, text))
+    p = sw.points()[0]
+    assert sw.dims == ["omega"] and sw.guess_for(p) == 0.1
+    assert sw.seeds_for(p) == [0.05, 0.2]
+    q = dict(p, **{"initial.tilt_curvature": 0.05})
+    assert sw.scene_for(q).initial.tilt_curvature == 0.05
+    st = run_bisection(0.137, 0.1, seeds=sw.seeds_for(p), rtol=0.05)
+    assert st.status == "converged" and st.critical == pytest.approx(0.137, rel=0.05)
+
+
+def test_step_scales_with_euler_stability(tmp_path):
+    text = GOOD.replace('"moduli.a" = {', '"fluid.mu" = [0.5e-6, 2e-6]\n#{') + (
+        '\n[step]\ndt_ref = 2e-7\nscaling = "stability"\n'
+    )
+    sw = load_sweep(write(tmp_path, text))
+    dts = [sw.scene_for({"motor.frequency": 300.0, "fluid.mu": m}).time.dt for m in (0.5e-6, 2e-6)]
+    assert dts == [pytest.approx(1e-7), pytest.approx(2e-7)]  # halved, never enlarged

@@ -38,15 +38,33 @@ early_stop = {"true" if early else "false"}
     return p
 
 
+# the tree is edited concurrently: pin the run key's code version within a test
+PIN = {"WHIRL_CODE_FINGERPRINT": "test-pinned"}
+
+
 def whirl(*args, env=None, timeout=300, **kw):
     e = dict(os.environ)
+    e.update(PIN)
     e.update(env or {})
-    return subprocess.run([sys.executable, "-m", "pipeline.cli", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout, env=e, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "pipeline.cli", *map(str, args)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=e,
+        **kw,
+    )
 
 
 def labels(ds):
-    codes = dict(zip(ds["label"].attrs["flag_values"].tolist(), ds["label"].attrs["flag_meanings"].split()))
+    codes = dict(
+        zip(
+            ds["label"].attrs["flag_values"].tolist(),
+            ds["label"].attrs["flag_meanings"].split(),
+            strict=False,
+        )
+    )
     return np.vectorize(lambda c: codes[int(c)])(ds["label"].values)
 
 
@@ -55,8 +73,15 @@ def test_smoke_sweep_on_local_cluster_with_cold_numba_cache(tmp_path):
     compiles, the workers only load (no concurrent compilation, hence no cache race)."""
     res = tmp_path / "results"
     cache = tmp_path / "numba-cache"
-    r = whirl("sweep", ROOT / "sweeps" / "smoke.toml", "--workers", 2, "--results", res,
-              env={"NUMBA_CACHE_DIR": str(cache)})
+    r = whirl(
+        "sweep",
+        ROOT / "sweeps" / "smoke.toml",
+        "--workers",
+        2,
+        "--results",
+        res,
+        env={"NUMBA_CACHE_DIR": str(cache)},
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     assert "runs (0 stored before)" in r.stderr  # progress lines
     ds = xr.open_dataset(res / "smoke.nc")
@@ -64,7 +89,7 @@ def test_smoke_sweep_on_local_cluster_with_cold_numba_cache(tmp_path):
     lab = labels(ds)
     om = ds["omega"].values
     for i in range(3):  # the grid seeds: far below twirls, far above overwhirls
-        row = {float(o): l for o, l in zip(om[i], lab[i]) if np.isfinite(o)}
+        row = {float(o): l for o, l in zip(om[i], lab[i], strict=False) if np.isfinite(o)}
         assert row[250.0] == "twirling" and row[3000.0] == "overwhirling"
     oc = ds["omega_c"].values
     assert np.all(np.isfinite(oc)) and np.all(np.diff(oc) > 0)
@@ -90,9 +115,24 @@ def test_grid_sweep_kill_and_resume(tmp_path):
     sw = grid_file(tmp_path, freqs=(300.0, 400.0, 500.0, 600.0, 700.0, 800.0), t=0.03, early=False)
     res = tmp_path / "results"
     runs = res / "tiny" / "runs"
-    p = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "sweep", str(sw), "--workers", "2",
-                          "--results", str(res)], cwd=ROOT, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, start_new_session=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "pipeline.cli",
+            "sweep",
+            str(sw),
+            "--workers",
+            "2",
+            "--results",
+            str(res),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        env={**os.environ, **PIN},
+    )
     try:
         t0 = time.time()
         while time.time() - t0 < 120:
@@ -108,7 +148,9 @@ def test_grid_sweep_kill_and_resume(tmp_path):
     assert not (res / "tiny.nc").exists()
     r = whirl("sweep", sw, "--workers", 2, "--results", res, "--no-figure")
     assert r.returncode == 0, r.stderr[-2000:]
-    assert f"read from" in r.stdout and f"{6 - len(done)} runs computed, {len(done)} read" in r.stdout
+    assert (
+        "read from" in r.stdout and f"{6 - len(done)} runs computed, {len(done)} read" in r.stdout
+    )
     for name, mt in done.items():  # not recomputed
         assert (runs / name).stat().st_mtime_ns == mt
     ds = xr.open_dataset(res / "tiny.nc")
@@ -117,7 +159,6 @@ def test_grid_sweep_kill_and_resume(tmp_path):
 
 
 def test_killed_worker_run_is_retried_and_sweep_completes(tmp_path):
-    from distributed import Client
 
     from pipeline.cube import build_cube
     from pipeline.execute import open_client, run_sweep
@@ -126,14 +167,18 @@ def test_killed_worker_run_is_retried_and_sweep_completes(tmp_path):
     sweep = load_sweep(grid_file(tmp_path, freqs=(300.0, 500.0, 700.0, 900.0), t=0.03, early=False))
     out = {}
     with open_client(workers=2) as client:
-        th = threading.Thread(target=lambda: out.update(
-            run_sweep(sweep, client=client, results=tmp_path / "results")))
+        th = threading.Thread(
+            target=lambda: out.update(run_sweep(sweep, client=client, results=tmp_path / "results"))
+        )
         th.start()
         killed = None
         t0 = time.time()
         while time.time() - t0 < 120 and killed is None:
-            busy = [w for w, tasks in client.processing().items()
-                    if any(str(k).startswith("whirl-run-") for k in tasks)]
+            busy = [
+                w
+                for w, tasks in client.processing().items()
+                if any(str(k).startswith("whirl-run-") for k in tasks)
+            ]
             if busy:
                 time.sleep(0.3)  # mid-run
                 pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
@@ -144,8 +189,9 @@ def test_killed_worker_run_is_retried_and_sweep_completes(tmp_path):
         assert killed is not None and not th.is_alive()
     recs = out["records"]
     assert len(recs) == 4
-    assert all(r["label"] in ("twirling", "overwhirling", "undecided") for r in recs), \
-        [r["label_reason"] for r in recs]
+    assert all(r["label"] in ("twirling", "overwhirling", "undecided") for r in recs), [
+        r["label_reason"] for r in recs
+    ]
     ds = build_cube(sweep, out)
     assert (ds["label"].values >= 0).all()
     assert len(list((tmp_path / "results" / "tiny" / "runs").glob("*.nc"))) == 4
@@ -161,16 +207,50 @@ def test_external_scheduler_and_worker(tmp_path):
     port = free_port()
     addr = f"tcp://127.0.0.1:{port}"
     logs = open(tmp_path / "dask.log", "w")
-    sched = subprocess.Popen([str(VENV_BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port",
-                              str(port), "--no-dashboard"], stdout=logs, stderr=logs, cwd=tmp_path)
+    sched = subprocess.Popen(
+        [
+            str(VENV_BIN / "dask"),
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--no-dashboard",
+        ],
+        stdout=logs,
+        stderr=logs,
+        cwd=tmp_path,
+    )
     worker = None
     try:
-        worker = subprocess.Popen([str(VENV_BIN / "dask"), "worker", addr, "--nworkers", "1",
-                                   "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"],
-                                  stdout=logs, stderr=logs, cwd=ROOT)
+        worker = subprocess.Popen(
+            [
+                str(VENV_BIN / "dask"),
+                "worker",
+                addr,
+                "--nworkers",
+                "1",
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+                "--host",
+                "127.0.0.1",
+            ],
+            stdout=logs,
+            stderr=logs,
+            cwd=ROOT,
+        )
         sw = grid_file(tmp_path, freqs=(300.0, 4000.0), t=0.02)
-        r = whirl("sweep", sw, "--scheduler", addr, "--results", tmp_path / "results", "--no-figure",
-                  timeout=240)
+        r = whirl(
+            "sweep",
+            sw,
+            "--scheduler",
+            addr,
+            "--results",
+            tmp_path / "results",
+            "--no-figure",
+            timeout=240,
+        )
         assert r.returncode == 0, r.stderr[-2000:]
         ds = xr.open_dataset(tmp_path / "results" / "tiny.nc")
         assert labels(ds).ravel().tolist() == ["twirling", "overwhirling"]
@@ -178,8 +258,14 @@ def test_external_scheduler_and_worker(tmp_path):
         warm = json.loads(ds.attrs["numba_warmup"])
         assert len(warm["workers"]) == 1
         # the address can come from the environment too; everything is stored now
-        r2 = whirl("sweep", sw, "--results", tmp_path / "results", "--no-figure",
-                   env={"DASK_SCHEDULER_ADDRESS": addr})
+        r2 = whirl(
+            "sweep",
+            sw,
+            "--results",
+            tmp_path / "results",
+            "--no-figure",
+            env={"DASK_SCHEDULER_ADDRESS": addr},
+        )
         assert r2.returncode == 0 and "0 runs computed, 2 read" in r2.stdout
     finally:
         for proc in (worker, sched):
@@ -196,8 +282,54 @@ def test_external_scheduler_and_worker(tmp_path):
 
 def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
     sw = grid_file(tmp_path)
-    r = whirl("sweep", sw, "--scheduler", f"tcp://127.0.0.1:{free_port()}", "--results",
-              tmp_path / "results", timeout=120)
+    r = whirl(
+        "sweep",
+        sw,
+        "--scheduler",
+        f"tcp://127.0.0.1:{free_port()}",
+        "--results",
+        tmp_path / "results",
+        timeout=120,
+    )
     assert r.returncode == 2 and r.stderr.startswith("whirl: error: --scheduler")
     assert r.stderr.count("\n") == 1
-    assert not (tmp_path / "results" / "tiny.nc").exists()
+    assert not (tmp_path / "results").exists()
+
+
+def test_run_that_kills_workers_repeatedly_is_labelled_failed(tmp_path):
+    """Kill whichever worker runs the task, again and again: after allowed-failures (2) + 1
+    deaths Dask gives up (KilledWorker); the run is stored as 'failed' and the sweep ends."""
+    from pipeline.execute import open_client, read_summary, run_sweep
+    from pipeline.sweep import load_sweep
+
+    sweep = load_sweep(grid_file(tmp_path, freqs=(300.0,), t=0.2, early=False))
+    out = {}
+    with open_client(workers=1) as client:
+        th = threading.Thread(
+            target=lambda: out.update(run_sweep(sweep, client=client, results=tmp_path / "results"))
+        )
+        th.start()
+        kills = 0
+        t0 = time.time()
+        while th.is_alive() and time.time() - t0 < 150:
+            busy = [
+                w
+                for w, tasks in client.processing().items()
+                if any(str(k).startswith("whirl-run-") for k in tasks)
+            ]
+            if busy:
+                try:
+                    pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
+                    os.kill(pid, signal.SIGKILL)
+                    kills += 1
+                except Exception:
+                    pass
+                time.sleep(1.0)
+            time.sleep(0.05)
+        th.join(timeout=60)
+        assert not th.is_alive()
+    (rec,) = out["records"]
+    assert rec["label"] == "failed" and "KilledWorker" in rec["label_reason"], rec["label_reason"]
+    assert kills >= 3
+    (f,) = (tmp_path / "results" / "tiny" / "runs").glob("*.nc")
+    assert read_summary(f)["label"] == "failed"

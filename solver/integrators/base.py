@@ -39,14 +39,32 @@ class Stats:
 
 
 class Integrator:
-    """Advances a Problem's state from t0 to t1 (no schedule switch inside)."""
+    """Advances a Problem's state from t0 to t1 (no schedule switch inside).
+
+    The contract with the driver (solver.run.simulate):
+
+    - ``advance(prob, t0, t1, stats)`` leaves prob.X, prob.D (and markers) at t1,
+      reached exactly (t1 is a step boundary): switch times and t_end are passed
+      this way.
+    - ``advance(prob, t0, t1, stats, t_hard=T)`` with T > t1 (an output time t1
+      with no switch and no end before T): an integrator with ``dense = True``
+      may take steps that pass t1 (never T) and writes the state at t1,
+      interpolated inside the step that contains it, into prob.X, prob.D; its own
+      state stays at the end of its last step, and the next call (t0 = that t1)
+      continues from there. An integrator with ``dense = False`` is
+      called without t_hard (every output time is a step boundary).
+    - A caller that changes prob.X / prob.D between calls, or calls with a t0
+      other than the last t1, restarts the integrator from prob's state at t0.
+    """
 
     name = "base"
     order = 0
     explicit = True
     adaptive = False
+    dense = False
     summary = ""
 
-    def advance(self, prob, t0: float, t1: float, stats: Stats) -> tuple[float, int]:
+    def advance(self, prob, t0: float, t1: float, stats: Stats,
+                t_hard: float | None = None) -> tuple[float, int]:
         """Advance prob.X, prob.D (and markers) in place; return (t reached, status)."""
         raise NotImplementedError

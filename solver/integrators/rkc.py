@@ -26,6 +26,25 @@ factor 1.2), every 25 accepted steps, after a rejection, and when the hook
 state changes. The right-hand side evaluated at the accepted state is reused as
 F_n of the next step (FSAL).
 
+Dense output (time.dense_output, on by default): steps are not cut at output
+times. The driver passes the next hard stop (a schedule switch or t_end), which
+a step never passes and the last step hits exactly; an output time inside a
+step gets the cubic Hermite interpolant of that step (``hermite_out``) from
+the states and the rates (u, w) at both ends, positions in the lab frame and
+rotation vectors about the step's starting triads, so output triads stay
+orthonormal; no extra RHS evaluation. Its remainder is O(h^4) per step
+(h^4/384 max|d4y/dt4|), below the step's local error O(h^3), but the constant
+is that of the rotation at the motor frequency: at 1500 Hz a step of 2e-4 s
+turns the helix by 1.9 rad, and a cubic through that arc errs by about
+r0 (2 pi omega h)^4 / 384. Measured (Table I, 1500 Hz, tilted, 4-10 ms, outputs
+every 1e-4 s): at rtol 0.03 the interpolated outputs are about as accurate as the
+step ends; at rtol 0.3 (steps ~1.2-2e-4 s) they err up to ~8e-3 L, several
+times the step ends: use rtol <= 0.03 where outputs between steps matter, or
+time.dense_output = false (each output a step boundary). Interpolation in the
+frame that turns with the motor about z was tried and is wrong for a tilted
+helix (it spins about its own axis, which then turns backwards in that frame);
+a quadratic through the last three states was worse still.
+
 Everything runs in one Numba kernel on arrays allocated once per run.
 """
 
@@ -37,11 +56,13 @@ import numpy as np
 from numba import njit
 
 from .base import Integrator
-from .chart import chart_rhs, marker_rates
+from ..rotations import relative_quaternion, rodrigues, rotate_triad
+from .chart import chart_rhs, jinv_apply, marker_rates
 
 # ctrl (float64 array, persists across advance calls)
 C_H, C_RHO, C_RTOL, C_ATOL, C_HMAX, C_ERROLD, C_HOLD, C_SINCE, C_FRESH, C_LASTREJ, C_SMAX, \
-    C_HAVEF0, C_NSTEP = range(13)
+    C_HAVEF0, C_NSTEP, C_T, C_TP, C_HP, C_HAVEP, C_TM, C_HAVEPP, C_OMP = range(20)
+N_CTRL = 20
 # st (float64 array of per-call accounting)
 S_STEPS, S_RHS, S_REJ, S_DTMIN, S_DTMAX, S_ERR, S_RHOEVALS, S_SUSED, S_RHOLAST = range(9)
 
@@ -103,10 +124,93 @@ def power_rho(X0, D0, t, motor, mat, ws, Xs, Ds, R, u, w, F0, v, yv, Fv, maxit):
 
 
 @njit(cache=True)
-def rkc_kernel(X, D, Y, t0, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, st):
-    """Advance (X, D, Y) from t0 to t1 with RKC2 steps; returns (t reached, status)."""
+def _rz(c, s, v0, v1, v2):
+    """R_z(angle) v for c = cos(angle), s = sin(angle)."""
+    return c * v0 - s * v1, s * v0 + c * v1, v2
+
+
+@njit(cache=True)
+def hermite_out(wk, ctrl, t_out, Om, on, X, D, Y):
+    """X, D, Y <- the state at t_out inside the last accepted step [t_n, t_n + h].
+
+    Cubic Hermite interpolation from the states and the rates at both ends of the
+    step (tau = t - t_n, theta = tau / h, h00..h11 the Hermite basis):
+      positions  X(tau) = h00 X_n + h01 X_n+1 + h (h10 u_n + h11 u_n+1);
+      triads     D_k(tau) = exp([psi_k(tau)]) D_k(t_n), psi(0) = 0,
+                 psi(h) = phi_k, the rotation vector of D_k(t_n+1) D_k(t_n)^T (the
+                 step's chart coordinate; Shepperd's quaternion, angle in [0, pi]),
+                 dpsi/dtau = w_n at 0 and J_l(phi)^-1 w_n+1 at h (solver.integrators.chart),
+                 psi(tau) = h01 phi + h (h10 dpsi(0) + h11 dpsi(h));
+    so output triads are rotations of orthonormal triads. Markers as positions.
+    The tethered point 0 gets the motor triad at t_out (Om = 2 pi omega).
+    """
+    (Xm, Dm, Xp, Dp, Xp1, Dp1, Ym, Yp0, Yp1, E, q, F0p, F1p, UYp0, UYp1) = wk[19:34]
+    R = wk[4]
+    yi = wk[11]  # yv: power-iteration scratch, free here (its rotation columns used)
+    tp = ctrl[C_TP]
+    hp = ctrl[C_HP]
+    th = (t_out - tp) / hp
+    th2 = th * th
+    th3 = th2 * th
+    h00 = 2.0 * th3 - 3.0 * th2 + 1.0
+    h10 = th3 - 2.0 * th2 + th
+    h01 = -2.0 * th3 + 3.0 * th2
+    h11 = th3 - th2
+    M = X.shape[0]
+    first = 1 if on else 0
+    ct = np.cos(Om * th * hp)
+    st = np.sin(Om * th * hp)
+    for k in range(first):  # the motor point: its place, the motor triad at t_out
+        for d in range(3):
+            X[k, d] = Xp[k, d]
+        for i in range(3):
+            D[k, i, 0], D[k, i, 1], D[k, i, 2] = _rz(ct, st, Dp[k, i, 0], Dp[k, i, 1], Dp[k, i, 2])
+    for k in range(first, M):
+        for d in range(3):
+            X[k, d] = (h00 * Xp[k, d] + h01 * Xp1[k, d]
+                       + hp * (h10 * F0p[k, d] + h11 * F1p[k, d]))
+        relative_quaternion(Dp[k], Dp1[k], q)
+        vn = np.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        f = 2.0 * np.arctan2(vn, q[0]) / vn if vn > 0.0 else 2.0
+        p0, p1, p2 = f * q[1], f * q[2], f * q[3]
+        jinv_apply(p0, p1, p2, F1p[k, 3], F1p[k, 4], F1p[k, 5], yi, k)
+        r0 = h01 * p0 + hp * (h10 * F0p[k, 3] + h11 * yi[k, 3])
+        r1 = h01 * p1 + hp * (h10 * F0p[k, 4] + h11 * yi[k, 4])
+        r2 = h01 * p2 + hp * (h10 * F0p[k, 5] + h11 * yi[k, 5])
+        rodrigues(r0, r1, r2, R)
+        rotate_triad(Dp[k], R, D[k])
+    for m in range(Y.shape[0]):
+        for d in range(3):
+            Y[m, d] = (h00 * Yp0[m, d] + h01 * Yp1[m, d]
+                       + hp * (h10 * UYp0[m, d] + h11 * UYp1[m, d]))
+
+
+@njit(cache=True)
+def _copy_state(X0, D0, Y0, X, D, Y):
+    for k in range(X0.shape[0]):
+        for d in range(3):
+            X[k, d] = X0[k, d]
+            for e in range(3):
+                D[k, d, e] = D0[k, d, e]
+    for m in range(Y0.shape[0]):
+        for d in range(3):
+            Y[m, d] = Y0[m, d]
+
+
+@njit(cache=True)
+def rkc_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, st):
+    """Advance the integrator's state to t_out (at most t1 >= t_out); returns (t, status).
+
+    The state of the integrator, (X0, D0, Y0) in wk at time ctrl[C_T], is the end
+    of its last accepted step (the caller sets it on a restart). Steps never pass
+    t1 and the last one ends exactly on it. On return with status 0, (X, D, Y)
+    hold the state at t_out: a copy when a step ended on t_out, else the dense
+    output of the step that contains it (hermite_out); t is then t_out. On a
+    failure, (X, D, Y) hold the last accepted state and t its time.
+    """
     (X0, D0, Xs, Ds, R, F0, Fj, yjm1, yjm2, yj, ev, yv, Fv,
-     Y0, Yjm1, Yjm2, Yj, UY0, UYj) = wk
+     Y0, Yjm1, Yjm2, Yj, UY0, UYj) = wk[:19]
+    (Xm, Dm, Xp, Dp, Xp1, Dp1, Ym, Yp0, Yp1, E, q, F0p, F1p, UYp0, UYp1) = wk[19:34]
     M = X.shape[0]
     NY = Y.shape[0]
     on = motor[0]
@@ -120,19 +224,15 @@ def rkc_kernel(X, D, Y, t0, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, st):
     hmax = ctrl[C_HMAX]
     smax = int(ctrl[C_SMAX])
     damp = 2.0 / 13.0
+    Om = 2.0 * np.pi * motor[3] if on else 0.0
     st[S_DTMIN] = np.inf
     st[S_DTMAX] = 0.0
-    t = t0
+    t = ctrl[C_T]
     h = ctrl[C_H]
-    # base state and F_n
-    for k in range(M):
-        for d in range(3):
-            X0[k, d] = X[k, d]
-            for e in range(3):
-                D0[k, d, e] = D[k, d, e]
-    for m in range(NY):
-        for d in range(3):
-            Y0[m, d] = Y[m, d]
+    # an earlier step already passed t_out: interpolate in it
+    if t_out < t and ctrl[C_HAVEP] > 0.0 and t_out >= ctrl[C_TP]:
+        hermite_out(wk, ctrl, t_out, Om, on, X, D, Y)
+        return t_out, 0
     for k in range(M):
         for d in range(6):
             yjm1[k, d] = 0.0
@@ -141,14 +241,19 @@ def rkc_kernel(X, D, Y, t0, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, st):
         marker_rates(Y0, Xs, ws, eps, mu_f, UY0)
         st[S_RHS] += 1
         ctrl[C_HAVEF0] = 1.0
+        bad = 0
         if not np.isfinite(_norm_free(F0, first)):
-            return t, 1
-        if worst > strain_bound:
-            return t, 2
-        if bend > bend_bound:
-            return t, 3
+            bad = 1
+        elif worst > strain_bound:
+            bad = 2
+        elif bend > bend_bound:
+            bad = 3
+        if bad:
+            ctrl[C_HAVEF0] = 0.0
+            _copy_state(X0, D0, Y0, X, D, Y)
+            return t, bad
     nrej_row = 0
-    while t < t1:
+    while t < t_out:
         # spectral radius
         stale = ctrl[C_LASTREJ] > 0.0 and ctrl[C_FRESH] == 0.0
         if ctrl[C_RHO] <= 0.0 or ctrl[C_SINCE] >= 25.0 or stale:
@@ -273,34 +378,59 @@ def rkc_kernel(X, D, Y, t0, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, st):
                 h = 0.1 * h
             if nrej_row > 30 or h < 1e-15 * max(1.0, abs(t)):
                 ctrl[C_H] = h
+                _copy_state(X0, D0, Y0, X, D, Y)
                 return t, 1
             continue
-        # accept
+        # accept: keep the step (base state, y1, rates at both ends) for dense output
         nrej_row = 0
+        # (the three last accepted states: t_n-1 -> Xm, t_n -> Xp, t_n+1 -> Xp1)
         for k in range(M):
             for d in range(3):
-                X[k, d] = Xs[k, d]
+                Xm[k, d] = Xp[k, d]
+                Xp[k, d] = X0[k, d]
                 X0[k, d] = Xs[k, d]
+                Xp1[k, d] = Xs[k, d]
                 for e in range(3):
-                    D[k, d, e] = Ds[k, d, e]
+                    Dm[k, d, e] = Dp[k, d, e]
+                    Dp[k, d, e] = D0[k, d, e]
                     D0[k, d, e] = Ds[k, d, e]
+                    Dp1[k, d, e] = Ds[k, d, e]
+            for d in range(6):
+                F0p[k, d] = F0[k, d]
             for d in range(3):
                 F0[k, d] = u[k, d]
                 F0[k, d + 3] = w[k, d]
         if on:
             for d in range(6):
                 F0[0, d] = 0.0
+        for k in range(M):
+            for d in range(6):
+                F1p[k, d] = F0[k, d]
         if NY > 0:
+            for m in range(NY):
+                for d in range(3):
+                    Ym[m, d] = Yp0[m, d]
+                    Yp0[m, d] = Y0[m, d]
+                    UYp0[m, d] = UY0[m, d]
             marker_rates(Yjm1, Xs, ws, eps, mu_f, UY0)
             for m in range(NY):
                 for d in range(3):
-                    Y[m, d] = Yjm1[m, d]
                     Y0[m, d] = Yjm1[m, d]
+                    Yp1[m, d] = Yjm1[m, d]
+                    UYp1[m, d] = UY0[m, d]
+        # t_n-1 usable when a step preceded this one at the same motor frequency
+        ctrl[C_HAVEPP] = 1.0 if (ctrl[C_HAVEP] > 0.0 and ctrl[C_OMP] == Om) else 0.0
+        ctrl[C_OMP] = Om
+        ctrl[C_TM] = ctrl[C_TP]
+        ctrl[C_TP] = t
+        ctrl[C_HP] = tn - t
+        ctrl[C_HAVEP] = 1.0
         st[S_STEPS] += 1
         st[S_DTMIN] = min(st[S_DTMIN], h)
         st[S_DTMAX] = max(st[S_DTMAX], h)
         st[S_ERR] = err
         t = tn
+        ctrl[C_T] = t
         # step-size proposal (rkc.f)
         fac = 10.0
         if ctrl[C_NSTEP] == 0.0 or ctrl[C_ERROLD] <= 0.0:
@@ -328,13 +458,21 @@ def rkc_kernel(X, D, Y, t0, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, st):
             # proposal it was cut from unless this step asks for less
             h = min(hnew, max(hprop, h))
         ctrl[C_H] = h
+        bad = 0
         if not np.isfinite(_norm_free(F0, first)):
-            return t, 1
-        if worst > strain_bound:
-            return t, 2
-        if bend > bend_bound:
-            return t, 3
-    return t, 0
+            bad = 1
+        elif worst > strain_bound:
+            bad = 2
+        elif bend > bend_bound:
+            bad = 3
+        if bad:
+            _copy_state(X0, D0, Y0, X, D, Y)
+            return t, bad
+    if t == t_out or ctrl[C_HAVEP] == 0.0:
+        _copy_state(X0, D0, Y0, X, D, Y)
+    else:
+        hermite_out(wk, ctrl, t_out, Om, on, X, D, Y)
+    return t_out, 0
 
 
 class _State:
@@ -349,8 +487,16 @@ class _State:
             np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
             np.zeros((3, 3)), z6(), z6(), z6(), z6(), z6(), z6(), z6(), z6(),
             z3(), z3(), z3(), z3(), z3(), z3(),
+            # dense output: the last three accepted states (X, D at t_n-1, t_n, t_n+1; the
+            # first kept for an interpolant through three states, unused now),
+            # markers at those times; 3x3 and quaternion scratch
+            np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
+            np.zeros((M, 3)), np.zeros((M, 3, 3)), z3(), z3(), z3(),
+            np.zeros((3, 3)), np.zeros(4),
+            # rates (u, w) at both ends of the last step, markers' flow at both ends
+            z6(), z6(), z3(), z3(),
         )
-        self.ctrl = np.zeros(13)
+        self.ctrl = np.zeros(N_CTRL)
         self.ctrl[C_H] = tm.dt
         self.ctrl[C_RTOL] = tm.rtol
         self.ctrl[C_ATOL] = tm.atol
@@ -361,6 +507,27 @@ class _State:
         self.rho_last = math.nan
         self.stages_max = 0
         self.rho_evals = 0
+        # what the last call handed to the caller (to detect a caller's change of state)
+        self.started = False
+        self.t_last = math.nan
+        self.X_out = np.zeros((M, 3))
+        self.D_out = np.zeros((M, 3, 3))
+
+    def restart(self, prob, t0):
+        """Take prob's state at t0 as the integrator's state (new F_n, no stored step)."""
+        self.wk[0][:] = prob.X
+        self.wk[1][:] = prob.D
+        self.wk[13][:] = prob.Y
+        self.ctrl[C_T] = t0
+        self.ctrl[C_HAVEF0] = 0.0
+        self.ctrl[C_HAVEP] = 0.0
+        self.ctrl[C_HAVEPP] = 0.0
+        self.started = True
+
+    @property
+    def t(self) -> float:
+        """Time of the integrator's own state (the end of its last accepted step)."""
+        return float(self.ctrl[C_T])
 
 
 class RKC2(Integrator):
@@ -368,8 +535,9 @@ class RKC2(Integrator):
     order = 2
     explicit = True
     adaptive = True
+    dense = True
     summary = ("damped Runge-Kutta-Chebyshev (s ~ sqrt(h rho) stages), SO(3) chart, "
-               "time.rtol/atol")
+               "time.rtol/atol, dense output")
 
     def state(self, prob) -> _State:
         stt = prob.integrator_state
@@ -378,21 +546,25 @@ class RKC2(Integrator):
             prob.integrator_state = stt
         return stt
 
-    def advance(self, prob, t0, t1, stats):
+    def advance(self, prob, t0, t1, stats, t_hard=None):
         stt = self.state(prob)
+        t0, t1 = float(t0), float(t1)
+        hard = t1 if t_hard is None else max(t1, float(t_hard))
+        # a first call, a t0 other than the last t1, or a caller who changed the state
+        # (the driver only re-syncs the motor point 0): restart from prob's state at t0
+        if (not stt.started or t0 != stt.t_last
+                or not np.array_equal(stt.X_out[1:], prob.X[1:])
+                or not np.array_equal(stt.D_out[1:], prob.D[1:])):
+            stt.restart(prob, t0)
         if prob.hook_state != stt.hook_state:  # new material: new F_n and spectral radius
             stt.hook_state = prob.hook_state
             stt.ctrl[C_HAVEF0] = 0.0
             stt.ctrl[C_FRESH] = 0.0
             stt.ctrl[C_SINCE] = 25.0
-        # the driver re-syncs the motor triad at t0; X, D are ours from the last call, but a
-        # caller may have changed them: compare cheaply and restart F_n if so
-        if stt.ctrl[C_HAVEF0] and not np.array_equal(stt.wk[0][1:], prob.X[1:]):
-            stt.ctrl[C_HAVEF0] = 0.0
         st = stt.st
         st[:] = 0.0
         t, status = rkc_kernel(
-            prob.X, prob.D, prob.Y, float(t0), float(t1), stt.ctrl, prob.motor_args(t0), prob.mat,
+            prob.X, prob.D, prob.Y, t1, hard, stt.ctrl, prob.motor_args(t0), prob.mat,
             prob.ws, prob.u, prob.w, prob.uy, prob.bounds, stt.wk, st,
         )
         stats.add(st[S_STEPS], st[S_RHS], st[S_REJ], st[S_DTMIN], st[S_DTMAX],
@@ -402,4 +574,7 @@ class RKC2(Integrator):
         stt.stages_max = max(stt.stages_max, int(st[S_SUSED]))
         stt.rho_evals += int(st[S_RHOEVALS])
         prob.last_strain = (0.0, 0.0)
+        stt.t_last = t1 if status == 0 else math.nan
+        stt.X_out[:] = prob.X
+        stt.D_out[:] = prob.D
         return (t1 if status == 0 else t), int(status)

@@ -301,6 +301,10 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
                 odims, runs, {"units": "1", "long_name": "runs of the bisection"}
             )
         crit = xr.DataArray(c, dims=odims, coords={d: coords[d] for d in odims})
+        # log-uncertainty of each critical value: uniform within its bracket
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lsig = np.log(np.asarray(hi, float) / np.asarray(lo, float)) / math.sqrt(12.0)
+        lsig = xr.DataArray(lsig, dims=odims, coords={d: coords[d] for d in odims})
         for k in other:
             vals = axes[k]
             if len(vals) < 2 or not all(isinstance(v, (int, float)) and v > 0 for v in vals):
@@ -311,7 +315,8 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
             m, mlo, mhi, cc, nn = (np.full(rshape, np.nan) for _ in range(5))
             for ridx in itertools.product(*(range(n) for n in rshape)):
                 sel = crit.isel(dict(zip(rest, ridx, strict=False)))
-                f = fit_power_law(sel[xa].values, sel.values)
+                ssel = lsig.isel(dict(zip(rest, ridx, strict=False)))
+                f = fit_power_law(sel[xa].values, sel.values, sigma=ssel.values)
                 m[ridx], mlo[ridx], mhi[ridx], cc[ridx], nn[ridx] = f.m, f.m_lo, f.m_hi, f.c, f.n
             cunit = key_meta(crit_key)[0]
             xunit = key_meta(k)[0]
@@ -319,7 +324,9 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
                 "fit_of": cname,
                 "fit_over": xa,
                 "formula": f"{cname} = c * {xa}^m",
-                "method": "least squares on log-log; Student-t interval on m",
+                "method": "weighted least squares on log-log, each critical value uniform in "
+                "its bracket (sigma = log(hi/lo)/sqrt(12)); se(m)^2 = a-priori + "
+                "residual-scatter part; Student-t interval on m",
             }
             if k in PAPER_EXPONENTS and crit_key == "motor.frequency":
                 base["paper_m"] = PAPER_EXPONENTS[k]

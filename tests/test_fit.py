@@ -36,3 +36,26 @@ def test_exact_two_points_and_bad_input():
     assert f.m == pytest.approx(2.0) and math.isnan(f.m_lo)
     g = fit_power_law([1.0, np.nan, -1.0], [1.0, 2.0, 3.0])
     assert math.isnan(g.m) and g.n == 1
+
+
+def test_bracket_width_enters_the_interval():
+    """Critical values known only to within their brackets: values on a bisection lattice
+    around guesses ~ x^1 can be exactly collinear, yet the true exponent must stay covered."""
+    rng = np.random.default_rng(3)
+    x = np.array([0.0025, 0.005, 0.01])
+    hits, n = 0, 300
+    widths = []
+    for _ in range(n):
+        true = 4e5 * x**0.93 * np.exp(rng.normal(0, 0.004, x.size))
+        # bisection to 2 % on a lattice q^k around the guess 4e5 x
+        q = 1.02
+        k = np.floor(np.log(true / (4e5 * x)) / np.log(q))
+        lo, hi = 4e5 * x * q**k, 4e5 * x * q ** (k + 1)
+        est = np.sqrt(lo * hi)
+        f = fit_power_law(x, est, sigma=np.log(hi / lo) / math.sqrt(12))
+        hits += f.m_lo <= 0.93 <= f.m_hi
+        widths.append(f.m_hi - f.m_lo)
+    assert hits / n >= 0.9
+    assert np.median(widths) > 0.01  # not the spuriously tight interval of unweighted OLS
+    g = fit_power_law([1.0, 2.0], [3.0, 12.0], sigma=[0.01, 0.01])  # two points: prior interval
+    assert g.m_lo < 2.0 < g.m_hi

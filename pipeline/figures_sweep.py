@@ -22,12 +22,28 @@ STYLE = {
 
 
 def sweep_figure(ds, path: str | Path) -> Path:
+    """One sweep's figure, written to path (PNG; a PDF beside it)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     path = Path(path)
+    fig, ax = plt.subplots(figsize=(5.0, 4.0))
+    draw_sweep(ax, ds)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=150)
+    if path.suffix == ".png":
+        fig.savefig(path.with_suffix(".pdf"))
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def draw_sweep(ax, ds, title: str | None = None) -> None:
+    """Draw a sweep cube on ax: runs as markers, critical values, fitted power laws."""
     crit = ds.attrs.get("critical_key", "")
     axes = json.loads(ds.attrs["axes"])  # alias -> scene key
     cname = None
@@ -36,12 +52,9 @@ def sweep_figure(ds, path: str | Path) -> Path:
             cname = v
     yname = cname[:-2] if cname else None
     xs = [a for a in axes if a != yname]
-    fig, ax = plt.subplots(figsize=(5.0, 4.0))
     if not xs or yname is None:
         ax.text(0.5, 0.5, "nothing to plot (no x axis or no critical value)", ha="center")
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        return path
+        return
     x = xs[0]
     series = xs[1:]
     if ds.attrs["sweep_mode"] == "bisect":
@@ -93,17 +106,12 @@ def sweep_figure(ds, path: str | Path) -> Path:
                     label=f"fit{' (' + tag + ')' if tag else ''}: m = {m:.3f}{iv}",
                 )
         paper = ds[fm].attrs.get("paper_m")
-        if paper is not None:
-            ax.set_title(f"{ds.attrs['sweep_name']}: paper m = {paper:g}", fontsize=10)
+        if title is None and paper is not None:
+            title = f"{ds.attrs['sweep_name']}: paper m = {paper:g}"
+    if title:
+        ax.set_title(title, fontsize=10)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(f"{x} [{ds[x].attrs.get('units', '')}]")
     ax.set_ylabel(f"{yname} [{ds[cname].attrs.get('units', '')}]")
     ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
-    return path

@@ -293,7 +293,8 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
                 "units": "1",
                 "long_name": "state of the bracket: converged, soft (an undecided run's leaning "
                 "was used), bracketed, "
-                "no_bracket, no_decision, non_monotonic, max_runs",
+                "no_bracket, no_decision, non_monotonic, max_runs, above_upper (twirls at bisect.upper), "
+                "below_lower (overwhirls at bisect.lower)",
             },
         )
         if runs is not None:

@@ -480,6 +480,8 @@ def run_sweep(
                         factor=b.factor,
                         max_runs=b.max_runs,
                         seeds=sweep.seeds_for(p),
+                        lower=b.lower,
+                        upper=b.upper,
                     )
                 )
             for i in range(len(states)):

@@ -24,6 +24,9 @@ A sweep file (sweeps/*.toml)::
     factor = 2.0                     # bracket expansion factor
     max_runs = 16                    # runs per bisection at most
     undecided = "leaning"            # "leaning": use an undecided run's leaning; "stop"
+    lower = 0.01                     # optional bounds of the bisected value: a point that
+    upper = 0.4                      # twirls at `upper` ends "above_upper", one that
+                                     # overwhirls at `lower` ends "below_lower"
     grid = [500.0, 4000.0]           # optional: values run at every point first (markers of a
                                      # grid, as in the paper's figures); they seed the bracket
     grid_relative = false            # true: grid values are multiples of each point's guess
@@ -181,6 +184,8 @@ class Bisect:
     undecided: str = "leaning"
     grid: list = field(default_factory=list)
     grid_relative: bool = False  # grid values are multiples of each point's guess
+    lower: float | None = None  # no value below this is run (e.g. the smallest tilt)
+    upper: float | None = None  # no value above this is run (e.g. the largest tilt)
 
 
 @dataclass
@@ -426,8 +431,12 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
                 "undecided": _choice("leaning", "stop"),
                 "grid": lambda v, w: _axis_values("bisect.grid", v, w),
                 "grid_relative": _bool,
+                "lower": _pos,
+                "upper": _pos,
             },
         )
+        if bisect.lower is not None and bisect.upper is not None and bisect.lower >= bisect.upper:
+            raise ConfigError("bisect.upper: must be above bisect.lower")
         if any(
             not isinstance(v, (int, float)) or isinstance(v, bool) or v <= 0 for v in bisect.grid
         ):
@@ -568,6 +577,8 @@ class BisectState:
     factor: float
     max_runs: int
     seeds: list = field(default_factory=list)
+    lower: float | None = None
+    upper: float | None = None
     lo: float = math.nan  # largest value seen on the twirling side
     hi: float = math.nan  # smallest value seen on the overwhirling side
     trials: list = field(default_factory=list)  # (value, outcome, hash) in submission order
@@ -595,8 +606,18 @@ class BisectState:
             v = math.sqrt(self.lo * self.hi)
         elif have_lo:
             v = self.guess if self.guess > self.lo else self.lo * self.factor
+            if self.upper is not None and v > self.upper:
+                if self.lo >= self.upper:  # twirls even at the upper bound
+                    self.status = "above_upper"
+                    return []
+                v = self.upper
         elif have_hi:
             v = self.guess if self.guess < self.hi else self.hi / self.factor
+            if self.lower is not None and v < self.lower:
+                if self.hi <= self.lower:  # overwhirls even at the lower bound
+                    self.status = "below_lower"
+                    return []
+                v = self.lower
         else:
             v = self.guess
         v = float(f"{v:.10g}")

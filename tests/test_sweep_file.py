@@ -199,3 +199,27 @@ def test_step_scales_with_euler_stability(tmp_path):
     sw = load_sweep(write(tmp_path, text))
     dts = [sw.scene_for({"motor.frequency": 300.0, "fluid.mu": m}).time.dt for m in (0.5e-6, 2e-6)]
     assert dts == [pytest.approx(1e-7), pytest.approx(2e-7)]  # halved, never enlarged
+
+
+def test_bisection_respects_bounds():
+    """A tilt bisection that twirls up to bisect.upper ends above_upper (no run beyond it);
+    one that overwhirls at bisect.lower ends below_lower."""
+    from pipeline.sweep import BisectState
+
+    st = BisectState(point={}, guess=0.1, rtol=0.05, factor=2.0, max_runs=10, lower=0.01, upper=0.3)
+    runs = []
+    while True:
+        vals = st.next_values()
+        if not vals:
+            break
+        for v in vals:
+            runs.append(v)
+            st.feed(v, -1, "h")  # everything twirls
+    assert st.status == "above_upper" and max(runs) == 0.3 and runs == [0.1, 0.2, 0.3]
+    st = BisectState(point={}, guess=0.1, rtol=0.05, factor=3.0, max_runs=10, lower=0.01, upper=0.3)
+    runs = []
+    while (vals := st.next_values()):
+        for v in vals:
+            runs.append(v)
+            st.feed(v, 1, "h")  # everything overwhirls
+    assert st.status == "below_lower" and min(runs) == 0.01

@@ -1,0 +1,34 @@
+# Hook buckling studies (issue 6, paper section III.B, Figs. 6-8). Each target runs its
+# sweep(s) (stored runs are reused: a rerun resumes), adds the buckling series, metrics,
+# fit and threshold to results/<study>.nc, and draws results/figures/fig{6,7,8}.{png,pdf}.
+# Full resolution (ds = 0.03125 um) with rkc2; about 10-20 s of CPU per 60 ms run.
+HOOK := $(PY) -m pipeline.cli_hook
+HOOK_SWEEP = $(VENV)/bin/whirl sweep --no-figure $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
+
+.PHONY: fig6 hook-bending hook-twist hook-length hook-studies
+
+## make fig6: paper Fig. 6, CW loaded -> CCW relaxed -> CCW loaded with fluid markers (~1 min).
+fig6: $(STAMP)
+	$(HOOK) hook-fig6
+
+## make hook-bending: paper Fig. 7 (a: a_load, b: a_relax with the power-law fit, c: grid + threshold).
+hook-bending: $(STAMP)
+	$(HOOK_SWEEP) sweeps/hook-bending-load.toml
+	$(HOOK_SWEEP) sweeps/hook-bending-relax.toml
+	$(HOOK_SWEEP) sweeps/hook-bending-grid.toml
+	$(HOOK) hook-cube hook-bending-load hook-bending-relax hook-bending-grid
+	$(HOOK) hook-figure fig7
+
+## make hook-twist: paper Fig. 8a, hook twist modulus 0.1..1 x a3.
+hook-twist: $(STAMP)
+	$(HOOK_SWEEP) sweeps/hook-twist.toml
+	$(HOOK) hook-cube hook-twist
+	$(HOOK) hook-figure fig8
+
+## make hook-length: paper Fig. 8b, hook length 2..13 ds.
+hook-length: $(STAMP)
+	$(HOOK_SWEEP) sweeps/hook-length.toml
+	$(HOOK) hook-cube hook-length
+	$(HOOK) hook-figure fig8
+
+hook-studies: fig6 hook-bending hook-twist hook-length

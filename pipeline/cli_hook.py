@@ -1,0 +1,92 @@
+"""Hook buckling studies (paper Figs. 6-8): `whirl hook-cube`, `whirl hook-fig6`, `whirl hook-figure`.
+
+Also runnable without the `whirl` entry point: ``python -m pipeline.cli_hook <command> ...``
+(the Makefile targets in mk/hook.mk do that).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def cmd_cube(args) -> int:
+    import xarray as xr
+
+    from .hook import study_cube
+
+    for study in args.study:
+        path = study_cube(study, args.results)
+        with xr.open_dataset(path) as ds:
+            mx = ds["bk_max_angle"].values
+            msg = (f"{path}: {mx.size} runs, max buckling angle {mx.min():.3g}..{mx.max():.3g} degree, "
+                   f"returned within 1 degree: {int((ds['bk_returned'].values == 1).sum())}/{mx.size}, "
+                   f"run wall time {ds.attrs['hook_study_total_wall_time_s']:.0f} s")
+            print(msg)
+            if "fit_m_relax" in ds:
+                for m, lo, hi in zip(ds.fit_m_relax.values.ravel(), ds.fit_m_relax_lo.values.ravel(),
+                                     ds.fit_m_relax_hi.values.ravel(), strict=False):
+                    print(f"  max angle ~ a_relax^m: m = {m:.3g} [{lo:.3g}, {hi:.3g}] (paper: -1)")
+            if "a_load_threshold" in ds:
+                for ar, th, st in zip(ds.hook_a_relaxed.values, ds.a_load_threshold.values,
+                                      ds.a_load_threshold_status.values, strict=False):
+                    print(f"  a_relax {ar:.3g}: threshold a_load {th:.3g} ({st})")
+    return 0
+
+
+def cmd_fig6(args) -> int:
+    from .hook import fig6_figure, run_fig6
+
+    if not args.figure_only:
+        out = run_fig6(args.scene, args.out, args.set)
+        print(f"{out}: Fig. 6 run")
+    print(f"{fig6_figure(args.out, args.figure)}: figure (+ .pdf)")
+    return 0
+
+
+def cmd_figure(args) -> int:
+    from .hook import fig7_figure, fig8_figure
+
+    for f in args.which:
+        fn = {"fig7": fig7_figure, "fig8": fig8_figure}[f]
+        print(f"{fn(args.results)}: figure (+ .pdf)")
+    return 0
+
+
+def register(sub) -> None:
+    """Add the hook-study subcommands to the `whirl` parser's subparsers `sub`."""
+    from .hook import STUDIES
+
+    c = sub.add_parser("hook-cube", help="add buckling series/metrics/fit/threshold to results/<study>.nc")
+    c.add_argument("study", nargs="+", choices=sorted(STUDIES))
+    c.add_argument("--results", default="results")
+    c.set_defaults(func=cmd_cube)
+    f6 = sub.add_parser("hook-fig6", help="run the Fig. 6 scene (CW -> CCW) and draw results/figures/fig6")
+    f6.add_argument("--scene", default="sweeps/scenes/vibrio_fig6.toml")
+    f6.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    f6.add_argument("--out", default="results/fig6.nc")
+    f6.add_argument("--figure", default="results/figures/fig6")
+    f6.add_argument("--figure-only", action="store_true", help="redraw from the stored run")
+    f6.set_defaults(func=cmd_fig6)
+    fg = sub.add_parser("hook-figure", help="draw results/figures/fig7 and/or fig8 from the study cubes")
+    fg.add_argument("which", nargs="+", choices=("fig7", "fig8"))
+    fg.add_argument("--results", default="results")
+    fg.set_defaults(func=cmd_figure)
+
+
+def main(argv=None) -> int:
+    from solver.config import ConfigError
+
+    p = argparse.ArgumentParser(prog="python -m pipeline.cli_hook")
+    sub = p.add_subparsers(dest="command", required=True)
+    register(sub)
+    args = p.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        sys.stderr.write(f"whirl: error: {exc}\n")
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -10,7 +10,12 @@ rod's length) and of the axis angle, with wall time, RHS evaluations, steps,
 rejected steps and the step range. All runs of one resolution run one after the
 other in one process (timings on a shared machine are noisy: compare ratios
 within one report). Output files record the time between outputs used
-(`output_interval`, default t_end/10): every output time is a step boundary.
+(`output_interval`, default t_end/10); rkc2 steps past output times and
+interpolates there (time.dense_output, solver.integrators.rkc). Two extra rows
+per resolution run the best-by-default tolerance (DENSE_TOL) with outputs every
+FREQUENT_OUT s, as the scenes record them, once with dense output and once with
+every output a step boundary (dense_output = false): the cost of frequent
+outputs with and without dense output, and its effect on the error at t_end.
 
 Writes <out>/accuracy.nc, <out>/accuracy.md and <out>/accuracy.png.
 """
@@ -26,6 +31,8 @@ import numpy as np
 TOLS = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3)
 REF_TOL = 1e-7
 ACCEPT_ERR = 1e-3
+DENSE_TOL = 0.3
+FREQUENT_OUT = 1e-4
 
 
 def _with(scene, **time_kw):
@@ -57,7 +64,7 @@ def _warm_up(scene):
 
 
 def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
-                    output_interval=None, crosscheck=True, log=print):
+                    output_interval=None, crosscheck=True, frequent=True, log=print):
     """Run the study; returns a list of row dicts (one per run)."""
     t_end = scene.time.t_end if t_end is None else t_end
     out_iv = t_end / 10 if output_interval is None else output_interval
@@ -74,18 +81,23 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
         ang_ref = ref.obs["axis_angle"][-1]
         log(f"ds = {sc.rod.ds:g} um (M = {sc.n_points}): reference rkc2 rtol {REF_TOL:g} "
             f"in {ref_wall:.1f} s, {ref.stats.rhs_evals} RHS")
-        runs = [("euler", math.nan, sc.time.dt)]
+        runs = [("euler", math.nan, sc.time.dt, None, False)]
         if crosscheck:
-            runs.append(("euler", math.nan, sc.time.dt / 2))
-        runs += [("rkc2", tol, math.nan) for tol in tolerances]
-        runs.append(("rkc2", REF_TOL, math.nan))
-        for name, tol, dt in runs:
+            runs.append(("euler", math.nan, sc.time.dt / 2, None, False))
+        runs += [("rkc2", tol, math.nan, None, True) for tol in tolerances]
+        runs.append(("rkc2", REF_TOL, math.nan, None, True))
+        if frequent and FREQUENT_OUT < out_iv:
+            runs += [("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, True),
+                     ("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, False)]
+        for name, tol, dt, oiv, dense in runs:
             if name == "euler":
                 r, wall = _run(_with(sc, integrator="euler", dt=dt))
-            elif tol == REF_TOL:
+            elif tol == REF_TOL and oiv is None:
                 r, wall = ref, ref_wall
             else:
-                r, wall = _run(_with(sc, integrator="rkc2", rtol=tol, atol=tol / 10))
+                kw = {} if oiv is None else dict(output_interval=oiv)
+                r, wall = _run(_with(sc, integrator="rkc2", rtol=tol, atol=tol / 10,
+                                     dense_output=dense, **kw))
             ok = r.status == "ok"
             e_tip = float(np.linalg.norm(r.obs["tip"][-1] - tip_ref) / L) if ok else math.nan
             e_ang = float(abs(r.obs["axis_angle"][-1] - ang_ref)) if ok else math.nan
@@ -98,9 +110,12 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                 dt_min=st.dt_min if st.steps else math.nan,
                 dt_max=st.dt_max if st.steps else math.nan,
                 reference=bool(tol == REF_TOL),
+                output_interval=out_iv if oiv is None else oiv,
+                dense_output=bool(dense and name != "euler"),
             )
             rows.append(row)
-            log(f"  {name:6s} {'dt %.3g' % dt if name == 'euler' else 'rtol %.3g' % tol:>12s}: "
+            extra = "" if oiv is None else f" (outputs every {oiv:g} s, dense {dense})"
+            log(f"  {name:6s} {'dt %.3g' % dt if name == 'euler' else 'rtol %.3g' % tol:>12s}{extra}: "
                 f"{r.status}, tip err {e_tip:.3g} L, angle err {e_ang:.3g} deg, "
                 f"{st.rhs_evals} RHS, {wall:.2f} s")
     return rows, dict(t_end=t_end, output_interval=out_iv)
@@ -113,8 +128,10 @@ def speedups(rows, scene_dt, accept=ACCEPT_ERR):
         rr = [r for r in rows if r["ds"] == ds]
         eul = [r for r in rr if r["integrator"] == "euler" and r["dt"] == scene_dt
                and r["status"] == "ok"]
+        main_iv = rr[0]["output_interval"]
         good = [r for r in rr if r["integrator"] != "euler" and not r["reference"]
-                and r["status"] == "ok" and r["err_tip"] <= accept]
+                and r["status"] == "ok" and r["err_tip"] <= accept
+                and r["output_interval"] == main_iv]
         if not eul or not good:
             out.append(dict(ds=ds, best=None))
             continue
@@ -144,7 +161,8 @@ def write_outputs(rows, meta, scene, out_dir):
     n = len(rows)
     cols = {}
     units = dict(ds="um", rtol="1", dt="s", err_tip="1", err_angle="degree", wall_s="s",
-                 rhs_evals="1", steps="1", rejected="1", dt_min="s", dt_max="s", n_points="1")
+                 rhs_evals="1", steps="1", rejected="1", dt_min="s", dt_max="s", n_points="1",
+                 output_interval="s")
     longs = dict(
         ds="point spacing", n_points="number of points", integrator="time integrator",
         rtol="relative tolerance (adaptive runs; atol = rtol/10)", dt="fixed step (euler)",
@@ -152,7 +170,9 @@ def write_outputs(rows, meta, scene, out_dir):
         err_tip="|tip - tip_ref| / rod length at t_end",
         err_angle="|axis angle - reference| at t_end", wall_s="wall time of the run",
         rhs_evals="right-hand-side evaluations", steps="accepted steps", rejected="rejected steps",
-        dt_min="smallest step", dt_max="largest step", reference="this run is the reference")
+        dt_min="smallest step", dt_max="largest step", reference="this run is the reference",
+        output_interval="time between outputs",
+        dense_output="steps pass output times (interpolated outputs); false: outputs cut steps")
     for k in rows[0]:
         v = np.array([r[k] for r in rows])
         if v.dtype.kind in "US":
@@ -179,7 +199,8 @@ def write_outputs(rows, meta, scene, out_dir):
     for i, ds in enumerate(sorted({r["ds"] for r in rows})):
         for name, color in (("euler", "C3"), ("rkc2", "C0")):
             rr = [r for r in rows if r["ds"] == ds and r["integrator"] == name
-                  and not r["reference"] and r["status"] == "ok" and r["err_tip"] > 0]
+                  and not r["reference"] and r["status"] == "ok" and r["err_tip"] > 0
+                  and r["output_interval"] == meta["output_interval"]]
             if not rr:
                 continue
             rr.sort(key=lambda r: r["wall_s"])
@@ -211,6 +232,9 @@ def write_outputs(rows, meta, scene, out_dir):
         setting = f"dt {r['dt']:.3g}" if r["integrator"] == "euler" else f"rtol {r['rtol']:.3g}"
         if r["reference"]:
             setting += " (reference)"
+        if r["output_interval"] != meta["output_interval"]:
+            setting += (f", outputs every {r['output_interval']:g} s, "
+                        + ("dense output" if r["dense_output"] else "outputs cut steps"))
         stat = r["status"] + (f" ({r['reason']})" if r["reason"] else "")
         lines.append(
             f"| {r['ds']:g} | {r['n_points']} | {r['integrator']} | {setting} | {stat} | "

@@ -19,17 +19,27 @@ def cmd_cube(args) -> int:
         path = study_cube(study, args.results)
         with xr.open_dataset(path) as ds:
             mx = ds["bk_max_angle"].values
-            msg = (f"{path}: {mx.size} runs, max buckling angle {mx.min():.3g}..{mx.max():.3g} degree, "
-                   f"returned within 1 degree: {int((ds['bk_returned'].values == 1).sum())}/{mx.size}, "
-                   f"run wall time {ds.attrs['hook_study_total_wall_time_s']:.0f} s")
+            msg = (
+                f"{path}: {mx.size} runs, max buckling angle {mx.min():.3g}..{mx.max():.3g} degree, "
+                f"returned within 1 degree: {int((ds['bk_returned'].values == 1).sum())}/{mx.size}, "
+                f"run wall time {ds.attrs['hook_study_total_wall_time_s']:.0f} s"
+            )
             print(msg)
             if "fit_m_relax" in ds:
-                for m, lo, hi in zip(ds.fit_m_relax.values.ravel(), ds.fit_m_relax_lo.values.ravel(),
-                                     ds.fit_m_relax_hi.values.ravel(), strict=False):
+                for m, lo, hi in zip(
+                    ds.fit_m_relax.values.ravel(),
+                    ds.fit_m_relax_lo.values.ravel(),
+                    ds.fit_m_relax_hi.values.ravel(),
+                    strict=False,
+                ):
                     print(f"  max angle ~ a_relax^m: m = {m:.3g} [{lo:.3g}, {hi:.3g}] (paper: -1)")
             if "a_load_threshold" in ds:
-                for ar, th, st in zip(ds.hook_a_relaxed.values, ds.a_load_threshold.values,
-                                      ds.a_load_threshold_status.values, strict=False):
+                for ar, th, st in zip(
+                    ds.hook_a_relaxed.values,
+                    ds.a_load_threshold.values,
+                    ds.a_load_threshold_status.values,
+                    strict=False,
+                ):
                     print(f"  a_relax {ar:.3g}: threshold a_load {th:.3g} ({st})")
     return 0
 
@@ -57,18 +67,24 @@ def register(sub) -> None:
     """Add the hook-study subcommands to the `whirl` parser's subparsers `sub`."""
     from .hook import STUDIES
 
-    c = sub.add_parser("hook-cube", help="add buckling series/metrics/fit/threshold to results/<study>.nc")
+    c = sub.add_parser(
+        "hook-cube", help="add buckling series/metrics/fit/threshold to results/<study>.nc"
+    )
     c.add_argument("study", nargs="+", choices=sorted(STUDIES))
     c.add_argument("--results", default="results")
     c.set_defaults(func=cmd_cube)
-    f6 = sub.add_parser("hook-fig6", help="run the Fig. 6 scene (CW -> CCW) and draw results/figures/fig6")
+    f6 = sub.add_parser(
+        "hook-fig6", help="run the Fig. 6 scene (CW -> CCW) and draw results/figures/fig6"
+    )
     f6.add_argument("--scene", default="sweeps/scenes/vibrio_fig6.toml")
     f6.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     f6.add_argument("--out", default="results/fig6.nc")
     f6.add_argument("--figure", default="results/figures/fig6")
     f6.add_argument("--figure-only", action="store_true", help="redraw from the stored run")
     f6.set_defaults(func=cmd_fig6)
-    fg = sub.add_parser("hook-figure", help="draw results/figures/fig7 and/or fig8 from the study cubes")
+    fg = sub.add_parser(
+        "hook-figure", help="draw results/figures/fig7 and/or fig8 from the study cubes"
+    )
     fg.add_argument("which", nargs="+", choices=("fig7", "fig8"))
     fg.add_argument("--results", default="results")
     fg.set_defaults(func=cmd_figure)

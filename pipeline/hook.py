@@ -56,8 +56,15 @@ PAPER = {
     "max_angle_length_3_6_ds": (18.0, 25.0),
     "best_length_ds": 5,
 }
-_ADDED_PREFIX = ("bk_", "buckling_angle", "fit_m_relax", "fit_c_relax", "fit_n_relax",
-                 "a_load_threshold", "fit_r2_relax")
+_ADDED_PREFIX = (
+    "bk_",
+    "buckling_angle",
+    "fit_m_relax",
+    "fit_c_relax",
+    "fit_n_relax",
+    "a_load_threshold",
+    "fit_r2_relax",
+)
 
 
 def _run_file(results: Path, sweep_name: str, h: str) -> Path:
@@ -73,8 +80,9 @@ def read_run_series(path: Path):
         return ds.time.values.astype(float), ds.axis_angle.values.astype(float), attrs
 
 
-def build_hook_cube(cube: xr.Dataset, results: str | Path = "results",
-                    settle_window: float = SETTLE_WINDOW_S) -> xr.Dataset:
+def build_hook_cube(
+    cube: xr.Dataset, results: str | Path = "results", settle_window: float = SETTLE_WINDOW_S
+) -> xr.Dataset:
     """The study cube: the sweep cube plus buckling series, metrics, fit and threshold."""
     results = Path(results)
     ds = cube.drop_vars([v for v in cube.data_vars if str(v).startswith(_ADDED_PREFIX)])
@@ -107,7 +115,11 @@ def build_hook_cube(cube: xr.Dataset, results: str | Path = "results",
         cfg = attrs.get("config_toml", "")
         horizon = float(attrs.get("horizon_s", t[-1]) or t[-1])
         m = buckling_metrics(t, a, 0.0, settle_window, RETURN_THRESHOLD_DEG)
-        met["max"][idx], met["tmax"][idx], met["final"][idx] = m["max_angle"], m["t_max"], m["final_angle"]
+        met["max"][idx], met["tmax"][idx], met["final"][idx] = (
+            m["max_angle"],
+            m["t_max"],
+            m["final_angle"],
+        )
         met["treach"][idx] = float(t[-1])
         # a run that ended before its horizon (diverged) has not "returned"
         ended_early = t[-1] < horizon * (1 - 1e-9)
@@ -122,22 +134,46 @@ def build_hook_cube(cube: xr.Dataset, results: str | Path = "results",
     for idx, (t, a) in series.items():
         inside = tgrid <= t[-1] + 1e-12
         ang[idx + (slice(None),)] = np.where(inside, np.interp(tgrid, t, a), np.nan)
-    ds = ds.assign_coords(time=xr.Variable("time", tgrid, {"units": "s", "long_name": "simulated time"}))
+    ds = ds.assign_coords(
+        time=xr.Variable("time", tgrid, {"units": "s", "long_name": "simulated time"})
+    )
     ds["buckling_angle"] = xr.Variable(
-        dims + ["time"], ang,
-        {"units": "degree", "long_name": "buckling angle: angle between the rotation axis z and "
-         "the helical axis (NaN after a run ended early)"})
-    ds["bk_max_angle"] = xr.Variable(dims, met["max"], {"units": "degree", "long_name": "largest buckling angle of the run"})
-    ds["bk_t_max"] = xr.Variable(dims, met["tmax"], {"units": "s", "long_name": "time of the largest buckling angle"})
+        dims + ["time"],
+        ang,
+        {
+            "units": "degree",
+            "long_name": "buckling angle: angle between the rotation axis z and "
+            "the helical axis (NaN after a run ended early)",
+        },
+    )
+    ds["bk_max_angle"] = xr.Variable(
+        dims, met["max"], {"units": "degree", "long_name": "largest buckling angle of the run"}
+    )
+    ds["bk_t_max"] = xr.Variable(
+        dims, met["tmax"], {"units": "s", "long_name": "time of the largest buckling angle"}
+    )
     ds["bk_final_angle"] = xr.Variable(
-        dims, met["final"], {"units": "degree", "long_name": f"mean buckling angle over the last {settle_window} s"})
+        dims,
+        met["final"],
+        {"units": "degree", "long_name": f"mean buckling angle over the last {settle_window} s"},
+    )
     ds["bk_returned"] = xr.Variable(
-        dims, np.where(have, returned, -1).astype(np.int8),
-        {"units": "1", "long_name": f"axis came back within {RETURN_THRESHOLD_DEG} degree at the end "
-         "(1 yes, 0 no, -1 no run)", "flag_values": np.array([-1, 0, 1], np.int8),
-         "flag_meanings": "missing no yes"})
-    ds["bk_wall_time"] = xr.Variable(dims, met["wall"], {"units": "s", "long_name": "wall-clock time of the run"})
-    ds["bk_t_reached"] = xr.Variable(dims, met["treach"], {"units": "s", "long_name": "simulated time reached"})
+        dims,
+        np.where(have, returned, -1).astype(np.int8),
+        {
+            "units": "1",
+            "long_name": f"axis came back within {RETURN_THRESHOLD_DEG} degree at the end "
+            "(1 yes, 0 no, -1 no run)",
+            "flag_values": np.array([-1, 0, 1], np.int8),
+            "flag_meanings": "missing no yes",
+        },
+    )
+    ds["bk_wall_time"] = xr.Variable(
+        dims, met["wall"], {"units": "s", "long_name": "wall-clock time of the run"}
+    )
+    ds["bk_t_reached"] = xr.Variable(
+        dims, met["treach"], {"units": "s", "long_name": "simulated time reached"}
+    )
     if RELAX in dims and ds.sizes[RELAX] >= 2:
         _add_relax_fit(ds, dims)
     if RELAX in dims and LOAD in dims:
@@ -147,7 +183,8 @@ def build_hook_cube(cube: xr.Dataset, results: str | Path = "results",
     ds.attrs["hook_study_total_wall_time_s"] = float(np.nansum(met["wall"]))
     ds.attrs["hook_definitions"] = (
         "max angle over the whole run (t >= 0); final angle = mean over the last settle window; "
-        "returned = final angle < 1 degree and the run reached its horizon")
+        "returned = final angle < 1 degree and the run reached its horizon"
+    )
     del axes
     return ds
 
@@ -162,14 +199,30 @@ def _add_relax_fit(ds: xr.Dataset, dims: list[str]) -> None:
         f = fit_power_law(x, mx[oidx])
         out["m"][oidx], out["lo"][oidx], out["hi"][oidx] = f.m, f.m_lo, f.m_hi
         out["c"][oidx], out["n"][oidx], out["r2"][oidx] = f.c, f.n, f.r2
-    ds["fit_m_relax"] = xr.Variable(other, out["m"], {
-        "units": "1", "long_name": "exponent m of max buckling angle = c a_relax^m",
-        "paper_m": PAPER["fit_m_relax"]})
-    ds["fit_m_relax_lo"] = xr.Variable(other, out["lo"], {"units": "1", "long_name": "lower end of m's 95 % interval"})
-    ds["fit_m_relax_hi"] = xr.Variable(other, out["hi"], {"units": "1", "long_name": "upper end of m's 95 % interval"})
-    ds["fit_c_relax"] = xr.Variable(other, out["c"], {"units": "degree (g um3 s-2)^-m", "long_name": "prefactor c"})
-    ds["fit_n_relax"] = xr.Variable(other, out["n"], {"units": "1", "long_name": "points in the fit"})
-    ds["fit_r2_relax"] = xr.Variable(other, out["r2"], {"units": "1", "long_name": "R^2 of the log-log fit"})
+    ds["fit_m_relax"] = xr.Variable(
+        other,
+        out["m"],
+        {
+            "units": "1",
+            "long_name": "exponent m of max buckling angle = c a_relax^m",
+            "paper_m": PAPER["fit_m_relax"],
+        },
+    )
+    ds["fit_m_relax_lo"] = xr.Variable(
+        other, out["lo"], {"units": "1", "long_name": "lower end of m's 95 % interval"}
+    )
+    ds["fit_m_relax_hi"] = xr.Variable(
+        other, out["hi"], {"units": "1", "long_name": "upper end of m's 95 % interval"}
+    )
+    ds["fit_c_relax"] = xr.Variable(
+        other, out["c"], {"units": "degree (g um3 s-2)^-m", "long_name": "prefactor c"}
+    )
+    ds["fit_n_relax"] = xr.Variable(
+        other, out["n"], {"units": "1", "long_name": "points in the fit"}
+    )
+    ds["fit_r2_relax"] = xr.Variable(
+        other, out["r2"], {"units": "1", "long_name": "R^2 of the log-log fit"}
+    )
 
 
 def load_threshold(a_load, returned) -> tuple[float, str]:
@@ -194,10 +247,17 @@ def _add_threshold(ds: xr.Dataset, dims: list[str]) -> None:
     r = ds["bk_returned"].transpose(*other, LOAD).values
     for oidx in np.ndindex(*oshape):
         thr[oidx], st[oidx] = load_threshold(ds[LOAD].values, r[oidx])
-    ds["a_load_threshold"] = xr.Variable(other, thr, {
-        "units": "g um3 s-2", "long_name": "smallest a_load from which on the axis returns within 1 degree"})
-    ds["a_load_threshold_status"] = xr.Variable(other, st.astype(str), {
-        "units": "1", "long_name": "bracketed | at_or_below_range | none"})
+    ds["a_load_threshold"] = xr.Variable(
+        other,
+        thr,
+        {
+            "units": "g um3 s-2",
+            "long_name": "smallest a_load from which on the axis returns within 1 degree",
+        },
+    )
+    ds["a_load_threshold_status"] = xr.Variable(
+        other, st.astype(str), {"units": "1", "long_name": "bracketed | at_or_below_range | none"}
+    )
 
 
 def study_cube(study: str, results: str | Path = "results") -> Path:
@@ -218,7 +278,9 @@ def study_cube(study: str, results: str | Path = "results") -> Path:
 FIG6_SCENE = "sweeps/scenes/vibrio_fig6.toml"
 
 
-def run_fig6(scene_path: str = FIG6_SCENE, out: str | Path = "results/fig6.nc", overrides=None) -> Path:
+def run_fig6(
+    scene_path: str = FIG6_SCENE, out: str | Path = "results/fig6.nc", overrides=None
+) -> Path:
     """Run the Fig. 6 scene and store it (X and markers; the triads are dropped)."""
     from solver.config import load_scene
     from solver.run import simulate
@@ -262,8 +324,14 @@ def fig6_figure(run: str | Path = "results/fig6.nc", out: str | Path = "results/
     sel = (t >= trel[0]) & (t <= trel[1])
     t_peak = float(t[sel][np.argmax(ds.axis_angle.values[sel])]) if sel.any() else trel[0]
     times = [0.5 * tcw[1], 0.95 * tcw[1], t_peak, tload[0] + 0.3 * (tload[1] - tload[0]), t[-1]]
-    fig = snapshot_figure(ds, times, "Fig. 6: V. alginolyticus, 570 Hz, CW loaded -> CCW relaxed -> "
-                          "CCW loaded (markers red, trails over 5 ms)", shade=phases[1:2], trail_s=0.005)
+    fig = snapshot_figure(
+        ds,
+        times,
+        "Fig. 6: V. alginolyticus, 570 Hz, CW loaded -> CCW relaxed -> "
+        "CCW loaded (markers red, trails over 5 ms)",
+        shade=phases[1:2],
+        trail_s=0.005,
+    )
     return save(fig, out)
 
 
@@ -286,8 +354,13 @@ def _series_panel(ax, ds, dim, fmt, title):
     cmap = plt.get_cmap("viridis")
     for i, v in enumerate(vals):
         a = ds["buckling_angle"].isel({dim: i}).squeeze()
-        ax.plot(ds.time.values * 1e3, a.values, color=cmap(i / max(len(vals) - 1, 1)), lw=1,
-                label=fmt(v))
+        ax.plot(
+            ds.time.values * 1e3,
+            a.values,
+            color=cmap(i / max(len(vals) - 1, 1)),
+            lw=1,
+            label=fmt(v),
+        )
     ax.axvline(30.0, color="0.5", ls=":", lw=0.8)
     ax.set_xlabel("time (ms)")
     ax.set_ylabel("buckling angle (degree)")
@@ -305,16 +378,24 @@ def fig7_figure(results: str | Path = "results", out: str | Path | None = None):
     fig, axs = plt.subplots(1, 3, figsize=(14, 4.2))
     d = _open(results, "hook-bending-load")
     if d is not None:
-        _series_panel(axs[0], d, LOAD, lambda v: f"{v * 1e4:g}e-4",
-                      "(a) a_load varies, a_relax = 2e-4")
+        _series_panel(
+            axs[0], d, LOAD, lambda v: f"{v * 1e4:g}e-4", "(a) a_load varies, a_relax = 2e-4"
+        )
     d = _open(results, "hook-bending-relax")
     if d is not None:
-        _series_panel(axs[1], d, RELAX, lambda v: f"{v * 1e4:g}e-4",
-                      "(b) a_relax varies, a_load = 11e-4")
+        _series_panel(
+            axs[1], d, RELAX, lambda v: f"{v * 1e4:g}e-4", "(b) a_relax varies, a_load = 11e-4"
+        )
         if "fit_m_relax" in d:
             m, lo, hi = (float(d[k]) for k in ("fit_m_relax", "fit_m_relax_lo", "fit_m_relax_hi"))
-            axs[1].text(0.02, 0.97, f"max angle ~ a_relax^m, m = {m:.2f} [{lo:.2f}, {hi:.2f}]\n"
-                        "(paper: m ~ -1)", transform=axs[1].transAxes, va="top", fontsize=7)
+            axs[1].text(
+                0.02,
+                0.97,
+                f"max angle ~ a_relax^m, m = {m:.2f} [{lo:.2f}, {hi:.2f}]\n(paper: m ~ -1)",
+                transform=axs[1].transAxes,
+                va="top",
+                fontsize=7,
+            )
     d = _open(results, "hook-bending-grid")
     ax = axs[2]
     if d is not None:
@@ -324,7 +405,9 @@ def fig7_figure(results: str | Path = "results", out: str | Path | None = None):
         sc = ax.scatter(X.ravel(), Y.ravel(), c=mx.ravel(), s=120, cmap="magma_r", marker="s")
         plt.colorbar(sc, ax=ax, label="max buckling angle (degree)")
         ret = d["bk_returned"].transpose(RELAX, LOAD).values
-        ax.scatter(X[ret == 0], Y[ret == 0], marker="x", color="tab:blue", s=20, label="not within 1 deg")
+        ax.scatter(
+            X[ret == 0], Y[ret == 0], marker="x", color="tab:blue", s=20, label="not within 1 deg"
+        )
         for i in range(len(xr_)):
             th = float(d["a_load_threshold"].values[i])
             if math.isfinite(th):
@@ -337,8 +420,10 @@ def fig7_figure(results: str | Path = "results", out: str | Path | None = None):
         ax.set_ylabel("a_load (1e-4 g um^3/s^2)")
         ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(0, -0.18))
     ax.set_title("(c) max angle over (a_relax, a_load)", fontsize=9)
-    fig.suptitle("Fig. 7: hook bending moduli, CCW 570 Hz, relaxed until 30 ms (dotted), loaded after",
-                 fontsize=10)
+    fig.suptitle(
+        "Fig. 7: hook bending moduli, CCW 570 Hz, relaxed until 30 ms (dotted), loaded after",
+        fontsize=10,
+    )
     fig.tight_layout()
     return save(fig, out)
 
@@ -353,8 +438,9 @@ def fig8_figure(results: str | Path = "results", out: str | Path | None = None):
     fig, axs = plt.subplots(1, 2, figsize=(10, 4.2))
     d = _open(results, "hook-twist")
     if d is not None:
-        _series_panel(axs[0], d, "hook_a3", lambda v: f"{v / 0.05:.1f} a3",
-                      "(a) hook twist modulus varies")
+        _series_panel(
+            axs[0], d, "hook_a3", lambda v: f"{v / 0.05:.1f} a3", "(a) hook twist modulus varies"
+        )
     d = _open(results, "hook-length")
     if d is not None:
         ds_um = None

@@ -1,0 +1,29 @@
+# Reproduction of the whirling studies (issue 5): runs, cubes, figures, REPRODUCTION.md.
+# Every figure is drawn from stored runs and cubes: `make figures` never simulates.
+.PHONY: fig2 fig3 fig4 bifurcation figures reproduction
+
+## make fig2: the whirling scene at 1400 and 1500 Hz (runs, figure, animations).
+fig2: $(STAMP)
+	$(VENV)/bin/whirl fig2
+
+## make fig3: the four Fig. 3 sweeps, then the combined figure.
+fig3: sweep-bending sweep-twist sweep-viscosity sweep-length
+	$(VENV)/bin/whirl figures
+
+## make fig4: the two radius sweeps, then the figure.
+fig4: sweep-radius
+	$(VENV)/bin/whirl figures
+
+## make bifurcation: paper Fig. 5 (tilt bisection per frequency + the overwhirling branch).
+bifurcation: $(STAMP)
+	$(VENV)/bin/whirl sweep sweeps/bifurcation.toml $(SWEEP_OPTS) --no-figure
+	$(VENV)/bin/whirl sweep sweeps/bifurcation-branch.toml $(SWEEP_OPTS) --no-figure
+	$(VENV)/bin/whirl figures
+
+## make figures: redraw every figure from the stored results; then REPRODUCTION.md.
+figures: $(STAMP)
+	$(VENV)/bin/whirl figures
+	$(VENV)/bin/whirl reproduction-report
+
+## make reproduction: everything of issue 5 from scratch (about an hour on 2 cores).
+reproduction: fig2 fig3 fig4 bifurcation figures

@@ -1,0 +1,218 @@
+"""The hook-buckling section of results/REPRODUCTION.md (paper Figs. 6-8).
+
+``section()`` reads the study cubes results/hook-*.nc and results/fig6.nc (whatever
+exists) and returns markdown: the paper's findings beside ours, the compute time of
+each study, and the explanation of the disagreement (with the resolution check).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+DS = 0.03125
+# Resolution / bend-bound check (measured 2026-12-13, rkc2 rtol 0.05, CCW 570 Hz, a_load 11e-4,
+# 35-40 ms; script in the issue-6 report). Kept as data: it is an input of the explanation.
+RESOLUTION_CHECK = [
+    # (case, ds, hook length um, a_relax, eps um, bend_bound, status, max angle deg, max chord-chord angle in hook deg)
+    ("same physical hook, ds", 0.0625, 0.1875, 5e-5, 0.3125, 3.0, "ok", 5.06, 124.5),
+    ("same physical hook, ds/2", 0.03125, 0.1875, 5e-5, 0.3125, 3.0, "ok", 19.83, 112.3),
+    ("paper hook 3 ds, ds", 0.03125, 0.09375, 5e-6, 0.15625, 3.0, "ok", 14.36, 125.4),
+    (
+        "paper hook at ds/2 (6 segments)",
+        0.015625,
+        0.09375,
+        5e-6,
+        0.15625,
+        3.0,
+        "diverged (shear strain) at 20.5 ms",
+        2.94,
+        105.1,
+    ),
+    (
+        "ds = 0.0625, default bound",
+        0.0625,
+        0.1875,
+        5e-5,
+        0.3125,
+        1.0,
+        "diverged at 4.6 ms",
+        2.46,
+        math.nan,
+    ),
+    (
+        "ds = 0.03125, default bound",
+        0.03125,
+        0.1875,
+        5e-5,
+        0.15625,
+        1.0,
+        "diverged at 1.7 ms",
+        2.58,
+        math.nan,
+    ),
+    ("paper hook 3 ds, a_relax 5e-5", 0.03125, 0.09375, 5e-5, 0.15625, 1.0, "ok", 1.43, 1.8),
+    (
+        "paper hook 3 ds, a_relax 2e-5",
+        0.03125,
+        0.09375,
+        2e-5,
+        0.15625,
+        1.0,
+        "diverged at 4.9 ms",
+        2.16,
+        math.nan,
+    ),
+]
+TWIST_MOMENT = 4.9e-3  # g um^2/s^2, relaxed 3 ds hook at 570 Hz (measured, full resolution)
+
+
+def _open(results: Path, name: str):
+    import xarray as xr
+
+    p = results / f"{name}.nc"
+    if not p.exists():
+        return None
+    with xr.open_dataset(p) as ds:
+        ds.load()
+    return ds
+
+
+def _cost(ds) -> str:
+    if ds is None:
+        return "not run"
+    w = float(
+        ds.attrs.get("hook_study_total_wall_time_s", ds.attrs.get("runs_wall_time_s", math.nan))
+    )
+    n = int(ds["bk_max_angle"].size) if "bk_max_angle" in ds else 0
+    return f"{n} runs, {w:.0f} s of run time"
+
+
+def _rng(x) -> str:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return f"{x.min():.2f}-{x.max():.2f}" if x.size else "n/a"
+
+
+def section(results: str | Path = "results") -> str:
+    results = Path(results)
+    L = ["## Hook buckling (paper section III.B, Figs. 6-8)", ""]
+    L.append(
+        "Full resolution (ds = 0.03125 um, eps = 5 ds, M = 148 + hook points), rkc2 at rtol 0.03, "
+        "CCW 570 Hz, hook relaxed 0-30 ms and loaded 30-60 ms (Fig. 6: CW loaded 0-60 ms first). "
+        "Buckling angle = angle between z and the principal direction of the helical axis "
+        "(moving average over one pitch); returned = mean angle over the last 5 ms below 1 degree "
+        "and the run reached 60 ms. Targets: `make fig6`, `make hook-bending`, `make hook-twist`, "
+        "`make hook-length`; any point reruns with `whirl rerun results/<study>.nc --where ...`."
+    )
+    L.append("")
+    L.append("| study | paper | this model | compute |")
+    L.append("|---|---|---|---|")
+    f6 = _open(results, "fig6")
+    if f6 is not None:
+        t, a = f6.time.values, f6.axis_angle.values
+        rel = (t >= 0.06) & (t <= 0.09)
+        cw = t < 0.06
+        L.append(
+            f"| Fig. 6 (CW 0-60 ms, CCW relaxed 60-90, loaded 90-120) | buckles in the relaxed phase, "
+            f"angle back to ~0 when loaded | max {a[cw].max():.2f} deg under CW, {a[rel].max():.2f} deg in "
+            f"the relaxed phase, {a[t > 0.09].max():.2f} deg loaded | 1 run, "
+            f"{float(f6.attrs.get('wall_time_s', math.nan)):.0f} s |"
+        )
+    d = _open(results, "hook-bending-load")
+    if d is not None:
+        L.append(
+            f"| 7a: a_load 6e-4..12e-4, a_relax 2e-4 | max angle independent of a_load; small a_load "
+            f"does not return within 1 deg | max angle {_rng(d.bk_max_angle)} deg; returned "
+            f"{int((d.bk_returned.values == 1).sum())}/{d.bk_returned.size} | {_cost(d)} |"
+        )
+    d = _open(results, "hook-bending-relax")
+    if d is not None and "fit_m_relax" in d:
+        m, lo, hi = (float(d[k]) for k in ("fit_m_relax", "fit_m_relax_lo", "fit_m_relax_hi"))
+        L.append(
+            f"| 7b: a_relax 1e-4..8e-4, a_load 11e-4 | max angle ~ 1/a_relax (m ~ -1), up to ~25 deg | "
+            f"max angle {_rng(d.bk_max_angle)} deg; m = {m:.3f} [{lo:.3f}, {hi:.3f}] (95 %) | {_cost(d)} |"
+        )
+    d = _open(results, "hook-bending-grid")
+    if d is not None and "a_load_threshold" in d:
+        th = "; ".join(
+            f"{ar * 1e4:g}e-4: {t * 1e4:.3g}e-4 ({s})"
+            if math.isfinite(t)
+            else f"{ar * 1e4:g}e-4: none"
+            for ar, t, s in zip(
+                d.hook_a_relaxed.values,
+                d.a_load_threshold.values,
+                d.a_load_threshold_status.values,
+                strict=False,
+            )
+        )
+        L.append(
+            f"| 7c: (a_relax, a_load) grid | threshold a_load independent of a_relax | max angle "
+            f"{_rng(d.bk_max_angle)} deg; threshold per a_relax: {th} | {_cost(d)} |"
+        )
+    d = _open(results, "hook-twist")
+    if d is not None:
+        L.append(
+            f"| 8a: hook a3 0.1..1 x a3 | no dependence | max angle {_rng(d.bk_max_angle)} deg | {_cost(d)} |"
+        )
+    d = _open(results, "hook-length")
+    if d is not None:
+        per = ", ".join(
+            f"{round(float(Lh) / DS)}: {float(m):.1f}{'*' if str(s) != 'ok' else ''}"
+            for Lh, m, s in zip(d.L_h.values, d.bk_max_angle.values, d.status.values, strict=False)
+        )
+        L.append(
+            f"| 8b: L_h 2..13 ds | 18-25 deg for 3-6 ds (largest at 5), ~0 at 2 ds, towards 0 for 7-13 ds "
+            f"| max angle by L_h/ds: {per} (* diverged: hook fold beyond limits.bend_bound) | {_cost(d)} |"
+        )
+    L.append("")
+    L.append("### Why the model does not reproduce the paper's angles")
+    L.append("")
+    L.append(
+        "At the paper's moduli the relaxed 3 ds hook does not buckle in this model: every run of Figs. 7-8 "
+        "stays at the 1-1.5 degree wobble that a stiff hook (a_relax = a_load = a) also shows. The mechanism "
+        "that does act is torsional (Greenhill) buckling of the hook: the relaxed hook carries a twisting "
+        f"moment of ~{TWIST_MOMENT:g} g um^2/s^2 at 570 Hz, and a rod of bending modulus a_h and length L_h "
+        "buckles under a moment above ~2 pi a_h / L_h. At a_h = 2e-4 that is 0.013 for 3 ds, and the "
+        f"critical length 2 pi a_h / M = {2 * math.pi * 2e-4 / TWIST_MOMENT:.3f} um = "
+        f"{2 * math.pi * 2e-4 / TWIST_MOMENT / DS:.1f} ds. The hook-length study agrees: no buckling up to "
+        "7 ds, onset at 8 ds, 7-9 degree at 9-10 ds, and a fold beyond the bend bound from 11 ds. The model's "
+        "trend with L_h is therefore the opposite of the paper's (Fig. 8b: large at 3-6 ds, small for longer "
+        "hooks), and the a_relax (7b) and twist-modulus (8a) studies sit below the threshold, where neither "
+        "matters. For the paper's 18-25 degree at 3 ds the hook would need a moment ~3x larger or a bending "
+        "modulus ~3x smaller than here; the paper gives no number that allows telling which (units or "
+        "definitions of a_h, a larger motor torque in its model, or an ingredient it does not describe)."
+    )
+    L.append("")
+    L.append(
+        "**Resolution check and `limits.bend_bound`.** Below the threshold (a_relax <= 2e-5 at 3 ds, or "
+        "a_relax = 5e-5 with a 6-segment hook) the hook folds at the grid scale: neighbouring chords turn "
+        "by 60-125 degree and the triads leave the centreline (shear angles 35-90 degree), and the run "
+        "stops at the 1 rad per segment bend bound within 2-5 ms. Raising the bound lets the runs go on, "
+        "but what they give does not converge with ds:"
+    )
+    L.append("")
+    L.append(
+        "| case | ds (um) | L_h (um) | a_relax | eps (um) | bend_bound | status | max angle (deg) | max chord turn in hook (deg) |"
+    )
+    L.append("|---|---|---|---|---|---|---|---|---|")
+    for c in RESOLUTION_CHECK:
+        L.append(
+            f"| {c[0]} | {c[1]} | {c[2]} | {c[3]:g} | {c[4]} | {c[5]} | {c[6]} | {c[7]:.2f} | "
+            f"{'' if not math.isfinite(c[8]) else f'{c[8]:.0f}'} |"
+        )
+    L.append("")
+    L.append(
+        "The same physical hook gives 5.1 degree at ds and 19.8 degree at ds/2 (eps held fixed), and the "
+        "paper's 3 ds hook at a_relax = 5e-6 gives 14.4 degree at ds but 2.9 degree (then a shear "
+        "divergence) at ds/2. A folded hook of 3-6 segments is not resolved, so raising `bend_bound` "
+        "for hook studies is not justified; the studies keep the default 1 rad, and runs that fold are "
+        "reported as diverged."
+    )
+    return "\n".join(L) + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(section())

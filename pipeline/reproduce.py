@@ -1,0 +1,417 @@
+"""Reproduction of the paper's whirling studies (section III.A, Figs. 2-5).
+
+Every figure is drawn from stored outputs (run files and result cubes), so
+redrawing never reruns a simulation:
+
+- Fig. 2: two runs of the whirling scene (1400 and 1500 Hz), rod snapshots with
+  the path of the free end and the axis angle over time, plus animations;
+- Fig. 3: the four Fig. 3 cubes (bending, twist, viscosity, length) in one figure;
+- Fig. 4: the two radius cubes;
+- Fig. 5: the subcritical diagram from the tilt-bisection cube and the branch cube,
+  with the HB and CF frequencies estimated from where the critical tilt exists;
+- results/REPRODUCTION.md: the comparison table, written from the cubes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from solver.config import scene_from_toml
+from solver.version import code_version
+
+RESULTS = Path("results")
+FIGURES = RESULTS / "figures"
+
+# study -> (cube, fitted axis, paper exponent, what varies)
+FIG3 = {
+    "bending": ("bending.nc", "a", 0.9472, "bending modulus a"),
+    "twist": ("twist.nc", "a3", 0.0, "twist modulus a3"),
+    "viscosity": ("viscosity.nc", "mu", -0.9994, "viscosity mu"),
+    "length": ("length.nc", "L_f", -2.0536, "filament length L_f"),
+}
+FIG4 = {
+    "radius-a": ("radius-a.nc", "r0", -0.4, "r0, a = 0.005 and 0.01, L_f = 4.5 um"),
+    "radius-length": ("radius-length.nc", "r0", -0.4, "r0, L_f = 4.5, 5.5, 6.5 um, a = 0.005"),
+}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _open(path: Path):
+    return xr.open_dataset(path) if path.exists() else None
+
+
+# ---- Fig. 2 -------------------------------------------------------------------------
+
+
+def fig2_runs(scene_path="sweeps/scenes/whirling.toml", freqs=(1400.0, 1500.0), t_end=0.15,
+              out_dir=RESULTS / "fig2") -> list[Path]:
+    """Run the whirling scene at each frequency with full output; returns the run files."""
+    from solver.config import load_scene
+    from solver.run import simulate
+
+    from .store import result_to_dataset, write_atomic
+
+    paths = []
+    for f in freqs:
+        scene = load_scene(scene_path, [f"motor.frequency={f}", f"time.t_end={t_end}",
+                                        "output.full=true", "time.output_interval=1e-3"])
+        scene.name = f"fig2_{int(f)}Hz"
+        result = simulate(scene)
+        paths.append(write_atomic(result_to_dataset(result), Path(out_dir) / f"{scene.name}.nc"))
+    return paths
+
+
+def fig2_figure(run_dir=RESULTS / "fig2", out=FIGURES / "fig2", animate=True) -> list[Path]:
+    from .figures_rod import animate as make_gif
+    from .figures_rod import draw_angle, draw_rod, nearest_index, save
+
+    plt = _plt()
+    runs = sorted(Path(run_dir).glob("fig2_*Hz.nc"), key=lambda p: int(p.stem[5:-2]))
+    if not runs:
+        raise FileNotFoundError(f"no fig2 runs under {run_dir} (make fig2 runs them)")
+    n = len(runs)
+    fig = plt.figure(figsize=(11, 3.8 * n + 0.5))
+    gs = fig.add_gridspec(n, 6, width_ratios=[1, 1, 1, 1, 0.15, 2.2], hspace=0.45)
+    written = []
+    for r, path in enumerate(runs):
+        ds = xr.open_dataset(path)
+        t = ds.time.values
+        times = np.linspace(0, t[-1], 4)
+        lims = None
+        for c, tt in enumerate(times):
+            ax = fig.add_subplot(gs[r, c])
+            draw_rod(ax, ds, nearest_index(t, tt), view="side", tip_path=True, limits=lims)
+            lims = (ax.get_xlim(), ax.get_ylim())
+            if c:
+                ax.set_ylabel("")
+        ax = fig.add_subplot(gs[r, 5])
+        draw_angle(ax, ds, color="k")
+        freq = scene_from_toml(ds.attrs["config_toml"]).motor.schedule[0]["frequency"]
+        label = _final_label(ds)
+        ax.set_title(f"{freq:.0f} Hz: {label}", fontsize=9)
+        if animate:
+            written.append(make_gif(ds, FIGURES / f"fig2_{int(freq)}Hz.gif",
+                                    title=f"{freq:.0f} Hz"))
+        ds.close()
+    fig.suptitle("Fig. 2: tilted whirling helix (a = 0.007), CCW; blue: path of the free end",
+                 fontsize=11)
+    written.insert(0, save(fig, out))
+    return written
+
+
+def _final_label(ds) -> str:
+    """Outcome from the trend of the tilt: the mean axis angle over the first and the last
+    tenth of the run (the angle wobbles at the crankshafting frequency)."""
+    a = ds.axis_angle.values
+    n = max(1, a.size // 10)
+    first, last = float(np.mean(a[:n])), float(np.mean(a[-n:]))
+    if a.max() > 60:
+        return "overwhirling (axis passes 60 deg)"
+    if last < 0.8 * first:
+        return f"twirling (tilt decays, {first:.1f} -> {last:.1f} deg)"
+    if last > 1.1 * first:
+        return f"overwhirling onset (tilt grows, {first:.1f} -> {last:.1f} deg)"
+    return "undecided"
+
+
+# ---- Figs. 3 and 4 -------------------------------------------------------------------
+
+
+def sweep_panels(spec: dict, out: Path, title: str) -> Path | None:
+    from .figures_sweep import draw_sweep
+    from .figures_rod import save
+
+    cubes = {k: _open(RESULTS / v[0]) for k, v in spec.items()}
+    cubes = {k: v for k, v in cubes.items() if v is not None}
+    if not cubes:
+        return None
+    plt = _plt()
+    n = len(spec)
+    cols = 2
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.2 * rows), squeeze=False)
+    for ax, (k, (_, x, paper, what)) in zip(axes.ravel(), spec.items()):
+        if k in cubes:
+            draw_sweep(ax, cubes[k], title=f"{what} (paper m = {paper:g})")
+        else:
+            ax.text(0.5, 0.5, f"{k}: not run yet", ha="center", transform=ax.transAxes)
+            ax.set_axis_off()
+    for ax in axes.ravel()[n:]:
+        ax.set_axis_off()
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    for c in cubes.values():
+        c.close()
+    return save(fig, out)
+
+
+# ---- Fig. 5 -------------------------------------------------------------------------
+
+
+def bifurcation_summary(cube_path=RESULTS / "bifurcation.nc",
+                        branch_path=RESULTS / "bifurcation-branch.nc") -> dict | None:
+    """Critical tilt per frequency, the overwhirling branch, HB and CF brackets."""
+    ds = _open(Path(cube_path))
+    if ds is None:
+        return None
+    om = ds["omega"].values if "omega" in ds.coords else ds[list(ds.dims)[0]].values
+    crit = ds["tilt_c"].values
+    lo = ds["tilt_c_lo"].values
+    hi = ds["tilt_c_hi"].values
+    status = ds["tilt_c_status"].values.astype(str)
+    out = {"omega": om.tolist(), "tilt_c": crit.tolist(), "tilt_lo": lo.tolist(),
+           "tilt_hi": hi.tolist(), "status": status.tolist(),
+           "lower": json.loads(ds.attrs["bisect_json"]).get("lower"),
+           "upper": json.loads(ds.attrs["bisect_json"]).get("upper"),
+           "runs": int(ds.attrs.get("runs", 0)),
+           "wall_time_s": float(ds.attrs.get("runs_wall_time_s", np.nan))}
+    all_twirl = status == "above_upper"
+    all_over = status == "below_lower"
+    has = np.isfinite(crit)
+    # CF: between the highest frequency where even the largest tilt twirls and the lowest
+    # frequency with a critical tilt; HB: between the highest frequency with a critical tilt
+    # and the lowest where even the smallest tilt overwhirls.
+    def bracket(left_mask, right_mask):
+        left = om[left_mask]
+        right = om[right_mask]
+        lo_ = float(left.max()) if left.size else math.nan
+        cand = right[right > lo_] if np.isfinite(lo_) else right
+        hi_ = float(cand.min()) if cand.size else math.nan
+        return lo_, hi_
+
+    out["CF"] = bracket(all_twirl, has)
+    out["HB"] = bracket(has, all_over)
+    ds.close()
+    br = _open(Path(branch_path))
+    if br is not None:
+        lab = br["label"].values
+        out["branch_omega"] = br["omega"].values.tolist()
+        out["branch_curvature"] = br["final_axis_curvature"].values.tolist()
+        out["branch_angle"] = br["final_axis_angle"].values.tolist()
+        out["branch_label"] = lab.tolist()
+        out["branch_runs"] = int(br.attrs.get("runs", 0))
+        out["branch_wall_time_s"] = float(br.attrs.get("runs_wall_time_s", np.nan))
+        br.close()
+    return out
+
+
+def fig5_figure(out=FIGURES / "fig5") -> Path | None:
+    from .classify import OVERWHIRLING
+    from .figures_rod import save
+
+    s = bifurcation_summary()
+    if s is None:
+        return None
+    plt = _plt()
+    om = np.array(s["omega"])
+    c = np.array(s["tilt_c"])
+    lo = np.array(s["tilt_lo"])
+    hi = np.array(s["tilt_hi"])
+    fig, ax = plt.subplots(figsize=(6.2, 4.4))
+    upper = s["upper"] or np.nanmax(hi)
+    ok = np.isfinite(c)
+    # twirling basin (grey): below the critical tilt; everything below CF; nothing above HB
+    xs = np.concatenate([[om.min()], om[ok], [om.max()]])
+    cf_lo, cf_hi = s["CF"]
+    hb_lo, hb_hi = s["HB"]
+    ys = np.concatenate([[upper], c[ok], [0.0]])
+    order = np.argsort(xs)
+    ax.fill_between(xs[order], 0, ys[order], color="0.88", step=None, zorder=0,
+                    label="twirling basin")
+    ax.errorbar(om[ok], c[ok], yerr=[c[ok] - lo[ok], hi[ok] - c[ok]], fmt="o", mfc="white",
+                mec="k", ecolor="k", capsize=3, label="critical initial tilt (unstable whirling)")
+    ax.plot(om[ok], c[ok], "k--", lw=1)
+    st = np.array(s["status"])
+    ax.plot(om[st == "above_upper"], np.full((st == "above_upper").sum(), upper), "bx",
+            label=f"twirls up to tilt {upper:g}")
+    ax.plot(om[st == "below_lower"], np.full((st == "below_lower").sum(), s["lower"]), "rv",
+            label=f"overwhirls from tilt {s['lower']:g}")
+    if "branch_omega" in s:
+        bo = np.array(s["branch_omega"])
+        bc = np.array(s["branch_curvature"])
+        bl = np.array(s["branch_label"])
+        sel = bl == OVERWHIRLING
+        ax.plot(bo[sel], bc[sel], "o-", color="tab:red", ms=6,
+                label="overwhirling branch (settled axis curvature)")
+    # twirling branch: stable (solid) below HB, unstable (dashed) above
+    hb = hb_hi if np.isfinite(hb_hi) else om.max()
+    ax.plot([om.min(), hb], [0, 0], "-", color="tab:blue", lw=2, label="twirling branch")
+    ax.plot([hb, om.max()], [0, 0], "--", color="tab:blue", lw=2)
+    for (a_, b_), name in ((s["CF"], "CF"), (s["HB"], "HB")):
+        if np.isfinite(a_) and np.isfinite(b_):
+            ax.axvspan(a_, b_, color="tab:orange", alpha=0.15, zorder=0)
+            ax.axvline(0.5 * (a_ + b_), color="k", ls=":", lw=1)
+            ax.text(0.5 * (a_ + b_), ax.get_ylim()[1] * 0.98, name, ha="center", va="top")
+    ax.set_xlabel("motor frequency omega (Hz)")
+    ax.set_ylabel("initial mean axis curvature (um^-1)")
+    ax.set_ylim(bottom=-0.02)
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title("Fig. 5: subcritical bifurcation (whirling scene, a = 0.007)", fontsize=10)
+    fig.tight_layout()
+    return save(fig, out)
+
+
+# ---- REPRODUCTION.md ---------------------------------------------------------------
+
+
+def _fit_row(name, spec):
+    fname, x, paper, what = spec
+    ds = _open(RESULTS / fname)
+    if ds is None:
+        return f"| {what} | {paper:g} | not run | | | | |"
+    rows = []
+    fm = f"fit_m_{x}"
+    if fm not in ds:
+        ds.close()
+        return f"| {what} | {paper:g} | no fit | | | | |"
+    m = ds[fm]
+    series = list(m.dims)
+    combos = [dict()] if not series else [
+        dict(zip(series, vals, strict=False))
+        for vals in np.array(np.meshgrid(*[ds[s].values for s in series], indexing="ij"))
+        .reshape(len(series), -1).T]
+    runs = int(ds.attrs.get("runs", 0))
+    wall = float(ds.attrs.get("runs_wall_time_s", np.nan))
+    for sel in combos:
+        mv = float(m.sel(sel)) if sel else float(m)
+        lo = float(ds[f"fit_m_lo_{x}"].sel(sel)) if sel else float(ds[f"fit_m_lo_{x}"])
+        hi = float(ds[f"fit_m_hi_{x}"].sel(sel)) if sel else float(ds[f"fit_m_hi_{x}"])
+        tag = ", ".join(f"{k} = {v:g}" for k, v in sel.items())
+        agree = "yes" if lo <= paper <= hi else ("no" if np.isfinite(lo) else "n/a")
+        rows.append(f"| {what}{' (' + tag + ')' if tag else ''} | {paper:g} | {mv:.3f} "
+                    f"[{lo:.3f}, {hi:.3f}] | {agree} | {runs} | {wall / 60:.1f} min | "
+                    f"{_statuses(ds)} |")
+    ds.close()
+    return "\n".join(rows)
+
+
+def _statuses(ds) -> str:
+    st = [v for v in ds.data_vars if v.endswith("_c_status")]
+    if not st:
+        return ""
+    vals, counts = np.unique(ds[st[0]].values.astype(str), return_counts=True)
+    return ", ".join(f"{c} {v}" for v, c in zip(vals, counts))
+
+
+def _omega_c_table(name):
+    ds = _open(RESULTS / f"{name}.nc")
+    if ds is None:
+        return ""
+    crit = [v for v in ds.data_vars if v.endswith("_c") and v + "_lo" in ds][0]
+    lines = []
+    for idx in np.ndindex(ds[crit].shape):
+        sel = {d: ds[d].values[i] for d, i in zip(ds[crit].dims, idx)}
+        c = float(ds[crit].values[idx])
+        lo = float(ds[crit + "_lo"].values[idx])
+        hi = float(ds[crit + "_hi"].values[idx])
+        st = str(ds[crit + "_status"].values[idx])
+        tag = ", ".join(f"{k} = {v:g}" for k, v in sel.items())
+        lines.append(f"{tag}: {c:.0f} Hz [{lo:.0f}, {hi:.0f}] ({st})")
+    ds.close()
+    return "; ".join(lines)
+
+
+def whirling_section() -> str:
+    out = ["## Whirling without a hook (paper section III.A, Figs. 2-5)", ""]
+    out += [
+        "The bending modulus of section III.A is not restated in the paper (physics.md). It was",
+        "settled by measurement: `make sweep-bending` bisects omega_c at four bending moduli; the",
+        "fit omega_c = c a^m gives omega_c = 1450 Hz at a = 0.0069, so the whirling scene",
+        "(`sweeps/scenes/whirling.toml`) uses a = 0.007. Bending sweep: "
+        + (_omega_c_table("bending") or "not run") + ".",
+        "",
+        "| study (Fig.) | paper m | ours m [95 % CI] | paper inside CI | runs | compute (CPU) | bisections |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for k, spec in {**FIG3, **FIG4}.items():
+        out.append(_fit_row(k, spec))
+    out.append("")
+    out.append("The 95 % interval on m combines the bisection brackets (each omega_c uniform in")
+    out.append("its bracket) with the scatter of the points (pipeline/fit.py). `soft` bisections")
+    out.append("used the leaning of runs still undecided at their horizon (critical slowing down).")
+    out.append("")
+    f2 = sorted((RESULTS / "fig2").glob("fig2_*Hz.nc"))
+    if f2:
+        out.append("Fig. 2 (whirling scene, tilt 0.1 um^-1, CCW):")
+        for p in f2:
+            ds = xr.open_dataset(p)
+            a = ds.axis_angle.values
+            out.append(f"- {p.stem[5:]}: {_final_label(ds)}; axis angle {a[0]:.1f} -> "
+                       f"{a[-1]:.1f} degrees at {ds.time.values[-1] * 1e3:.0f} ms "
+                       f"(paper: 1400 Hz twirls, 1500 Hz overwhirls); wall {ds.attrs['wall_time_s']:.1f} s")
+            ds.close()
+        out.append("")
+    s = bifurcation_summary()
+    if s is not None:
+        out.append("Fig. 5 (bisection on the initial tilt at each frequency):")
+        for o, c, lo, hi, st in zip(s["omega"], s["tilt_c"], s["tilt_lo"], s["tilt_hi"],
+                                    s["status"]):
+            if np.isfinite(c):
+                out.append(f"- {o:.0f} Hz: critical tilt {c:.3f} um^-1 [{lo:.3f}, {hi:.3f}] ({st})")
+            else:
+                out.append(f"- {o:.0f} Hz: {st}")
+        cf, hb = s["CF"], s["HB"]
+        out.append(f"- CF between {cf[0]:.0f} and {cf[1]:.0f} Hz; HB between {hb[0]:.0f} and "
+                   f"{hb[1]:.0f} Hz (NaN: not bracketed by the frequencies run); the paper shows "
+                   "HB above CF with a bistable band between them.")
+        out.append(f"- {s['runs']} runs, {s['wall_time_s'] / 60:.1f} min of compute"
+                   + (f"; branch: {s['branch_runs']} runs, {s['branch_wall_time_s'] / 60:.1f} min"
+                      if "branch_runs" in s else ""))
+        out.append("")
+    return "\n".join(out)
+
+
+def write_reproduction(path=RESULTS / "REPRODUCTION.md") -> Path:
+    """results/REPRODUCTION.md from the cubes (never from hand-written numbers)."""
+    parts = [
+        "# Reproduction of Park, Kim, Ko & Lim against the paper",
+        "",
+        f"Written by `whirl reproduction-report` from the result cubes on "
+        f"{datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}, code version "
+        f"{code_version()}. Compute times are the runs' own wall times summed (CPU time on this "
+        "2-core machine). Figures: `results/figures/`.",
+        "",
+        whirling_section(),
+    ]
+    try:
+        from .hook_report import section as hook_section
+
+        parts.append(hook_section())
+    except ImportError:
+        pass
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(parts) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def all_figures() -> list[Path]:
+    """Redraw every whirling figure from what is stored."""
+    done = []
+    if list((RESULTS / "fig2").glob("fig2_*Hz.nc")):
+        done += fig2_figure(animate=False)
+    for spec, name, title in ((FIG3, "fig3", "Fig. 3: critical frequency (whirling scene)"),
+                              (FIG4, "fig4", "Fig. 4: critical frequency against r0")):
+        p = sweep_panels(spec, FIGURES / name, title)
+        if p:
+            done.append(p)
+    p = fig5_figure()
+    if p:
+        done.append(p)
+    return done

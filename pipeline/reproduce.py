@@ -58,8 +58,9 @@ def _open(path: Path):
 
 
 def fig2_runs(scene_path="sweeps/scenes/whirling.toml", freqs=(1400.0, 1500.0), t_end=0.15,
-              out_dir=RESULTS / "fig2") -> list[Path]:
+              out_dir=None) -> list[Path]:
     """Run the whirling scene at each frequency with full output; returns the run files."""
+    out_dir = out_dir or RESULTS / "fig2"
     from solver.config import load_scene
     from solver.run import simulate
 
@@ -75,10 +76,12 @@ def fig2_runs(scene_path="sweeps/scenes/whirling.toml", freqs=(1400.0, 1500.0), 
     return paths
 
 
-def fig2_figure(run_dir=RESULTS / "fig2", out=FIGURES / "fig2", animate=True) -> list[Path]:
+def fig2_figure(run_dir=None, out=None, animate=True) -> list[Path]:
     from .figures_rod import animate as make_gif
     from .figures_rod import draw_angle, draw_rod, nearest_index, save
 
+    run_dir = run_dir or RESULTS / "fig2"
+    out = out or FIGURES / "fig2"
     plt = _plt()
     runs = sorted(Path(run_dir).glob("fig2_*Hz.nc"), key=lambda p: int(p.stem[5:-2]))
     if not runs:
@@ -162,9 +165,10 @@ def sweep_panels(spec: dict, out: Path, title: str) -> Path | None:
 # ---- Fig. 5 -------------------------------------------------------------------------
 
 
-def bifurcation_summary(cube_path=RESULTS / "bifurcation.nc",
-                        branch_path=RESULTS / "bifurcation-branch.nc") -> dict | None:
+def bifurcation_summary(cube_path=None, branch_path=None) -> dict | None:
     """Critical tilt per frequency, the overwhirling branch, HB and CF brackets."""
+    cube_path = cube_path or RESULTS / "bifurcation.nc"
+    branch_path = branch_path or RESULTS / "bifurcation-branch.nc"
     ds = _open(Path(cube_path))
     if ds is None:
         return None
@@ -209,13 +213,14 @@ def bifurcation_summary(cube_path=RESULTS / "bifurcation.nc",
     return out
 
 
-def fig5_figure(out=FIGURES / "fig5") -> Path | None:
+def fig5_figure(out=None) -> Path | None:
     from .classify import OVERWHIRLING
     from .figures_rod import save
 
     s = bifurcation_summary()
     if s is None:
         return None
+    out = out or FIGURES / "fig5"
     plt = _plt()
     om = np.array(s["omega"])
     c = np.array(s["tilt_c"])
@@ -375,8 +380,9 @@ def whirling_section() -> str:
     return "\n".join(out)
 
 
-def write_reproduction(path=RESULTS / "REPRODUCTION.md") -> Path:
+def write_reproduction(path=None) -> Path:
     """results/REPRODUCTION.md from the cubes (never from hand-written numbers)."""
+    path = path or RESULTS / "REPRODUCTION.md"
     parts = [
         "# Reproduction of Park, Kim, Ko & Lim against the paper",
         "",

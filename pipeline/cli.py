@@ -110,11 +110,12 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("schema", help="print every scene key with its default and unit")
     s.set_defaults(func=cmd_schema)
     # Commands of the other areas register themselves (one module per area).
-    from . import cli_integration, cli_reproduce, cli_sweep
+    from . import cli_hook, cli_integration, cli_reproduce, cli_sweep
 
     cli_integration.register(sub)
     cli_sweep.register(sub)
     cli_reproduce.register(sub)
+    cli_hook.register(sub)
     return p
 
 

@@ -412,8 +412,8 @@ def fig7_figure(results: str | Path = "results", out: str | Path | None = None):
             th = float(d["a_load_threshold"].values[i])
             if math.isfinite(th):
                 j = int(np.argmin(np.abs(yl - th)))
-                ax.plot([i], [j], "o", color="k", ms=6, mfc="k")
-        ax.plot([], [], "o", color="k", label="threshold a_load (returns within 1 deg)")
+                ax.plot([i], [j], "o", color="tab:green", ms=7, mec="w")
+        ax.plot([], [], "o", color="tab:green", label="threshold a_load (returns within 1 deg)")
         ax.set_xticks(range(len(xr_)), [f"{v * 1e4:g}" for v in xr_])
         ax.set_yticks(range(len(yl)), [f"{v * 1e4:g}" for v in yl])
         ax.set_xlabel("a_relax (1e-4 g um^3/s^2)")

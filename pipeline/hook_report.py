@@ -100,7 +100,7 @@ def section(results: str | Path = "results") -> str:
     results = Path(results)
     L = ["## Hook buckling (paper section III.B, Figs. 6-8)", ""]
     L.append(
-        "Full resolution (ds = 0.03125 um, eps = 5 ds, M = 148 + hook points), rkc2 at rtol 0.03, "
+        "Full resolution (ds = 0.03125 um, eps = 5 ds, 148 points at L_h = 3 ds), rkc2 at rtol 0.03, "
         "CCW 570 Hz, hook relaxed 0-30 ms and loaded 30-60 ms (Fig. 6: CW loaded 0-60 ms first). "
         "Buckling angle = angle between z and the principal direction of the helical axis "
         "(moving average over one pitch); returned = mean angle over the last 5 ms below 1 degree "
@@ -172,7 +172,7 @@ def section(results: str | Path = "results") -> str:
     L.append("")
     L.append(
         "At the paper's moduli the relaxed 3 ds hook does not buckle in this model: every run of Figs. 7-8 "
-        "stays at the 1-1.5 degree wobble that a stiff hook (a_relax = a_load = a) also shows. The mechanism "
+        "peaks at the 1.2 degree wobble of the motor's spin-up (in the first 2 ms, the same for every a_relax, a_load and hook a3) and settles near 0.8 degree. The mechanism "
         "that does act is torsional (Greenhill) buckling of the hook: the relaxed hook carries a twisting "
         f"moment of ~{TWIST_MOMENT:g} g um^2/s^2 at 570 Hz, and a rod of bending modulus a_h and length L_h "
         "buckles under a moment above ~2 pi a_h / L_h. At a_h = 2e-4 that is 0.013 for 3 ds, and the "
@@ -206,7 +206,7 @@ def section(results: str | Path = "results") -> str:
     L.append("")
     L.append(
         "The same physical hook gives 5.1 degree at ds and 19.8 degree at ds/2 (eps held fixed), and the "
-        "paper's 3 ds hook at a_relax = 5e-6 gives 14.4 degree at ds but 2.9 degree (then a shear "
+        "paper's 3 ds hook at a_relax = 5e-6 gives 14.4 degree at ds (reached only after the switch to the loaded state at 30 ms) but 2.9 degree (then a shear "
         "divergence) at ds/2. A folded hook of 3-6 segments is not resolved, so raising `bend_bound` "
         "for hook studies is not justified; the studies keep the default 1 rad, and runs that fold are "
         "reported as diverged."

@@ -11,7 +11,8 @@ near-proportional guesses give near-collinear estimates and a spuriously tight
 interval). With ``sigma`` (standard deviation of log y, e.g.
 log(hi/lo)/sqrt(12) for a value uniform in its bracket) the fit is weighted and
 se(m)^2 is the a-priori one (from sigma) plus the one from the residual
-scatter (sigma-weighted), with the Student-t quantile. With two points the line is exact and the interval comes
+scatter (sigma-weighted), with the Student-t quantile. With two points the line is
+exact and the interval comes
 from sigma alone (normal quantile) or is undefined (NaN); with one, nothing is
 fitted.
 """

@@ -16,7 +16,7 @@ DS = 0.03125
 # Resolution / bend-bound check (measured 2026-12-13, rkc2 rtol 0.05, CCW 570 Hz, a_load 11e-4,
 # 35-40 ms; script in the issue-6 report). Kept as data: it is an input of the explanation.
 RESOLUTION_CHECK = [
-    # (case, ds, hook length um, a_relax, eps um, bend_bound, status, max angle deg, max chord-chord angle in hook deg)
+    # (case, ds, hook length um, a_relax, eps um, bend_bound, status, max angle deg, max chord-chord angle in hook deg)  # noqa: E501
     ("same physical hook, ds", 0.0625, 0.1875, 5e-5, 0.3125, 3.0, "ok", 5.06, 124.5),
     ("same physical hook, ds/2", 0.03125, 0.1875, 5e-5, 0.3125, 3.0, "ok", 19.83, 112.3),
     ("paper hook 3 ds, ds", 0.03125, 0.09375, 5e-6, 0.15625, 3.0, "ok", 14.36, 125.4),
@@ -172,13 +172,13 @@ def section(results: str | Path = "results") -> str:
     L.append("")
     L.append(
         "At the paper's moduli the relaxed 3 ds hook does not buckle in this model: every run of Figs. 7-8 "
-        "peaks at the 1.2 degree wobble of the motor's spin-up (in the first 2 ms, the same for every a_relax, a_load and hook a3) and settles near 0.8 degree. The mechanism "
+        "peaks at the 1.2 degree wobble of the motor's spin-up (in the first 2 ms, the same for every a_relax, a_load and hook a3) and settles near 0.8 degree. The mechanism "  # noqa: E501
         "that does act is torsional (Greenhill) buckling of the hook: the relaxed hook carries a twisting "
         f"moment of ~{TWIST_MOMENT:g} g um^2/s^2 at 570 Hz, and a rod of bending modulus a_h and length L_h "
         "buckles under a moment above ~2 pi a_h / L_h. At a_h = 2e-4 that is 0.013 for 3 ds, and the "
         f"critical length 2 pi a_h / M = {2 * math.pi * 2e-4 / TWIST_MOMENT:.3f} um = "
         f"{2 * math.pi * 2e-4 / TWIST_MOMENT / DS:.1f} ds. The hook-length study agrees: no buckling up to "
-        "7 ds, onset at 8 ds, 7-9 degree at 9-10 ds, and a fold beyond the bend bound from 11 ds. The model's "
+        "7 ds, onset at 8 ds, 7-9 degree at 9-10 ds, and a fold beyond the bend bound from 11 ds. The model's "  # noqa: E501
         "trend with L_h is therefore the opposite of the paper's (Fig. 8b: large at 3-6 ds, small for longer "
         "hooks), and the a_relax (7b) and twist-modulus (8a) studies sit below the threshold, where neither "
         "matters. For the paper's 18-25 degree at 3 ds the hook would need a moment ~3x larger or a bending "
@@ -195,7 +195,7 @@ def section(results: str | Path = "results") -> str:
     )
     L.append("")
     L.append(
-        "| case | ds (um) | L_h (um) | a_relax | eps (um) | bend_bound | status | max angle (deg) | max chord turn in hook (deg) |"
+        "| case | ds (um) | L_h (um) | a_relax | eps (um) | bend_bound | status | max angle (deg) | max chord turn in hook (deg) |"  # noqa: E501
     )
     L.append("|---|---|---|---|---|---|---|---|---|")
     for c in RESOLUTION_CHECK:
@@ -206,7 +206,7 @@ def section(results: str | Path = "results") -> str:
     L.append("")
     L.append(
         "The same physical hook gives 5.1 degree at ds and 19.8 degree at ds/2 (eps held fixed), and the "
-        "paper's 3 ds hook at a_relax = 5e-6 gives 14.4 degree at ds (reached only after the switch to the loaded state at 30 ms) but 2.9 degree (then a shear "
+        "paper's 3 ds hook at a_relax = 5e-6 gives 14.4 degree at ds (reached only after the switch to the loaded state at 30 ms) but 2.9 degree (then a shear "  # noqa: E501
         "divergence) at ds/2. A folded hook of 3-6 segments is not resolved, so raising `bend_bound` "
         "for hook studies is not justified; the studies keep the default 1 rad, and runs that fold are "
         "reported as diverged."

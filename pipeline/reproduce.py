@@ -135,8 +135,8 @@ def _final_label(ds) -> str:
 
 
 def sweep_panels(spec: dict, out: Path, title: str) -> Path | None:
-    from .figures_sweep import draw_sweep
     from .figures_rod import save
+    from .figures_sweep import draw_sweep
 
     cubes = {k: _open(RESULTS / v[0]) for k, v in spec.items()}
     cubes = {k: v for k, v in cubes.items() if v is not None}
@@ -147,7 +147,7 @@ def sweep_panels(spec: dict, out: Path, title: str) -> Path | None:
     cols = 2
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.2 * rows), squeeze=False)
-    for ax, (k, (_, x, paper, what)) in zip(axes.ravel(), spec.items()):
+    for ax, (k, (_, _x, paper, what)) in zip(axes.ravel(), spec.items()):
         if k in cubes:
             draw_sweep(ax, cubes[k], title=f"{what} (paper m = {paper:g})")
         else:

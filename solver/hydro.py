@@ -21,7 +21,6 @@ not vectorise, and measured slower (see `make bench`).
 import numpy as np
 from numba import njit
 
-
 # Rows of the structure-of-arrays buffer (15, M) used by the kernels below.
 _X, _F, _N, _U, _W = 0, 3, 6, 9, 12
 

@@ -55,8 +55,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .base import Integrator
 from ..rotations import relative_quaternion, rodrigues, rotate_triad
+from .base import Integrator
 from .chart import chart_rhs, jinv_apply, marker_rates
 
 # ctrl (float64 array, persists across advance calls)

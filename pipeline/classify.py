@@ -38,7 +38,7 @@ resolution, ~1.8 degrees on the coarse test rod); "near the floor" below means w
 Rules, checked at every output time (defaults in ``Thresholds``):
 
 1. the solver reports divergence                     -> ``diverged`` (from status)
-2. theta >= theta_over                               -> ``overwhirling`` at once
+2. theta >= max(theta_over, theta_start + 20 deg)   -> ``overwhirling`` at once
 3. after ``transient``: sigma's interval > 0, B > 0  -> overwhirling candidate
    (the tilt grows exponentially)
 4. after ``transient``: sigma's interval < 0 and the asymptote c - B/sigma near the
@@ -96,6 +96,9 @@ LABELS = {
 LABEL_CODES = {v: k for k, v in LABELS.items()}
 FLAG_VALUES = np.array(sorted(LABELS), dtype=np.int8)
 FLAG_MEANINGS = " ".join(LABELS[k] for k in sorted(LABELS))
+
+
+OVER_MARGIN_DEG = 20.0  # a start tilted past theta_over must grow by this much
 
 
 @dataclass
@@ -400,10 +403,13 @@ class Classifier:
         th = self.th
         t_now = self.t[-1]
         theta_now = self.theta[-1]
-        if theta_now >= th.theta_over:
+        # a run that starts tilted beyond theta_over must still tilt further to count
+        over = max(th.theta_over, self.theta[0] + OVER_MARGIN_DEG)
+        if theta_now >= over:
             return (
                 OVERWHIRLING,
-                f"axis angle {theta_now:.1f} deg passed theta_over = {th.theta_over:g} deg",
+                f"axis angle {theta_now:.1f} deg passed {over:.4g} deg "
+                f"(theta_over = {th.theta_over:g}, or the start + {OVER_MARGIN_DEG:g})",
             )
         if t_now < self.transient:
             return None, ""

@@ -41,8 +41,17 @@ def test_synthetic_growth_is_overwhirling(seed):
 def test_passing_theta_over_decides_at_once():
     y = 5 + 100 * T / 0.03 * 3  # passes 60 degrees at ~5.5 ms, before the transient check
     s = classify_series(T, y)
-    assert s["label"] == "overwhirling" and "passed theta_over" in s["label_reason"]
+    assert s["label"] == "overwhirling" and "theta_over = 60" in s["label_reason"]
     assert s["t_decided_s"] == pytest.approx(0.0055, abs=2e-4)
+
+
+def test_start_beyond_theta_over_must_tilt_further():
+    """A run that starts at 65 degrees and relaxes is not overwhirling (theta_over is measured
+    from the start when the start is already beyond it); one that jumps past 85 is, at once."""
+    relax = classify_series(T, 65 * np.exp(-T / 0.004) + 1)
+    assert relax["label"] != "overwhirling"
+    jump = classify_series(T, np.where(T < 0.002, 65.0, 90.0))
+    assert jump["label"] == "overwhirling" and "passed 85" in jump["label_reason"]
 
 
 def test_flat_noise_is_undecided_with_leaning_recorded():

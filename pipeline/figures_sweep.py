@@ -112,6 +112,15 @@ def draw_sweep(ax, ds, title: str | None = None) -> None:
         ax.set_title(title, fontsize=10)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+
+    # ticks at the swept values, plain numbers (log minor labels collide)
+    ax.xaxis.set_major_locator(FixedLocator(np.unique(ds[x].values)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if str(v)[0] in "2357" else ""))
+    ax.tick_params(axis="y", which="minor", labelsize=7)
     ax.set_xlabel(f"{x} [{ds[x].attrs.get('units', '')}]")
     ax.set_ylabel(f"{yname} [{ds[cname].attrs.get('units', '')}]")
     ax.legend(fontsize=7, loc="best")

@@ -629,7 +629,10 @@ class BisectState:
             self.pending.remove(value)
         self.trials.append((value, out, h))
         if out == 0:
-            self.status = "no_decision"
+            # a grid marker that diverged or failed (far from the critical value, e.g. a very
+            # high frequency) does not stop the bisection: it goes on from the guess
+            if value not in self.seeds:
+                self.status = "no_decision"
             return
         if undecided:
             self.soft = True

@@ -223,3 +223,20 @@ def test_bisection_respects_bounds():
             runs.append(v)
             st.feed(v, 1, "h")  # everything overwhirls
     assert st.status == "below_lower" and min(runs) == 0.01
+
+
+def test_diverged_grid_marker_does_not_stop_the_bisection():
+    from pipeline.sweep import BisectState
+
+    st = BisectState(point={}, guess=1000.0, rtol=0.1, factor=2.0, max_runs=10,
+                     seeds=[500.0, 2000.0])
+    assert sorted(st.next_values()) == [500.0, 2000.0]
+    st.feed(500.0, -1, "a")
+    st.feed(2000.0, 0, "b")  # diverged
+    assert st.status == "running"
+    assert st.next_values() == [1000.0]
+    st.feed(1000.0, 1, "c")
+    v = st.next_values()
+    assert len(v) == 1 and 500.0 < v[0] < 1000.0
+    st.feed(v[0], 0, "d")  # a diverged bisection run still ends it
+    assert st.status == "no_decision"

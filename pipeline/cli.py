@@ -7,6 +7,7 @@ code 2 and one line on stderr, and write no file.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -130,6 +131,14 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("whirl: interrupted; no output written\n")
         return 130
+    except Exception as exc:  # a bug, not bad input: one line, the traceback on request
+        if os.environ.get("WHIRL_DEBUG"):
+            raise
+        sys.stderr.write(
+            f"whirl: internal error: {type(exc).__name__}: {exc} (set WHIRL_DEBUG=1 for the "
+            "traceback; please report it)\n"
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -82,7 +82,7 @@ def fit_power_law(x, y, level: float = 0.95, sigma=None) -> PowerFit:
         lo, hi = m - half, m + half
     else:
         se, lo, hi = math.nan, math.nan, math.nan
-    return PowerFit(m, math.exp(b), lo, hi, se, int(n), r2, level)
+    return PowerFit(m, _exp(b), lo, hi, se, int(n), r2, level)
 
 
 def _weighted(lx, ly, sig, level) -> PowerFit:
@@ -109,4 +109,9 @@ def _weighted(lx, ly, sig, level) -> PowerFit:
     else:
         se = se_prior
         q = float(stats.norm.ppf(0.5 + level / 2))
-    return PowerFit(m, math.exp(b), m - q * se, m + q * se, se, int(n), r2, level)
+    return PowerFit(m, _exp(b), m - q * se, m + q * se, se, int(n), r2, level)
+
+
+def _exp(b: float) -> float:
+    """exp(b) for the prefactor c; inf instead of an overflow (a steep fit over a wide axis)."""
+    return math.exp(b) if b < 709.0 else math.inf

@@ -133,3 +133,16 @@ def test_shipped_scenes_validate():
 def test_integrators_command_lists_euler(capsys):
     code, out, _ = run_cli(["integrators"], capsys)
     assert code == 0 and out.splitlines()[0].startswith("euler")
+
+
+def test_internal_error_is_one_line_not_a_traceback(capsys, monkeypatch):
+    import pipeline.cli as cli
+
+    def boom(args):
+        raise RuntimeError("kaboom")
+
+    monkeypatch.setattr(cli, "cmd_integrators", boom)
+    code = cli.main(["integrators"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert err.count("\n") == 1 and "internal error: RuntimeError: kaboom" in err

@@ -59,3 +59,10 @@ def test_bracket_width_enters_the_interval():
     assert np.median(widths) > 0.01  # not the spuriously tight interval of unweighted OLS
     g = fit_power_law([1.0, 2.0], [3.0, 12.0], sigma=[0.01, 0.01])  # two points: prior interval
     assert g.m_lo < 2.0 < g.m_hi
+
+
+def test_steep_fit_over_a_wide_axis_does_not_overflow():
+    x = np.array([1000.0, 1150.0, 1250.0])
+    y = np.array([0.3, 0.1, 0.01])
+    f = fit_power_law(x, y, sigma=[0.05, 0.05, 0.05])
+    assert f.m < -10 and f.c > 0  # c may be inf; the fit must not raise

@@ -226,21 +226,20 @@ def fig5_figure(out=None) -> Path | None:
     c = np.array(s["tilt_c"])
     lo = np.array(s["tilt_lo"])
     hi = np.array(s["tilt_hi"])
-    fig, ax = plt.subplots(figsize=(6.2, 4.4))
+    fig, ax = plt.subplots(figsize=(6.4, 5.4))
     upper = s["upper"] or np.nanmax(hi)
     ok = np.isfinite(c)
-    # twirling basin (grey): below the critical tilt; everything below CF; nothing above HB
-    xs = np.concatenate([[om.min()], om[ok], [om.max()]])
+    # twirling basin (grey): below the critical tilt; up to the largest tilt tried below CF;
+    # nothing above HB
+    st = np.array(s["status"])
+    basin = np.where(ok, c, np.where(st == "above_upper", upper, 0.0))
     cf_lo, cf_hi = s["CF"]
     hb_lo, hb_hi = s["HB"]
-    ys = np.concatenate([[upper], c[ok], [0.0]])
-    order = np.argsort(xs)
-    ax.fill_between(xs[order], 0, ys[order], color="0.88", step=None, zorder=0,
-                    label="twirling basin")
+    order = np.argsort(om)
+    ax.fill_between(om[order], 0, basin[order], color="0.88", zorder=0, label="twirling basin")
     ax.errorbar(om[ok], c[ok], yerr=[c[ok] - lo[ok], hi[ok] - c[ok]], fmt="o", mfc="white",
                 mec="k", ecolor="k", capsize=3, label="critical initial tilt (unstable whirling)")
     ax.plot(om[ok], c[ok], "k--", lw=1)
-    st = np.array(s["status"])
     ax.plot(om[st == "above_upper"], np.full((st == "above_upper").sum(), upper), "bx",
             label=f"twirls up to tilt {upper:g}")
     ax.plot(om[st == "below_lower"], np.full((st == "below_lower").sum(), s["lower"]), "rv",
@@ -264,7 +263,7 @@ def fig5_figure(out=None) -> Path | None:
     ax.set_xlabel("motor frequency omega (Hz)")
     ax.set_ylabel("initial mean axis curvature (um^-1)")
     ax.set_ylim(bottom=-0.02)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     ax.set_title("Fig. 5: subcritical bifurcation (whirling scene, a = 0.007)", fontsize=10)
     fig.tight_layout()
     return save(fig, out)

@@ -42,8 +42,11 @@ def sweep_figure(ds, path: str | Path) -> Path:
     return path
 
 
-def draw_sweep(ax, ds, title: str | None = None) -> None:
-    """Draw a sweep cube on ax: runs as markers, critical values, fitted power laws."""
+def draw_sweep(ax, ds, title: str | None = None, xaxis: str | None = None) -> None:
+    """Draw a sweep cube on ax: runs as markers, critical values, fitted power laws.
+
+    xaxis: the axis on the abscissa (default: the non-critical axis with the most values);
+    the other axes give one fitted line each."""
     crit = ds.attrs.get("critical_key", "")
     axes = json.loads(ds.attrs["axes"])  # alias -> scene key
     cname = None
@@ -55,8 +58,9 @@ def draw_sweep(ax, ds, title: str | None = None) -> None:
     if not xs or yname is None:
         ax.text(0.5, 0.5, "nothing to plot (no x axis or no critical value)", ha="center")
         return
-    x = xs[0]
-    series = xs[1:]
+    # default abscissa: the axis with the most values (the others give the series)
+    x = xaxis if xaxis in xs else max(xs, key=lambda a: (ds.sizes[a], -xs.index(a)))
+    series = [a for a in xs if a != x]
     if ds.attrs["sweep_mode"] == "bisect":
         yvals = ds[yname]
     else:

@@ -147,9 +147,9 @@ def sweep_panels(spec: dict, out: Path, title: str) -> Path | None:
     cols = 2
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.2 * rows), squeeze=False)
-    for ax, (k, (_, _x, paper, what)) in zip(axes.ravel(), spec.items()):
+    for ax, (k, (_, x, paper, what)) in zip(axes.ravel(), spec.items()):
         if k in cubes:
-            draw_sweep(ax, cubes[k], title=f"{what} (paper m = {paper:g})")
+            draw_sweep(ax, cubes[k], title=f"{what} (paper m = {paper:g})", xaxis=x)
         else:
             ax.text(0.5, 0.5, f"{k}: not run yet", ha="center", transform=ax.transAxes)
             ax.set_axis_off()

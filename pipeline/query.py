@@ -56,7 +56,8 @@ def parse_where(items: list[str] | None) -> dict:
 
 
 def select(ds, where: dict):
-    """Select by coordinate values (relative tolerance 1e-6); bisected values match a trial."""
+    """Select by coordinate values (relative tolerance 1e-5, so that the 6 digits that the
+    tables print select a value); bisected values match a trial."""
     sel = {}
     rest = {}
     for k, v in where.items():
@@ -65,7 +66,7 @@ def select(ds, where: dict):
             if isinstance(v, float):
                 d = np.abs(vals.astype(float) - v)
                 i = int(np.argmin(d))
-                if d[i] > 1e-6 * max(abs(v), 1e-300):
+                if d[i] > 1e-5 * max(abs(v), 1e-300):
                     raise ConfigError(
                         f"--where {k}={v:g}: not on the axis (values: "
                         f"{', '.join(f'{x:g}' for x in vals)})"
@@ -86,7 +87,7 @@ def select(ds, where: dict):
                 f"({', '.join(d for d in vals.dims if d != 'trial')})"
             )
         d = np.abs(vals.values.astype(float) - float(v))
-        if not np.any(d <= 1e-6 * abs(float(v))):
+        if not np.any(d <= 1e-5 * abs(float(v))):
             raise ConfigError(
                 f"--where {k}={v:g}: no run at this value (tried: "
                 f"{', '.join(f'{x:g}' for x in vals.values if np.isfinite(x))})"

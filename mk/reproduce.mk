@@ -1,6 +1,6 @@
 # Reproduction of the whirling studies (issue 5): runs, cubes, figures, REPRODUCTION.md.
 # Every figure is drawn from stored runs and cubes: `make figures` never simulates.
-.PHONY: fig2 fig3 fig4 bifurcation figures reproduction
+.PHONY: fig2 fig3 fig4 bifurcation figures reproduction resolution-check
 
 ## make fig2: the whirling scene at 1400 and 1500 Hz (runs, figure, animations).
 fig2: $(STAMP)
@@ -26,4 +26,9 @@ figures: $(STAMP)
 	$(VENV)/bin/whirl reproduction-report
 
 ## make reproduction: everything of issue 5 from scratch (about an hour on 2 cores).
-reproduction: fig2 fig3 fig4 bifurcation figures
+reproduction: fig2 fig3 fig4 bifurcation resolution-check figures
+
+## make resolution-check: the length sweep at ds x 2 (the Fig. 3d exponent against resolution).
+resolution-check: $(STAMP)
+	$(VENV)/bin/whirl sweep sweeps/length-ds2.toml $(SWEEP_OPTS) --no-figure
+	$(VENV)/bin/whirl reproduction-report

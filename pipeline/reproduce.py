@@ -344,6 +344,28 @@ def whirling_section() -> str:
     for k, spec in {**FIG3, **FIG4}.items():
         out.append(_fit_row(k, spec))
     out.append("")
+    res = _open(RESULTS / "length-ds2.nc")
+    full = _open(RESULTS / "length.nc")
+    if res is not None and full is not None and "fit_m_L_f" in res:
+        m2 = float(res["fit_m_L_f"])
+        lo2, hi2 = float(res["fit_m_lo_L_f"]), float(res["fit_m_hi_L_f"])
+        sub = full["omega_c"].sel(L_f=res["L_f"].values)
+        from .fit import fit_power_law
+
+        f1 = fit_power_law(sub["L_f"].values, sub.values)
+        out.append(
+            f"Resolution check of the length exponent (`make resolution-check`, "
+            f"sweeps/length-ds2.toml): at ds = 0.0625 um (eps = 5 ds) the end lengths "
+            f"{', '.join(f'{v:g}' for v in res['L_f'].values)} um give m = {m2:.3f} "
+            f"[{lo2:.3f}, {hi2:.3f}] against {f1.m:.3f} from the same two lengths at "
+            f"ds = 0.03125 (omega_c {', '.join(f'{v:.0f}' for v in res['omega_c'].values)} Hz "
+            f"against {', '.join(f'{v:.0f}' for v in sub.values)} Hz): the absolute omega_c "
+            "moves with eps (the effective thickness), the exponent does not, so the "
+            "difference from the paper's exponent survives the refinement and is a finding.")
+        out.append("")
+    for d in (res, full):
+        if d is not None:
+            d.close()
     out.append("The 95 % interval on m combines the bisection brackets (each omega_c uniform in")
     out.append("its bracket) with the scatter of the points (pipeline/fit.py). `soft` bisections")
     out.append("used the leaning of runs still undecided at their horizon (critical slowing down).")

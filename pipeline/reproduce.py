@@ -388,6 +388,11 @@ def whirling_section() -> str:
                                     s["status"]):
             if np.isfinite(c):
                 out.append(f"- {o:.0f} Hz: critical tilt {c:.3f} um^-1 [{lo:.3f}, {hi:.3f}] ({st})")
+            elif st == "above_upper":
+                out.append(f"- {o:.0f} Hz: twirls from every tilt up to {s['upper']:g} um^-1 ({st})")
+            elif st == "below_lower":
+                out.append(f"- {o:.0f} Hz: overwhirls from every tilt down to {s['lower']:g} um^-1 "
+                           f"({st})")
             else:
                 out.append(f"- {o:.0f} Hz: {st}")
         cf, hb = s["CF"], s["HB"]

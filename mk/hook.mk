@@ -2,7 +2,7 @@
 # sweep(s) (stored runs are reused: a rerun resumes), adds the buckling series, metrics,
 # fit and threshold to results/<study>.nc, and draws results/figures/fig{6,7,8}.{png,pdf}.
 # Full resolution (ds = 0.03125 um) with rkc2; about 10-20 s of CPU per 60 ms run.
-HOOK := $(PY) -m pipeline.cli_hook
+HOOK := $(VENV)/bin/whirl
 HOOK_SWEEP = $(VENV)/bin/whirl sweep --no-figure $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 .PHONY: fig6 hook-bending hook-twist hook-length hook-studies

@@ -1,13 +1,9 @@
 """Hook buckling studies (paper Figs. 6-8): `whirl hook-cube`, `whirl hook-fig6`, `whirl hook-figure`.
 
-Also runnable without the `whirl` entry point: ``python -m pipeline.cli_hook <command> ...``
 (the Makefile targets in mk/hook.mk do that).
 """
 
 from __future__ import annotations
-
-import argparse
-import sys
 
 
 def cmd_cube(args) -> int:
@@ -89,20 +85,3 @@ def register(sub) -> None:
     fg.add_argument("--results", default="results")
     fg.set_defaults(func=cmd_figure)
 
-
-def main(argv=None) -> int:
-    from solver.config import ConfigError
-
-    p = argparse.ArgumentParser(prog="python -m pipeline.cli_hook")
-    sub = p.add_subparsers(dest="command", required=True)
-    register(sub)
-    args = p.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except ConfigError as exc:
-        sys.stderr.write(f"whirl: error: {exc}\n")
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,6 +1,5 @@
 """Hook buckling studies (paper Figs. 6-8): `whirl hook-cube`, `whirl hook-fig6`, `whirl hook-figure`.
 
-(the Makefile targets in mk/hook.mk do that).
 """
 
 from __future__ import annotations

@@ -40,6 +40,8 @@ import xarray as xr
 from .buckling import RETURN_THRESHOLD_DEG, buckling_metrics
 from .fit import fit_power_law
 
+SPINUP_S = 0.005  # s: the motor starts from rest; its spin-up wobble peaks in the first ~2 ms
+
 SETTLE_WINDOW_S = 0.005
 RELAX = "hook_a_relaxed"
 LOAD = "hook_a_loaded"
@@ -93,7 +95,7 @@ def build_hook_cube(
     dims = list(ds["run_hash"].dims)
     shape = tuple(ds.sizes[d] for d in dims)
     series = {}
-    met = {k: np.full(shape, np.nan) for k in ("max", "tmax", "final", "wall", "treach")}
+    met = {k: np.full(shape, np.nan) for k in ("max", "tmax", "final", "wall", "treach", "late")}
     returned = np.zeros(shape, dtype=np.int8)
     have = np.zeros(shape, dtype=bool)
     interval = math.inf
@@ -115,6 +117,7 @@ def build_hook_cube(
         cfg = attrs.get("config_toml", "")
         horizon = float(attrs.get("horizon_s", t[-1]) or t[-1])
         m = buckling_metrics(t, a, 0.0, settle_window, RETURN_THRESHOLD_DEG)
+        met["late"][idx] = buckling_metrics(t, a, SPINUP_S, settle_window)["max_angle"]
         met["max"][idx], met["tmax"][idx], met["final"][idx] = (
             m["max_angle"],
             m["t_max"],
@@ -149,6 +152,14 @@ def build_hook_cube(
     ds["bk_max_angle"] = xr.Variable(
         dims, met["max"], {"units": "degree", "long_name": "largest buckling angle of the run"}
     )
+    ds["bk_max_angle_late"] = xr.Variable(
+        dims,
+        met["late"],
+        {
+            "units": "degree",
+            "long_name": f"largest buckling angle after the motor's spin-up (t >= {SPINUP_S} s)",
+        },
+    )
     ds["bk_t_max"] = xr.Variable(
         dims, met["tmax"], {"units": "s", "long_name": "time of the largest buckling angle"}
     )
@@ -182,7 +193,8 @@ def build_hook_cube(
     ds.attrs["hook_return_threshold_deg"] = RETURN_THRESHOLD_DEG
     ds.attrs["hook_study_total_wall_time_s"] = float(np.nansum(met["wall"]))
     ds.attrs["hook_definitions"] = (
-        "max angle over the whole run (t >= 0); final angle = mean over the last settle window; "
+        f"max angle over the whole run (t >= 0) and after the spin-up (t >= {SPINUP_S} s); "
+        "final angle = mean over the last settle window; "
         "returned = final angle < 1 degree and the run reached its horizon"
     )
     del axes
@@ -190,37 +202,42 @@ def build_hook_cube(
 
 
 def _add_relax_fit(ds: xr.Dataset, dims: list[str]) -> None:
+    _relax_fit(ds, dims, "bk_max_angle", "")
+    _relax_fit(ds, dims, "bk_max_angle_late", "_late")
+
+
+def _relax_fit(ds: xr.Dataset, dims: list[str], var: str, tag: str) -> None:
     other = [d for d in dims if d != RELAX]
     oshape = tuple(ds.sizes[d] for d in other)
     out = {k: np.full(oshape, np.nan) for k in ("m", "lo", "hi", "c", "n", "r2")}
     x = ds[RELAX].values
-    mx = ds["bk_max_angle"].transpose(*other, RELAX).values
+    mx = ds[var].transpose(*other, RELAX).values
     for oidx in np.ndindex(*oshape):
         f = fit_power_law(x, mx[oidx])
         out["m"][oidx], out["lo"][oidx], out["hi"][oidx] = f.m, f.m_lo, f.m_hi
         out["c"][oidx], out["n"][oidx], out["r2"][oidx] = f.c, f.n, f.r2
-    ds["fit_m_relax"] = xr.Variable(
+    ds[f"fit_m_relax{tag}"] = xr.Variable(
         other,
         out["m"],
         {
             "units": "1",
-            "long_name": "exponent m of max buckling angle = c a_relax^m",
+            "long_name": f"exponent m of {var} = c a_relax^m",
             "paper_m": PAPER["fit_m_relax"],
         },
     )
-    ds["fit_m_relax_lo"] = xr.Variable(
+    ds[f"fit_m_relax_lo{tag}"] = xr.Variable(
         other, out["lo"], {"units": "1", "long_name": "lower end of m's 95 % interval"}
     )
-    ds["fit_m_relax_hi"] = xr.Variable(
+    ds[f"fit_m_relax_hi{tag}"] = xr.Variable(
         other, out["hi"], {"units": "1", "long_name": "upper end of m's 95 % interval"}
     )
-    ds["fit_c_relax"] = xr.Variable(
+    ds[f"fit_c_relax{tag}"] = xr.Variable(
         other, out["c"], {"units": "degree (g um3 s-2)^-m", "long_name": "prefactor c"}
     )
-    ds["fit_n_relax"] = xr.Variable(
+    ds[f"fit_n_relax{tag}"] = xr.Variable(
         other, out["n"], {"units": "1", "long_name": "points in the fit"}
     )
-    ds["fit_r2_relax"] = xr.Variable(
+    ds[f"fit_r2_relax{tag}"] = xr.Variable(
         other, out["r2"], {"units": "1", "long_name": "R^2 of the log-log fit"}
     )
 

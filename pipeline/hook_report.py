@@ -96,6 +96,16 @@ def _rng(x) -> str:
     return f"{x.min():.2f}-{x.max():.2f}" if x.size else "n/a"
 
 
+def _late(d) -> str:
+    """The maximum after the motor's spin-up wobble (t >= 5 ms) and its fit, when stored."""
+    if "fit_m_relax_late" not in d:
+        return ""
+    m, lo, hi = (float(d[k]) for k in ("fit_m_relax_late", "fit_m_relax_lo_late",
+                                       "fit_m_relax_hi_late"))
+    return (f"; after the spin-up (t >= 5 ms): max {_rng(d.bk_max_angle_late)} deg, "
+            f"m = {m:.3f} [{lo:.3f}, {hi:.3f}]")
+
+
 def section(results: str | Path = "results") -> str:
     results = Path(results)
     L = ["## Hook buckling (paper section III.B, Figs. 6-8)", ""]
@@ -133,7 +143,9 @@ def section(results: str | Path = "results") -> str:
         m, lo, hi = (float(d[k]) for k in ("fit_m_relax", "fit_m_relax_lo", "fit_m_relax_hi"))
         L.append(
             f"| 7b: a_relax 1e-4..8e-4, a_load 11e-4 | max angle ~ 1/a_relax (m ~ -1), up to ~25 deg | "
-            f"max angle {_rng(d.bk_max_angle)} deg; m = {m:.3f} [{lo:.3f}, {hi:.3f}] (95 %) | {_cost(d)} |"
+            f"max angle {_rng(d.bk_max_angle)} deg; m = {m:.3f} [{lo:.3f}, {hi:.3f}] (95 %)"
+            + _late(d)
+            + f" | {_cost(d)} |"
         )
     d = _open(results, "hook-bending-grid")
     if d is not None and "a_load_threshold" in d:

@@ -78,6 +78,11 @@ def cmd_figure(args) -> int:
     return 0
 
 
+def _add_where(parser, required: bool, help_text: str) -> None:
+    parser.add_argument("--where", action="append", default=[], metavar="NAME=VALUE[,...]",
+                        required=required, help=help_text)
+
+
 def register(sub) -> None:
     """Add this area's subcommands to the `whirl` parser's subparsers `sub`."""
     s = sub.add_parser(
@@ -106,13 +111,7 @@ def register(sub) -> None:
 
     q = sub.add_parser("query", help="print a selection of a result cube")
     q.add_argument("cube", help="result cube (results/<sweep>.nc)")
-    q.add_argument(
-        "--where",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE[,...]",
-        help="select axis values, e.g. a=0.01,omega=1500; repeatable",
-    )
+    _add_where(q, False, "select axis values, e.g. a=0.01,omega=1500; repeatable")
     q.add_argument(
         "--var", action="append", default=[], metavar="NAME", help="variable; repeatable"
     )
@@ -121,14 +120,7 @@ def register(sub) -> None:
 
     r = sub.add_parser("rerun", help="rerun one point of a result cube alone and compare")
     r.add_argument("cube", help="result cube (results/<sweep>.nc)")
-    r.add_argument(
-        "--where",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE[,...]",
-        required=True,
-        help="the point, e.g. a=0.01,omega=1500 (bisect cubes: the bisected value too)",
-    )
+    _add_where(r, True, "the point, e.g. a=0.01,omega=1500 (bisect cubes: the bisected value too)")
     r.add_argument(
         "--out", help="netCDF file of the rerun (default results/scratch/rerun-<hash>.nc)"
     )

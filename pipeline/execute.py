@@ -184,6 +184,21 @@ def failed_dataset(config_toml: str, why: str, extra: dict):
     return ds, summary
 
 
+# attributes of a run file (pipeline.store.run_attrs) that a run's summary carries
+RUN_ATTR_KEYS = (
+    "status",
+    "reason",
+    "stop_reason",
+    "t_stop_s",
+    "steps",
+    "rhs_evals",
+    "error_estimate",
+    "wall_time_s",
+    "config_toml",
+    "code_version",
+)
+
+
 def execute_run(config_toml: str, name: str, thresholds: dict, path: str, extra: dict) -> dict:
     """Run one scene with the classifier, store it at `path` atomically, return its summary.
 
@@ -214,23 +229,7 @@ def execute_run(config_toml: str, name: str, thresholds: dict, path: str, extra:
         ds.attrs.update(_clean_attrs(summary))
         ds.attrs["classify_json"] = json.dumps(thresholds)
         write_atomic(ds, path)
-        summary.update(
-            {
-                k: ds.attrs[k]
-                for k in (
-                    "status",
-                    "reason",
-                    "stop_reason",
-                    "t_stop_s",
-                    "steps",
-                    "rhs_evals",
-                    "error_estimate",
-                    "wall_time_s",
-                    "config_toml",
-                    "code_version",
-                )
-            }
-        )
+        summary.update({k: ds.attrs[k] for k in RUN_ATTR_KEYS})
     except Exception as exc:  # stored, labelled, not retried
         why = f"exception {type(exc).__name__}: {exc}".replace("\n", " ")
         ds, summary = failed_dataset(config_toml, why, extra)
@@ -259,16 +258,7 @@ SUMMARY_KEYS = (
     "final_axis_angle",
     "final_axis_curvature",
     "final_tip_radius",
-    "status",
-    "reason",
-    "stop_reason",
-    "t_stop_s",
-    "steps",
-    "rhs_evals",
-    "error_estimate",
-    "wall_time_s",
-    "config_toml",
-    "code_version",
+    *RUN_ATTR_KEYS,
     "run_hash",
     "horizon_s",
 )

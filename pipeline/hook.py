@@ -39,6 +39,7 @@ import xarray as xr
 
 from .buckling import RETURN_THRESHOLD_DEG, buckling_metrics
 from .fit import fit_power_law
+from .query import load_if_exists
 
 SPINUP_S = 0.005  # s: the motor starts from rest; its spin-up wobble peaks in the first ~2 ms
 
@@ -356,12 +357,9 @@ def fig6_figure(run: str | Path = "results/fig6.nc", out: str | Path = "results/
 
 
 def _open(results: Path, study: str):
-    p = results / f"{study}.nc"
-    if not p.exists():
-        return None
-    with xr.open_dataset(p) as ds:
-        ds.load()
-    return ds if "buckling_angle" in ds else None
+    """A hook-study cube (one with the buckling series), or None."""
+    ds = load_if_exists(results / f"{study}.nc")
+    return ds if ds is not None and "buckling_angle" in ds else None
 
 
 def _series_panel(ax, ds, dim, fmt, title):

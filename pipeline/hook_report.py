@@ -70,14 +70,9 @@ TWIST_MOMENT = 4.9e-3  # g um^2/s^2, relaxed 3 ds hook at 570 Hz (measured, full
 
 
 def _open(results: Path, name: str):
-    import xarray as xr
+    from .query import load_if_exists
 
-    p = results / f"{name}.nc"
-    if not p.exists():
-        return None
-    with xr.open_dataset(p) as ds:
-        ds.load()
-    return ds
+    return load_if_exists(results / f"{name}.nc")
 
 
 def _cost(ds) -> str:

@@ -37,6 +37,18 @@ def open_cube(path):
     return ds
 
 
+def load_if_exists(path):
+    """The dataset at path read into memory (file closed), or None when there is none."""
+    import xarray as xr
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    with xr.open_dataset(path) as ds:
+        ds.load()
+    return ds
+
+
 def parse_where(items: list[str] | None) -> dict:
     """'a=0.01,omega=1500' (repeatable) -> {'a': 0.01, 'omega': 1500.0}."""
     out = {}

@@ -51,7 +51,9 @@ def _plt():
 
 
 def _open(path: Path):
-    return xr.open_dataset(path) if path.exists() else None
+    from .query import load_if_exists
+
+    return load_if_exists(path)
 
 
 # ---- Fig. 2 -------------------------------------------------------------------------

@@ -175,14 +175,6 @@ def target_sum(xt, buf, eps, mu, u, w, want_w):
             w[t, 2] = c * b2
 
 
-@njit(cache=True, error_model="numpy")
-def _target_sum(x, X, f, n, eps, mu, u, w, want_w):
-    """target_sum from (M, 3) sources; allocates its buffer (prefer target_sum in loops)."""
-    buf = np.empty((15, X.shape[0]))
-    pack_sources(X, f, n, buf)
-    target_sum(x, buf, eps, mu, u, w, want_w)
-
-
 def _as_points(name, a):
     a = np.ascontiguousarray(a, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != 3:

@@ -67,6 +67,19 @@ def all_finite(u, w):
     return s == 0.0
 
 
+@njit(cache=True)
+def divergence_code(finite, worst, bend, strain_bound, bend_bound):
+    """Status of a state (integrators.base codes): 0 ok, 1 non-finite rates, 2 shear/stretch
+    beyond strain_bound, 3 bend/twist beyond bend_bound (checked in that order)."""
+    if not finite:
+        return 1
+    if worst > strain_bound:
+        return 2
+    if bend > bend_bound:
+        return 3
+    return 0
+
+
 def workspace(M):
     """Scratch arrays for rhs: (Dh, kap, gam, Fh, Nh, fpt, npt, buf)."""
     return (

@@ -40,7 +40,6 @@ class Problem:
         self.w = np.zeros((M, 3))
         self.uy = np.zeros_like(self.Y)
         self.bounds = (scene.limits.strain_bound, scene.limits.bend_bound)
-        self.last_strain = (0.0, 0.0)
         # Per-run scratch of the integrator (arrays allocated once, reused by every advance).
         self.integrator_state = None
         self.set_hook_state("loaded")

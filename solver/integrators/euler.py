@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from ..hydro import target_sum
-from ..rhs import all_finite, rhs
+from ..rhs import all_finite, divergence_code, rhs
 from ..rotations import rodrigues, rotate_triad
 from .base import Integrator
 
@@ -33,12 +33,9 @@ def euler_steps(X, D, Y, t0, h, nsteps, motor, mat, ws, u, w, uy, bounds):
     for step in range(nsteps):
         t = t0 + step * h
         worst, bend = rhs(X, D, t, motor, mat, ws, u, w)
-        if not all_finite(u, w):
-            return step, 1, worst, bend
-        if worst > strain_bound:
-            return step, 2, worst, bend
-        if bend > bend_bound:
-            return step, 3, worst, bend
+        code = divergence_code(all_finite(u, w), worst, bend, strain_bound, bend_bound)
+        if code:
+            return step, code, worst, bend
         if Y.shape[0] > 0:
             target_sum(Y, buf, eps, mu, uy, uy, False)  # sources packed by rhs
             for m in range(Y.shape[0]):
@@ -63,11 +60,10 @@ class Euler(Integrator):
         dt = prob.scene.time.dt
         n = max(1, math.ceil((t1 - t0) / dt * (1.0 - 1e-12)))
         h = (t1 - t0) / n
-        done, status, worst, bend = euler_steps(
+        done, status, _, _ = euler_steps(
             prob.X, prob.D, prob.Y, t0, h, n, prob.motor_args(t0), prob.mat, prob.ws,
             prob.u, prob.w, prob.uy, prob.bounds,
         )
-        prob.last_strain = (worst, bend)
         stats.add(done, done, 0, h, h)
         t = t0 + done * h if status else t1
         return t, status

@@ -55,14 +55,15 @@ import math
 import numpy as np
 from numba import njit
 
+from ..rhs import divergence_code
 from ..rotations import relative_quaternion, rodrigues, rotate_triad
 from .base import Integrator
 from .chart import chart_rhs, jinv_apply, marker_rates
 
 # ctrl (float64 array, persists across advance calls)
 C_H, C_RHO, C_RTOL, C_ATOL, C_HMAX, C_ERROLD, C_HOLD, C_SINCE, C_FRESH, C_LASTREJ, C_SMAX, \
-    C_HAVEF0, C_NSTEP, C_T, C_TP, C_HP, C_HAVEP, C_TM, C_HAVEPP, C_OMP = range(20)
-N_CTRL = 20
+    C_HAVEF0, C_NSTEP, C_T, C_TP, C_HP, C_HAVEP = range(17)
+N_CTRL = 17
 # st (float64 array of per-call accounting)
 S_STEPS, S_RHS, S_REJ, S_DTMIN, S_DTMAX, S_ERR, S_RHOEVALS, S_SUSED, S_RHOLAST = range(9)
 
@@ -144,7 +145,7 @@ def hermite_out(wk, ctrl, t_out, Om, on, X, D, Y):
     so output triads are rotations of orthonormal triads. Markers as positions.
     The tethered point 0 gets the motor triad at t_out (Om = 2 pi omega).
     """
-    (Xm, Dm, Xp, Dp, Xp1, Dp1, Ym, Yp0, Yp1, E, q, F0p, F1p, UYp0, UYp1) = wk[19:34]
+    (Xp, Dp, Xp1, Dp1, Yp0, Yp1, q, F0p, F1p, UYp0, UYp1) = wk[19:30]
     R = wk[4]
     yi = wk[11]  # yv: power-iteration scratch, free here (its rotation columns used)
     tp = ctrl[C_TP]
@@ -210,7 +211,7 @@ def rkc_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, s
     """
     (X0, D0, Xs, Ds, R, F0, Fj, yjm1, yjm2, yj, ev, yv, Fv,
      Y0, Yjm1, Yjm2, Yj, UY0, UYj) = wk[:19]
-    (Xm, Dm, Xp, Dp, Xp1, Dp1, Ym, Yp0, Yp1, E, q, F0p, F1p, UYp0, UYp1) = wk[19:34]
+    (Xp, Dp, Xp1, Dp1, Yp0, Yp1, q, F0p, F1p, UYp0, UYp1) = wk[19:30]
     M = X.shape[0]
     NY = Y.shape[0]
     on = motor[0]
@@ -241,13 +242,8 @@ def rkc_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, s
         marker_rates(Y0, Xs, ws, eps, mu_f, UY0)
         st[S_RHS] += 1
         ctrl[C_HAVEF0] = 1.0
-        bad = 0
-        if not np.isfinite(_norm_free(F0, first)):
-            bad = 1
-        elif worst > strain_bound:
-            bad = 2
-        elif bend > bend_bound:
-            bad = 3
+        bad = divergence_code(np.isfinite(_norm_free(F0, first)), worst, bend, strain_bound,
+                              bend_bound)
         if bad:
             ctrl[C_HAVEF0] = 0.0
             _copy_state(X0, D0, Y0, X, D, Y)
@@ -383,15 +379,13 @@ def rkc_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, s
             continue
         # accept: keep the step (base state, y1, rates at both ends) for dense output
         nrej_row = 0
-        # (the three last accepted states: t_n-1 -> Xm, t_n -> Xp, t_n+1 -> Xp1)
+        # (the two ends of the accepted step: t_n -> Xp, t_n+1 -> Xp1)
         for k in range(M):
             for d in range(3):
-                Xm[k, d] = Xp[k, d]
                 Xp[k, d] = X0[k, d]
                 X0[k, d] = Xs[k, d]
                 Xp1[k, d] = Xs[k, d]
                 for e in range(3):
-                    Dm[k, d, e] = Dp[k, d, e]
                     Dp[k, d, e] = D0[k, d, e]
                     D0[k, d, e] = Ds[k, d, e]
                     Dp1[k, d, e] = Ds[k, d, e]
@@ -409,7 +403,6 @@ def rkc_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, s
         if NY > 0:
             for m in range(NY):
                 for d in range(3):
-                    Ym[m, d] = Yp0[m, d]
                     Yp0[m, d] = Y0[m, d]
                     UYp0[m, d] = UY0[m, d]
             marker_rates(Yjm1, Xs, ws, eps, mu_f, UY0)
@@ -418,10 +411,6 @@ def rkc_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, s
                     Y0[m, d] = Yjm1[m, d]
                     Yp1[m, d] = Yjm1[m, d]
                     UYp1[m, d] = UY0[m, d]
-        # t_n-1 usable when a step preceded this one at the same motor frequency
-        ctrl[C_HAVEPP] = 1.0 if (ctrl[C_HAVEP] > 0.0 and ctrl[C_OMP] == Om) else 0.0
-        ctrl[C_OMP] = Om
-        ctrl[C_TM] = ctrl[C_TP]
         ctrl[C_TP] = t
         ctrl[C_HP] = tn - t
         ctrl[C_HAVEP] = 1.0
@@ -458,13 +447,8 @@ def rkc_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, s
             # proposal it was cut from unless this step asks for less
             h = min(hnew, max(hprop, h))
         ctrl[C_H] = h
-        bad = 0
-        if not np.isfinite(_norm_free(F0, first)):
-            bad = 1
-        elif worst > strain_bound:
-            bad = 2
-        elif bend > bend_bound:
-            bad = 3
+        bad = divergence_code(np.isfinite(_norm_free(F0, first)), worst, bend, strain_bound,
+                              bend_bound)
         if bad:
             _copy_state(X0, D0, Y0, X, D, Y)
             return t, bad
@@ -487,12 +471,11 @@ class _State:
             np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
             np.zeros((3, 3)), z6(), z6(), z6(), z6(), z6(), z6(), z6(), z6(),
             z3(), z3(), z3(), z3(), z3(), z3(),
-            # dense output: the last three accepted states (X, D at t_n-1, t_n, t_n+1; the
-            # first kept for an interpolant through three states, unused now),
-            # markers at those times; 3x3 and quaternion scratch
+            # dense output: the two ends of the last accepted step (X, D at t_n, t_n+1),
+            # markers at those times; quaternion scratch
             np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
-            np.zeros((M, 3)), np.zeros((M, 3, 3)), z3(), z3(), z3(),
-            np.zeros((3, 3)), np.zeros(4),
+            z3(), z3(),
+            np.zeros(4),
             # rates (u, w) at both ends of the last step, markers' flow at both ends
             z6(), z6(), z3(), z3(),
         )
@@ -521,7 +504,6 @@ class _State:
         self.ctrl[C_T] = t0
         self.ctrl[C_HAVEF0] = 0.0
         self.ctrl[C_HAVEP] = 0.0
-        self.ctrl[C_HAVEPP] = 0.0
         self.started = True
 
     @property
@@ -573,7 +555,6 @@ class RKC2(Integrator):
             stt.rho_last = float(st[S_RHOLAST])
         stt.stages_max = max(stt.stages_max, int(st[S_SUSED]))
         stt.rho_evals += int(st[S_RHOEVALS])
-        prob.last_strain = (0.0, 0.0)
         stt.t_last = t1 if status == 0 else math.nan
         stt.X_out[:] = prob.X
         stt.D_out[:] = prob.D

@@ -63,7 +63,7 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("results") / "runs" / f"{scene.name}.nc"
     if out.exists() and out.is_dir():
         raise ConfigError(f"--out {out}: is a folder")
-    from solver.stability import preflight
+    from solver.integrators.step_limit import preflight
 
     preflight(scene)  # reports |lambda|max; refuses euler above its dt limit (issue 3)
     prog = Progress(f"whirl run {scene.name}")

@@ -18,7 +18,7 @@ def _scene_args(p):
 
 def cmd_stability(args) -> int:
     from solver.config import load_scene
-    from solver.stability import estimate
+    from solver.integrators.step_limit import estimate
 
     scene = load_scene(args.scene, args.set)
     est = estimate(scene, m=args.krylov)

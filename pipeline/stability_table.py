@@ -39,7 +39,7 @@ def case_scene(scene, changes):
 
 def stability_table(scene, t_end=2e-3, rtol=0.03, log=print):
     from solver.run import simulate
-    from solver.stability import estimate
+    from solver.integrators.step_limit import estimate
 
     from .accuracy import _warm_up
 
@@ -74,7 +74,7 @@ def to_markdown(rows, scene, t_end, rtol):
         "",
         f"Each case changes one thing in the {scene.name} scene; euler runs at the scene's dt, "
         f"rkc2 at rtol {rtol:g} (atol = rtol/10). |lambda|max and the forward-Euler limit are the "
-        "Arnoldi estimate at t = 0 (solver.stability). Wall times from one run on a shared "
+        "Arnoldi estimate at t = 0 (solver.integrators.step_limit). Wall times from one run on a shared "
         "2-core machine.",
         "",
         "| case | M | abs(lambda)max (1/s) | Euler dt limit (s) | integrator | status | steps "

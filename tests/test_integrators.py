@@ -88,7 +88,7 @@ def test_controller_meets_tolerance(relaxed_state):
 
 
 def test_rkc_far_beyond_euler_limit_and_orthonormal():
-    from solver.stability import estimate
+    from solver.integrators.step_limit import estimate
 
     d = small(rtol=1e-3, atol=1e-4).to_dict()
     d["moduli"] = {"b": 20.0, "b3": 20.0}  # stiff: Euler needs dt < ~1e-7 s
@@ -157,7 +157,7 @@ def test_markers_ride_along():
 @pytest.mark.parametrize("name", ["euler", "rkc2"])
 def test_diverging_case_is_labelled(name):
     """Euler above its limit (and rkc2 on an absurdly stiff rod) end as 'diverged', no NaN."""
-    from solver.stability import estimate
+    from solver.integrators.step_limit import estimate
 
     sc = small("euler")
     lim = estimate(sc).dt_euler

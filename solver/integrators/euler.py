@@ -3,7 +3,7 @@
 X_k <- X_k + h u_k,   D_k <- R(h w_k) D_k   (Rodrigues, angle |w| h about w),
 with steps of at most ``time.dt`` spaced evenly between output and switch
 times so that those are hit exactly. Stable only for h below ~2/|lambda_max|
-of the right-hand side's Jacobian (issue 3; see solver.stability).
+of the right-hand side's Jacobian (issue 3; see solver.integrators.step_limit).
 """
 
 import math

@@ -11,7 +11,7 @@ from solver.config import ConfigError, scene_from_dict
 from solver.integrators.chart import chart_rhs
 from solver.integrators.rkc import power_rho
 from solver.run import Problem, simulate
-from solver.stability import dense_jacobian, estimate, preflight
+from solver.integrators.step_limit import dense_jacobian, estimate, preflight
 
 
 def tiny(**time_kw):

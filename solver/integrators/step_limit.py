@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .integrators.chart import chart_rhs, flat_free
+from .chart import chart_rhs, flat_free
 
 
 @dataclass
@@ -125,7 +125,7 @@ def arnoldi_extreme(op: ChartOperator, m: int = 30, seed: int = 0) -> tuple[comp
 
 def estimate(prob_or_scene, t: float = 0.0, m: int = 30) -> StabilityEstimate:
     """Spectral radius of the Jacobian and the forward-Euler dt limit (2 m RHS evaluations)."""
-    from .run import Problem
+    from ..run import Problem
 
     prob = prob_or_scene if hasattr(prob_or_scene, "X") else Problem(prob_or_scene)
     X, D = prob.X.copy(), prob.D.copy()
@@ -161,7 +161,7 @@ def preflight(scene, stream=None) -> StabilityEstimate | None:
     """
     import sys
 
-    from .config import ConfigError
+    from ..config import ConfigError
 
     stream = stream if stream is not None else sys.stderr
     est = estimate(scene)

@@ -1,0 +1,2 @@
+"""The dynamics' structure in the frame that turns with the motor: steady states (relative
+equilibria), their spectra, Hopf points, periodic orbits and their continuation."""

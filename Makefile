@@ -23,7 +23,7 @@ test: $(STAMP)
 
 ## make bench: timings of one right-hand side and of the paper's scheme (M = 149).
 bench: $(STAMP)
-	$(PY) -m pipeline.bench
+	$(PY) -m pipeline.reports.bench
 
 ## make relax: the Olson et al. relaxation benchmark (writes results/runs/relax.nc).
 relax: $(STAMP)

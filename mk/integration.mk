@@ -1,5 +1,5 @@
 # Time integration (issue 3): work-precision report and stiff cases.
-.PHONY: report-accuracy stability
+.PHONY: report-accuracy stiff-cases stability
 
 ## make report-accuracy: error vs wall time, euler vs rkc2, Table I at 1500 Hz, 10 ms
 ##   (results/accuracy.{nc,md,png}; several minutes). ACC_ARGS adds options, e.g.
@@ -7,6 +7,9 @@
 report-accuracy: $(STAMP)
 	$(VENV)/bin/whirl accuracy sweeps/scenes/table1.toml --out-dir results $(ACC_ARGS)
 
-## make stability: Table I with b3 x 100, a x 10, eps = 2 ds, ds/2, 5000 Hz, 2 L (results/stability.md)
-stability: $(STAMP)
-	$(VENV)/bin/whirl stability-table sweeps/scenes/table1.toml --out results/stability.md $(STAB_ARGS)
+## make stiff-cases: Table I with b3 x 100, a x 10, eps = 2 ds, ds/2, 5000 Hz, 2 L
+##   (results/stiff-cases.md; `make stability` is the old name)
+stiff-cases: $(STAMP)
+	$(VENV)/bin/whirl stiff-cases sweeps/scenes/table1.toml --out results/stiff-cases.md $(STAB_ARGS)
+
+stability: stiff-cases

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pipeline.classify import (
+from pipeline.sweeps.classify import (
     FLAG_MEANINGS,
     FLAG_VALUES,
     Classifier,

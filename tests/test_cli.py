@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from pipeline.cli import main
+from pipeline.cli.main import main
 from solver.config import scene_from_toml
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -111,7 +111,7 @@ def test_bad_set_override_and_missing_file(tmp_path, capsys):
 def test_console_script_exit_code_and_one_line(tmp_path):
     """Through a real subprocess: no traceback, exit code 2, one line on stderr."""
     scene = write_scene(tmp_path, "[fluid]\nmu = -1.0\n")
-    proc = subprocess.run([sys.executable, "-m", "pipeline.cli", "run", str(scene),
+    proc = subprocess.run([sys.executable, "-m", "pipeline.cli.main", "run", str(scene),
                            "--out", str(tmp_path / "x.nc")], capture_output=True, text=True,
                           cwd=ROOT)
     assert proc.returncode == 2
@@ -136,12 +136,13 @@ def test_integrators_command_lists_euler(capsys):
 
 
 def test_internal_error_is_one_line_not_a_traceback(capsys, monkeypatch):
-    import pipeline.cli as cli
+    import pipeline.cli.main as cli
+    import pipeline.cli.scene as scene_cmds
 
     def boom(args):
         raise RuntimeError("kaboom")
 
-    monkeypatch.setattr(cli, "cmd_integrators", boom)
+    monkeypatch.setattr(scene_cmds, "cmd_integrators", boom)
     code = cli.main(["integrators"])
     err = capsys.readouterr().err
     assert code == 1

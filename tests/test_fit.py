@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.fit import fit_power_law
+from pipeline.sweeps.fit import fit_power_law
 
 
 def test_recovers_known_exponent_with_noise():

@@ -148,7 +148,7 @@ def test_scene_without_markers_computes_none():
 
 
 def test_load_threshold_rule():
-    from pipeline.hook import load_threshold
+    from pipeline.studies.hook import load_threshold
 
     a = [6e-4, 7e-4, 8e-4, 9e-4]
     assert load_threshold(a, [0, 0, 1, 1]) == (8e-4, "bracketed")
@@ -161,10 +161,10 @@ def test_load_threshold_rule():
 def test_hook_cube_from_a_tiny_grid_sweep(tmp_path):
     from distributed import Client
 
-    from pipeline.cube import build_cube
-    from pipeline.execute import run_sweep
-    from pipeline.hook import build_hook_cube
-    from pipeline.sweep import load_sweep
+    from pipeline.studies.hook import build_hook_cube
+    from pipeline.sweeps.cube import build_cube
+    from pipeline.sweeps.execute import run_sweep
+    from pipeline.sweeps.spec import load_sweep
 
     scene = tmp_path / "scene.toml"
     scene.write_text("""

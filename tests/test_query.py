@@ -18,10 +18,10 @@ SCENE = ROOT / "sweeps" / "scenes" / "coarse.toml"
 def cube(tmp_path_factory):
     from distributed import Client, LocalCluster
 
-    from pipeline.cube import build_cube
-    from pipeline.execute import run_sweep
-    from pipeline.store import write_atomic
-    from pipeline.sweep import load_sweep
+    from pipeline.sweeps.cube import build_cube
+    from pipeline.sweeps.execute import run_sweep
+    from pipeline.sweeps.spec import load_sweep
+    from pipeline.sweeps.store import write_atomic
 
     tmp = tmp_path_factory.mktemp("query")
     p = tmp / "tiny.toml"
@@ -51,7 +51,7 @@ scaling = "fixed"
 
 def whirl(*args):
     return subprocess.run(
-        [sys.executable, "-m", "pipeline.cli", *map(str, args)],
+        [sys.executable, "-m", "pipeline.cli.main", *map(str, args)],
         cwd=ROOT,
         capture_output=True,
         text=True,

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import xarray as xr
 
-from pipeline import reproduce
+from pipeline.studies import whirling as reproduce
 
 
 def _bifurcation_cube(path):

@@ -10,8 +10,8 @@ import pytest
 from solver.config import ConfigError, scene_from_dict
 from solver.integrators.chart import chart_rhs
 from solver.integrators.rkc import power_rho
-from solver.run import Problem, simulate
 from solver.integrators.step_limit import dense_jacobian, estimate, preflight
+from solver.run import Problem, simulate
 
 
 def tiny(**time_kw):

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.sweep import BisectState, load_sweep, outcome
+from pipeline.sweeps.spec import BisectState, load_sweep, outcome
 from solver.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,7 +101,7 @@ def test_cli_exit_2_one_line_nothing_written(tmp_path, text):
     p = write(tmp_path, text)
     res = tmp_path / "results"
     r = subprocess.run(
-        [sys.executable, "-m", "pipeline.cli", "sweep", str(p), "--results", str(res)],
+        [sys.executable, "-m", "pipeline.cli.main", "sweep", str(p), "--results", str(res)],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -114,7 +114,7 @@ def test_cli_exit_2_one_line_nothing_written(tmp_path, text):
 
 def test_cli_missing_file(tmp_path):
     r = subprocess.run(
-        [sys.executable, "-m", "pipeline.cli", "sweep", str(tmp_path / "no.toml")],
+        [sys.executable, "-m", "pipeline.cli.main", "sweep", str(tmp_path / "no.toml")],
         capture_output=True,
         text=True,
         cwd=tmp_path,
@@ -204,7 +204,7 @@ def test_step_scales_with_euler_stability(tmp_path):
 def test_bisection_respects_bounds():
     """A tilt bisection that twirls up to bisect.upper ends above_upper (no run beyond it);
     one that overwhirls at bisect.lower ends below_lower."""
-    from pipeline.sweep import BisectState
+    from pipeline.sweeps.spec import BisectState
 
     st = BisectState(point={}, guess=0.1, rtol=0.05, factor=2.0, max_runs=10, lower=0.01, upper=0.3)
     runs = []
@@ -226,7 +226,7 @@ def test_bisection_respects_bounds():
 
 
 def test_diverged_grid_marker_does_not_stop_the_bisection():
-    from pipeline.sweep import BisectState
+    from pipeline.sweeps.spec import BisectState
 
     st = BisectState(point={}, guess=1000.0, rtol=0.1, factor=2.0, max_runs=10,
                      seeds=[500.0, 2000.0])

@@ -47,7 +47,7 @@ def whirl(*args, env=None, timeout=300, **kw):
     e.update(PIN)
     e.update(env or {})
     return subprocess.run(
-        [sys.executable, "-m", "pipeline.cli", *map(str, args)],
+        [sys.executable, "-m", "pipeline.cli.main", *map(str, args)],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -119,7 +119,7 @@ def test_grid_sweep_kill_and_resume(tmp_path):
         [
             sys.executable,
             "-m",
-            "pipeline.cli",
+            "pipeline.cli.main",
             "sweep",
             str(sw),
             "--workers",
@@ -160,9 +160,9 @@ def test_grid_sweep_kill_and_resume(tmp_path):
 
 def test_killed_worker_run_is_retried_and_sweep_completes(tmp_path):
 
-    from pipeline.cube import build_cube
-    from pipeline.execute import open_client, run_sweep
-    from pipeline.sweep import load_sweep
+    from pipeline.sweeps.cube import build_cube
+    from pipeline.sweeps.execute import open_client, run_sweep
+    from pipeline.sweeps.spec import load_sweep
 
     sweep = load_sweep(grid_file(tmp_path, freqs=(300.0, 500.0, 700.0, 900.0), t=0.03, early=False))
     out = {}
@@ -299,8 +299,8 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
 def test_run_that_kills_workers_repeatedly_is_labelled_failed(tmp_path):
     """Kill whichever worker runs the task, again and again: after allowed-failures (2) + 1
     deaths Dask gives up (KilledWorker); the run is stored as 'failed' and the sweep ends."""
-    from pipeline.execute import open_client, read_summary, run_sweep
-    from pipeline.sweep import load_sweep
+    from pipeline.sweeps.execute import open_client, read_summary, run_sweep
+    from pipeline.sweeps.spec import load_sweep
 
     sweep = load_sweep(grid_file(tmp_path, freqs=(300.0,), t=0.2, early=False))
     out = {}

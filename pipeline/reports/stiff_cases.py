@@ -1,4 +1,4 @@
-"""Stiff and extreme cases (issue 3): `whirl stability-table`, `make stability`.
+"""Stiff and extreme cases (issue 3): `whirl stiff-cases`, `make stiff-cases`.
 
 Each case modifies the Table I scene and runs it with the paper's scheme at
 its default dt (3e-8 s) and with rkc2; the table gives the estimated
@@ -38,10 +38,9 @@ def case_scene(scene, changes):
 
 
 def stability_table(scene, t_end=2e-3, rtol=0.03, log=print):
-    from solver.run import simulate
+    from pipeline.reports.accuracy import _warm_up
     from solver.integrators.step_limit import estimate
-
-    from .accuracy import _warm_up
+    from solver.run import simulate
 
     _warm_up(scene)  # no run's wall time includes compiling the kernels
     rows = []

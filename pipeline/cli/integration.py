@@ -1,8 +1,8 @@
 """`whirl` subcommands of the time-integration area (accuracy report, stability table).
 
-- `whirl stability SCENE.toml`: |lambda|max of the Jacobian and the forward-Euler dt limit.
+- `whirl step-limit SCENE.toml`: |lambda|max of the Jacobian and the forward-Euler dt limit.
 - `whirl accuracy SCENE.toml`: work-precision report (results/accuracy.{nc,md,png}).
-- `whirl stability-table SCENE.toml`: stiff and extreme cases (results/stability.md).
+- `whirl stiff-cases SCENE.toml`: stiff and extreme cases (results/stiff-cases.md).
 """
 
 from __future__ import annotations
@@ -31,9 +31,8 @@ def cmd_stability(args) -> int:
 
 
 def cmd_accuracy(args) -> int:
+    from pipeline.reports.accuracy import TOLS, accuracy_report, write_outputs
     from solver.config import ConfigError, load_scene
-
-    from .accuracy import TOLS, accuracy_report, write_outputs
 
     scene = load_scene(args.scene, args.set)
     if args.t_end is not None and args.t_end <= 0:
@@ -54,9 +53,8 @@ def cmd_accuracy(args) -> int:
 
 
 def cmd_stability_table(args) -> int:
+    from pipeline.reports.stiff_cases import stability_table, to_markdown
     from solver.config import load_scene
-
-    from .stability_table import stability_table, to_markdown
 
     scene = load_scene(args.scene, args.set)
     rows = stability_table(scene, t_end=args.t_end, rtol=args.rtol)
@@ -69,7 +67,8 @@ def cmd_stability_table(args) -> int:
 
 def register(sub) -> None:
     """Add this area's subcommands to the `whirl` parser's subparsers `sub`."""
-    p = sub.add_parser("stability", help="spectral radius of the Jacobian and the Euler dt limit")
+    p = sub.add_parser("step-limit", aliases=["stability"],
+                       help="explicit step limit: spectral radius of the Jacobian, Euler's dt limit")
     _scene_args(p)
     p.add_argument("--krylov", type=int, default=30, help="Arnoldi steps (2 RHS each)")
     p.set_defaults(func=cmd_stability)
@@ -83,9 +82,10 @@ def register(sub) -> None:
     a.add_argument("--out-dir", default="results", help="folder of accuracy.{nc,md,png}")
     a.set_defaults(func=cmd_accuracy)
 
-    t = sub.add_parser("stability-table", help="stiff and extreme cases, euler vs rkc2")
+    t = sub.add_parser("stiff-cases", aliases=["stability-table"],
+                       help="stiff and extreme cases, euler vs rkc2 (results/stiff-cases.md)")
     _scene_args(t)
     t.add_argument("--t-end", type=float, default=2e-3, help="simulated time per case (s)")
     t.add_argument("--rtol", type=float, default=0.03, help="rkc2 tolerance")
-    t.add_argument("--out", default="results/stability.md", help="markdown table")
+    t.add_argument("--out", default="results/stiff-cases.md", help="markdown table")
     t.set_defaults(func=cmd_stability_table)

@@ -118,7 +118,7 @@ def query(path, where=None, variables=None, fmt="table") -> str:
         crit = [v for v in sub.data_vars if v.endswith("_c") and v not in names]
         names += crit
         if ds.attrs.get("sweep_mode") == "bisect":
-            from .sweep import alias
+            from pipeline.sweeps.spec import alias
 
             names.insert(0, alias(ds.attrs["critical_key"]))
     for n in names:
@@ -168,9 +168,8 @@ def rerun(path, where=None, out=None) -> tuple[dict, dict]:
     Returns (stored summary, new summary); the new run is written to `out` (default
     results/scratch/rerun-<hash>.nc).
     """
+    from pipeline.sweeps.execute import execute_run
     from solver.version import code_version
-
-    from .execute import execute_run
 
     ds = open_cube(path)
     sub = select(ds, parse_where(where))

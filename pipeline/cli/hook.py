@@ -8,7 +8,7 @@ from __future__ import annotations
 def cmd_cube(args) -> int:
     import xarray as xr
 
-    from .hook import study_cube
+    from pipeline.studies.hook import study_cube
 
     for study in args.study:
         path = study_cube(study, args.results)
@@ -40,7 +40,7 @@ def cmd_cube(args) -> int:
 
 
 def cmd_fig6(args) -> int:
-    from .hook import fig6_figure, run_fig6
+    from pipeline.studies.hook import fig6_figure, run_fig6
 
     if not args.figure_only:
         out = run_fig6(args.scene, args.out, args.set)
@@ -50,7 +50,7 @@ def cmd_fig6(args) -> int:
 
 
 def cmd_figure(args) -> int:
-    from .hook import fig7_figure, fig8_figure
+    from pipeline.studies.hook import fig7_figure, fig8_figure
 
     for f in args.which:
         fn = {"fig7": fig7_figure, "fig8": fig8_figure}[f]
@@ -60,7 +60,7 @@ def cmd_figure(args) -> int:
 
 def register(sub) -> None:
     """Add the hook-study subcommands to the `whirl` parser's subparsers `sub`."""
-    from .hook import STUDIES
+    from pipeline.studies.hook import STUDIES
 
     c = sub.add_parser(
         "hook-cube", help="add buckling series/metrics/fit/threshold to results/<study>.nc"

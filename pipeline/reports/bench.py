@@ -29,7 +29,7 @@ def _median_time(fn, repeat=7, number=50):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pipeline.bench", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m pipeline.reports.bench", description=__doc__.split("\n")[0])
     ap.add_argument("--points", type=int, default=149, help="number of points M (default 149)")
     args = ap.parse_args(argv)
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")

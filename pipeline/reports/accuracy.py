@@ -151,9 +151,8 @@ def write_outputs(rows, meta, scene, out_dir):
     import matplotlib.pyplot as plt
     import xarray as xr
 
+    from pipeline.sweeps.store import write_atomic
     from solver.version import code_version
-
-    from .store import write_atomic
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -42,7 +42,7 @@ A sweep file (sweeps/*.toml)::
     t_min = 0.005                    # s
     t_max = 0.3                      # s
 
-    [classify]                       # thresholds, see pipeline.classify.Thresholds
+    [classify]                       # thresholds, see pipeline.sweeps.classify.Thresholds
 
 In grid mode every combination of the axes is one run. In bisect mode the axes
 are the *other* parameters and, for each of their combinations, the critical
@@ -60,6 +60,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.sweeps.classify import OVERWHIRLING, TWIRLING, UNDECIDED, Thresholds
 from solver.config import (
     SECTIONS,
     ConfigError,
@@ -68,8 +69,6 @@ from solver.config import (
     read_toml,
     scene_from_dict,
 )
-
-from .classify import OVERWHIRLING, TWIRLING, UNDECIDED, Thresholds
 
 # short names of the usual axes (dimension names of the cube, --where keys)
 ALIASES = {
@@ -524,10 +523,10 @@ def code_fingerprint() -> str:
 
     if os.environ.get("WHIRL_CODE_FINGERPRINT"):
         return os.environ["WHIRL_CODE_FINGERPRINT"]
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     files = sorted((root / "solver").rglob("*.py")) + [
-        root / "pipeline" / "classify.py",
-        root / "pipeline" / "store.py",
+        root / "pipeline" / "sweeps" / "classify.py",
+        root / "pipeline" / "sweeps" / "store.py",
     ]
     h = hashlib.sha256()
     for f in files:

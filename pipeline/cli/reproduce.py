@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def cmd_fig2(args) -> int:
-    from .reproduce import fig2_figure, fig2_runs
+    from pipeline.studies.whirling import fig2_figure, fig2_runs
 
     if not args.figure_only:
         for p in fig2_runs(t_end=args.t_end):
@@ -15,7 +15,7 @@ def cmd_fig2(args) -> int:
 
 
 def cmd_figures(args) -> int:
-    from .reproduce import all_figures
+    from pipeline.studies.whirling import all_figures
 
     for p in all_figures():
         print(f"{p}: figure")
@@ -23,7 +23,7 @@ def cmd_figures(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .reproduce import write_reproduction
+    from pipeline.studies.whirling import write_reproduction
 
     print(f"{write_reproduction()}: written")
     return 0

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .classify import FAILED, LABELS, Classifier, Thresholds, static_floor
+from pipeline.sweeps.classify import FAILED, LABELS, Classifier, Thresholds, static_floor
 
 # ---- Numba warm-up ----------------------------------------------------------------------
 
@@ -184,7 +184,7 @@ def failed_dataset(config_toml: str, why: str, extra: dict):
     return ds, summary
 
 
-# attributes of a run file (pipeline.store.run_attrs) that a run's summary carries
+# attributes of a run file (pipeline.sweeps.store.run_attrs) that a run's summary carries
 RUN_ATTR_KEYS = (
     "status",
     "reason",
@@ -205,10 +205,9 @@ def execute_run(config_toml: str, name: str, thresholds: dict, path: str, extra:
     A Python exception in the solver is stored as a ``failed`` run (not raised), so
     deterministic failures are not retried.
     """
+    from pipeline.sweeps.store import result_to_dataset, write_atomic
     from solver.config import scene_from_toml
     from solver.run import simulate
-
-    from .store import result_to_dataset, write_atomic
 
     try:
         scene = scene_from_toml(config_toml, name=name)
@@ -234,7 +233,7 @@ def execute_run(config_toml: str, name: str, thresholds: dict, path: str, extra:
         why = f"exception {type(exc).__name__}: {exc}".replace("\n", " ")
         ds, summary = failed_dataset(config_toml, why, extra)
         ds.attrs["traceback"] = traceback.format_exc()
-        from .store import write_atomic
+        from pipeline.sweeps.store import write_atomic
 
         write_atomic(ds, path)
     return summary
@@ -364,9 +363,8 @@ def run_sweep(
     """Run every run of the sweep (skipping stored ones); returns the records for the cube."""
     from distributed import as_completed
 
+    from pipeline.sweeps.spec import BisectState, alias, code_fingerprint, outcome, run_hash
     from solver.version import code_version
-
-    from .sweep import BisectState, alias, code_fingerprint, outcome, run_hash
 
     results = Path(results)
     runs_dir = results / sweep.name / "runs"
@@ -484,7 +482,7 @@ def run_sweep(
                 summary = fut.result()
             except Exception as exc:  # KilledWorker, or an exception that escaped twice
                 why = f"{type(exc).__name__}: {exc}".replace("\n", " ")
-                from .store import write_atomic
+                from pipeline.sweeps.store import write_atomic
 
                 ds, summary = failed_dataset(
                     scene.to_toml(),

@@ -7,10 +7,10 @@ from pathlib import Path
 
 
 def cmd_sweep(args) -> int:
-    from .cube import build_cube
-    from .execute import run_sweep
-    from .store import write_atomic
-    from .sweep import load_sweep
+    from pipeline.sweeps.cube import build_cube
+    from pipeline.sweeps.execute import run_sweep
+    from pipeline.sweeps.spec import load_sweep
+    from pipeline.sweeps.store import write_atomic
 
     sweep = load_sweep(args.file)  # validates every run's scene: nothing runs on a bad file
     if args.workers is not None and args.workers < 1:
@@ -43,7 +43,7 @@ def cmd_sweep(args) -> int:
                 f"fit over {x}: m = {vals}" + (f" (paper: {paper:g})" if paper is not None else "")
             )
     if not args.no_figure:
-        from .figures_sweep import sweep_figure
+        from pipeline.figures.sweep import sweep_figure
 
         fig = Path(args.figure) if args.figure else out.with_suffix(".png")
         sweep_figure(ds, fig)
@@ -52,7 +52,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_query(args) -> int:
-    from .query import query
+    from pipeline.sweeps.query import query
 
     text = query(args.cube, args.where, args.var or None, args.format)
     sys.stdout.write(text if text.endswith("\n") else text + "\n")
@@ -60,7 +60,7 @@ def cmd_query(args) -> int:
 
 
 def cmd_rerun(args) -> int:
-    from .query import compare_text, rerun
+    from pipeline.sweeps.query import compare_text, rerun
 
     stored, new = rerun(args.cube, args.where, args.out)
     print(compare_text(stored, new))
@@ -68,8 +68,8 @@ def cmd_rerun(args) -> int:
 
 
 def cmd_figure(args) -> int:
-    from .figures_sweep import sweep_figure
-    from .query import open_cube
+    from pipeline.figures.sweep import sweep_figure
+    from pipeline.sweeps.query import open_cube
 
     ds = open_cube(args.cube)
     out = Path(args.out) if args.out else Path(args.cube).with_suffix(".png")

@@ -37,9 +37,9 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .buckling import RETURN_THRESHOLD_DEG, buckling_metrics
-from .fit import fit_power_law
-from .query import load_if_exists
+from pipeline.studies.buckling import RETURN_THRESHOLD_DEG, buckling_metrics
+from pipeline.sweeps.fit import fit_power_law
+from pipeline.sweeps.query import load_if_exists
 
 SPINUP_S = 0.005  # s: the motor starts from rest; its spin-up wobble peaks in the first ~2 ms
 
@@ -280,7 +280,7 @@ def _add_threshold(ds: xr.Dataset, dims: list[str]) -> None:
 
 def study_cube(study: str, results: str | Path = "results") -> Path:
     """Rebuild results/<study>.nc in place from the sweep cube there (written by whirl sweep)."""
-    from .store import write_atomic
+    from pipeline.sweeps.store import write_atomic
 
     results = Path(results)
     path = results / f"{study}.nc"
@@ -300,10 +300,9 @@ def run_fig6(
     scene_path: str = FIG6_SCENE, out: str | Path = "results/fig6.nc", overrides=None
 ) -> Path:
     """Run the Fig. 6 scene and store it (X and markers; the triads are dropped)."""
+    from pipeline.sweeps.store import result_to_dataset, write_atomic
     from solver.config import load_scene
     from solver.run import simulate
-
-    from .store import result_to_dataset, write_atomic
 
     scene = load_scene(scene_path, overrides)
     res = simulate(scene)
@@ -331,7 +330,7 @@ def _schedule_phases(cfg_toml: str):
 
 
 def fig6_figure(run: str | Path = "results/fig6.nc", out: str | Path = "results/figures/fig6"):
-    from .figures_rod import save, snapshot_figure
+    from pipeline.figures.rod import save, snapshot_figure
 
     with xr.open_dataset(run) as ds:
         ds.load()
@@ -386,7 +385,7 @@ def _series_panel(ax, ds, dim, fmt, title):
 def fig7_figure(results: str | Path = "results", out: str | Path | None = None):
     import matplotlib.pyplot as plt
 
-    from .figures_rod import save
+    from pipeline.figures.rod import save
 
     results = Path(results)
     out = out or results / "figures" / "fig7"
@@ -446,7 +445,7 @@ def fig7_figure(results: str | Path = "results", out: str | Path | None = None):
 def fig8_figure(results: str | Path = "results", out: str | Path | None = None):
     import matplotlib.pyplot as plt
 
-    from .figures_rod import save
+    from pipeline.figures.rod import save
 
     results = Path(results)
     out = out or results / "figures" / "fig8"

@@ -70,7 +70,7 @@ TWIST_MOMENT = 4.9e-3  # g um^2/s^2, relaxed 3 ds hook at 570 Hz (measured, full
 
 
 def _open(results: Path, name: str):
-    from .query import load_if_exists
+    from pipeline.sweeps.query import load_if_exists
 
     return load_if_exists(results / f"{name}.nc")
 

@@ -51,7 +51,7 @@ def _plt():
 
 
 def _open(path: Path):
-    from .query import load_if_exists
+    from pipeline.sweeps.query import load_if_exists
 
     return load_if_exists(path)
 
@@ -63,10 +63,9 @@ def fig2_runs(scene_path="sweeps/scenes/whirling.toml", freqs=(1400.0, 1500.0), 
               out_dir=None) -> list[Path]:
     """Run the whirling scene at each frequency with full output; returns the run files."""
     out_dir = out_dir or RESULTS / "fig2"
+    from pipeline.sweeps.store import result_to_dataset, write_atomic
     from solver.config import load_scene
     from solver.run import simulate
-
-    from .store import result_to_dataset, write_atomic
 
     paths = []
     for f in freqs:
@@ -79,8 +78,8 @@ def fig2_runs(scene_path="sweeps/scenes/whirling.toml", freqs=(1400.0, 1500.0), 
 
 
 def fig2_figure(run_dir=None, out=None, animate=True) -> list[Path]:
-    from .figures_rod import animate as make_gif
-    from .figures_rod import draw_angle, draw_rod, nearest_index, save
+    from pipeline.figures.rod import animate as make_gif
+    from pipeline.figures.rod import draw_angle, draw_rod, nearest_index, save
 
     run_dir = run_dir or RESULTS / "fig2"
     out = out or FIGURES / "fig2"
@@ -137,8 +136,8 @@ def _final_label(ds) -> str:
 
 
 def sweep_panels(spec: dict, out: Path, title: str) -> Path | None:
-    from .figures_rod import save
-    from .figures_sweep import draw_sweep
+    from pipeline.figures.rod import save
+    from pipeline.figures.sweep import draw_sweep
 
     cubes = {k: _open(RESULTS / v[0]) for k, v in spec.items()}
     cubes = {k: v for k, v in cubes.items() if v is not None}
@@ -216,8 +215,8 @@ def bifurcation_summary(cube_path=None, branch_path=None) -> dict | None:
 
 
 def fig5_figure(out=None) -> Path | None:
-    from .classify import OVERWHIRLING
-    from .figures_rod import save
+    from pipeline.figures.rod import save
+    from pipeline.sweeps.classify import OVERWHIRLING
 
     s = bifurcation_summary()
     if s is None:
@@ -352,7 +351,7 @@ def whirling_section() -> str:
         m2 = float(res["fit_m_L_f"])
         lo2, hi2 = float(res["fit_m_lo_L_f"]), float(res["fit_m_hi_L_f"])
         sub = full["omega_c"].sel(L_f=res["L_f"].values)
-        from .fit import fit_power_law
+        from pipeline.sweeps.fit import fit_power_law
 
         f1 = fit_power_law(sub["L_f"].values, sub.values)
         out.append(
@@ -422,7 +421,7 @@ def write_reproduction(path=None) -> Path:
         whirling_section(),
     ]
     try:
-        from .hook_report import section as hook_section
+        from pipeline.studies.hook_report import section as hook_section
 
         parts.append(hook_section())
     except ImportError:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .classify import DIVERGED, FAILED, OVERWHIRLING, TWIRLING, UNDECIDED
+from pipeline.sweeps.classify import DIVERGED, FAILED, OVERWHIRLING, TWIRLING, UNDECIDED
 
 STYLE = {
     OVERWHIRLING: dict(marker="o", mfc="none", mec="tab:red", ls="none", label="overwhirling"),

@@ -36,9 +36,9 @@ from datetime import datetime, timezone
 import numpy as np
 import xarray as xr
 
-from .classify import FLAG_MEANINGS, FLAG_VALUES, MISSING, OVERWHIRLING, TWIRLING
-from .fit import fit_power_law
-from .sweep import PAPER_EXPONENTS, alias, key_meta
+from pipeline.sweeps.classify import FLAG_MEANINGS, FLAG_VALUES, MISSING, OVERWHIRLING, TWIRLING
+from pipeline.sweeps.fit import fit_power_law
+from pipeline.sweeps.spec import PAPER_EXPONENTS, alias, key_meta
 
 FORMAT_VERSION = "whirl-cube-1"
 
@@ -140,7 +140,7 @@ def _label_var(dims, data):
             "flag_values": FLAG_VALUES,
             "flag_meanings": FLAG_MEANINGS,
             "missing_code": np.int8(MISSING),
-            "comment": "decided by pipeline.classify from the trend of the axis angle",
+            "comment": "decided by pipeline.sweeps.classify from the trend of the axis angle",
         },
     )
 

@@ -1,0 +1,5 @@
+"""python -m pipeline.cli"""
+
+from pipeline.cli.main import main
+
+raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Numerics reports: accuracy against run time, the stiff cases, the benchmarks."""

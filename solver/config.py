@@ -334,6 +334,11 @@ def _check_scene(s: Scene) -> None:
         raise ConfigError(
             f"time.integrator: unknown integrator {s.time.integrator!r} (known: {', '.join(REGISTRY)})"
         )
+    from .reach import check_reach
+
+    # Points count and memory before anything is allocated; an integrator that builds a
+    # dense Jacobian says so (attribute dense_jacobian).
+    check_reach(s, dense_jacobian=bool(getattr(REGISTRY[s.time.integrator], "dense_jacobian", False)))
 
 
 # ---- files and overrides ------------------------------------------------------------

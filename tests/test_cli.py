@@ -147,3 +147,33 @@ def test_internal_error_is_one_line_not_a_traceback(capsys, monkeypatch):
     err = capsys.readouterr().err
     assert code == 1
     assert err.count("\n") == 1 and "internal error: RuntimeError: kaboom" in err
+
+
+@pytest.mark.parametrize("override, key", [
+    ("rod.filament_length=1e9", "rod.filament_length: the rod has 3.2e+10 points"),
+    ("rod.ds=0.0001", "rod.ds: the rod has 4.5e+04 points"),
+])
+def test_scene_beyond_reach_is_one_line(tmp_path, capsys, override, key):
+    """A rod too large for the solver is refused before anything is allocated (issue 9)."""
+    out = tmp_path / "r.nc"
+    code, _, err = run_cli(["run", str(ROOT / "sweeps/scenes/table1.toml"), "--set", override,
+                            "--out", str(out)], capsys)
+    assert code == 2 and err.count("\n") == 1 and key in err and "20001 points" in err
+    assert not out.exists()
+
+
+def test_memory_estimate_names_the_key(monkeypatch):
+    """The memory guard: full output beyond the budget names output.full; a dense Jacobian
+    adds 3 (6M)^2 doubles (an implicit integrator or the bifurcation tools ask for it)."""
+    from solver.config import ConfigError, load_scene
+    from solver.reach import check_reach, dense_jacobian_bytes
+
+    assert dense_jacobian_bytes(145) == pytest.approx(3 * 870**2 * 8)
+    monkeypatch.setenv("WHIRL_MEMORY_LIMIT", "1e6")
+    with pytest.raises(ConfigError, match="^output.full: 145 points need"):
+        load_scene(ROOT / "sweeps/scenes/table1.toml", ["output.full=true", "time.t_end=1.0"])
+    monkeypatch.setenv("WHIRL_MEMORY_LIMIT", "1e7")
+    scene = load_scene(ROOT / "sweeps/scenes/table1.toml")
+    check_reach(scene)  # 145 points fit in 10 MB without the Jacobian ...
+    with pytest.raises(ConfigError, match="dense Jacobian"):
+        check_reach(scene, dense_jacobian=True)  # ... but not with its 18 MB

@@ -1,0 +1,108 @@
+"""The Python API: what a notebook imports to load a scene, run it, sweep it and read cubes.
+
+    from pipeline import api
+
+    scene = api.scene("sweeps/scenes/coarse.toml", {"motor.frequency": 800, "time.t_end": 0.002})
+    run = api.run(scene)                      # xarray.Dataset, the same as `whirl run` writes
+    run.axis_angle.plot()                     # degree against time (s)
+
+    sweep = api.load_sweep("sweeps/smoke-grid.toml")
+    cube = api.sweep(sweep, client=client)    # on a given dask.distributed Client
+    api.select(cube, omega=600.0)             # one point by its coordinate values
+
+Every function takes and returns plain objects (Scene, xarray.Dataset); bad input raises
+``solver.config.ConfigError`` with the one-line message that the command line prints.
+Nothing here writes a file unless it is given a path (``out=``); files are written
+atomically (temporary name, then rename).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from solver.config import ConfigError, Scene, apply_overrides, read_toml, scene_from_dict
+
+__all__ = ["ConfigError", "scene", "run", "load_sweep", "sweep", "open_cube", "select"]
+
+
+def _as_overrides(overrides: dict[str, Any] | None) -> list[str]:
+    """{"motor.frequency": 800} -> ["motor.frequency=800"] (values in TOML syntax)."""
+    from solver.config import _toml_value
+
+    return [f"{k}={_toml_value(v)}" for k, v in (overrides or {}).items()]
+
+
+def scene(source: str | Path | Scene | dict | None = None,
+          overrides: dict[str, Any] | None = None) -> Scene:
+    """A validated Scene from a TOML file, a dict of sections, another Scene or the defaults
+    (the Table I helix at 1500 Hz), with ``{"section.key": value}`` overrides applied.
+
+    Units are those of ``whirl schema`` (um, g, s, Hz)."""
+    if isinstance(source, Scene):
+        data, name = source.to_dict(), source.name
+    elif isinstance(source, dict):
+        data, name = dict(source), "scene"
+    elif source is None:
+        data, name = {}, "scene"
+    else:
+        data, name = read_toml(source), Path(source).stem
+    return scene_from_dict(apply_overrides(data, _as_overrides(overrides)), name=name)
+
+
+def run(scene_: Scene, out: str | Path | None = None, progress=None):
+    """Simulate a scene; return the run as an xarray.Dataset (variables with units and
+    long_name, attributes with the resolved configuration, code version and cost).
+    progress(t, t_end) is called at every output time; ``out`` also writes the netCDF file."""
+    from pipeline.sweeps.store import result_to_dataset, write_atomic
+    from solver.run import simulate
+
+    ds = result_to_dataset(simulate(scene_, progress=progress))
+    if out is not None:
+        write_atomic(ds, out)
+    return ds
+
+
+def load_sweep(path: str | Path):
+    """A validated sweep file (every run's scene is checked before anything runs)."""
+    from pipeline.sweeps.spec import load_sweep as _load
+
+    return _load(path)
+
+
+def sweep(spec, client=None, scheduler: str | None = None, workers: int | None = None,
+          results: str | Path = "results", out: str | Path | None = None):
+    """Run a sweep (a path or ``load_sweep``'s result) and return its result cube.
+
+    ``client``: a dask.distributed Client to run on; else ``scheduler`` (an address), else a
+    LocalCluster with ``workers`` workers. Runs are stored under results/<sweep>/runs as they
+    finish and reused by the next call (a killed sweep resumes)."""
+    from pipeline.sweeps.cube import build_cube
+    from pipeline.sweeps.execute import run_sweep
+    from pipeline.sweeps.store import write_atomic
+
+    if isinstance(spec, (str, Path)):
+        spec = load_sweep(spec)
+    outcome = run_sweep(spec, scheduler=scheduler, workers=workers, client=client, results=results)
+    cube = build_cube(spec, outcome)
+    if out is not None:
+        write_atomic(cube, out)
+    return cube
+
+
+def open_cube(path: str | Path):
+    """A result cube (results/<study>.nc) read into memory, the file closed."""
+    from pipeline.sweeps.query import open_cube as _open
+
+    with _open(path) as ds:
+        ds.load()
+    return ds
+
+
+def select(cube, **where):
+    """The points of a cube at the given coordinate values, e.g. select(cube, a=0.005,
+    omega=1039.0) (relative tolerance 1e-5, as `whirl query --where`)."""
+    from pipeline.sweeps.query import select as _select
+
+    return _select(cube, {k: float(v) if isinstance(v, (int, float)) else v
+                          for k, v in where.items()})

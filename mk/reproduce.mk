@@ -20,9 +20,16 @@ bifurcation: $(STAMP)
 	$(VENV)/bin/whirl sweep sweeps/bifurcation-branch.toml $(SWEEP_OPTS) --no-figure
 	$(VENV)/bin/whirl figures
 
-## make figures: redraw every figure from the stored results; then REPRODUCTION.md.
+## make figures: redraw every figure from the committed results (the sweep figures
+##   results/<sweep>.png, Figs. 2-8); then REPRODUCTION.md. Never simulates.
+##   (results/accuracy.png is redrawn by make report-accuracy, which times runs.)
+SWEEP_CUBES := $(filter-out results/accuracy.nc results/fig6.nc results/hook-%.nc results/bifurcation%.nc \
+	results/length-ds2.nc,$(wildcard results/*.nc))
 figures: $(STAMP)
+	@for c in $(SWEEP_CUBES); do $(VENV)/bin/whirl sweep-figure $$c || exit 1; done
 	$(VENV)/bin/whirl figures
+	$(VENV)/bin/whirl hook-fig6 --figure-only
+	$(VENV)/bin/whirl hook-figure fig7 fig8
 	$(VENV)/bin/whirl reproduction-report
 
 ## make reproduction: everything of issue 5 from scratch (about an hour on 2 cores).

@@ -36,12 +36,18 @@ class Rod:
     """Geometry of the rod: hook (straight) then filament (helix), paper eqs 1-2."""
 
     ds: float = _f(0.03125, "um", "spacing of the points in the Lagrangian parameter s", POS)
-    filament_length: float = _f(4.5, "um", "length L_f of the helical filament (in s)", POS)
+    filament_length: float = _f(4.5, "um", "length L_f of the helical filament (its height in s unless rod.length_measure says otherwise)", POS)
     hook_length: float = _f(0.0, "um", "length L_h of the straight hook (0: no hook)", NONNEG)
     radius: float = _f(0.14, "um", "helical radius r0 of the filament", NONNEG)
     pitch: float = _f(1.49, "um", "helical pitch 2 pi/|alpha|", POS)
     handedness: str = _f("left", "1", "handedness of the helix", None, choices=("left", "right"))
     ramp: float = _f(2.0, "um^-2", "q in r(s) = r0 (1 - exp(-q (s - L_h)^2))", POS)
+    helix_angle: float | None = _f(
+        None, "degree", "helix angle atan(2 pi r0/pitch); given, it sets the pitch from r0 "
+        "(a radius sweep at fixed helix angle instead of fixed pitch)", ("in (0, 90)", lambda v: 0 < v < 90))
+    length_measure: str = _f(
+        "height", "1", "what filament_length measures: the height along the axis (the parameter s "
+        "of paper eq. 1) or the filament's arclength", None, choices=("height", "arclength"))
 
 
 @dataclass
@@ -90,6 +96,10 @@ class Initial:
 
     shape: str = _f("helix", "1", "initial shape", None, choices=("helix", "straight"))
     tilt_curvature: float = _f(0.0, "1/um", "curvature c of the bent helical axis", NONNEG)
+    tilt_angle: float | None = _f(
+        None, "degree", "given, sets tilt_curvature c = 2 theta/H (the chord of the bent axis of "
+        "height H leans by theta): the same initial angle at every length", ("in [0, 90)",
+                                                                            lambda v: 0 <= v < 90))
     curvature: float = _f(1.8461, "1/um", "straight rod: intrinsic curvature kappa", NONNEG)
     twist: float = _f(-3.1270, "1/um", "straight rod: intrinsic twist (< 0: left-handed)")
     azimuth: float = _f(0.0, "rad", "rotation of the whole initial state about z")
@@ -181,6 +191,11 @@ class Scene:
         return n_points(self.rod)
 
     @property
+    def filament_height(self) -> float:
+        """Height of the filament along the axis (um): the span of the parameter s."""
+        return filament_height(self.rod)
+
+    @property
     def n_hook(self) -> int:
         """Number of hook segments (half points with s < L_h)."""
         return int(round(self.rod.hook_length / self.rod.ds))
@@ -201,7 +216,39 @@ class Scene:
 
 
 def n_points(rod: Rod) -> int:
-    return int(round((rod.filament_length + rod.hook_length) / rod.ds)) + 1
+    return int(round((filament_height(rod) + rod.hook_length) / rod.ds)) + 1
+
+
+def helix_speed(sig, rod: Rod):
+    """|dX/ds| of the helix at sig = s - L_h (um): sqrt(1 + r'^2 + alpha^2 r^2) with
+    r = r0 (1 - exp(-q sig^2)), alpha = 2 pi/pitch (paper eqs 1-2)."""
+    alpha = 2.0 * math.pi / rod.pitch
+    ex = [math.exp(-rod.ramp * x * x) for x in sig]
+    return [math.sqrt(1.0 + (2.0 * rod.ramp * x * rod.radius * e) ** 2
+                      + (alpha * rod.radius * (1.0 - e)) ** 2) for x, e in zip(sig, ex)]
+
+
+def filament_height(rod: Rod) -> float:
+    """The filament's height H (um). length_measure = "height": H = filament_length.
+    "arclength": H solves int_0^H |dX/ds| ds = filament_length (Simpson's rule over the
+    radius ramp, 0 <= sig <= 6/sqrt(q), where exp(-q sig^2) < 1e-15; beyond it |dX/ds| is
+    the constant sqrt(1 + alpha^2 r0^2))."""
+    L = rod.filament_length
+    if rod.length_measure == "height":
+        return L
+    s_end = 6.0 / math.sqrt(rod.ramp)
+    n = 2000
+    h = s_end / n
+    xs = [i * h for i in range(n + 1)]
+    v = helix_speed(xs, rod)
+    cum = [0.0]  # arclength at xs[2j], Simpson per pair of intervals
+    for j in range(0, n, 2):
+        cum.append(cum[-1] + h / 3.0 * (v[j] + 4.0 * v[j + 1] + v[j + 2]))
+    if L >= cum[-1]:
+        return s_end + (L - cum[-1]) / v[-1]
+    j = next(i for i, c in enumerate(cum) if c >= L)  # inside the ramp: linear in the pair
+    x0, c0, c1 = xs[2 * (j - 1)], cum[j - 1], cum[j]
+    return x0 + 2.0 * h * (L - c0) / (c1 - c0)
 
 
 # ---- validation ---------------------------------------------------------------
@@ -296,8 +343,29 @@ def scene_from_dict(data: dict, name: str = "scene") -> Scene:
     scene = Scene(**parts, name=name)
     scene.motor.schedule = _schedule(scene.motor)
     scene.motor.frequency = None
+    _resolve_derived(scene, data)
     _check_scene(scene)
     return scene
+
+
+def _resolve_derived(scene: Scene, data: dict) -> None:
+    """Keys that set others: rod.helix_angle sets rod.pitch = 2 pi r0/tan(angle);
+    initial.tilt_angle sets initial.tilt_curvature = 2 theta/H. The resolved scene keeps
+    only the primitive keys, so its TOML re-runs the same scene."""
+    rod, ini = scene.rod, scene.initial
+    if rod.helix_angle is not None:
+        if "pitch" in data.get("rod", {}):
+            raise ConfigError("rod.helix_angle: give either rod.pitch or rod.helix_angle, not both")
+        if rod.radius <= 0:
+            raise ConfigError("rod.helix_angle: needs rod.radius > 0")
+        rod.pitch = 2.0 * math.pi * rod.radius / math.tan(math.radians(rod.helix_angle))
+        rod.helix_angle = None
+    if ini.tilt_angle is not None:
+        if "tilt_curvature" in data.get("initial", {}):
+            raise ConfigError(
+                "initial.tilt_angle: give either initial.tilt_curvature or initial.tilt_angle, not both")
+        ini.tilt_curvature = 2.0 * math.radians(ini.tilt_angle) / scene.filament_height
+        ini.tilt_angle = None
 
 
 def _check_scene(s: Scene) -> None:

@@ -69,7 +69,7 @@ def check_reach(scene, dense_jacobian: bool = False) -> None:
     from .config import ConfigError
 
     rod = scene.rod
-    M = int(round((rod.filament_length + rod.hook_length) / rod.ds)) + 1
+    M = scene.n_points
     key = _size_key(scene)
     if M > MAX_POINTS:
         rhs_s = PAIR_SECONDS * float(M) ** 2

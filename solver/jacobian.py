@@ -73,59 +73,67 @@ def n_free(M: int, motor_on: bool) -> int:
     return M - 1 if motor_on else M
 
 
-@njit(cache=True, error_model="numpy")
-def _half_loads(Xa, Xb, Da, Db, h, ds, a, b, Omega, gam0, q, qh, Rm, Dh, F, N):
-    """F[h], N[h] <- section force and moment at half point h between (Xa, Da) and (Xb, Db).
-
-    The same arithmetic as elastic.strains and elastic.point_loads for one half point.
-    """
+@njit(cache=True, error_model="numpy", inline="always")
+def _half_triad(Da, Db, q, qh, Rm, Dh):
+    """Dh <- D_{h+1/2} = sqrt(A) Da with A Da = Db (as elastic.strains)."""
     relative_quaternion(Da, Db, q)
     half_quaternion(q, qh)
     quaternion_matrix(qh, Rm)
     rotate_triad(Da, Rm, Dh)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _half_loads(Xa, Xb, Da, Db, Dh, h, ds, a, b, Omega, gam0, F, N, with_moment):
+    """F, N <- section force and moment at half point h between (Xa, Da) and (Xb, Db).
+
+    Dh is the half-point triad; with_moment False leaves N alone (a position change
+    leaves the curvatures as they are). The arithmetic of elastic.strains/point_loads.
+    """
     inv = 1.0 / ds
-    k1 = 0.0
-    k2 = 0.0
-    k3 = 0.0
-    for d in range(3):
-        k1 += (Db[1, d] - Da[1, d]) * Dh[2, d]
-        k2 += (Db[2, d] - Da[2, d]) * Dh[0, d]
-        k3 += (Db[0, d] - Da[0, d]) * Dh[1, d]
-    kv = (k1 * inv, k2 * inv, k3 * inv)
+    if with_moment:
+        k1 = 0.0
+        k2 = 0.0
+        k3 = 0.0
+        for d in range(3):
+            k1 += (Db[1, d] - Da[1, d]) * Dh[2, d]
+            k2 += (Db[2, d] - Da[2, d]) * Dh[0, d]
+            k3 += (Db[0, d] - Da[0, d]) * Dh[1, d]
+        kv = (k1 * inv, k2 * inv, k3 * inv)
+        for d in range(3):
+            N[d] = 0.0
+        for i in range(3):
+            Ni = a[h, i] * (kv[i] - Omega[h, i])
+            for d in range(3):
+                N[d] += Ni * Dh[i, d]
     for d in range(3):
         F[d] = 0.0
-        N[d] = 0.0
     for i in range(3):
         gi = (Dh[i, 0] * (Xb[0] - Xa[0]) + Dh[i, 1] * (Xb[1] - Xa[1])
               + Dh[i, 2] * (Xb[2] - Xa[2])) * inv
-        Ni = a[h, i] * (kv[i] - Omega[h, i])
         Fi = b[h, i] * (gi - gam0[h, i])
         for d in range(3):
-            N[d] += Ni * Dh[i, d]
             F[d] += Fi * Dh[i, d]
 
 
-@njit(cache=True, error_model="numpy")
-def _perturbed_loads(X, D, Fh, Nh, k, dof, hstep, mat, Xk, Dk, Fl, Nl, q, qh, Rm, Dh, out):
+@njit(cache=True, error_model="numpy", inline="always")
+def _perturbed_loads(X, D, Dhb, Fh, Nh, k, dof, hstep, mat, Xk, Dk, Fl, Nl, q, qh, Rm, Dh, out):
     """out (3, 6) <- loads (f, n) at points k-1, k, k+1 with degree dof of point k moved.
 
     dof 0-2: X_k += hstep e_dof (um); 3-5: D_k <- R(hstep e_{dof-3}) D_k (rad). Only the
-    half points k-1/2 and k+1/2 are recomputed; Fh, Nh (M-1, 3) hold the base sections.
-    Rows for points outside the rod are zero.
+    half points k-1/2 and k+1/2 are recomputed; Dhb, Fh, Nh hold the base half-point
+    triads and sections. Rows for points outside the rod are zero.
     """
     ds, eps, mu, a, b, Omega, gam0 = mat
     M = X.shape[0]
+    rot = dof >= 3
     for d in range(3):
         Xk[d] = X[k, d]
-    if dof < 3:
-        Xk[dof] += hstep
-        for d in range(3):
-            for e in range(3):
-                Dk[d, e] = D[k, d, e]
-    else:
+    if rot:
         rodrigues(hstep if dof == 3 else 0.0, hstep if dof == 4 else 0.0,
                   hstep if dof == 5 else 0.0, Rm)
         rotate_triad(D[k], Rm, Dk)
+    else:
+        Xk[dof] += hstep
     # Fl[0..3], Nl[0..3]: sections at half points k-2, k-1, k, k+1 (zero where absent)
     for p in range(4):
         hp = k - 2 + p
@@ -134,16 +142,25 @@ def _perturbed_loads(X, D, Fh, Nh, k, dof, hstep, mat, Xk, Dk, Fl, Nl, q, qh, Rm
             Nl[p, d] = 0.0
         if hp < 0 or hp > M - 2:
             continue
+        for d in range(3):
+            Fl[p, d] = Fh[hp, d]
+            Nl[p, d] = Nh[hp, d]
         if p == 1:
-            _half_loads(X[k - 1], Xk, D[k - 1], Dk, hp, ds, a, b, Omega, gam0, q, qh, Rm, Dh,
-                        Fl[p], Nl[p])
+            if rot:
+                _half_triad(D[k - 1], Dk, q, qh, Rm, Dh)
+                _half_loads(X[k - 1], Xk, D[k - 1], Dk, Dh, hp, ds, a, b, Omega, gam0,
+                            Fl[p], Nl[p], True)
+            else:
+                _half_loads(X[k - 1], Xk, D[k - 1], D[k], Dhb[hp], hp, ds, a, b, Omega, gam0,
+                            Fl[p], Nl[p], False)
         elif p == 2:
-            _half_loads(Xk, X[k + 1], Dk, D[k + 1], hp, ds, a, b, Omega, gam0, q, qh, Rm, Dh,
-                        Fl[p], Nl[p])
-        else:
-            for d in range(3):
-                Fl[p, d] = Fh[hp, d]
-                Nl[p, d] = Nh[hp, d]
+            if rot:
+                _half_triad(Dk, D[k + 1], q, qh, Rm, Dh)
+                _half_loads(Xk, X[k + 1], Dk, D[k + 1], Dh, hp, ds, a, b, Omega, gam0,
+                            Fl[p], Nl[p], True)
+            else:
+                _half_loads(Xk, X[k + 1], D[k], D[k + 1], Dhb[hp], hp, ds, a, b, Omega, gam0,
+                            Fl[p], Nl[p], False)
     for jj in range(3):
         j = k - 1 + jj
         for d in range(6):
@@ -182,12 +199,13 @@ def _perturbed_loads(X, D, Fh, Nh, k, dof, hstep, mat, Xk, Dk, Fl, Nl, q, qh, Rm
 
 
 @njit(cache=True, error_model="numpy")
-def load_derivatives(X, D, Fh, Nh, mat, off, B):
-    """B (M, 6, 18) <- load changes per source: B[j, t, 6 m + c] = d L_j[t] / d Y_{j-1+m, c}.
+def load_derivatives(X, D, Dhb, Fh, Nh, mat, off, B):
+    """B (3, 6, 6, M) <- B[m, c, t, k] = d L_{k-1+m}[t] / d Y_{k, c}.
 
     L_j[t] = (f_j, n_j)[t] (g um/s^2, g um^2/s^2), Y_{k, c} the chart degree c of point
-    k = j-1+m (m = 0, 1, 2), by central differences of the two recomputed half points
-    (module doc). Fh, Nh are the base sections. off = 1 with the motor on: point 0 has no
+    k (um or rad), m = 0, 1, 2 for the points k-1, k, k+1 whose loads it changes; by
+    central differences of the two recomputed half points (module doc). Dhb, Fh, Nh are
+    the base half-point triads and sections. off = 1 with the motor on: point 0 has no
     degrees of freedom and its loads go to the tether, so neither is differentiated (zero).
     """
     M = X.shape[0]
@@ -205,135 +223,223 @@ def load_derivatives(X, D, Fh, Nh, mat, off, B):
     for k in range(off, M):
         for c in range(6):
             h = H_X if c < 3 else H_PHI
-            _perturbed_loads(X, D, Fh, Nh, k, c, h, mat, Xk, Dk, Fl, Nl, q, qh, Rm, Dh, lp)
-            _perturbed_loads(X, D, Fh, Nh, k, c, -h, mat, Xk, Dk, Fl, Nl, q, qh, Rm, Dh, lm)
+            _perturbed_loads(X, D, Dhb, Fh, Nh, k, c, h, mat, Xk, Dk, Fl, Nl, q, qh, Rm, Dh, lp)
+            _perturbed_loads(X, D, Dhb, Fh, Nh, k, c, -h, mat, Xk, Dk, Fl, Nl, q, qh, Rm, Dh, lm)
             inv = 0.5 / h
-            for jj in range(3):
-                j = k - 1 + jj
+            for m in range(3):
+                j = k - 1 + m
                 if j < off or j > M - 1:
                     continue
-                m = k - j + 1  # position of k among j-1, j, j+1
                 for t in range(6):
-                    B[j, t, 6 * m + c] = (lp[jj, t] - lm[jj, t]) * inv
+                    B[m, c, t, k] = (lp[m, t] - lm[m, t]) * inv
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
+def _factors(X, i, off, e2, e4, Y, S):
+    """Y (3, M) <- X_i - X_j; S (10, M) <- the kernel's scalar factors and their r2-derivatives.
+
+    S rows: h1, g, q, d1, d2, h1', g', q', d1', d2' (module doc), for sources j >= off.
+    """
+    M = X.shape[0]
+    for j in range(off, M):
+        y0 = X[i, 0] - X[j, 0]
+        y1 = X[i, 1] - X[j, 1]
+        y2 = X[i, 2] - X[j, 2]
+        Y[0, j] = y0
+        Y[1, j] = y1
+        Y[2, j] = y2
+        r2 = y0 * y0 + y1 * y1 + y2 * y2
+        iR2 = 1.0 / (r2 + e2)
+        g = np.sqrt(iR2) * iR2
+        iR5 = g * iR2
+        iR7 = iR5 * iR2
+        iR9 = iR7 * iR2
+        p4 = 10.0 * e4 - 7.0 * e2 * r2 - 2.0 * r2 * r2
+        S[0, j] = (r2 + 2.0 * e2) * g
+        S[1, j] = g
+        S[2, j] = (r2 + 2.5 * e2) * iR5
+        S[3, j] = 0.25 * p4 * iR7
+        S[4, j] = 0.75 * (2.0 * r2 + 7.0 * e2) * iR7
+        S[5, j] = g - 1.5 * (r2 + 2.0 * e2) * iR5
+        S[6, j] = -1.5 * iR5
+        S[7, j] = iR5 - 2.5 * (r2 + 2.5 * e2) * iR7
+        S[8, j] = 0.25 * (-7.0 * e2 - 4.0 * r2) * iR7 - 0.875 * p4 * iR9
+        S[9, j] = 1.5 * iR7 - 2.625 * (2.0 * r2 + 7.0 * e2) * iR9
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _load_change_terms(Y, S, B, m, c, k0, k1, A):
+    """A[:, c, k] += K(X_i - X_j) B[m, c, :, k], j = k - 1 + m, for k in [k0, k1).
+
+    A (6, 6, M): rows (u, w) of target i for the column (k, c). A branch-free loop over k
+    that LLVM vectorises (the sources' factors are read at the shifted index j).
+    """
+    s = m - 1
+    Bmc = B[m, c]
+    for k in range(k0, k1):
+        j = k + s
+        y0 = Y[0, j]
+        y1 = Y[1, j]
+        y2 = Y[2, j]
+        h1 = S[0, j]
+        g = S[1, j]
+        q = S[2, j]
+        d1 = S[3, j]
+        d2 = S[4, j]
+        f0 = Bmc[0, k]
+        f1 = Bmc[1, k]
+        f2 = Bmc[2, k]
+        n0 = Bmc[3, k]
+        n1 = Bmc[4, k]
+        n2 = Bmc[5, k]
+        fy = (f0 * y0 + f1 * y1 + f2 * y2) * g
+        ny = (n0 * y0 + n1 * y1 + n2 * y2) * d2
+        A[0, c, k] += h1 * f0 + fy * y0 + q * (n1 * y2 - n2 * y1)
+        A[1, c, k] += h1 * f1 + fy * y1 + q * (n2 * y0 - n0 * y2)
+        A[2, c, k] += h1 * f2 + fy * y2 + q * (n0 * y1 - n1 * y0)
+        A[3, c, k] += q * (f1 * y2 - f2 * y1) + d1 * n0 + ny * y0
+        A[4, c, k] += q * (f2 * y0 - f0 * y2) + d1 * n1 + ny * y1
+        A[5, c, k] += q * (f0 * y1 - f1 * y0) + d1 * n2 + ny * y2
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _gradient_terms(Y, S, fpt, npt, off, A, gacc):
+    """A[:, d, j] -= dK(X_i - X_j)/dy_d L_j and gacc[:, d] += the same, summed over j.
+
+    The target-position column (i, d) gets gacc, the source columns (j, d) the negative.
+    At j = i (y = 0) the two cancel, as they must (the self term does not move).
+    """
+    M = Y.shape[1]
+    for r in range(6):
+        for d in range(3):
+            gacc[r, d] = 0.0
+    for j in range(off, M):
+        y0 = Y[0, j]
+        y1 = Y[1, j]
+        y2 = Y[2, j]
+        g = S[1, j]
+        q = S[2, j]
+        d2 = S[4, j]
+        f0 = fpt[j, 0]
+        f1 = fpt[j, 1]
+        f2 = fpt[j, 2]
+        n0 = npt[j, 0]
+        n1 = npt[j, 1]
+        n2 = npt[j, 2]
+        fy = f0 * y0 + f1 * y1 + f2 * y2
+        ny = n0 * y0 + n1 * y1 + n2 * y2
+        h1p = S[5, j]
+        gp = S[6, j]
+        qp = S[7, j]
+        d1p = S[8, j]
+        d2p = S[9, j]
+        pu0 = 2.0 * (h1p * f0 + gp * fy * y0 + qp * (n1 * y2 - n2 * y1))
+        pu1 = 2.0 * (h1p * f1 + gp * fy * y1 + qp * (n2 * y0 - n0 * y2))
+        pu2 = 2.0 * (h1p * f2 + gp * fy * y2 + qp * (n0 * y1 - n1 * y0))
+        pw0 = 2.0 * (qp * (f1 * y2 - f2 * y1) + d1p * n0 + d2p * ny * y0)
+        pw1 = 2.0 * (qp * (f2 * y0 - f0 * y2) + d1p * n1 + d2p * ny * y1)
+        pw2 = 2.0 * (qp * (f0 * y1 - f1 * y0) + d1p * n2 + d2p * ny * y2)
+        gf0 = g * f0
+        gf1 = g * f1
+        gf2 = g * f2
+        dn0 = d2 * n0
+        dn1 = d2 * n1
+        dn2 = d2 * n2
+        gfy = g * fy
+        dny = d2 * ny
+        # G[r, d] = d(u, w)_r / dy_d; q (n x e_d), q (f x e_d) with
+        # v x e_0 = (0, v2, -v1), v x e_1 = (-v2, 0, v0), v x e_2 = (v1, -v0, 0)
+        g00 = pu0 * y0 + gf0 * y0 + gfy
+        g10 = pu1 * y0 + gf0 * y1 + q * n2
+        g20 = pu2 * y0 + gf0 * y2 - q * n1
+        g01 = pu0 * y1 + gf1 * y0 - q * n2
+        g11 = pu1 * y1 + gf1 * y1 + gfy
+        g21 = pu2 * y1 + gf1 * y2 + q * n0
+        g02 = pu0 * y2 + gf2 * y0 + q * n1
+        g12 = pu1 * y2 + gf2 * y1 - q * n0
+        g22 = pu2 * y2 + gf2 * y2 + gfy
+        g30 = pw0 * y0 + dn0 * y0 + dny
+        g40 = pw1 * y0 + dn0 * y1 + q * f2
+        g50 = pw2 * y0 + dn0 * y2 - q * f1
+        g31 = pw0 * y1 + dn1 * y0 - q * f2
+        g41 = pw1 * y1 + dn1 * y1 + dny
+        g51 = pw2 * y1 + dn1 * y2 + q * f0
+        g32 = pw0 * y2 + dn2 * y0 + q * f1
+        g42 = pw1 * y2 + dn2 * y1 - q * f0
+        g52 = pw2 * y2 + dn2 * y2 + dny
+        A[0, 0, j] -= g00
+        A[1, 0, j] -= g10
+        A[2, 0, j] -= g20
+        A[3, 0, j] -= g30
+        A[4, 0, j] -= g40
+        A[5, 0, j] -= g50
+        A[0, 1, j] -= g01
+        A[1, 1, j] -= g11
+        A[2, 1, j] -= g21
+        A[3, 1, j] -= g31
+        A[4, 1, j] -= g41
+        A[5, 1, j] -= g51
+        A[0, 2, j] -= g02
+        A[1, 2, j] -= g12
+        A[2, 2, j] -= g22
+        A[3, 2, j] -= g32
+        A[4, 2, j] -= g42
+        A[5, 2, j] -= g52
+        gacc[0, 0] += g00
+        gacc[1, 0] += g10
+        gacc[2, 0] += g20
+        gacc[3, 0] += g30
+        gacc[4, 0] += g40
+        gacc[5, 0] += g50
+        gacc[0, 1] += g01
+        gacc[1, 1] += g11
+        gacc[2, 1] += g21
+        gacc[3, 1] += g31
+        gacc[4, 1] += g41
+        gacc[5, 1] += g51
+        gacc[0, 2] += g02
+        gacc[1, 2] += g12
+        gacc[2, 2] += g22
+        gacc[3, 2] += g32
+        gacc[4, 2] += g42
+        gacc[5, 2] += g52
+
+
+@njit(cache=True, error_model="numpy")
 def assemble(X, fpt, npt, w, B, eps, mu, off, J):
     """J (6n, 6n) <- the chart Jacobian from the load changes B and the base loads.
 
-    One pass over (target i, source j), i, j >= off: the 6x6 kernel block K_ij times the
-    18 load-change columns of source j (those of points j-1, j, j+1, contiguous in J),
-    and the analytic kernel gradients (module doc); then + 1/2 [w_i]x on the rotation
-    diagonal block. A row block of J is built in a buffer padded by one point each side.
+    Per target i: the kernel factors over all sources, then for each of the 18 load-change
+    slots (m, c) a vectorised pass over the columns k with source j = k - 1 + m, and the
+    analytic kernel gradients (module doc); the row block goes to J with 1/2 [w_i]x on
+    its rotation diagonal block.
     """
     M = X.shape[0]
-    c = 1.0 / (8.0 * np.pi * mu)
+    c8 = 1.0 / (8.0 * np.pi * mu)
     e2 = eps * eps
     e4 = e2 * e2
-    n = M - off
-    row = np.empty((6, 6 * n + 12))
-    Kb = np.empty((6, 6))
+    Y = np.zeros((3, M))
+    S = np.zeros((10, M))
+    A = np.empty((6, 6, M))
     gacc = np.empty((6, 3))
-    G = np.empty((6, 3))
     for i in range(off, M):
         ri = 6 * (i - off)
-        row[:] = 0.0
-        gacc[:] = 0.0
-        for j in range(off, M):
-            y0 = X[i, 0] - X[j, 0]
-            y1 = X[i, 1] - X[j, 1]
-            y2 = X[i, 2] - X[j, 2]
-            r2 = y0 * y0 + y1 * y1 + y2 * y2
-            iR2 = 1.0 / (r2 + e2)
-            g = np.sqrt(iR2) * iR2
-            iR5 = g * iR2
-            iR7 = iR5 * iR2
-            iR9 = iR7 * iR2
-            h1 = (r2 + 2.0 * e2) * g
-            q = (r2 + 2.5 * e2) * iR5
-            d1 = 0.25 * (10.0 * e4 - 7.0 * e2 * r2 - 2.0 * r2 * r2) * iR7
-            d2 = 0.75 * (2.0 * r2 + 7.0 * e2) * iR7
-            # the 6x6 block c [[h1 I + g y y^T, q E(y)], [q E(y), d1 I + d2 y y^T]], E(y) v = v x y
-            yv = (y0, y1, y2)
-            for al in range(3):
-                for be in range(3):
-                    Kb[al, be] = c * g * yv[al] * yv[be]
-                    Kb[3 + al, 3 + be] = c * d2 * yv[al] * yv[be]
-                Kb[al, al] += c * h1
-                Kb[3 + al, 3 + al] += c * d1
-            cq = c * q
-            Kb[0, 3] = 0.0
-            Kb[0, 4] = cq * y2
-            Kb[0, 5] = -cq * y1
-            Kb[1, 3] = -cq * y2
-            Kb[1, 4] = 0.0
-            Kb[1, 5] = cq * y0
-            Kb[2, 3] = cq * y1
-            Kb[2, 4] = -cq * y0
-            Kb[2, 5] = 0.0
-            for al in range(3):
-                for be in range(3):
-                    Kb[3 + al, be] = Kb[al, 3 + be]
-            # load changes of source j: columns of points j-1, j, j+1 = row[:, 6(j-off) + 0..17]
-            c0 = 6 * (j - off)
+        _factors(X, i, off, e2, e4, Y, S)
+        A[:] = 0.0
+        for m in range(3):
+            k0 = max(off, off + 1 - m)
+            k1 = min(M, M + 1 - m)
+            for c in range(6):
+                _load_change_terms(Y, S, B, m, c, k0, k1, A)
+        _gradient_terms(Y, S, fpt, npt, off, A, gacc)
+        for d in range(3):
             for r in range(6):
-                for t in range(6):
-                    kb = Kb[r, t]
-                    for m in range(18):
-                        row[r, c0 + m] += kb * B[j, t, m]
-            # analytic gradient dK(y)/dy_d L_j
-            f0 = fpt[j, 0]
-            f1 = fpt[j, 1]
-            f2 = fpt[j, 2]
-            n0 = npt[j, 0]
-            n1 = npt[j, 1]
-            n2 = npt[j, 2]
-            fy = f0 * y0 + f1 * y1 + f2 * y2
-            ny = n0 * y0 + n1 * y1 + n2 * y2
-            h1p = g - 1.5 * (r2 + 2.0 * e2) * iR5
-            gp = -1.5 * iR5
-            qp = iR5 - 2.5 * (r2 + 2.5 * e2) * iR7
-            d1p = 0.25 * (-7.0 * e2 - 4.0 * r2) * iR7 - 0.875 * (
-                10.0 * e4 - 7.0 * e2 * r2 - 2.0 * r2 * r2) * iR9
-            d2p = 1.5 * iR7 - 2.625 * (2.0 * r2 + 7.0 * e2) * iR9
-            pu = (2.0 * (h1p * f0 + gp * fy * y0 + qp * (n1 * y2 - n2 * y1)),
-                  2.0 * (h1p * f1 + gp * fy * y1 + qp * (n2 * y0 - n0 * y2)),
-                  2.0 * (h1p * f2 + gp * fy * y2 + qp * (n0 * y1 - n1 * y0)))
-            pw = (2.0 * (qp * (f1 * y2 - f2 * y1) + d1p * n0 + d2p * ny * y0),
-                  2.0 * (qp * (f2 * y0 - f0 * y2) + d1p * n1 + d2p * ny * y1),
-                  2.0 * (qp * (f0 * y1 - f1 * y0) + d1p * n2 + d2p * ny * y2))
-            fv = (f0, f1, f2)
-            nv = (n0, n1, n2)
-            for d in range(3):
-                yd = yv[d]
-                for al in range(3):
-                    G[al, d] = pu[al] * yd + g * fv[d] * yv[al]
-                    G[3 + al, d] = pw[al] * yd + d2 * nv[d] * yv[al]
-                G[d, d] += g * fy
-                G[3 + d, d] += d2 * ny
-            # q (n x e_d) and q (f x e_d): x e_0 = (0, v2, -v1), x e_1 = (-v2, 0, v0), x e_2 = (v1, -v0, 0)
-            G[1, 0] += q * n2
-            G[2, 0] -= q * n1
-            G[0, 1] -= q * n2
-            G[2, 1] += q * n0
-            G[0, 2] += q * n1
-            G[1, 2] -= q * n0
-            G[4, 0] += q * f2
-            G[5, 0] -= q * f1
-            G[3, 1] -= q * f2
-            G[5, 1] += q * f0
-            G[3, 2] += q * f1
-            G[4, 2] -= q * f0
-            cj = 6 * (j - off) + 6
-            for r in range(6):
-                for d in range(3):
-                    row[r, cj + d] -= c * G[r, d]
-                    gacc[r, d] += c * G[r, d]
+                A[r, d, i] += gacc[r, d]
         for r in range(6):
-            for d in range(3):
-                row[r, ri + 6 + d] += gacc[r, d]
-            for s in range(6 * n):
-                J[ri + r, s] = row[r, s + 6]
+            for k in range(off, M):
+                ck = 6 * (k - off)
+                for c in range(6):
+                    J[ri + r, ck + c] = c8 * A[r, c, k]
         # + 1/2 [w_i]x on the rotation diagonal block
         add_cross(J, ri + 3, ri + 3, 0.5 * w[i, 0], 0.5 * w[i, 1], 0.5 * w[i, 2])
 
@@ -354,7 +460,7 @@ def _jacobian_kernel(X, D, t, motor, mat, ws, J, u, w, B):
     on = motor[0]
     off = 1 if on else 0
     rhs(X, D, t, motor, mat, ws, u, w)  # D[0] <- motor triad; ws: sections Fh, Nh, loads
-    load_derivatives(X, D, ws[3], ws[4], mat, off, B)
+    load_derivatives(X, D, ws[0], ws[3], ws[4], mat, off, B)
     assemble(X, ws[5], ws[6], w, B, mat[1], mat[2], off, J)
 
 
@@ -372,7 +478,7 @@ def chart_jacobian(X, D, t, motor, mat, ws, J):
         raise ValueError(f"J must have shape {(6 * n, 6 * n)}, got {J.shape}")
     u = np.empty((M, 3))
     w = np.empty((M, 3))
-    B = np.empty((M, 6, 18))
+    B = np.empty((3, 6, 6, M))
     _jacobian_kernel(X, np.array(D, dtype=np.float64, copy=True), float(t), motor, mat, ws, J,
                      u, w, B)
     return J

@@ -31,6 +31,7 @@ import itertools
 import json
 import math
 import socket
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 
 import numpy as np
@@ -176,199 +177,272 @@ def _critical_from_grid(labels, omegas):
     return math.sqrt(lo * hi), lo, hi, status
 
 
-def build_cube(sweep, outcome: dict) -> xr.Dataset:
-    """The cube of a finished sweep from run_sweep's records and bisection states."""
-    records = outcome["records"]
-    axes = sweep.axes
-    dims = [alias(k) for k in axes]
-    shape = tuple(len(v) for v in axes.values())
-    coords = {alias(k): _coord(k, v) for k, v in axes.items()}
+# ---- the cube, step by step ----------------------------------------------------------------
+#
+# build_cube = axis coordinates + the mode's part (CUBE_MODES[sweep.mode]: the per-run
+# variables, and the critical value it finds, if any) + the critical value's variables and
+# its power-law fits + the attributes. A new sweep mode plugs in as one more entry of
+# CUBE_MODES: a function (sweep, outcome) -> ModePart.
+
+
+@dataclass
+class Critical:
+    """A critical value of `key` at every point of the `other` axes, with its bracket.
+
+    c, lo, hi: arrays over the `other` axes, in the units of `key` (key_meta); status: the
+    bracket's state (str); runs: runs per point (bisect only, else None); how: the comment
+    saying how c was obtained.
+    """
+
+    key: str
+    other: list[str]
+    c: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    status: np.ndarray
+    how: str
+    runs: np.ndarray | None = None
+
+
+@dataclass
+class ModePart:
+    """What a sweep mode adds to the cube: data variables (in order), extra coordinates
+    (e.g. ``trial``) and the critical value it determines (None: no ``<name>_c``)."""
+
+    data: dict[str, xr.Variable]
+    coords: dict[str, xr.Variable] = field(default_factory=dict)
+    critical: Critical | None = None
+
+
+def _axis_coords(axes: dict) -> dict[str, xr.Variable]:
+    """One coordinate per sweep axis, by short name, with its units, long_name and scene_key."""
+    return {alias(k): _coord(k, v) for k, v in axes.items()}
+
+
+def _run_arrays(shape: tuple) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Empty per-run arrays of `shape` (NaN / -1 / ""), and labels all MISSING."""
+    vars_ = {n: _empty(kind, shape) for n, (_, kind, _, _) in RUN_VARS.items()}
+    return vars_, np.full(shape, MISSING, dtype=np.int64)
+
+
+def _run_variables(run_dims: list[str], vars_: dict[str, np.ndarray]) -> dict[str, xr.Variable]:
+    """The RUN_VARS as variables on `run_dims`, each with its units and long_name."""
     data = {}
-    crit_key = None
-
-    if sweep.mode == "grid":
-        vars_ = {n: _empty(kind, shape) for n, (_, kind, _, _) in RUN_VARS.items()}
-        labels = np.full(shape, MISSING, dtype=np.int64)
-        for rec in records:
-            idx = tuple(axes[k].index(rec["point"][k]) for k in axes)
-            labels[idx] = rec["label_code"]
-            _fill(vars_, idx, rec)
-        run_dims = dims
-        data["label"] = _label_var(run_dims, labels)
-        if "motor.frequency" in axes:
-            crit_key = "motor.frequency"
-            other = [k for k in axes if k != crit_key]
-            ax = list(axes).index(crit_key)
-            oshape = tuple(len(axes[k]) for k in other)
-            c, lo, hi = (np.full(oshape, np.nan) for _ in range(3))
-            st = np.full(oshape, "", dtype=object)
-            for oidx in itertools.product(*(range(n) for n in oshape)):
-                full = list(oidx)
-                full.insert(ax, slice(None))
-                c[oidx], lo[oidx], hi[oidx], st[oidx] = _critical_from_grid(
-                    labels[tuple(full)], axes[crit_key]
-                )
-            runs = None
-    else:
-        b = sweep.bisect
-        crit_key = b.key
-        other = list(axes)
-        oshape = shape
-        states = outcome["states"]
-        n_trial = max([len(s.trials) for s in states] + [1])
-        tshape = shape + (n_trial,)
-        vars_ = {n: _empty(kind, tshape) for n, (_, kind, _, _) in RUN_VARS.items()}
-        labels = np.full(tshape, MISSING, dtype=np.int64)
-        tried = np.full(tshape, np.nan)
-        by_hash = {r.get("run_hash"): r for r in records}
-        points = sweep.points()
-        c, lo, hi = (np.full(oshape, np.nan) for _ in range(3))
-        st = np.full(oshape, "", dtype=object)
-        runs = np.zeros(oshape, dtype=np.int64)
-        for state, _p, oidx in zip(
-            states, points, itertools.product(*(range(n) for n in shape)), strict=False
-        ):
-            for j, (val, _, h) in enumerate(state.trials):
-                rec = by_hash.get(h)
-                tried[oidx + (j,)] = val
-                if rec is None:
-                    continue
-                labels[oidx + (j,)] = rec["label_code"]
-                _fill(vars_, oidx + (j,), rec)
-            c[oidx], lo[oidx], hi[oidx] = state.critical, state.lo, state.hi
-            st[oidx], runs[oidx] = state.status, len(state.trials)
-        run_dims = dims + ["trial"]
-        coords["trial"] = xr.Variable(
-            "trial",
-            np.arange(n_trial),
-            {"units": "1", "long_name": "index of the run in the bisection"},
-        )
-        data["label"] = _label_var(run_dims, labels)
-        unit, doc = key_meta(crit_key)
-        data[alias(crit_key)] = xr.Variable(
-            run_dims,
-            tried,
-            {
-                "units": unit,
-                "long_name": f"bisected value of the run: {doc}",
-                "scene_key": crit_key,
-            },
-        )
-
     for name, (_key, kind, unit, long_name) in RUN_VARS.items():
         arr = vars_[name]
         if kind == "s":
             arr = arr.astype(str)
         data[name] = xr.Variable(run_dims, arr, {"units": unit, "long_name": long_name})
+    return data
 
-    if crit_key is not None:
-        cname = alias(crit_key) + "_c"
-        unit, doc = key_meta(crit_key)
-        odims = [alias(k) for k in other]
-        how = (
-            "geometric mean of the bisection bracket"
-            if sweep.mode == "bisect"
-            else "geometric mean of the highest twirling and lowest overwhirling grid value"
-        )
-        data[cname] = xr.Variable(
-            odims,
-            c,
-            {
-                "units": unit,
-                "long_name": f"critical value of {crit_key}",
-                "comment": how,
-                "scene_key": crit_key,
-            },
-        )
-        data[cname + "_lo"] = xr.Variable(
-            odims, lo, {"units": unit, "long_name": f"largest twirling value of {crit_key}"}
-        )
-        data[cname + "_hi"] = xr.Variable(
-            odims, hi, {"units": unit, "long_name": f"smallest overwhirling value of {crit_key}"}
-        )
-        data[cname + "_status"] = xr.Variable(
-            odims,
-            st.astype(str),
-            {
-                "units": "1",
-                "long_name": "state of the bracket: converged, soft (an undecided run's leaning "
-                "was used), bracketed, "
-                "no_bracket, no_decision, non_monotonic, max_runs, above_upper (twirls at bisect.upper), "
-                "below_lower (overwhirls at bisect.lower)",
-            },
-        )
-        if runs is not None:
-            data[cname + "_runs"] = xr.Variable(
-                odims, runs, {"units": "1", "long_name": "runs of the bisection"}
-            )
-        crit = xr.DataArray(c, dims=odims, coords={d: coords[d] for d in odims})
-        # log-uncertainty of each critical value: uniform within its bracket
-        with np.errstate(invalid="ignore", divide="ignore"):
-            lsig = np.log(np.asarray(hi, float) / np.asarray(lo, float)) / math.sqrt(12.0)
-        lsig = xr.DataArray(lsig, dims=odims, coords={d: coords[d] for d in odims})
-        for k in other:
-            vals = axes[k]
-            if len(vals) < 2 or not all(isinstance(v, (int, float)) and v > 0 for v in vals):
+
+def _grid_part(sweep, outcome: dict) -> ModePart:
+    """Grid mode: label and per-run variables on the axes; omega_c when omega is an axis."""
+    axes = sweep.axes
+    dims = [alias(k) for k in axes]
+    vars_, labels = _run_arrays(tuple(len(v) for v in axes.values()))
+    for rec in outcome["records"]:
+        idx = tuple(axes[k].index(rec["point"][k]) for k in axes)
+        labels[idx] = rec["label_code"]
+        _fill(vars_, idx, rec)
+    crit = _grid_critical(axes, labels) if "motor.frequency" in axes else None
+    data = {"label": _label_var(dims, labels), **_run_variables(dims, vars_)}
+    return ModePart(data, critical=crit)
+
+
+def _grid_critical(axes: dict, labels: np.ndarray) -> Critical:
+    """omega_c (Hz) and its bracket at each point of the other axes, from the grid's labels."""
+    key = "motor.frequency"
+    other = [k for k in axes if k != key]
+    ax = list(axes).index(key)
+    oshape = tuple(len(axes[k]) for k in other)
+    c, lo, hi = (np.full(oshape, np.nan) for _ in range(3))
+    st = np.full(oshape, "", dtype=object)
+    for oidx in itertools.product(*(range(n) for n in oshape)):
+        full = list(oidx)
+        full.insert(ax, slice(None))
+        c[oidx], lo[oidx], hi[oidx], st[oidx] = _critical_from_grid(labels[tuple(full)], axes[key])
+    how = "geometric mean of the highest twirling and lowest overwhirling grid value"
+    return Critical(key, other, c, lo, hi, st, how)
+
+
+def _bisect_part(sweep, outcome: dict) -> ModePart:
+    """Bisect mode: per-run variables on the axes + ``trial``, the bisected value of each
+    trial (units of bisect.key) and the bisection's critical value per point."""
+    key = sweep.bisect.key
+    labels, vars_, tried, crit = _bisect_trials(sweep, outcome)
+    run_dims = [alias(k) for k in sweep.axes] + ["trial"]
+    trial = xr.Variable(
+        "trial",
+        np.arange(labels.shape[-1]),
+        {"units": "1", "long_name": "index of the run in the bisection"},
+    )
+    unit, doc = key_meta(key)
+    data = {
+        "label": _label_var(run_dims, labels),
+        alias(key): xr.Variable(
+            run_dims,
+            tried,
+            {"units": unit, "long_name": f"bisected value of the run: {doc}", "scene_key": key},
+        ),
+        **_run_variables(run_dims, vars_),
+    }
+    return ModePart(data, coords={"trial": trial}, critical=crit)
+
+
+def _bisect_trials(sweep, outcome: dict):
+    """Labels, per-run arrays and tried values (axes + trial), and the Critical of each
+    bisection (its bracket and status as the BisectState left them, runs per point)."""
+    axes = sweep.axes
+    shape = tuple(len(v) for v in axes.values())
+    states = outcome["states"]
+    n_trial = max([len(s.trials) for s in states] + [1])
+    vars_, labels = _run_arrays(shape + (n_trial,))
+    tried = np.full(shape + (n_trial,), np.nan)
+    by_hash = {r.get("run_hash"): r for r in outcome["records"]}
+    c, lo, hi = (np.full(shape, np.nan) for _ in range(3))
+    st = np.full(shape, "", dtype=object)
+    runs = np.zeros(shape, dtype=np.int64)
+    points = sweep.points()
+    for state, _p, oidx in zip(
+        states, points, itertools.product(*(range(n) for n in shape)), strict=False
+    ):
+        for j, (val, _, h) in enumerate(state.trials):
+            rec = by_hash.get(h)
+            tried[oidx + (j,)] = val
+            if rec is None:
                 continue
-            xa = alias(k)
-            rest = [d for d in odims if d != xa]
-            rshape = tuple(crit.sizes[d] for d in rest)
-            m, mlo, mhi, cc, nn = (np.full(rshape, np.nan) for _ in range(5))
-            for ridx in itertools.product(*(range(n) for n in rshape)):
-                sel = crit.isel(dict(zip(rest, ridx, strict=False)))
-                ssel = lsig.isel(dict(zip(rest, ridx, strict=False)))
-                f = fit_power_law(sel[xa].values, sel.values, sigma=ssel.values)
-                m[ridx], mlo[ridx], mhi[ridx], cc[ridx], nn[ridx] = f.m, f.m_lo, f.m_hi, f.c, f.n
-            cunit = key_meta(crit_key)[0]
-            xunit = key_meta(k)[0]
-            base = {
-                "fit_of": cname,
-                "fit_over": xa,
-                "formula": f"{cname} = c * {xa}^m",
-                "method": "weighted least squares on log-log, each critical value uniform in "
-                "its bracket (sigma = log(hi/lo)/sqrt(12)); se(m)^2 = a-priori + "
-                "residual-scatter part; Student-t interval on m",
-            }
-            if k in PAPER_EXPONENTS and crit_key == "motor.frequency":
-                base["paper_m"] = PAPER_EXPONENTS[k]
-            data[f"fit_m_{xa}"] = xr.Variable(
-                rest, m, {**base, "units": "1", "long_name": f"exponent m of {cname} = c {xa}^m"}
-            )
-            data[f"fit_m_lo_{xa}"] = xr.Variable(
-                rest,
-                mlo,
-                {
-                    **base,
-                    "units": "1",
-                    "long_name": "lower end of m's 95 % interval",
-                    "confidence_level": 0.95,
-                },
-            )
-            data[f"fit_m_hi_{xa}"] = xr.Variable(
-                rest,
-                mhi,
-                {
-                    **base,
-                    "units": "1",
-                    "long_name": "upper end of m's 95 % interval",
-                    "confidence_level": 0.95,
-                },
-            )
-            data[f"fit_c_{xa}"] = xr.Variable(
-                rest,
-                cc,
-                {
-                    **base,
-                    "units": f"({cunit}) ({xunit})-m",
-                    "long_name": f"prefactor c of {cname} = c {xa}^m",
-                },
-            )
-            data[f"fit_n_{xa}"] = xr.Variable(
-                rest, nn, {**base, "units": "1", "long_name": "points in the fit"}
-            )
+            labels[oidx + (j,)] = rec["label_code"]
+            _fill(vars_, oidx + (j,), rec)
+        c[oidx], lo[oidx], hi[oidx] = state.critical, state.lo, state.hi
+        st[oidx], runs[oidx] = state.status, len(state.trials)
+    how = "geometric mean of the bisection bracket"
+    crit = Critical(sweep.bisect.key, list(axes), c, lo, hi, st, how, runs)
+    return labels, vars_, tried, crit
 
-    n_runs = len(records)
-    attrs = {
+
+# the cube's part of each sweep mode: (sweep, outcome) -> ModePart
+CUBE_MODES = {"grid": _grid_part, "bisect": _bisect_part}
+
+_STATUS_DOC = (
+    "state of the bracket: converged, soft (an undecided run's leaning "
+    "was used), bracketed, "
+    "no_bracket, no_decision, non_monotonic, max_runs, above_upper (twirls at bisect.upper), "
+    "below_lower (overwhirls at bisect.lower)"
+)
+
+
+def _critical_vars(crit: Critical) -> dict[str, xr.Variable]:
+    """``<name>_c`` with ``_lo``, ``_hi`` (units of the key), ``_status`` and ``_runs``."""
+    cname = alias(crit.key) + "_c"
+    unit, _doc = key_meta(crit.key)
+    odims = [alias(k) for k in crit.other]
+    attrs = {"units": unit, "long_name": f"critical value of {crit.key}", "comment": crit.how}
+    data = {
+        cname: xr.Variable(odims, crit.c, {**attrs, "scene_key": crit.key}),
+        cname + "_lo": xr.Variable(
+            odims, crit.lo, {"units": unit, "long_name": f"largest twirling value of {crit.key}"}
+        ),
+        cname + "_hi": xr.Variable(
+            odims,
+            crit.hi,
+            {"units": unit, "long_name": f"smallest overwhirling value of {crit.key}"},
+        ),
+        cname + "_status": xr.Variable(
+            odims, crit.status.astype(str), {"units": "1", "long_name": _STATUS_DOC}
+        ),
+    }
+    if crit.runs is not None:
+        data[cname + "_runs"] = xr.Variable(
+            odims, crit.runs, {"units": "1", "long_name": "runs of the bisection"}
+        )
+    return data
+
+
+def _fit_vars(crit: Critical, coords: dict, axes: dict) -> dict[str, xr.Variable]:
+    """The power-law fits ``fit_*_<X>`` of ``<name>_c`` = c X^m over every numeric axis X
+    (at least two values, all > 0), one per combination of the remaining axes."""
+    odims = [alias(k) for k in crit.other]
+    ocoords = {d: coords[d] for d in odims}
+    cvals = xr.DataArray(crit.c, dims=odims, coords=ocoords)
+    # log-uncertainty of each critical value: uniform within its bracket
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lsig = np.log(np.asarray(crit.hi, float) / np.asarray(crit.lo, float)) / math.sqrt(12.0)
+    lsig = xr.DataArray(lsig, dims=odims, coords=ocoords)
+    data = {}
+    for k in crit.other:
+        vals = axes[k]
+        if len(vals) < 2 or not all(isinstance(v, (int, float)) and v > 0 for v in vals):
+            continue
+        data.update(_fit_over(crit, k, cvals, lsig))
+    return data
+
+
+def _fit_over(crit: Critical, k: str, cvals: xr.DataArray, lsig: xr.DataArray) -> dict:
+    """The five fit variables over axis `k`: exponent m (1) with its 95 % interval, prefactor
+    c (units of the critical value over those of k^m) and the number of points."""
+    xa = alias(k)
+    rest = [d for d in cvals.dims if d != xa]
+    rshape = tuple(cvals.sizes[d] for d in rest)
+    m, mlo, mhi, cc, nn = (np.full(rshape, np.nan) for _ in range(5))
+    for ridx in itertools.product(*(range(n) for n in rshape)):
+        sel = cvals.isel(dict(zip(rest, ridx, strict=False)))
+        ssel = lsig.isel(dict(zip(rest, ridx, strict=False)))
+        f = fit_power_law(sel[xa].values, sel.values, sigma=ssel.values)
+        m[ridx], mlo[ridx], mhi[ridx], cc[ridx], nn[ridx] = f.m, f.m_lo, f.m_hi, f.c, f.n
+    cname = alias(crit.key) + "_c"
+    cunit, xunit = key_meta(crit.key)[0], key_meta(k)[0]
+    base = _fit_base_attrs(crit.key, k)
+    return {
+        f"fit_m_{xa}": xr.Variable(
+            rest, m, {**base, "units": "1", "long_name": f"exponent m of {cname} = c {xa}^m"}
+        ),
+        f"fit_m_lo_{xa}": xr.Variable(rest, mlo, _fit_interval_attrs(base, "lower")),
+        f"fit_m_hi_{xa}": xr.Variable(rest, mhi, _fit_interval_attrs(base, "upper")),
+        f"fit_c_{xa}": xr.Variable(
+            rest,
+            cc,
+            {
+                **base,
+                "units": f"({cunit}) ({xunit})-m",
+                "long_name": f"prefactor c of {cname} = c {xa}^m",
+            },
+        ),
+        f"fit_n_{xa}": xr.Variable(
+            rest, nn, {**base, "units": "1", "long_name": "points in the fit"}
+        ),
+    }
+
+
+def _fit_base_attrs(crit_key: str, k: str) -> dict:
+    """Attributes shared by the fit variables over axis `k`: what is fitted, how, the paper's m."""
+    cname, xa = alias(crit_key) + "_c", alias(k)
+    base = {
+        "fit_of": cname,
+        "fit_over": xa,
+        "formula": f"{cname} = c * {xa}^m",
+        "method": "weighted least squares on log-log, each critical value uniform in "
+        "its bracket (sigma = log(hi/lo)/sqrt(12)); se(m)^2 = a-priori + "
+        "residual-scatter part; Student-t interval on m",
+    }
+    if k in PAPER_EXPONENTS and crit_key == "motor.frequency":
+        base["paper_m"] = PAPER_EXPONENTS[k]
+    return base
+
+
+def _fit_interval_attrs(base: dict, end: str) -> dict:
+    """Attributes of the `end` ("lower" / "upper") end of m's 95 % interval (units 1)."""
+    return {
+        **base,
+        "units": "1",
+        "long_name": f"{end} end of m's 95 % interval",
+        "confidence_level": 0.95,
+    }
+
+
+def _sweep_attrs(sweep, crit_key: str | None) -> dict:
+    """Attributes that describe the sweep: its file, scene, axes, classifier, horizon, bisect."""
+    return {
         "title": f"whirl sweep {sweep.name}",
         "format_version": FORMAT_VERSION,
         "Conventions": "CF-1.8",
@@ -379,7 +453,7 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
         "description": sweep.description,
         "base_scene_file": str(sweep.scene_path),
         "base_scene_toml": sweep.base_scene.to_toml(),
-        "axes": json.dumps({alias(k): k for k in axes}),
+        "axes": json.dumps({alias(k): k for k in sweep.axes}),
         "critical_key": crit_key or "",
         "classify_json": json.dumps(sweep.thresholds.to_dict()),
         "horizon_json": json.dumps(
@@ -389,9 +463,17 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
             }
         ),
         "bisect_json": json.dumps(vars(sweep.bisect)) if sweep.bisect else "",
+    }
+
+
+def _outcome_attrs(outcome: dict) -> dict:
+    """Attributes of how the sweep ran: code version, run counts, costs (s, steps), workers,
+    Numba warm-up, host and creation time (UTC)."""
+    records = outcome["records"]
+    return {
         "code_version": outcome["code_version"],
         "code_fingerprint": outcome.get("code_fingerprint", ""),
-        "runs": n_runs,
+        "runs": len(records),
         "runs_computed": outcome["n_computed"],
         "runs_stored_before": outcome["n_cached"],
         "sweep_wall_time_s": float(outcome["wall_time_s"]),
@@ -402,4 +484,22 @@ def build_cube(sweep, outcome: dict) -> xr.Dataset:
         "host": socket.gethostname(),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
+
+
+def build_cube(sweep, outcome: dict) -> xr.Dataset:
+    """The cube of a finished sweep from run_sweep's records and bisection states.
+
+    Steps: the axis coordinates; the mode's part (CUBE_MODES: label and per-run variables,
+    extra coordinates, the critical value it finds); the critical value's variables and its
+    power-law fits; the attributes.
+    """
+    coords = _axis_coords(sweep.axes)
+    part = CUBE_MODES[sweep.mode](sweep, outcome)
+    coords.update(part.coords)
+    data = dict(part.data)
+    crit = part.critical
+    if crit is not None:
+        data.update(_critical_vars(crit))
+        data.update(_fit_vars(crit, coords, sweep.axes))
+    attrs = {**_sweep_attrs(sweep, crit.key if crit else None), **_outcome_attrs(outcome)}
     return xr.Dataset(data, coords=coords, attrs=attrs)

@@ -31,6 +31,8 @@ import os
 import sys
 import time
 import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -350,6 +352,225 @@ class SweepProgress:
 
 
 # ---- the driver ------------------------------------------------------------------------------
+#
+# run_sweep = warm Numba here; open the cluster; warm its workers; start the mode's runs
+# (SWEEP_MODES[sweep.mode].start); collect the runs as they finish (each finished run may
+# submit more, e.g. the next bisection step); read the workers' record. A new sweep mode
+# plugs in as one more SweepMode entry: its Dask task, how its runs start, how many there
+# are, and what a finished run feeds.
+
+
+class _SweepRun:
+    """The state of one sweep on a client: the records so far, the bisection states, the
+    futures in flight and the counts; submits runs (or reads stored ones) and collects them."""
+
+    def __init__(self, sweep, client, runs_dir: Path, fingerprint: str, prog: SweepProgress):
+        from distributed import as_completed
+
+        self.sweep, self.client, self.runs_dir = sweep, client, runs_dir
+        self.mode = SWEEP_MODES[sweep.mode]
+        self.fingerprint = fingerprint
+        self.thresholds = sweep.thresholds.to_dict()
+        self.prog = prog
+        self.records: list[dict] = []  # one per run: point (dict key->value) + summary
+        self.states: list = []  # BisectState per point (bisect mode)
+        self.futures: dict = {}  # future -> (point, tag, scene, hash, path)
+        self.ac = as_completed()
+        self.counts = {"done": 0, "cached": 0}
+
+    def prepare(self, point: dict):
+        """The run's scene, hash and run file (runs_dir/<hash>.nc)."""
+        from pipeline.sweeps.spec import run_hash
+
+        scene = self.sweep.scene_for(point)
+        h = run_hash(scene, self.sweep.thresholds, self.fingerprint)
+        return scene, h, self.runs_dir / f"{h}.nc"
+
+    def submit(self, point: dict, tag: int | None) -> dict | None:
+        """The stored summary of the run at `point` if its file is readable, else None after
+        submitting the mode's task for it (tag: index of its bisection state, or None)."""
+        scene, h, path = self.prepare(point)
+        if path.exists():
+            s = read_summary(path)
+            if s is not None:
+                self.counts["cached"] += 1
+                return s
+        extra = {
+            "run_hash": h,
+            "horizon_s": scene.time.t_end,
+            "sweep_name": self.sweep.name,
+            "code_fingerprint": self.fingerprint,
+        }
+        fut = self.client.submit(
+            self.mode.task,
+            scene.to_toml(),
+            self.sweep.name,
+            self.thresholds,
+            str(path.resolve()),
+            extra,
+            key=f"whirl-run-{h}",
+            pure=False,
+            retries=1,
+        )
+        self.futures[fut] = (point, tag, scene, h, path)
+        self.ac.add(fut)
+        return None
+
+    def finished(self, point: dict, tag: int | None, summary: dict) -> None:
+        """Record a finished run; a tagged run goes on to the mode's feed (which may submit)."""
+        rec = dict(summary)
+        rec["point"] = point
+        self.records.append(rec)
+        self.counts["done"] += 1
+        if tag is not None and self.mode.feed is not None:
+            self.mode.feed(self, tag, point, summary)
+
+    def collect(self) -> None:
+        """Wait for the runs in flight (and those they submit), one progress line each."""
+        c = self.counts
+        if c["done"]:
+            self.prog.update(c["done"], self.mode.total(self), c["cached"], "(stored runs read)")
+        for fut in self.ac:
+            point, tag, scene, h, path = self.futures.pop(fut)
+            try:
+                summary = fut.result()
+            except Exception as exc:  # KilledWorker, or an exception that escaped twice
+                summary = self.store_failed(exc, scene, h, path)
+            desc = _point_desc(point)
+            self.finished(point, tag, summary)
+            self.prog.update(
+                c["done"], self.mode.total(self), c["cached"], f"[{desc}: {summary['label']}]"
+            )
+
+    def store_failed(self, exc: Exception, scene, h: str, path: Path) -> dict:
+        """Store a run whose task failed (not the solver: the worker) as ``failed``; its summary."""
+        from pipeline.sweeps.store import write_atomic
+
+        why = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+        ds, summary = failed_dataset(
+            scene.to_toml(),
+            why,
+            {"run_hash": h, "horizon_s": scene.time.t_end, "sweep_name": self.sweep.name},
+        )
+        write_atomic(ds, path)
+        summary.update({"run_hash": h, "horizon_s": scene.time.t_end})
+        return summary
+
+
+def _point_desc(point: dict) -> str:
+    """A point as short names and values, e.g. ``omega=2000, a=0.05`` (for the progress line)."""
+    from pipeline.sweeps.spec import alias
+
+    return ", ".join(
+        f"{alias(k)}={v:.4g}" if isinstance(v, float) else f"{alias(k)}={v}"
+        for k, v in point.items()
+    )
+
+
+# ---- the modes: how their runs start, how many, what a finished run feeds --------------------
+
+
+def _start_grid(run: _SweepRun) -> None:
+    """Grid mode: submit every point of the grid (stored runs are recorded at once)."""
+    for p in run.sweep.points():
+        s = run.submit(p, None)
+        if s is not None:
+            run.finished(p, None, s)
+
+
+def _total_grid(run: _SweepRun) -> int:
+    """Grid mode: one run per point."""
+    return len(run.sweep.points())
+
+
+def _start_bisect(run: _SweepRun) -> None:
+    """Bisect mode: one BisectState per point of the other axes, each given its first runs."""
+    from pipeline.sweeps.spec import BisectState
+
+    sweep, b = run.sweep, run.sweep.bisect
+    for p in sweep.points():
+        run.states.append(
+            BisectState(
+                point=p,
+                guess=sweep.guess_for(p),
+                rtol=b.rtol,
+                factor=b.factor,
+                max_runs=b.max_runs,
+                seeds=sweep.seeds_for(p),
+                lower=b.lower,
+                upper=b.upper,
+            )
+        )
+    for i in range(len(run.states)):
+        _advance_bisect(run, i)
+
+
+def _total_bisect(run: _SweepRun) -> int:
+    """Bisect mode: the runs the bisections expect so far."""
+    return sum(st.expected_runs() for st in run.states)
+
+
+def _feed_bisect(run: _SweepRun, tag: int, point: dict, summary: dict) -> None:
+    """Bisect mode: feed a finished run's outcome to its bisection state, then advance it."""
+    from pipeline.sweeps.spec import outcome
+
+    b = run.sweep.bisect
+    out = outcome(summary, b.undecided)
+    undecided = summary["label"] == "undecided"
+    run.states[tag].feed(point[b.key], out, summary.get("run_hash", ""), undecided=undecided)
+    _advance_bisect(run, tag)
+
+
+def _advance_bisect(run: _SweepRun, tag: int) -> None:
+    """Submit the next values of bisection `tag`; stored runs among them are fed at once."""
+    st = run.states[tag]
+    cached = []
+    for v in st.next_values():
+        point = dict(st.point)
+        point[run.sweep.bisect.key] = v
+        s = run.submit(point, tag)
+        if s is not None:
+            cached.append((point, s))
+    for point, s in cached:
+        run.finished(point, tag, s)  # feeds the state; the last one advances it again
+
+
+@dataclass(frozen=True)
+class SweepMode:
+    """How the runs of a sweep mode are executed.
+
+    task: the Dask task of one run, (config_toml, name, thresholds, path, extra) -> summary,
+    storing its run file at path; start(run): submits the first runs; total(run): runs
+    expected in all so far (progress line); feed(run, tag, point, summary): what a finished
+    run of bisection-like state `tag` feeds (None: nothing).
+    """
+
+    task: Callable[..., dict]
+    start: Callable[[_SweepRun], None]
+    total: Callable[[_SweepRun], int]
+    feed: Callable[[_SweepRun, int, dict, dict], None] | None = None
+
+
+SWEEP_MODES = {
+    "grid": SweepMode(task=execute_run, start=_start_grid, total=_total_grid),
+    "bisect": SweepMode(
+        task=execute_run, start=_start_bisect, total=_total_bisect, feed=_feed_bisect
+    ),
+}
+
+
+def _start_workers(client) -> list[dict]:
+    """Register the Numba warm-up on every worker; the warm-up records of those there now."""
+    client.register_plugin(NumbaWarmup())
+    return [v for v in client.run(_worker_warmup_info).values() if v]
+
+
+def _n_workers(client) -> int:
+    """Workers the scheduler knows now (0 when it cannot say)."""
+    try:
+        return len(client.scheduler_info()["workers"])
+    except Exception:  # pragma: no cover
+        return 0
 
 
 def run_sweep(
@@ -361,155 +582,32 @@ def run_sweep(
     stream=None,
 ) -> dict:
     """Run every run of the sweep (skipping stored ones); returns the records for the cube."""
-    from distributed import as_completed
-
-    from pipeline.sweeps.spec import BisectState, alias, code_fingerprint, outcome, run_hash
+    from pipeline.sweeps.spec import code_fingerprint
     from solver.version import code_version
 
-    results = Path(results)
-    runs_dir = results / sweep.name / "runs"
+    runs_dir = Path(results) / sweep.name / "runs"
     version = code_version()
     fingerprint = code_fingerprint()
-    th = sweep.thresholds.to_dict()
     prog = SweepProgress(sweep.name, stream)
     warm_local = warm_numba(lock=True)  # compile once, here, before any worker starts work
-
-    records: list[dict] = []  # one per run: point (dict key->value) + summary
-    states: list[BisectState] = []
     t_start = time.perf_counter()
-
-    def prepare(point):
-        scene = sweep.scene_for(point)
-        h = run_hash(scene, sweep.thresholds, fingerprint)
-        return scene, h, runs_dir / f"{h}.nc"
-
     ctx = contextlib.nullcontext(client) if client is not None else open_client(scheduler, workers)
     with ctx as cl:
         runs_dir.mkdir(parents=True, exist_ok=True)  # only once a cluster is there
-        cl.register_plugin(NumbaWarmup())
-        warm_workers = [v for v in cl.run(_worker_warmup_info).values() if v]
-        ac = as_completed()
-        futures = {}
-        counts = {"done": 0, "cached": 0}
-
-        def submit(point, tag):
-            scene, h, path = prepare(point)
-            if path.exists():
-                s = read_summary(path)
-                if s is not None:
-                    counts["cached"] += 1
-                    return s
-            extra = {
-                "run_hash": h,
-                "horizon_s": scene.time.t_end,
-                "sweep_name": sweep.name,
-                "code_fingerprint": fingerprint,
-            }
-            fut = cl.submit(
-                execute_run,
-                scene.to_toml(),
-                sweep.name,
-                th,
-                str(path.resolve()),
-                extra,
-                key=f"whirl-run-{h}",
-                pure=False,
-                retries=1,
-            )
-            futures[fut] = (point, tag, scene, h, path)
-            ac.add(fut)
-            return None
-
-        def total():
-            if sweep.mode == "grid":
-                return len(sweep.points())
-            return sum(st.expected_runs() for st in states)
-
-        def finished(point, tag, summary):
-            rec = dict(summary)
-            rec["point"] = point
-            records.append(rec)
-            counts["done"] += 1
-            if tag is not None:
-                st = states[tag]
-                val = point[sweep.bisect.key]
-                out = outcome(summary, sweep.bisect.undecided)
-                st.feed(
-                    val, out, summary.get("run_hash", ""), undecided=summary["label"] == "undecided"
-                )
-                advance(tag)
-
-        def advance(tag):
-            st = states[tag]
-            vals = st.next_values()
-            cached = []
-            for v in vals:
-                point = dict(st.point)
-                point[sweep.bisect.key] = v
-                s = submit(point, tag)
-                if s is not None:
-                    cached.append((point, s))
-            for point, s in cached:
-                finished(point, tag, s)  # feeds the state; the last one advances it again
-
-        if sweep.mode == "grid":
-            for p in sweep.points():
-                s = submit(p, None)
-                if s is not None:
-                    finished(p, None, s)
-        else:
-            b = sweep.bisect
-            for p in sweep.points():
-                states.append(
-                    BisectState(
-                        point=p,
-                        guess=sweep.guess_for(p),
-                        rtol=b.rtol,
-                        factor=b.factor,
-                        max_runs=b.max_runs,
-                        seeds=sweep.seeds_for(p),
-                        lower=b.lower,
-                        upper=b.upper,
-                    )
-                )
-            for i in range(len(states)):
-                advance(i)
-        if counts["done"]:
-            prog.update(counts["done"], total(), counts["cached"], "(stored runs read)")
-        for fut in ac:
-            point, tag, scene, h, path = futures.pop(fut)
-            try:
-                summary = fut.result()
-            except Exception as exc:  # KilledWorker, or an exception that escaped twice
-                why = f"{type(exc).__name__}: {exc}".replace("\n", " ")
-                from pipeline.sweeps.store import write_atomic
-
-                ds, summary = failed_dataset(
-                    scene.to_toml(),
-                    why,
-                    {"run_hash": h, "horizon_s": scene.time.t_end, "sweep_name": sweep.name},
-                )
-                write_atomic(ds, path)
-                summary.update({"run_hash": h, "horizon_s": scene.time.t_end})
-            desc = ", ".join(
-                f"{alias(k)}={v:.4g}" if isinstance(v, float) else f"{alias(k)}={v}"
-                for k, v in point.items()
-            )
-            finished(point, tag, summary)
-            prog.update(counts["done"], total(), counts["cached"], f"[{desc}: {summary['label']}]")
+        warm_workers = _start_workers(cl)
+        run = _SweepRun(sweep, cl, runs_dir, fingerprint, prog)
+        run.mode.start(run)
+        run.collect()
         warm_workers = [v for v in cl.run(_worker_warmup_info).values() if v] or warm_workers
-        try:
-            n_workers = len(cl.scheduler_info()["workers"])
-        except Exception:  # pragma: no cover
-            n_workers = 0
+        n_workers = _n_workers(cl)
     return {
-        "records": records,
-        "states": states,
+        "records": run.records,
+        "states": run.states,
         "code_version": version,
         "code_fingerprint": fingerprint,
         "wall_time_s": time.perf_counter() - t_start,
-        "n_cached": counts["cached"],
-        "n_computed": counts["done"] - counts["cached"],
+        "n_cached": run.counts["cached"],
+        "n_computed": run.counts["done"] - run.counts["cached"],
         "numba_warmup": {"driver": warm_local, "workers": warm_workers},
         "n_workers": n_workers,
     }

@@ -1,0 +1,229 @@
+"""Relative equilibria: steady states of the rod in the motor's frame (solver.bifurcation.frame).
+
+Unknowns: the free points' positions and the rotation vectors of their triads about the
+current iterate (the chart of solver.integrators.chart, re-centred after every step).
+Equation: G(Y) = (u - Omega x X, w - Omega) = 0, Omega = 2 pi omega e_z.
+
+Newton with the dense Jacobian J = dG/dy (solver.jacobian), LU by scipy, globalised by
+pseudo-transient continuation (switched evolution relaxation) and a backtracking line
+search: each step solves
+
+    (I / tau - J) dy = G,        tau_{k+1} = tau_k |G_k| / |G_{k+1}|   (tau in s),
+
+and halves the step until the merit |G| (rotation rates times ds, so that both parts are
+in um/s) falls by a factor (1 - 1e-4 lambda); tau = inf is Newton. A failed line search
+divides tau by 10 (a smaller pseudo-time step follows the dynamics more closely).
+Convergence: rms |u - Omega x X| <= tol_u (um/s) and rms |w - Omega| <= tol_w (rad/s)
+over the free points.
+
+Starting points: the scene's initial helix ("helix"), the end of a short run
+(solver.run.simulate, rotated into the motor frame; "run"), a state (X, D), or a
+neighbouring SteadyState. ``continuation`` follows a branch in any scene key with a
+secant predictor.
+
+Public API
+----------
+steady_state(scene, start="helix", *, tol_u=TOL_U, tol_w=TOL_W, max_iter=40, tau0=inf,
+             run_time=0.03, frame=None, keep_jacobian=True) -> SteadyState
+continuation(scene, key, values, start="helix", **kw) -> list[SteadyState]
+SteadyState (dataclass), SteadyStateError (carries the residual reached).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..config import Scene
+from .frame import MotorFrame, chart_difference, from_lab, value_of, with_value
+
+TOL_U = 1e-6  # um/s: rms |u - Omega x X| of a converged steady state
+TOL_W = 1e-4  # rad/s: rms |w - Omega| of a converged steady state
+
+
+class SteadyStateError(RuntimeError):
+    """Newton did not converge; carries the residual reached (um/s, rad/s) and the iterations."""
+
+    def __init__(self, message: str, residual_u: float, residual_w: float, iterations: int):
+        super().__init__(message)
+        self.residual_u = residual_u
+        self.residual_w = residual_w
+        self.iterations = iterations
+
+
+@dataclass
+class SteadyState:
+    """A relative equilibrium: the state in the motor frame (= the lab frame at t = 0)."""
+
+    scene: Scene
+    X: np.ndarray  # (M, 3) um
+    D: np.ndarray  # (M, 3, 3) triads (rows D1, D2, D3)
+    omega_hz: float  # motor frequency, Hz
+    residual_u: float  # rms |u - Omega x X| over the free points, um/s
+    residual_w: float  # rms |w - Omega| over the free points, rad/s
+    iterations: int  # Newton iterations
+    wall_time_s: float
+    history: list = field(default_factory=list)  # (residual_u, residual_w) per iterate
+    jacobian: np.ndarray | None = None  # dG/dy at the solution (6n, 6n), 1/s (mixed units)
+    rhs_evals: int = 0
+    jacobian_builds: int = 0
+
+    @property
+    def residual(self) -> float:
+        """The larger of the two rms residuals, each over its tolerance (<= 1: converged)."""
+        return max(self.residual_u / TOL_U, self.residual_w / TOL_W)
+
+
+def _merit(frame: MotorFrame, G: np.ndarray) -> float:
+    g = np.reshape(G, (frame.n, 6))
+    ds = frame.scene.rod.ds
+    return float(math.sqrt(np.sum(g[:, :3] ** 2) + ds * ds * np.sum(g[:, 3:] ** 2)))
+
+
+def _start_state(frame: MotorFrame, start, run_time: float):
+    if isinstance(start, SteadyState):
+        return start.X.copy(), start.D.copy()
+    if isinstance(start, tuple):
+        return np.array(start[0], dtype=float), np.array(start[1], dtype=float)
+    if start == "helix":
+        return frame.initial_state()
+    if start == "run":
+        return run_state(frame.scene, run_time)
+    raise ValueError(f"start: 'helix', 'run', (X, D) or a SteadyState, got {start!r}")
+
+
+def run_state(scene: Scene, run_time: float):
+    """The motor-frame state after a run of run_time seconds from the scene's initial state."""
+    import dataclasses
+
+    from ..run import simulate
+
+    sc = dataclasses.replace(
+        scene, time=dataclasses.replace(scene.time, t_end=run_time, output_interval=run_time),
+        output=dataclasses.replace(scene.output, full=True))
+    res = simulate(sc)
+    if res.status != "ok":
+        raise SteadyStateError(f"the starting run diverged: {res.reason}", math.nan, math.nan, 0)
+    t = float(res.time[-1])
+    return from_lab(res.X[-1], res.D[-1], t, value_of(scene, "motor.frequency"))
+
+
+def steady_state(scene: Scene, start="helix", *, tol_u: float = TOL_U, tol_w: float = TOL_W,
+                 max_iter: int = 40, tau0: float = math.inf, run_time: float = 0.03,
+                 frame: MotorFrame | None = None, keep_jacobian: bool = True) -> SteadyState:
+    """The relative equilibrium of a scene at constant motor frequency (module doc).
+
+    Raises SteadyStateError (with the residual reached) when max_iter iterations do not
+    bring the rms residuals below tol_u (um/s) and tol_w (rad/s).
+    """
+    t_wall = time.perf_counter()
+    frame = frame if frame is not None else MotorFrame(scene)
+    X, D = _start_state(frame, start, run_time)
+    G = frame.residual(X, D)
+    ru, rw = frame.rms(G)
+    hist = [(ru, rw)]
+    tau = float(tau0)
+    n_jac = 0
+    it = 0
+    J = np.empty((frame.size, frame.size))
+    while not (ru <= tol_u and rw <= tol_w):
+        if it >= max_iter or not (math.isfinite(ru) and math.isfinite(rw)):
+            raise SteadyStateError(
+                f"steady state: no convergence after {it} Newton iterations (rms residual "
+                f"{ru:.3g} um/s, {rw:.3g} rad/s; tolerance {tol_u:.3g} um/s, {tol_w:.3g} rad/s)",
+                ru, rw, it)
+        frame.jacobian(X, D, J)
+        n_jac += 1
+        X, D, G, tau = _step(frame, X, D, G, J, tau)
+        it += 1
+        ru, rw = frame.rms(G)
+        hist.append((ru, rw))
+    Jout = frame.jacobian(X, D) if keep_jacobian else None
+    return SteadyState(scene=scene, X=X, D=D, omega_hz=frame.omega_hz, residual_u=ru,
+                       residual_w=rw, iterations=it, wall_time_s=time.perf_counter() - t_wall,
+                       history=hist, jacobian=Jout, rhs_evals=frame.rhs_evals,
+                       jacobian_builds=n_jac + (1 if keep_jacobian else 0))
+
+
+def _step(frame, X, D, G, J, tau):
+    """One globalised Newton step: returns (X, D, G, tau) after it."""
+    m0 = _merit(frame, G)
+    for _ in range(8):
+        A = -J if math.isinf(tau) else np.eye(J.shape[0]) / tau - J
+        dy = sla.lu_solve(sla.lu_factor(A, check_finite=False), G, check_finite=False)
+        lam = 1.0
+        while lam >= 1.0 / 64.0:
+            Xn, Dn = frame.displace(X, D, lam * dy)
+            Gn = frame.residual(Xn, Dn)
+            mn = _merit(frame, Gn)
+            if mn <= (1.0 - 1e-4 * lam) * m0:
+                tau_n = tau * m0 / max(mn, 1e-300) if math.isfinite(tau) else tau
+                return Xn, Dn, Gn, (math.inf if tau_n > 1e6 else tau_n)
+            lam *= 0.5
+        tau = 1e-2 if math.isinf(tau) else tau / 10.0
+    # no decrease at any pseudo-time step: take the last damped step (the caller counts it)
+    return Xn, Dn, Gn, tau
+
+
+def newton_step(frame: MotorFrame, X, D):
+    """One plain Newton step from (X, D): returns (X', D', G', G) (for convergence checks)."""
+    G = frame.residual(X, D)
+    J = frame.jacobian(X, D)
+    dy = sla.lu_solve(sla.lu_factor(J, check_finite=False), -G, check_finite=False)
+    Xn, Dn = frame.displace(X, D, dy)
+    return Xn, Dn, frame.residual(Xn, Dn), G
+
+
+def continuation(scene: Scene, key: str, values, start="helix", **kw) -> list[SteadyState]:
+    """Steady states along values of the scene key "section.key" (secant predictor).
+
+    The first value starts from `start`; the second from the first solution; later ones
+    from the secant extrapolation of the last two (in the chart of the last one). A
+    parameter that changes the number of points restarts from the helix.
+    """
+    out: list[SteadyState] = []
+    pvals: list[float] = []
+    for v in values:
+        sc = with_value(scene, key, v)
+        guess = start
+        if out:
+            guess = predictor(out, pvals, float(v))
+            if guess[0].shape != MotorFrame(sc).initial_state()[0].shape:
+                guess = "helix"
+        out.append(steady_state(sc, guess, **kw))
+        pvals.append(float(v))
+    return out
+
+
+def predictor(branch: list[SteadyState], pvals: list[float], p: float):
+    """Secant prediction (X, D) at parameter p from the last two states of a branch."""
+    last = branch[-1]
+    if len(branch) < 2 or pvals[-1] == pvals[-2]:
+        return last.X.copy(), last.D.copy()
+    prev = branch[-2]
+    if prev.X.shape != last.X.shape:
+        return last.X.copy(), last.D.copy()
+    s = (p - pvals[-1]) / (pvals[-1] - pvals[-2])
+    y = chart_difference(last.X, last.D, prev.X, prev.D)
+    frame_like = _ChartOnly(last.X.shape[0])
+    return frame_like.displace(last.X, last.D, s * y)
+
+
+class _ChartOnly:
+    """displace() for a full (M, 6) chart vector (all points, including a tethered one)."""
+
+    def __init__(self, M):
+        self.M = M
+
+    def displace(self, X, D, y):
+        from ..integrators.chart import chart_state
+
+        Xn = np.empty_like(X)
+        Dn = np.empty_like(D)
+        chart_state(np.ascontiguousarray(X), np.ascontiguousarray(D),
+                    np.ascontiguousarray(np.reshape(y, (self.M, 6))), Xn, Dn, np.empty((3, 3)))
+        return Xn, Dn

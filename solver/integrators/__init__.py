@@ -4,6 +4,7 @@ and is chosen by ``time.integrator`` in the scene."""
 from .base import Integrator, Stats  # noqa: F401
 from .euler import Euler
 from .rkc import RKC2
+from .rosw import ROSW
 
 REGISTRY: dict[str, Integrator] = {}
 
@@ -15,6 +16,7 @@ def register(integrator: Integrator) -> Integrator:
 
 register(Euler())
 register(RKC2())
+register(ROSW())
 
 
 def describe() -> list[str]:

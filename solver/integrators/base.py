@@ -26,6 +26,12 @@ class Stats:
     dt_min: float = math.inf
     dt_max: float = 0.0
     error_estimate: float = math.nan  # last accepted step's estimate (adaptive only)
+    # implicit integrators (rosw): dense Jacobians built, LU factorisations, linear solves
+    # with stored factors, Krylov iterations (0 where no Krylov solver is used)
+    jac_builds: int = 0
+    lu_factorizations: int = 0
+    linear_solves: int = 0
+    krylov_iters: int = 0
 
     def add(self, steps, rhs_evals, rejected, dt_min, dt_max, err=math.nan):
         self.steps += int(steps)
@@ -36,6 +42,12 @@ class Stats:
             self.dt_max = max(self.dt_max, float(dt_max))
         if not math.isnan(err):
             self.error_estimate = float(err)
+
+    def add_linear(self, jac_builds=0, lu_factorizations=0, linear_solves=0, krylov_iters=0):
+        self.jac_builds += int(jac_builds)
+        self.lu_factorizations += int(lu_factorizations)
+        self.linear_solves += int(linear_solves)
+        self.krylov_iters += int(krylov_iters)
 
 
 class Integrator:

@@ -1,0 +1,756 @@
+"""ROSW: a Rosenbrock-W method (ROS34PW2) with a frozen, co-rotated dense Jacobian.
+
+Method. ROS34PW2 of Rang & Angermann, "New Rosenbrock W-methods of order 3
+for partial differential algebraic equations of index 1", BIT 45 (2005)
+761-787 (Table 4.6 there): 4 stages, order 3, embedded order 2, stiffly
+accurate, L-stable, and a W-method: its order conditions hold for any matrix
+A in place of the Jacobian f_y, so a Jacobian that is frozen, turned along
+with the triads and shifted (below) keeps order 3 without Newton iterations;
+each stage is one right-hand side and one solve with a stored LU. In the
+transformed form of Hairer & Wanner (Solving ODEs II, IV.7, eq. 7.25), with
+u_i the stage increments (in the units of y),
+
+    (I/(gamma h) - A) u_i = f(t_n + alpha_i h, y_n + sum_{j<i} a_ij u_j)
+                            + sum_{j<i} (c_ij / h) u_j,
+    y_{n+1} = y_n + sum_i m_i u_i,    err = sum_i (m_i - mhat_i) u_i,
+
+a = alpha Gamma^-1, c = diag(1/gamma) - Gamma^-1, m = b Gamma^-1, mhat = bhat
+Gamma^-1 from the method's (alpha_ij, gamma_ij, b, bhat), gamma = 0.4358665215
+(``TABLEAU``). The time derivative f_t is left out (the W-method's A for the
+autonomised system has a zero time column, which keeps the order).
+
+The state. Every step is taken in the chart of solver.integrators.chart
+around the step's starting state (y = 0: positions in um, rotation vectors in
+rad about the starting triads; the triads stay rotations of orthonormal
+triads). The tethered point 0 has no degrees of freedom (n = 6 (M - 1)).
+Passive markers ride along with A = 0 in their block (explicit stages, also
+allowed by the W-method's conditions), outside the error norm.
+
+The matrix. J_r = dF/dy at y = 0 around a base state (X_r, D_r) at t_r, over
+the free degrees of freedom (n x n, by ``solver.jacobian.chart_jacobian``
+when that module exists, else by forward differences of the chart right-hand
+side, n evaluations). A step from the state (X_n, D_n) uses
+
+    A = T J_r T^T + (1/(gamma h) - 1/(gamma h_r)) I,
+    T = blockdiag(Q_k, Q_k),  Q_k = D_n,k^T D_r,k
+
+(Q_k turns point k's base triad into its current one: the rotation of the
+rod at the motor frequency carries the Jacobian along), so that
+I/(gamma h) - A = T (I/(gamma h_r) - J_r) T^T: the LU of
+W_r = I/(gamma h_r) - J_r (scipy.linalg.lu_factor, LAPACK dgetrf) serves
+every step, and a solve is O(n^2) (two triangular solves in a Numba kernel)
+plus 2M small rotations. The shift keeps the linear stability for
+0.4 <= h/h_r <= 1.2 (|R(z, w)| <= 1 on the imaginary axis and the negative
+real axis, checked numerically); a step that wants more than 1.2 h_r is
+held at 1.2 h_r unless it wants 1.5 h_r or more, and below 0.4 h_r or above
+1.5 h_r the LU is refactored at the new step (the Jacobian is kept).
+
+Rebuild policy (stated; counted in Stats.jac_builds, lu_factorizations):
+the Jacobian is rebuilt (and refactored) at the current state when a step is
+rejected and the Jacobian has served at least one accepted step since it was
+built ("stale": with a fresh Jacobian a rejection only shrinks h), when the
+hook state changes (new material), on a restart, and after
+``JAC_MAX_AGE_S`` of simulated time. The LU alone is refactored when h
+leaves the band above.
+
+Error control as rkc2: weights atol + rtol max(|X_n|, |X_{n+1}|) for position
+components (um) and atol + rtol for rotation components (rad), RMS over the
+free degrees of freedom, accept when <= 1; h_new = h / quot with
+quot = clamp(err^(1/3) / 0.9, 1/5, 5) and Gustafsson's predictive
+correction (Hairer & Wanner, RODAS), no increase right after a rejection.
+Switch times and t_end are step boundaries; output times inside a step get
+the step's cubic Hermite interpolant (``hermite_out``, as in rkc2), from the
+states and the rates at both ends; the rate at the new state is the next
+step's first stage (one right-hand side per step reused, 4 per step in all).
+
+Scale: J and the LU are two (6(M-1))^2 float64 arrays (the LU in place).
+The integrator declares ``dense_jacobian``, so solver.reach refuses a scene
+whose 3 (6M)^2 doubles exceed the memory budget (half the physical memory)
+when it is read, with one line naming rod.ds or rod.filament_length
+(``max_points``: the largest M allowed here; use rkc2 beyond).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+from numba import njit
+
+from ..rhs import divergence_code, rhs
+from ..rotations import relative_quaternion, rodrigues, rotate_triad
+from .base import Integrator
+from .chart import chart_state, jinv_apply, marker_rates
+
+# ROS34PW2 (Rang & Angermann 2005): alpha_ij, gamma_ij (gamma_ii = GAMMA), b, bhat
+GAMMA = 0.435866521508459
+TABLEAU = dict(
+    alpha=((0.0, 0.0, 0.0),
+           (0.87173304301691801, 0.0, 0.0),
+           (0.84457060015369423, -0.11299064236484185, 0.0),
+           (0.0, 0.0, 1.0)),
+    gamma=((0.0, 0.0, 0.0),
+           (-0.87173304301691801, 0.0, 0.0),
+           (-0.90338057013044082, 0.054180672388095326, 0.0),
+           (0.24212380706095346, -1.2232505839045147, 0.54526025533510214)),
+    b=(0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.435866521508459),
+    bhat=(0.37810903145819369, -0.096042292212423178, 0.5, 0.2179332607542295),
+)
+H_KEEP_LO, H_REFAC = 0.9, 1.5  # h / h_r kept at h_r in [0.9, 1.5); refactored outside
+JAC_MAX_AGE_S = math.inf  # simulated time a Jacobian may serve (inf: only the rejection test)
+JAC_REUSE_STEPS = 1  # a refactorisation rebuilds a Jacobian that has served this many steps
+
+
+def transformed(tab=TABLEAU, gamma=GAMMA):
+    """(a, c, m, e, alpha_i) of the transformed form; e = m - mhat."""
+    s = 4
+    G = np.zeros((s, s))
+    Al = np.zeros((s, s))
+    for i in range(s):
+        G[i, i] = gamma
+        for j in range(i):
+            G[i, j] = tab["gamma"][i][j]
+            Al[i, j] = tab["alpha"][i][j]
+    Gi = np.linalg.inv(G)
+    a = np.tril(Al @ Gi, -1)
+    c = np.tril(np.diag(1.0 / np.diag(G)) - Gi, -1)
+    m = np.asarray(tab["b"]) @ Gi
+    mh = np.asarray(tab["bhat"]) @ Gi
+    return a, c, m, m - mh, Al.sum(axis=1)
+
+
+# ctrl (float64 array, persists across advance calls)
+(C_H, C_RTOL, C_ATOL, C_HMAX, C_T, C_HAVEF0, C_TP, C_HP, C_HAVEP, C_HR, C_HAVELU, C_JAGE,
+ C_ERROLD, C_HOLD, C_NSTEP, C_LASTREJ, C_HWANT, C_COROT, C_JT, C_JMAXAGE, C_JREUSE) = range(21)
+N_CTRL = 21
+# st (float64 array of per-call accounting)
+S_STEPS, S_RHS, S_REJ, S_DTMIN, S_DTMAX, S_ERR, S_SOLVES = range(7)
+NEED_NONE, NEED_LU, NEED_JAC = 0, 1, 2
+
+
+@njit(cache=True)
+def lu_solve_inplace(LU, piv, v):
+    """v <- W^-1 v for the LAPACK LU (getrf: P W = L U, L unit lower) in the F-ordered LU."""
+    n = v.shape[0]
+    for i in range(n):
+        p = piv[i]
+        if p != i:
+            tmp = v[i]
+            v[i] = v[p]
+            v[p] = tmp
+    for j in range(n):  # L y = P v, column-oriented (contiguous columns)
+        vj = v[j]
+        if vj != 0.0:
+            for i in range(j + 1, n):
+                v[i] -= LU[i, j] * vj
+    for j in range(n - 1, -1, -1):  # U x = y
+        v[j] /= LU[j, j]
+        vj = v[j]
+        for i in range(j):
+            v[i] -= LU[i, j] * vj
+
+
+@njit(cache=True)
+def frame_rotations(D, Dr, Q, first, corot):
+    """Q_k = D_k^T Dr_k (rows of D are the triad vectors: D_k[i] = Q_k Dr_k[i]); identity
+    when corot is off."""
+    for k in range(first, D.shape[0]):
+        for a in range(3):
+            for b in range(3):
+                if corot:
+                    s = 0.0
+                    for i in range(3):
+                        s += D[k, i, a] * Dr[k, i, b]
+                    Q[k, a, b] = s
+                else:
+                    Q[k, a, b] = 1.0 if a == b else 0.0
+
+
+@njit(cache=True)
+def w_solve(LU, piv, Q, rhs, out, v, first):
+    """out <- T W_r^-1 T^T rhs over the free points (T = blockdiag(Q_k, Q_k)); point 0 of a
+    tethered rod gets 0."""
+    M = rhs.shape[0]
+    for k in range(first, M):
+        base = 6 * (k - first)
+        for blk in range(2):
+            o = 3 * blk
+            for a in range(3):  # (Q^T r)_a = sum_b Q[b, a] r_b
+                v[base + o + a] = (Q[k, 0, a] * rhs[k, o] + Q[k, 1, a] * rhs[k, o + 1]
+                                   + Q[k, 2, a] * rhs[k, o + 2])
+    lu_solve_inplace(LU, piv, v)
+    for d in range(6):
+        for k in range(first):
+            out[k, d] = 0.0
+    for k in range(first, M):
+        base = 6 * (k - first)
+        for blk in range(2):
+            o = 3 * blk
+            for a in range(3):
+                out[k, o + a] = (Q[k, a, 0] * v[base + o] + Q[k, a, 1] * v[base + o + 1]
+                                 + Q[k, a, 2] * v[base + o + 2])
+
+
+@njit(cache=True)
+def frame_rhs(X0, D0, y, t, motor, mat, ws, Xs, Ds, R, u, w, F):
+    """F (M, 6) <- the chart rates in the frame turning with the motor; returns (strain, bend).
+
+    The state of chart point y at tau after t is Rz(Om tau) applied (about the motor
+    point c) to (X0 + y_X, R(phi) D0); by the symmetry of the rod, the fluid and the
+    motor about the motor axis, its rates do not depend on tau and are taken at t:
+      dy_X/dtau = u - Om e_z x (X - c),   dphi/dtau = J_l(phi)^-1 (w - Om e_z),
+    (u, w) the flow at (Xs, Ds) = (X0 + y_X, R(phi) D0), Om = 2 pi omega (rad/s; 0 for a
+    free rod). u, w hold the lab-frame velocities of (Xs, Ds) afterwards.
+    """
+    chart_state(X0, D0, y, Xs, Ds, R)
+    worst, bend = rhs(Xs, Ds, t, motor, mat, ws, u, w)
+    on = motor[0]
+    Om = 2.0 * np.pi * motor[3] if on else 0.0
+    c0 = X0[0, 0] if on else 0.0
+    c1 = X0[0, 1] if on else 0.0
+    M = X0.shape[0]
+    for k in range(M):
+        F[k, 0] = u[k, 0] + Om * (Xs[k, 1] - c1)
+        F[k, 1] = u[k, 1] - Om * (Xs[k, 0] - c0)
+        F[k, 2] = u[k, 2]
+        jinv_apply(y[k, 3], y[k, 4], y[k, 5], w[k, 0], w[k, 1], w[k, 2] - Om, F, k)
+    if on:
+        for d in range(6):
+            F[0, d] = 0.0
+    return worst, bend
+
+
+@njit(cache=True)
+def turn_z(c0, c1, ang, X, D, Y):
+    """Rotate positions X (about the axis x = c0, y = c1), triad rows D and markers Y by ang
+    about +z, in place."""
+    ca = np.cos(ang)
+    sa = np.sin(ang)
+    for k in range(X.shape[0]):
+        x = X[k, 0] - c0
+        yy = X[k, 1] - c1
+        X[k, 0] = c0 + ca * x - sa * yy
+        X[k, 1] = c1 + sa * x + ca * yy
+        for i in range(3):
+            x = D[k, i, 0]
+            yy = D[k, i, 1]
+            D[k, i, 0] = ca * x - sa * yy
+            D[k, i, 1] = sa * x + ca * yy
+    for m in range(Y.shape[0]):
+        x = Y[m, 0] - c0
+        yy = Y[m, 1] - c1
+        Y[m, 0] = c0 + ca * x - sa * yy
+        Y[m, 1] = c1 + sa * x + ca * yy
+
+
+@njit(cache=True)
+def turn_vectors_z(ang, V, cols):
+    """Rotate the 3-vectors V[k, o:o+3] for o in cols by ang about +z, in place."""
+    ca = np.cos(ang)
+    sa = np.sin(ang)
+    for k in range(V.shape[0]):
+        for o in cols:
+            x = V[k, o]
+            yy = V[k, o + 1]
+            V[k, o] = ca * x - sa * yy
+            V[k, o + 1] = sa * x + ca * yy
+
+
+@njit(cache=True)
+def marker_frame_rates(Ym, Xs, ws, eps, mu, uy, Om, c0, c1):
+    """uy <- marker flow (loads of the last rhs call) minus the frame's Om e_z x (Y - c)."""
+    if Ym.shape[0] > 0:
+        marker_rates(Ym, Xs, ws, eps, mu, uy)
+        for m in range(Ym.shape[0]):
+            uy[m, 0] += Om * (Ym[m, 1] - c1)
+            uy[m, 1] -= Om * (Ym[m, 0] - c0)
+
+
+@njit(cache=True)
+def fd_jacobian_kernel(X, D, t, motor, mat, ws, J, y, Xs, Ds, R, u, w, F0, F):
+    """J (n, n) <- forward differences of frame_rhs at y = 0 around (X, D) at t over the free
+    degrees of freedom (point-major, 6 per point); n + 1 right-hand sides; returns n + 1."""
+    M = X.shape[0]
+    first = 1 if motor[0] else 0
+    for k in range(M):
+        for d in range(6):
+            y[k, d] = 0.0
+    frame_rhs(X, D, y, t, motor, mat, ws, Xs, Ds, R, u, w, F0)
+    n = 6 * (M - first)
+    for col in range(n):
+        k = first + col // 6
+        d = col % 6
+        delta = 1e-7 * max(1.0, abs(X[k, d])) if d < 3 else 1e-7
+        y[k, d] = delta
+        frame_rhs(X, D, y, t, motor, mat, ws, Xs, Ds, R, u, w, F)
+        y[k, d] = 0.0
+        for kk in range(first, M):
+            for dd in range(6):
+                J[6 * (kk - first) + dd, col] = (F[kk, dd] - F0[kk, dd]) / delta
+    return n + 1
+
+
+def fd_jacobian(X, D, t, motor, mat, ws, J):
+    """Forward-difference Jacobian of frame_rhs (the motor-frame chart rates)."""
+    M = X.shape[0]
+    return fd_jacobian_kernel(X, D, t, motor, mat, ws, J, np.zeros((M, 6)), np.empty((M, 3)),
+                              np.empty((M, 3, 3)), np.empty((3, 3)), np.empty((M, 3)),
+                              np.empty((M, 3)), np.empty((M, 6)), np.empty((M, 6)))
+
+
+def jacobian_builder():
+    """(function, name): the Jacobian of frame_rhs at y = 0, J(X, D, t, motor, mat, ws, J).
+
+    solver.jacobian.motor_frame_jacobian (built by locality, O(M^2)) when that module is
+    there, else forward differences (n + 1 right-hand sides).
+    """
+    try:
+        from ..jacobian import motor_frame_jacobian  # the shared dense-Jacobian module
+    except ImportError:
+        return fd_jacobian, "finite differences"
+
+    def jac(X, D, t, motor, mat, ws, J):
+        return motor_frame_jacobian(X, D, t, motor, mat, ws, J,
+                                    float(motor[3]) if motor[0] else 0.0)
+
+    return jac, "solver.jacobian.motor_frame_jacobian"
+
+
+@njit(cache=True)
+def hermite_out(Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, tp, hp, t_out, Om, c0, c1,
+                X, D, Y, q, R, yi):
+    """X, D, Y <- the state at t_out inside the step [tp, tp + hp] (cubic Hermite, motor frame).
+
+    Interpolation in the frame of the step's start turning with the motor (frame_rhs):
+    with theta = (t - tp)/hp and the Hermite basis h00..h11, positions
+    Z = h00 X_n + h01 Z_n+1 + hp (h10 F_n + h11 F_n+1) and triads
+    exp([psi_k]) D_k(t_n), psi = h01 phi_k + hp (h10 F^phi_n + h11 J_l(phi)^-1 F^w_n+1),
+    where Z_n+1, phi_k (the rotation vector of the end triad relative to D_k(t_n)) and the
+    end rates F_n+1 are the step's end taken back by Rz(-Om hp); then everything is turned
+    by Rz(Om theta hp) about the motor axis. The motor point (rates 0) gets the motor triad.
+    """
+    th = (t_out - tp) / hp
+    th2 = th * th
+    th3 = th2 * th
+    h00 = 2.0 * th3 - 3.0 * th2 + 1.0
+    h10 = th3 - 2.0 * th2 + th
+    h01 = -2.0 * th3 + 3.0 * th2
+    h11 = th3 - th2
+    M = X.shape[0]
+    for k in range(M):
+        for d in range(3):
+            X[k, d] = (h00 * Xp[k, d] + h01 * Xp1[k, d]
+                       + hp * (h10 * F0p[k, d] + h11 * F1p[k, d]))
+        relative_quaternion(Dp[k], Dp1[k], q)
+        vn = np.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        f = 2.0 * np.arctan2(vn, q[0]) / vn if vn > 0.0 else 2.0
+        p0, p1, p2 = f * q[1], f * q[2], f * q[3]
+        jinv_apply(p0, p1, p2, F1p[k, 3], F1p[k, 4], F1p[k, 5], yi, k)
+        r0 = h01 * p0 + hp * (h10 * F0p[k, 3] + h11 * yi[k, 3])
+        r1 = h01 * p1 + hp * (h10 * F0p[k, 4] + h11 * yi[k, 4])
+        r2 = h01 * p2 + hp * (h10 * F0p[k, 5] + h11 * yi[k, 5])
+        rodrigues(r0, r1, r2, R)
+        rotate_triad(Dp[k], R, D[k])
+    for m in range(Y.shape[0]):
+        for d in range(3):
+            Y[m, d] = (h00 * Yp0[m, d] + h01 * Yp1[m, d]
+                       + hp * (h10 * UYp0[m, d] + h11 * UYp1[m, d]))
+    turn_z(c0, c1, Om * th * hp, X, D, Y)
+
+
+@njit(cache=True)
+def _copy_state(X0, D0, Y0, X, D, Y):
+    for k in range(X0.shape[0]):
+        for d in range(3):
+            X[k, d] = X0[k, d]
+            for e in range(3):
+                D[k, d, e] = D0[k, d, e]
+    for m in range(Y0.shape[0]):
+        for d in range(3):
+            Y[m, d] = Y0[m, d]
+
+
+@njit(cache=True)
+def _wrms_err(E, X0, Xs, rtol, atol, first):
+    """RMS of E over the free points in rkc2's weights (position: atol + rtol max|X|)."""
+    M = X0.shape[0]
+    acc = 0.0
+    for k in range(first, M):
+        for d in range(3):
+            wt = atol + rtol * max(abs(X0[k, d]), abs(Xs[k, d]))
+            acc += (E[k, d] / wt) ** 2
+        for d in range(3, 6):
+            acc += (E[k, d] / (atol + rtol)) ** 2
+    return np.sqrt(acc / (6.0 * (M - first)))
+
+
+@njit(cache=True)
+def _combine(U, coef, i, out, M):
+    """out <- sum_{j<i} coef[i, j] U[j]  (coef a (4, 4) table), or sum_j coef[j] U[j] (i < 0)."""
+    for k in range(M):
+        for d in range(6):
+            s = 0.0
+            if i >= 0:
+                for j in range(i):
+                    s += coef[i, j] * U[j, k, d]
+            else:
+                for j in range(U.shape[0]):
+                    s += coef[0, j] * U[j, k, d]
+            out[k, d] = s
+
+
+@njit(cache=True)
+def _propose(h, err, ctrl, rejected):
+    """Next step from err (order-3 step, embedded order 2: err ~ h^3), Gustafsson-predictive."""
+    quot = min(5.0, max(0.2, err ** (1.0 / 3.0) / 0.9))
+    if ctrl[C_NSTEP] > 0.0 and ctrl[C_ERROLD] > 0.0 and not rejected:
+        qg = (ctrl[C_HOLD] / h) * (err * err / ctrl[C_ERROLD]) ** (1.0 / 3.0) / 0.9
+        qg = min(5.0, max(0.2, qg))
+        quot = max(quot, qg)
+    if rejected:
+        quot = max(quot, 1.0)
+    return h / quot
+
+
+@njit(cache=True)
+def _stage_rhs(U, ca, cc, i, h, Fs, rv, M, first):
+    """rv <- Fs + sum_{j<i} (c_ij / h) U_j over the points."""
+    for k in range(M):
+        for d in range(6):
+            s = Fs[k, d]
+            for j in range(i):
+                s += (cc[i, j] / h) * U[j, k, d]
+            rv[k, d] = s
+
+
+@njit(cache=True)
+def _marker_stage(Y0, UYst, ca, i, Ys):
+    for m in range(Y0.shape[0]):
+        for d in range(3):
+            s = Y0[m, d]
+            for j in range(i):
+                s += ca[i, j] * UYst[j, m, d]
+            Ys[m, d] = s
+
+
+@njit(cache=True)
+def _marker_increment(UYs, UYst, cc, i, h, gam):
+    """Markers (A = 0 in their block): u_i = gamma h (f_i + sum_{j<i} (c_ij / h) u_j)."""
+    for m in range(UYs.shape[0]):
+        for d in range(3):
+            s = UYs[m, d]
+            for j in range(i):
+                s += (cc[i, j] / h) * UYst[j, m, d]
+            UYst[i, m, d] = gam * h * s
+
+
+@njit(cache=True)
+def _fresh_rates(X0, D0, Y0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, F0, UY0, Om, c0, c1):
+    """F0, UY0 <- the frame rates at y = 0 (the step's first stage); returns (strain, bend)."""
+    for k in range(X0.shape[0]):
+        for d in range(6):
+            ys[k, d] = 0.0
+    worst, bend = frame_rhs(X0, D0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, F0)
+    marker_frame_rates(Y0, Xs, ws, mat[1], mat[2], UY0, Om, c0, c1)
+    return worst, bend
+
+
+@njit(cache=True)
+def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, LU, piv, coef,
+               st):
+    """Advance to t_out (steps never pass t1, the last hits it); returns (t, status, need).
+
+    need = NEED_LU / NEED_JAC: the caller factors a new LU at ctrl[C_HWANT] (after a new
+    Jacobian at the integrator's state for NEED_JAC) and calls again; the state is then
+    unchanged. Otherwise as rkc2's kernel: with status 0, (X, D, Y) hold the state at
+    t_out (a copy or the dense output); on a failure, the last accepted state.
+    """
+    (X0, D0, Xs, Ds, R, F0, Fs, ys, rv, U, Qr, Dr, vbuf, Y0, Ys, UY0, UYs, UYst,
+     Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, q, yi) = wk
+    ca, cc, cm, ce, cal = coef
+    M = X.shape[0]
+    NY = Y.shape[0]
+    on = motor[0]
+    first = 1 if on else 0
+    strain_bound, bend_bound = bounds
+    rtol = ctrl[C_RTOL]
+    atol = ctrl[C_ATOL]
+    hmax = ctrl[C_HMAX]
+    gam = GAMMA
+    Om = 2.0 * np.pi * motor[3] if on else 0.0
+    c0 = X0[0, 0] if on else 0.0
+    c1 = X0[0, 1] if on else 0.0
+    t = ctrl[C_T]
+    if t_out < t and ctrl[C_HAVEP] > 0.0 and t_out >= ctrl[C_TP]:
+        hermite_out(Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, ctrl[C_TP], ctrl[C_HP],
+                    t_out, Om, c0, c1, X, D, Y, q, R, yi)
+        return t_out, 0, NEED_NONE
+    if ctrl[C_HAVEF0] == 0.0:
+        worst, bend = _fresh_rates(X0, D0, Y0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, F0, UY0,
+                                   Om, c0, c1)
+        st[S_RHS] += 1
+        ctrl[C_HAVEF0] = 1.0
+        fin = np.isfinite(_wrms_err(F0, X0, X0, 0.0, 1.0, first))
+        bad = divergence_code(fin, worst, bend, strain_bound, bend_bound)
+        if bad:
+            ctrl[C_HAVEF0] = 0.0
+            _copy_state(X0, D0, Y0, X, D, Y)
+            return t, bad, NEED_NONE
+    nrej_row = 0
+    while t < t_out:
+        h = min(ctrl[C_H], hmax)
+        hprop = h
+        last = False
+        if t + 1.1 * h >= t1:
+            h = t1 - t
+            last = True
+        elif t + 2.0 * h > t1:
+            h = 0.5 * (t1 - t)
+        if ctrl[C_HAVELU] == 0.0 or t - ctrl[C_JT] > ctrl[C_JMAXAGE]:
+            ctrl[C_HWANT] = h
+            return t, 0, NEED_JAC
+        ratio = h / ctrl[C_HR]
+        if H_KEEP_LO <= ratio < H_REFAC and not last:
+            h = ctrl[C_HR]  # the factored step itself (no shift)
+        elif not (last and H_KEEP_LO <= ratio <= 1.0 / H_KEEP_LO):
+            ctrl[C_HWANT] = h
+            return t, 0, NEED_JAC if ctrl[C_JAGE] >= ctrl[C_JREUSE] else NEED_LU
+        frame_rotations(D0, Dr, Qr, first, ctrl[C_COROT] > 0.0)
+        # ---- the four stages (all rates at t: the motor frame makes them autonomous) ----
+        for i in range(4):
+            if i == 0:
+                Fs[:, :] = F0
+                UYs[:, :] = UY0
+            else:
+                _combine(U, ca, i, ys, M)
+                frame_rhs(X0, D0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, Fs)
+                st[S_RHS] += 1
+                if NY > 0:
+                    _marker_stage(Y0, UYst, ca, i, Ys)
+                    marker_frame_rates(Ys, Xs, ws, mat[1], mat[2], UYs, Om, c0, c1)
+            _stage_rhs(U, ca, cc, i, h, Fs, rv, M, first)
+            w_solve(LU, piv, Qr, rv, U[i], vbuf, first)
+            st[S_SOLVES] += 1
+            _marker_increment(UYs, UYst, cc, i, h, gam)
+        _combine(U, ce.reshape(1, 4), -1, rv, M)   # error estimate
+        _combine(U, cm.reshape(1, 4), -1, ys, M)   # y_{n+1}
+        chart_state(X0, D0, ys, Xs, Ds, R)
+        err = _wrms_err(rv, X0, Xs, rtol, atol, first)
+        tn = t1 if last else t + h
+        if not np.isfinite(err) or err > 1.0:
+            st[S_REJ] += 1
+            nrej_row += 1
+            ctrl[C_LASTREJ] = 1.0
+            ctrl[C_H] = _propose(h, err, ctrl, True) if np.isfinite(err) else 0.1 * h
+            if nrej_row > 30 or ctrl[C_H] < 1e-15 * max(1.0, abs(t)):
+                _copy_state(X0, D0, Y0, X, D, Y)
+                return t, 1, NEED_NONE
+            if ctrl[C_JAGE] >= 1.0:  # a Jacobian that has served a step: rebuild it
+                ctrl[C_HWANT] = min(ctrl[C_H], hmax)
+                ctrl[C_HAVELU] = 0.0
+                return t, 0, NEED_JAC
+            continue
+        # ---- accept: keep both ends (in the start's frame) for dense output ----
+        nrej_row = 0
+        for k in range(M):
+            for d in range(3):
+                Xp[k, d] = X0[k, d]
+                Xp1[k, d] = Xs[k, d]
+                for e in range(3):
+                    Dp[k, d, e] = D0[k, d, e]
+                    Dp1[k, d, e] = Ds[k, d, e]
+            for d in range(6):
+                F0p[k, d] = F0[k, d]
+        for m in range(NY):
+            s = 0.0
+            for d in range(3):
+                s = Y0[m, d]
+                for j in range(4):
+                    s += cm[j] * UYst[j, m, d]
+                Yp0[m, d] = Y0[m, d]
+                UYp0[m, d] = UY0[m, d]
+                Yp1[m, d] = s
+        # the new base state: the end turned by the motor's angle over the step
+        _copy_state(Xs, Ds, Yp1, X0, D0, Y0)
+        turn_z(c0, c1, Om * (tn - t), X0, D0, Y0)
+        worst, bend = _fresh_rates(X0, D0, Y0, ys, tn, motor, mat, ws, Xs, Ds, R, u, w, F0,
+                                   UY0, Om, c0, c1)
+        st[S_RHS] += 1
+        F1p[:, :] = F0
+        turn_vectors_z(-Om * (tn - t), F1p, (0, 3))
+        UYp1[:, :] = UY0
+        turn_vectors_z(-Om * (tn - t), UYp1, (0,))
+        ctrl[C_TP] = t
+        ctrl[C_HP] = tn - t
+        ctrl[C_HAVEP] = 1.0
+        st[S_STEPS] += 1
+        st[S_DTMIN] = min(st[S_DTMIN], h)
+        st[S_DTMAX] = max(st[S_DTMAX], h)
+        st[S_ERR] = err
+        t = tn
+        ctrl[C_T] = t
+        hnew = _propose(h, err, ctrl, ctrl[C_LASTREJ] > 0.0)
+        ctrl[C_ERROLD] = max(err, 1e-4)
+        ctrl[C_HOLD] = h
+        ctrl[C_NSTEP] += 1.0
+        ctrl[C_LASTREJ] = 0.0
+        ctrl[C_JAGE] += 1.0
+        # a step cut to hit t1 keeps the proposal it was cut from unless it asks for less
+        ctrl[C_H] = hnew if not last else min(hnew, max(hprop, h))
+        fin = np.isfinite(_wrms_err(F0, X0, X0, 0.0, 1.0, first))
+        bad = divergence_code(fin, worst, bend, strain_bound, bend_bound)
+        if bad:
+            _copy_state(X0, D0, Y0, X, D, Y)
+            return t, bad, NEED_NONE
+    if t == t_out or ctrl[C_HAVEP] == 0.0:
+        _copy_state(X0, D0, Y0, X, D, Y)
+    else:
+        hermite_out(Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, ctrl[C_TP], ctrl[C_HP],
+                    t_out, Om, c0, c1, X, D, Y, q, R, yi)
+    return t_out, 0, NEED_NONE
+
+
+def max_points() -> int:
+    """Largest M that solver.reach lets this integrator run on this machine (its dense
+    Jacobian, LU and one copy, 3 (6M)^2 float64, within the memory budget)."""
+    from ..reach import dense_jacobian_bytes, memory_budget
+
+    M = int(math.sqrt(memory_budget() / 3.0 / 8.0) / 6.0)
+    while M > 1 and dense_jacobian_bytes(M) > memory_budget():
+        M -= 1
+    return M
+
+
+class _State:
+    """Arrays and controller memory of one run (kept on the Problem between advance calls)."""
+
+    def __init__(self, prob, tm):
+        M = prob.X.shape[0]
+        NY = prob.Y.shape[0]
+        first = 1 if prob.schedule.enabled else 0
+        n = 6 * (M - first)
+        z6 = lambda: np.zeros((M, 6))  # noqa: E731
+        z3 = lambda: np.zeros((NY, 3))  # noqa: E731
+        self.wk = (
+            np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
+            np.zeros((3, 3)), z6(), z6(), z6(), z6(), np.zeros((4, M, 6)),
+            np.zeros((M, 3, 3)), np.zeros((M, 3, 3)), np.zeros(n),
+            z3(), z3(), z3(), z3(), np.zeros((4, NY, 3)),
+            # dense output: both ends of the last accepted step, their rates, markers
+            np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
+            z6(), z6(), z3(), z3(), z3(), z3(), np.zeros(4), z6(),
+        )
+        self.J = np.zeros((n, n))
+        self.LU = np.zeros((n, n), order="F")
+        self.piv = np.zeros(n, dtype=np.int32)
+        a, c, m, e, al = transformed()
+        self.coef = (a, c, m, e, al)
+        self.ctrl = np.zeros(N_CTRL)
+        self.ctrl[C_H] = tm.dt
+        self.ctrl[C_RTOL] = tm.rtol
+        self.ctrl[C_ATOL] = tm.atol
+        self.ctrl[C_HMAX] = tm.dt_max if tm.dt_max is not None else math.inf
+        self.ctrl[C_COROT] = 1.0
+        self.ctrl[C_JMAXAGE] = JAC_MAX_AGE_S
+        self.ctrl[C_JREUSE] = JAC_REUSE_STEPS
+        self.st = np.zeros(7)
+        self.hook_state = prob.hook_state
+        self.jac, self.jac_name = jacobian_builder()
+        self.started = False
+        self.t_last = math.nan
+        self.X_out = np.zeros((M, 3))
+        self.D_out = np.zeros((M, 3, 3))
+
+    def restart(self, prob, t0):
+        """Take prob's state at t0 as the integrator's state (new F_n, Jacobian, no step)."""
+        self.wk[0][:] = prob.X
+        self.wk[1][:] = prob.D
+        self.wk[13][:] = prob.Y
+        self.ctrl[C_T] = t0
+        self.ctrl[C_HAVEF0] = 0.0
+        self.ctrl[C_HAVEP] = 0.0
+        self.ctrl[C_HAVELU] = 0.0
+        self.started = True
+
+    @property
+    def t(self) -> float:
+        return float(self.ctrl[C_T])
+
+    def factor(self, h):
+        """LU of W_r = I/(gamma h) - J (LAPACK getrf, in place in the F-ordered buffer)."""
+        n = self.J.shape[0]
+        np.negative(self.J, out=self.LU)
+        self.LU.flat[:: n + 1] += 1.0 / (GAMMA * h)
+        lu, piv = sla.lu_factor(self.LU, overwrite_a=True, check_finite=False)
+        if lu is not self.LU:  # not expected for an F-ordered float64 buffer
+            self.LU[:] = lu
+        self.piv[:] = piv
+        self.ctrl[C_HR] = h
+        self.ctrl[C_HAVELU] = 1.0
+
+    def rebuild(self, prob, motor):
+        """J at the integrator's state and time (the frame base D_r = its triads)."""
+        X0, D0 = self.wk[0], self.wk[1]
+        t = float(self.ctrl[C_T])
+        evals = self.jac(X0, D0, t, motor, prob.mat, prob.ws, self.J)
+        self.wk[11][:] = D0
+        self.ctrl[C_JAGE] = 0.0
+        self.ctrl[C_JT] = t
+        # finite differences return their RHS count; chart_jacobian calls rhs once
+        return int(evals) if isinstance(evals, int) else 1
+
+
+class ROSW(Integrator):
+    name = "rosw"
+    order = 3
+    explicit = False
+    adaptive = True
+    dense = True
+    dense_jacobian = True  # solver.reach refuses scenes whose (6M)^2 arrays do not fit
+    summary = ("Rosenbrock-W ROS34PW2 (L-stable), frozen co-rotated dense Jacobian + LU, "
+               "SO(3) chart, time.rtol/atol, dense output")
+
+    def state(self, prob) -> _State:
+        stt = prob.integrator_state
+        if not isinstance(stt, _State):
+            stt = _State(prob, prob.scene.time)
+            prob.integrator_state = stt
+        return stt
+
+    def advance(self, prob, t0, t1, stats, t_hard=None):
+        stt = self.state(prob)
+        t0, t1 = float(t0), float(t1)
+        hard = t1 if t_hard is None else max(t1, float(t_hard))
+        if (not stt.started or t0 != stt.t_last
+                or not np.array_equal(stt.X_out[1:], prob.X[1:])
+                or not np.array_equal(stt.D_out[1:], prob.D[1:])):
+            stt.restart(prob, t0)
+        if prob.hook_state != stt.hook_state:  # new material: new F_n and Jacobian
+            stt.hook_state = prob.hook_state
+            stt.ctrl[C_HAVEF0] = 0.0
+            stt.ctrl[C_HAVELU] = 0.0
+        st = stt.st
+        st[:] = 0.0
+        st[S_DTMIN] = np.inf
+        motor = prob.motor_args(t0)
+        jac_rhs = n_jac = n_lu = 0
+        while True:
+            t, status, need = ros_kernel(
+                prob.X, prob.D, prob.Y, t1, hard, stt.ctrl, motor, prob.mat, prob.ws, prob.u,
+                prob.w, prob.uy, prob.bounds, stt.wk, stt.LU, stt.piv, stt.coef, st,
+            )
+            if need == NEED_NONE:
+                break
+            if need == NEED_JAC:
+                jac_rhs += stt.rebuild(prob, motor)
+                n_jac += 1
+            stt.factor(float(stt.ctrl[C_HWANT]))
+            n_lu += 1
+        stats.add(st[S_STEPS], st[S_RHS] + jac_rhs, st[S_REJ], st[S_DTMIN], st[S_DTMAX],
+                  st[S_ERR] if st[S_STEPS] else math.nan)
+        stats.add_linear(jac_builds=n_jac, lu_factorizations=n_lu, linear_solves=int(st[S_SOLVES]))
+        stt.t_last = t1 if status == 0 else math.nan
+        stt.X_out[:] = prob.X
+        stt.D_out[:] = prob.D
+        return (t1 if status == 0 else t), int(status)

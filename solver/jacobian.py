@@ -199,7 +199,7 @@ def _perturbed_loads(X, D, Dhb, Fh, Nh, k, dof, hstep, mat, Xk, Dk, Fl, Nl, q, q
 
 
 @njit(cache=True, error_model="numpy")
-def load_derivatives(X, D, Dhb, Fh, Nh, mat, off, B):
+def load_derivatives(X, D, Dhb, Fh, Nh, mat, off, B, h_x=H_X, h_phi=H_PHI):
     """B (3, 6, 6, M) <- B[m, c, t, k] = d L_{k-1+m}[t] / d Y_{k, c}.
 
     L_j[t] = (f_j, n_j)[t] (g um/s^2, g um^2/s^2), Y_{k, c} the chart degree c of point
@@ -222,7 +222,7 @@ def load_derivatives(X, D, Dhb, Fh, Nh, mat, off, B):
     B[:] = 0.0
     for k in range(off, M):
         for c in range(6):
-            h = H_X if c < 3 else H_PHI
+            h = h_x if c < 3 else h_phi
             _perturbed_loads(X, D, Dhb, Fh, Nh, k, c, h, mat, Xk, Dk, Fl, Nl, q, qh, Rm, Dh, lp)
             _perturbed_loads(X, D, Dhb, Fh, Nh, k, c, -h, mat, Xk, Dk, Fl, Nl, q, qh, Rm, Dh, lm)
             inv = 0.5 / h
@@ -456,21 +456,22 @@ def add_cross(J, r0, c0, v0, v1, v2):
 
 
 @njit(cache=True, error_model="numpy")
-def _jacobian_kernel(X, D, t, motor, mat, ws, J, u, w, B):
+def _jacobian_kernel(X, D, t, motor, mat, ws, J, u, w, B, h_x, h_phi):
     on = motor[0]
     off = 1 if on else 0
     rhs(X, D, t, motor, mat, ws, u, w)  # D[0] <- motor triad; ws: sections Fh, Nh, loads
-    load_derivatives(X, D, ws[0], ws[3], ws[4], mat, off, B)
+    load_derivatives(X, D, ws[0], ws[3], ws[4], mat, off, B, h_x, h_phi)
     assemble(X, ws[5], ws[6], w, B, mat[1], mat[2], off, J)
 
 
-def chart_jacobian(X, D, t, motor, mat, ws, J):
+def chart_jacobian(X, D, t, motor, mat, ws, J, *, h_x=H_X, h_phi=H_PHI):
     """J (6n, 6n) float64 <- dF/dy of the chart rates at y = 0 around (X, D) at time t.
 
     Arguments as solver.rhs.rhs (motor = (on, theta_c, t_c, omega, Dm0), mat, ws);
     n = M - 1 free points with the motor on, else M; ordering of chart.flat_free.
     X, D are not modified (the motor triad is put on a copy). ws holds the base loads
-    afterwards. Returns J.
+    afterwards. h_x (um), h_phi (rad): the steps of the local load differences (module doc;
+    tests vary them). Returns J.
     """
     M = X.shape[0]
     n = n_free(M, bool(motor[0]))
@@ -480,7 +481,7 @@ def chart_jacobian(X, D, t, motor, mat, ws, J):
     w = np.empty((M, 3))
     B = np.empty((3, 6, 6, M))
     _jacobian_kernel(X, np.array(D, dtype=np.float64, copy=True), float(t), motor, mat, ws, J,
-                     u, w, B)
+                     u, w, B, float(h_x), float(h_phi))
     return J
 
 
@@ -493,12 +494,12 @@ def motor_frame_correction(J, n, Om):
         add_cross(J, r + 3, r + 3, 0.0, 0.0, -0.5 * Om)
 
 
-def motor_frame_jacobian(X, D, t, motor, mat, ws, J, omega_hz):
+def motor_frame_jacobian(X, D, t, motor, mat, ws, J, omega_hz, **steps):
     """J <- dG/dy for G = (u - Omega x X, J_l^{-1}(phi)(w - Omega)), Omega = 2 pi omega_hz e_z.
 
     G is the rate in the frame that turns with the motor at omega_hz (Hz), in which a
     relative equilibrium is a steady state (solver.bifurcation.frame). Returns J.
     """
-    chart_jacobian(X, D, t, motor, mat, ws, J)
+    chart_jacobian(X, D, t, motor, mat, ws, J, **steps)
     motor_frame_correction(J, J.shape[0] // 6, 2.0 * np.pi * float(omega_hz))
     return J

@@ -25,7 +25,7 @@ Public API
 MotorFrame(scene)                    the system of one scene at constant motor frequency
   .residual(X, D) -> (6n,)           G at y = 0 around (X, D)
   .residual_chart(X0, D0, y) -> (6n,) G(y) (y flat (6n,), used for higher derivatives)
-  .jacobian(X, D, J=None) -> (6n, 6n) dG/dy at y = 0
+  .jacobian(X, D, J=None, h_x=, h_phi=) -> (6n, 6n) dG/dy at y = 0
   .displace(X, D, dy) -> (X', D')    the state of the chart point dy around (X, D)
   .rms(G) -> (um/s, rad/s)           rms over the free points of |G_pos|, |G_rot|
   .initial_state() -> (X, D)         the scene's initial state, motor triad at angle 0
@@ -167,12 +167,12 @@ class MotorFrame:
             G[:, 3:] = self._F[o:, 3:] - self.Om * _jinv_ez(y[o:, 3:])
         return G.reshape(-1)
 
-    def jacobian(self, X, D, J=None) -> np.ndarray:
-        """dG/dy at y = 0 around (X, D), (6n, 6n) (solver.jacobian)."""
+    def jacobian(self, X, D, J=None, **steps) -> np.ndarray:
+        """dG/dy at y = 0 around (X, D), (6n, 6n) (solver.jacobian; steps: h_x, h_phi)."""
         if J is None:
             J = np.empty((self.size, self.size))
         chart_jacobian(np.ascontiguousarray(X, dtype=np.float64), D, 0.0, self.motor, self.mat,
-                       self.ws, J)
+                       self.ws, J, **steps)
         motor_frame_correction(J, self.n, self.Om)
         return J
 

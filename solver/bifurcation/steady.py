@@ -6,7 +6,7 @@ Equation: G(Y) = (u - Omega x X, w - Omega) = 0, Omega = 2 pi omega e_z.
 
 Newton with the dense Jacobian J = dG/dy (solver.jacobian), LU by scipy, globalised by
 pseudo-transient continuation (switched evolution relaxation) and a backtracking line
-search: each step solves
+search: each step solves (tau_0 = TAU0 from the helix or a run, inf from a neighbour)
 
     (I / tau - J) dy = G,        tau_{k+1} = tau_k |G_k| / |G_{k+1}|   (tau in s),
 
@@ -23,7 +23,7 @@ secant predictor.
 
 Public API
 ----------
-steady_state(scene, start="helix", *, tol_u=TOL_U, tol_w=TOL_W, max_iter=40, tau0=inf,
+steady_state(scene, start="helix", *, tol_u=TOL_U, tol_w=TOL_W, max_iter=60, tau0=None,
              run_time=0.03, frame=None, keep_jacobian=True) -> SteadyState
 continuation(scene, key, values, start="helix", **kw) -> list[SteadyState]
 SteadyState (dataclass), SteadyStateError (carries the residual reached).
@@ -43,6 +43,7 @@ from .frame import MotorFrame, chart_difference, from_lab, value_of, with_value
 
 TOL_U = 1e-6  # um/s: rms |u - Omega x X| of a converged steady state
 TOL_W = 1e-4  # rad/s: rms |w - Omega| of a converged steady state
+TAU0 = 1e-2  # s: first pseudo-time step from the helix or a run
 
 
 class SteadyStateError(RuntimeError):
@@ -113,7 +114,7 @@ def run_state(scene: Scene, run_time: float):
 
 
 def steady_state(scene: Scene, start="helix", *, tol_u: float = TOL_U, tol_w: float = TOL_W,
-                 max_iter: int = 40, tau0: float = math.inf, run_time: float = 0.03,
+                 max_iter: int = 60, tau0: float | None = None, run_time: float = 0.03,
                  frame: MotorFrame | None = None, keep_jacobian: bool = True) -> SteadyState:
     """The relative equilibrium of a scene at constant motor frequency (module doc).
 
@@ -126,6 +127,8 @@ def steady_state(scene: Scene, start="helix", *, tol_u: float = TOL_U, tol_w: fl
     G = frame.residual(X, D)
     ru, rw = frame.rms(G)
     hist = [(ru, rw)]
+    if tau0 is None:  # a neighbouring solution: Newton; the helix or a run: pseudo-time first
+        tau0 = math.inf if isinstance(start, (tuple, SteadyState)) else TAU0
     tau = float(tau0)
     n_jac = 0
     it = 0

@@ -1,0 +1,324 @@
+"""The Hopf point of the relative equilibrium and its criticality.
+
+As a parameter p (the motor frequency by default; any scene key "section.key") varies,
+the steady state in the motor's frame (solver.bifurcation.steady) is followed by
+continuation with a secant predictor, and the rightmost complex pair lambda(p) of its
+Jacobian (solver.bifurcation.spectrum) is tracked by shift-invert about its last value.
+The Hopf point p_HB is the zero of g(p) = Re lambda(p): bracketed by secant steps from the
+guess, then located by Brent's method (scipy.optimize.brentq) to |dp| <= rtol |p|
+(default 1e-5). Reported with it:
+
+    crossing_frequency   omega_0 = Im lambda(p_HB)            rad/s, motor frame
+    precession_frequency omega - omega_0 / (2 pi)             Hz, lab (motor.frequency omega)
+    growth_slope         d Re lambda / dp at p_HB             central difference, dp = 1e-3 p
+    lyapunov             first Lyapunov coefficient l1        (Kuznetsov 2004, eq. 3.20):
+
+    l1 = 1/(2 omega_0) Re[ <p, C(q,q,qbar)> - 2 <p, B(q, A^{-1} B(q,qbar))>
+                           + <p, B(qbar, (2 i omega_0 - A)^{-1} B(q,q))> ],
+
+with A = dG/dy at the steady state, A q = i omega_0 q, A^T p = -i omega_0 p,
+<p, q> = pbar^T q = 1, <q, q> = 1, and B, C the second and third derivatives of the
+motor-frame rates G in the chart around the steady state (solver.bifurcation.frame),
+by central differences along unit real directions with step h (chart units: um, rad):
+
+    B(x, x)    = [G(h x) - 2 G(0) + G(-h x)] / h^2                      + O(h^2)
+    C(x, x, x) = [G(2h x) - 2 G(h x) + 2 G(-h x) - G(-2h x)] / (2 h^3)  + O(h^2)
+
+and complex or mixed arguments by multilinearity and polarisation (B(x, y) =
+[B(x+y, x+y) - B(x-y, x-y)] / 4, C(a, a, b) = [C3(a+b) - C3(a-b) - 2 C3(b)] / 6,
+C(a, b, b) = [C3(a+b) + C3(a-b) - 2 C3(a)] / 6). l1 is a small difference of large
+terms: ``lyapunov_coefficient`` reports it at several steps so that its convergence can
+be checked before its sign is trusted (tests/test_hopf.py). l1 > 0: subcritical (the
+bifurcating periodic orbit is unstable and coexists with the stable steady state below
+p_HB); l1 < 0: supercritical. The units of l1 follow the normalisation <q, q> = 1 in
+chart units (1/(s um^2) for a displacement-dominated q); only its sign is invariant.
+
+Public API
+----------
+hopf_point(scene, key="motor.frequency", guess=None, step=0.05, rtol=1e-5, start="helix",
+           lyapunov_step=LYAP_STEP, **steady_kw) -> HopfPoint
+growth_rate(scene, key, value, ...) -> (lambda, SteadyState)  one evaluation of g
+lyapunov_coefficient(steady, lam=None, steps=(LYAP_STEP,)) -> dict step -> l1
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import brentq
+
+from ..config import Scene
+from .frame import MotorFrame, value_of, with_value
+from .spectrum import nearest, spectrum
+from .steady import SteadyState, predictor, steady_state
+
+LYAP_STEP = 2e-2  # chart units (um, rad) along unit directions: difference step of B, C
+
+
+class HopfError(RuntimeError):
+    """No Hopf point found (no sign change of the growth rate within the search)."""
+
+
+@dataclass
+class HopfPoint:
+    """The Hopf point of a scene in one parameter, and the normal form's cubic coefficient."""
+
+    param: str  # the scene key varied
+    omega_hb: float  # its value at the crossing (Hz for motor.frequency)
+    crossing_frequency: float  # Im lambda at the crossing, rad/s (motor frame)
+    precession_frequency: float  # omega - crossing_frequency / (2 pi), Hz (lab)
+    growth_slope: float  # d Re lambda / d param, 1/s per unit of param
+    lyapunov: float  # first Lyapunov coefficient l1
+    criticality: str  # "subcritical" (l1 > 0) or "supercritical"
+    residual: float  # rms |u - Omega x X| of the steady state at the crossing, um/s
+    residual_w: float  # rms |w - Omega| there, rad/s
+    newton_iterations: int  # over the whole search
+    wall_time_s: float
+    eigenvalue: complex = 0j  # lambda at the crossing (Re ~ 0)
+    steady: SteadyState | None = None
+    mode: np.ndarray | None = None  # q (n, 6) complex
+    evaluations: int = 0  # growth-rate evaluations (steady state + eigenvalue)
+    rightmost: bool = True  # the tracked pair is the rightmost of the full spectrum there
+    spectrum_method: str = ""
+    lyapunov_steps: dict = field(default_factory=dict)  # step -> l1
+
+    def as_dict(self) -> dict:
+        """The scalar results (JSON-ready)."""
+        return {"param": self.param, "omega_hb": self.omega_hb,
+                "crossing_frequency": self.crossing_frequency,
+                "precession_frequency": self.precession_frequency,
+                "growth_slope": self.growth_slope, "lyapunov": self.lyapunov,
+                "criticality": self.criticality, "residual": self.residual,
+                "residual_w": self.residual_w, "newton_iterations": self.newton_iterations,
+                "wall_time_s": self.wall_time_s, "evaluations": self.evaluations,
+                "rightmost": self.rightmost, "spectrum_method": self.spectrum_method}
+
+
+class _Tracker:
+    """Evaluations of g(p) = Re lambda(p) with continuation and eigenvalue tracking."""
+
+    def __init__(self, scene: Scene, key: str, start, steady_kw: dict):
+        self.scene = scene
+        self.key = key
+        self.start = start
+        self.kw = steady_kw
+        self.sols: dict[float, SteadyState] = {}
+        self.lams: dict[float, complex] = {}
+        self.newton = 0
+
+    def _guess(self, p: float):
+        if not self.sols:
+            return self.start
+        ps = sorted(self.sols, key=lambda v: abs(v - p))[:2]
+        branch = [self.sols[v] for v in sorted(ps, key=lambda v: -abs(v - p))]
+        return predictor(branch, sorted(ps, key=lambda v: -abs(v - p)), p)
+
+    def _sigma(self, p: float) -> complex:
+        ps = sorted(self.lams, key=lambda v: abs(v - p))[:2]
+        if len(ps) == 2 and ps[0] != ps[1]:
+            l0, l1 = self.lams[ps[0]], self.lams[ps[1]]
+            return l0 + (l1 - l0) * (p - ps[0]) / (ps[1] - ps[0])
+        return self.lams[ps[0]]
+
+    def __call__(self, p: float) -> complex:
+        p = float(p)
+        if p in self.lams:
+            return self.lams[p]
+        sc = with_value(self.scene, self.key, p)
+        guess = self._guess(p)
+        if isinstance(guess, tuple) and guess[0].shape != MotorFrame(sc).initial_state()[0].shape:
+            guess = "helix"
+        ss = steady_state(sc, guess, **self.kw)
+        self.newton += ss.iterations
+        if not self.lams:
+            sp = spectrum(ss.jacobian, ss.omega_hz, k=12)
+            i = sp.leading_complex()
+            if i < 0:
+                raise HopfError(f"{self.key} = {p:g}: no complex eigenvalue among the rightmost")
+            lam = complex(sp.eigenvalues[i])
+        else:
+            sig = self._sigma(p)
+            lams, _ = nearest(ss.jacobian, sig, k=3)
+            lam = complex(lams[np.argmin(np.abs(lams - sig))])
+        self.sols[p] = ss
+        self.lams[p] = lam
+        return lam
+
+
+def growth_rate(scene: Scene, key: str, value: float, start="helix", **steady_kw):
+    """(lambda, SteadyState): the rightmost complex eigenvalue (Im > 0) at key = value."""
+    tr = _Tracker(scene, key, start, steady_kw)
+    lam = tr(value)
+    return lam, tr.sols[float(value)]
+
+
+def _bracket(tr: _Tracker, p0: float, step: float, max_evals: int = 25):
+    """(pa, pb) with Re lambda of opposite signs, by secant steps from p0."""
+    g0 = tr(p0).real
+    p1 = p0 * (1.0 + step) if p0 != 0.0 else step
+    g1 = tr(p1).real
+    if g1 < g0 and g0 < 0.0 or g1 > g0 and g0 > 0.0:  # moving away from the crossing: turn
+        p1 = p0 * (1.0 - step) if p0 != 0.0 else -step
+        g1 = tr(p1).real
+    pa, ga, pb, gb = p0, g0, p1, g1
+    for _ in range(max_evals):
+        if ga * gb <= 0.0:
+            return (pa, pb) if pa < pb else (pb, pa)
+        dp = pb - pa
+        sec = -gb * (pb - pa) / (gb - ga) if gb != ga else 2.0 * dp
+        # go towards the zero, at least 0.5 and at most 4 times the last step (and past it a bit)
+        dp_new = math.copysign(min(max(abs(sec) * 1.2, 0.5 * abs(dp)), 4.0 * abs(dp)), sec)
+        pa, ga = pb, gb
+        pb = pb + dp_new
+        gb = tr(pb).real
+    raise HopfError(f"{tr.key}: no sign change of the growth rate between {p0:g} and {pb:g}")
+
+
+def hopf_point(scene: Scene, key: str = "motor.frequency", guess: float | None = None,
+               step: float = 0.05, rtol: float = 1e-5, start="helix",
+               lyapunov_step: float = LYAP_STEP, lyapunov_steps=(), **steady_kw) -> HopfPoint:
+    """omega_HB: where the rightmost complex pair crosses Re = 0 (module doc).
+
+    guess: the parameter's starting value (default: its value in the scene); step: the
+    first relative step of the bracketing; rtol: relative tolerance on the crossing.
+    lyapunov_steps: extra difference steps at which l1 is also reported.
+    """
+    t_wall = time.perf_counter()
+    p0 = float(value_of(scene, key) if guess is None else guess)
+    tr = _Tracker(scene, key, start, steady_kw)
+    pa, pb = _bracket(tr, p0, step)
+    scale = max(abs(pa), abs(pb))
+    p_hb = brentq(lambda p: tr(p).real, pa, pb, xtol=rtol * scale * 0.1, rtol=1e-15,
+                  maxiter=100)
+    lam = tr(p_hb)
+    ss = tr.sols[p_hb]
+    dp = 1e-3 * scale
+    slope = (tr(p_hb + dp).real - tr(p_hb - dp).real) / (2.0 * dp)
+    full = spectrum(ss.jacobian, ss.omega_hz, k=12)
+    i = full.leading_complex()
+    rightmost = i >= 0 and abs(full.eigenvalues[i] - lam) <= 1e-6 * abs(lam) and all(
+        e.real <= lam.real + 1e-9 * abs(lam) for e in full.eigenvalues
+        if abs(e - lam) > 1e-6 * abs(lam) and abs(e - lam.conjugate()) > 1e-6 * abs(lam))
+    steps = tuple(sorted({float(lyapunov_step), *map(float, lyapunov_steps)}))
+    l1s = lyapunov_coefficient(ss, lam, steps)
+    l1 = l1s[float(lyapunov_step)]
+    om = ss.omega_hz
+    q = _critical_vectors(ss.jacobian, lam)[0]
+    return HopfPoint(
+        param=key, omega_hb=float(p_hb), crossing_frequency=float(lam.imag),
+        precession_frequency=float(om - lam.imag / (2.0 * math.pi)), growth_slope=float(slope),
+        lyapunov=float(l1), criticality="subcritical" if l1 > 0.0 else "supercritical",
+        residual=ss.residual_u, residual_w=ss.residual_w, newton_iterations=tr.newton,
+        wall_time_s=time.perf_counter() - t_wall, eigenvalue=lam, steady=ss,
+        mode=q.reshape(-1, 6), evaluations=len(tr.lams), rightmost=bool(rightmost),
+        spectrum_method=full.method, lyapunov_steps=l1s)
+
+
+# ---- the first Lyapunov coefficient ------------------------------------------------------
+
+
+def _critical_vectors(A: np.ndarray, lam: complex):
+    """(q, p): A q = i w q, A^T p = -i w p, <q, q> = 1, <p, q> = 1 (w = Im lam > 0)."""
+    lam = complex(0.0, abs(lam.imag)) + lam.real
+    ls, vs = nearest(A, lam, k=1)
+    q = vs[:, 0] / np.linalg.norm(vs[:, 0])
+    ls, vs = nearest(A.T.copy(), lam, k=1)  # A^T v = lam v  =>  p = conj(v): A^T p = conj(lam) p
+    p = np.conj(vs[:, 0])
+    c = np.vdot(p, q)
+    return q, p / np.conj(c)
+
+
+class _Forms:
+    """B and C of G in the chart around a steady state, by central differences (module doc)."""
+
+    def __init__(self, frame: MotorFrame, X, D, h: float):
+        self.f = frame
+        self.X = X
+        self.D = D
+        self.h = h
+        self.G0 = frame.residual_chart(X, D, np.zeros(frame.size))
+
+    def G(self, y):
+        return self.f.residual_chart(self.X, self.D, y)
+
+    def B2(self, x):
+        nx = np.linalg.norm(x)
+        if nx == 0.0:
+            return np.zeros_like(x)
+        u = x / nx
+        h = self.h
+        return nx * nx * (self.G(h * u) - 2.0 * self.G0 + self.G(-h * u)) / (h * h)
+
+    def B(self, x, y):
+        """Real bilinear B(x, y) by polarisation of unit-scaled directions."""
+        nx, ny = np.linalg.norm(x), np.linalg.norm(y)
+        if nx == 0.0 or ny == 0.0:
+            return np.zeros_like(x)
+        u, v = x / nx, y / ny
+        return nx * ny * (self.B2(u + v) - self.B2(u - v)) / 4.0
+
+    def Bc(self, x, y):
+        """B(x, y) for complex x, y by bilinearity."""
+        a, b, c, d = x.real, x.imag, y.real, y.imag
+        return (self.B(a, c) - self.B(b, d)) + 1j * (self.B(a, d) + self.B(b, c))
+
+    def C3(self, x):
+        nx = np.linalg.norm(x)
+        if nx == 0.0:
+            return np.zeros_like(x)
+        u = x / nx
+        h = self.h
+        return nx ** 3 * (self.G(2 * h * u) - 2.0 * self.G(h * u) + 2.0 * self.G(-h * u)
+                          - self.G(-2 * h * u)) / (2.0 * h ** 3)
+
+    def Cqqqbar(self, q):
+        """C(q, q, qbar) = C3(a) + C(a,b,b) + i (C(a,a,b) + C3(b)), q = a + i b."""
+        a, b = q.real, q.imag
+        na, nb = np.linalg.norm(a), np.linalg.norm(b)
+        ua, ub = a / na, b / nb
+        ca, cb = self.C3(ua), self.C3(ub)
+        cp, cm = self.C3(ua + ub), self.C3(ua - ub)
+        aab = (cp - cm - 2.0 * cb) / 6.0  # C(ua, ua, ub)
+        abb = (cp + cm - 2.0 * ca) / 6.0  # C(ua, ub, ub)
+        re = na ** 3 * ca + na * nb * nb * abb
+        im = na * na * nb * aab + nb ** 3 * cb
+        return re + 1j * im
+
+
+def lyapunov_coefficient(steady: SteadyState, lam: complex | None = None,
+                         steps=(LYAP_STEP,)) -> dict:
+    """l1 (Kuznetsov's formula, module doc) at each difference step in steps: {h: l1}.
+
+    lam: the critical eigenvalue (default: the rightmost complex one of steady's Jacobian);
+    its real part is ignored (omega_0 = |Im lam|).
+    """
+    A = steady.jacobian
+    frame = MotorFrame(steady.scene)
+    if A is None:
+        A = frame.jacobian(steady.X, steady.D)
+    if lam is None:
+        sp = spectrum(A, steady.omega_hz, k=12)
+        lam = complex(sp.eigenvalues[sp.leading_complex()])
+    w0 = abs(lam.imag)
+    q, p = _critical_vectors(A, lam)
+    lu_A = sla.lu_factor(A, check_finite=False)
+    N = A.shape[0]
+    M2 = -A.astype(complex)
+    M2[np.diag_indices(N)] += 2j * w0
+    lu_2 = sla.lu_factor(M2, check_finite=False)
+    out = {}
+    for h in steps:
+        fm = _Forms(frame, steady.X, steady.D, float(h))
+        qbar = np.conj(q)
+        Bqqbar = fm.Bc(q, qbar).real  # real by symmetry
+        Bqq = fm.Bc(q, q)
+        r1 = sla.lu_solve(lu_A, Bqqbar, check_finite=False)
+        r2 = sla.lu_solve(lu_2, Bqq, check_finite=False)
+        term = (np.vdot(p, fm.Cqqqbar(q)) - 2.0 * np.vdot(p, fm.Bc(q, r1.astype(complex)))
+                + np.vdot(p, fm.Bc(qbar, r2)))
+        out[float(h)] = float(term.real / (2.0 * w0))
+    return out

@@ -39,6 +39,7 @@ hopf_point(scene, key="motor.frequency", guess=None, step=0.05, rtol=1e-5, start
            lyapunov_step=LYAP_STEP, **steady_kw) -> HopfPoint
 growth_rate(scene, key, value, ...) -> (lambda, SteadyState)  one evaluation of g
 lyapunov_coefficient(steady, lam=None, steps=(LYAP_STEP,)) -> dict step -> l1
+kuznetsov_l1(G, A, lam, steps) -> dict step -> l1   (any map G with G(0) = 0, Jacobian A)
 """
 
 from __future__ import annotations
@@ -142,8 +143,8 @@ class _Tracker:
             lam = complex(sp.eigenvalues[i])
         else:
             sig = self._sigma(p)
-            lams, _ = nearest(ss.jacobian, sig, k=3)
-            lam = complex(lams[np.argmin(np.abs(lams - sig))])
+            lams, _ = nearest(ss.jacobian, sig, k=1)
+            lam = complex(lams[0])
         self.sols[p] = ss
         self.lams[p] = lam
         return lam
@@ -233,17 +234,17 @@ def _critical_vectors(A: np.ndarray, lam: complex):
 
 
 class _Forms:
-    """B and C of G in the chart around a steady state, by central differences (module doc)."""
+    """B and C of a map G (flat real vectors) at 0, by central differences (module doc)."""
 
-    def __init__(self, frame: MotorFrame, X, D, h: float):
-        self.f = frame
-        self.X = X
-        self.D = D
+    def __init__(self, G, h: float):
+        self.G = G
         self.h = h
-        self.G0 = frame.residual_chart(X, D, np.zeros(frame.size))
+        self.G0 = None
 
-    def G(self, y):
-        return self.f.residual_chart(self.X, self.D, y)
+    def _g0(self, n):
+        if self.G0 is None:
+            self.G0 = self.G(np.zeros(n))
+        return self.G0
 
     def B2(self, x):
         nx = np.linalg.norm(x)
@@ -251,7 +252,7 @@ class _Forms:
             return np.zeros_like(x)
         u = x / nx
         h = self.h
-        return nx * nx * (self.G(h * u) - 2.0 * self.G0 + self.G(-h * u)) / (h * h)
+        return nx * nx * (self.G(h * u) - 2.0 * self._g0(x.size) + self.G(-h * u)) / (h * h)
 
     def B(self, x, y):
         """Real bilinear B(x, y) by polarisation of unit-scaled directions."""
@@ -289,6 +290,32 @@ class _Forms:
         return re + 1j * im
 
 
+def kuznetsov_l1(G, A: np.ndarray, lam: complex, steps=(LYAP_STEP,)) -> dict:
+    """l1 of the map G (callable on flat real y, G(0) an equilibrium) with Jacobian A there.
+
+    lam: the critical eigenvalue (omega_0 = |Im lam|); returns {h: l1} for each step h.
+    """
+    w0 = abs(lam.imag)
+    q, p = _critical_vectors(A, lam)
+    lu_A = sla.lu_factor(A, check_finite=False)
+    N = A.shape[0]
+    M2 = -A.astype(complex)
+    M2[np.diag_indices(N)] += 2j * w0
+    lu_2 = sla.lu_factor(M2, check_finite=False)
+    qbar = np.conj(q)
+    out = {}
+    for h in steps:
+        fm = _Forms(G, float(h))
+        Bqqbar = fm.Bc(q, qbar).real  # real by symmetry
+        Bqq = fm.Bc(q, q)
+        r1 = sla.lu_solve(lu_A, Bqqbar, check_finite=False)
+        r2 = sla.lu_solve(lu_2, Bqq, check_finite=False)
+        term = (np.vdot(p, fm.Cqqqbar(q)) - 2.0 * np.vdot(p, fm.Bc(q, r1.astype(complex)))
+                + np.vdot(p, fm.Bc(qbar, r2)))
+        out[float(h)] = float(term.real / (2.0 * w0))
+    return out
+
+
 def lyapunov_coefficient(steady: SteadyState, lam: complex | None = None,
                          steps=(LYAP_STEP,)) -> dict:
     """l1 (Kuznetsov's formula, module doc) at each difference step in steps: {h: l1}.
@@ -303,22 +330,5 @@ def lyapunov_coefficient(steady: SteadyState, lam: complex | None = None,
     if lam is None:
         sp = spectrum(A, steady.omega_hz, k=12)
         lam = complex(sp.eigenvalues[sp.leading_complex()])
-    w0 = abs(lam.imag)
-    q, p = _critical_vectors(A, lam)
-    lu_A = sla.lu_factor(A, check_finite=False)
-    N = A.shape[0]
-    M2 = -A.astype(complex)
-    M2[np.diag_indices(N)] += 2j * w0
-    lu_2 = sla.lu_factor(M2, check_finite=False)
-    out = {}
-    for h in steps:
-        fm = _Forms(frame, steady.X, steady.D, float(h))
-        qbar = np.conj(q)
-        Bqqbar = fm.Bc(q, qbar).real  # real by symmetry
-        Bqq = fm.Bc(q, q)
-        r1 = sla.lu_solve(lu_A, Bqqbar, check_finite=False)
-        r2 = sla.lu_solve(lu_2, Bqq, check_finite=False)
-        term = (np.vdot(p, fm.Cqqqbar(q)) - 2.0 * np.vdot(p, fm.Bc(q, r1.astype(complex)))
-                + np.vdot(p, fm.Bc(qbar, r2)))
-        out[float(h)] = float(term.real / (2.0 * w0))
-    return out
+    X, D = steady.X, steady.D
+    return kuznetsov_l1(lambda y: frame.residual_chart(X, D, y), A, lam, steps)

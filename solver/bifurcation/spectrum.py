@@ -99,6 +99,10 @@ def nearest(J: np.ndarray, sigma: complex, k: int = 1, lu=None):
     """
     N = J.shape[0]
     sigma = complex(sigma)
+    if N <= 24:  # too small for ARPACK: dense
+        lams, vecs = sla.eig(J)
+        order = np.argsort(np.abs(lams - sigma))[:k]
+        return lams[order], vecs[:, order]
     if lu is None:
         A = J.astype(complex) if sigma.imag != 0.0 else J.copy()
         A[np.diag_indices(N)] -= sigma if sigma.imag != 0.0 else sigma.real
@@ -107,11 +111,10 @@ def nearest(J: np.ndarray, sigma: complex, k: int = 1, lu=None):
     op = spla.LinearOperator((N, N), matvec=lambda v: sla.lu_solve(lu, v, check_finite=False),
                              dtype=dtype)
     kk = min(k, N - 2)
-    mu, vecs = spla.eigs(op, k=kk, which="LM", ncv=min(N - 1, max(2 * kk + 1, 20)), tol=1e-12)
-    lams = sigma + 1.0 / mu
-    if dtype is float:  # eigs on a real operator: drop nothing, pairs come both
-        pass
-    return lams, vecs
+    v0 = np.ones(N, dtype=dtype)  # a fixed start: reproducible vectors (and phases)
+    mu, vecs = spla.eigs(op, k=kk, which="LM", ncv=min(N - 1, max(2 * kk + 2, 12)), tol=1e-12,
+                         v0=v0)
+    return sigma + 1.0 / mu, vecs
 
 
 def left_vector(J: np.ndarray, lam: complex) -> np.ndarray:

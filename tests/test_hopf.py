@@ -1,0 +1,166 @@
+"""The Hopf point of the twirling state (solver.bifurcation.hopf) on a soft coarse rod.
+
+The scene: tests.scenes' 49-point rod (L = 3 um) with a = 0.005 g um^3/s^2, whose
+twirling state loses stability near 730 Hz.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from solver.bifurcation.frame import MotorFrame, chart_difference, from_lab
+from solver.bifurcation.hopf import growth_rate, hopf_point, kuznetsov_l1
+from solver.bifurcation.spectrum import left_vector, nearest
+from solver.bifurcation.steady import TOL_U, TOL_W
+from solver.integrators import REGISTRY, Stats
+from solver.run import Problem
+from tests.scenes import make_scene
+
+A_SOFT = 0.005
+
+
+def _scene(freq, **kw):
+    sec = {"moduli": {"a": A_SOFT}, "motor": {"frequency": freq}}
+    sec.update(kw)
+    return make_scene(**sec)
+
+
+@pytest.fixture(scope="module")
+def hp():
+    return hopf_point(_scene(700.0), lyapunov_steps=(4e-2, 1e-2, 5e-3))
+
+
+def test_hopf_point(hp):
+    assert hp.param == "motor.frequency"
+    assert hp.residual <= TOL_U and hp.residual_w <= TOL_W
+    assert hp.rightmost  # the tracked pair is the rightmost of the full spectrum there
+    assert hp.growth_slope > 0.0  # destabilised by the motor
+    # Re lambda at the crossing is within what the tolerance on omega allows (1e-5 relative)
+    assert abs(hp.eigenvalue.real) <= hp.growth_slope * 1e-5 * hp.omega_hb
+    assert hp.crossing_frequency == pytest.approx(hp.eigenvalue.imag)
+    assert hp.precession_frequency == pytest.approx(
+        hp.omega_hb - hp.crossing_frequency / (2 * math.pi))
+    assert 0.0 < hp.precession_frequency < 0.2 * hp.omega_hb
+    assert hp.criticality == ("subcritical" if hp.lyapunov > 0 else "supercritical")
+    d = hp.as_dict()
+    for k in ("omega_hb", "crossing_frequency", "precession_frequency", "growth_slope",
+              "lyapunov", "criticality", "residual", "newton_iterations", "wall_time_s"):
+        assert k in d
+    print(f"\nomega_HB = {hp.omega_hb:.6f} Hz, Im = {hp.crossing_frequency:.2f} rad/s, "
+          f"precession {hp.precession_frequency:.3f} Hz, slope {hp.growth_slope:.4f} 1/(s Hz), "
+          f"l1 = {hp.lyapunov:.4e} ({hp.criticality}), {hp.evaluations} evaluations, "
+          f"{hp.newton_iterations} Newton iterations, {hp.wall_time_s:.2f} s")
+
+
+def test_growth_rate_changes_sign_across_the_hopf_point(hp):
+    below, _ = growth_rate(hp.steady.scene, "motor.frequency", 0.99 * hp.omega_hb, hp.steady)
+    above, _ = growth_rate(hp.steady.scene, "motor.frequency", 1.01 * hp.omega_hb, hp.steady)
+    assert below.real < 0.0 < above.real
+    # and the slope predicts them
+    for lam, f in ((below, 0.99), (above, 1.01)):
+        assert lam.real == pytest.approx(hp.growth_slope * (f - 1.0) * hp.omega_hb, rel=0.05)
+
+
+def test_lyapunov_coefficient_converged_in_the_step(hp):
+    """l1 is a small difference of large terms: its value must not depend on the step."""
+    l1 = hp.lyapunov_steps
+    assert set(l1) == {4e-2, 2e-2, 1e-2, 5e-3}
+    vals = np.array([l1[h] for h in (2e-2, 1e-2, 5e-3)])
+    assert np.ptp(vals) < 0.01 * np.abs(vals).max()
+    assert np.all(np.sign(vals) == np.sign(hp.lyapunov))
+    # the O(h^2) truncation shows at the largest step, and shrinks
+    assert abs(l1[4e-2] - l1[5e-3]) > abs(l1[1e-2] - l1[5e-3])
+
+
+def test_kuznetsov_formula_on_a_planar_system():
+    """l1 of x' = -w y + f, y' = w x + g equals Guckenheimer & Holmes' coefficient a."""
+    w = 2.0
+    rng = np.random.default_rng(0)
+    fxx, fxy, fyy, gxx, gxy, gyy, fxxx, fxyy, gxxy, gyyy = rng.standard_normal(10)
+
+    def G(v):
+        x, y = v
+        f = (0.5 * fxx * x * x + fxy * x * y + 0.5 * fyy * y * y + fxxx * x ** 3 / 6
+             + 0.5 * fxyy * x * y * y)
+        g = (0.5 * gxx * x * x + gxy * x * y + 0.5 * gyy * y * y + 0.5 * gxxy * x * x * y
+             + gyyy * y ** 3 / 6)
+        return np.array([-w * y + f, w * x + g])
+
+    a = ((fxxx + fxyy + gxxy + gyyy) / 16
+         + (fxy * (fxx + fyy) - gxy * (gxx + gyy) - fxx * gxx + fyy * gyy) / (16 * w))
+    l1 = kuznetsov_l1(G, np.array([[0.0, -w], [w, 0.0]]), 1j * w, steps=(1e-2,))
+    assert l1[1e-2] == pytest.approx(a, rel=1e-8)
+
+
+def test_critical_eigenvalue_converged_in_the_jacobian_steps(hp):
+    """The analytic/local Jacobian's critical eigenvalue: independent of its rotation step
+    and equal to that of full central differences of the residual (two steps)."""
+    ss = hp.steady
+    mf = MotorFrame(ss.scene)
+    lam0 = hp.eigenvalue
+    lams = []
+    for h_phi in (1e-4, 1e-5, 1e-6):
+        ls, _ = nearest(mf.jacobian(ss.X, ss.D, h_phi=h_phi), lam0, k=1)
+        lams.append(ls[0])
+    assert max(abs(v - lams[1]) for v in lams) < 1e-3  # 1/s
+    n = mf.size
+    for h in (1e-6, 1e-7):
+        Jfd = np.empty((n, n))
+        e = np.zeros(n)
+        for i in range(n):
+            e[i] = h
+            gp = mf.residual_chart(ss.X, ss.D, e)
+            e[i] = -h
+            Jfd[:, i] = (gp - mf.residual_chart(ss.X, ss.D, e)) / (2 * h)
+            e[i] = 0.0
+        ls, _ = nearest(Jfd, lam0, k=1)
+        assert abs(ls[0] - lams[1]) < 2e-2  # 1/s: the pitfall was 1.4 1/s (forward differences)
+
+
+def _motor_frame_run(hp, factor, amp, t_end, rtol):
+    """Distance from the steady state in the motor's frame, sampled every motor-frame period."""
+    f = factor * hp.omega_hb
+    lam, ss = growth_rate(hp.steady.scene, "motor.frequency", f, hp.steady)
+    sc = _scene(f, time={"integrator": "rkc2", "rtol": rtol, "atol": 1e-7})
+    mf = MotorFrame(sc)
+    _, vs = nearest(ss.jacobian, lam, k=1)
+    q = vs[:, 0] / np.abs(vs[:, 0]).max()
+    p = left_vector(ss.jacobian, lam)  # J^T p = lam p: p^T y follows exp(lam t)
+    prob = Problem(sc)
+    prob.X[:], prob.D[:] = mf.displace(ss.X, ss.D, amp * q.real)
+    prob.sync(0.0)
+    period = 2 * math.pi / abs(lam.imag)
+    ts = period * np.arange(0, int(t_end / period) + 1, 4)
+    dist, proj = [], []
+    st = Stats()
+    for i, t in enumerate(ts):
+        if i:
+            REGISTRY["rkc2"].advance(prob, ts[i - 1], t, st)
+        Xm, Dm = from_lab(prob.X, prob.D, t, f)
+        dist.append(np.sqrt(np.mean(np.sum((Xm - ss.X) ** 2, axis=1))))
+        proj.append(p @ chart_difference(Xm, Dm, ss.X, ss.D)[mf.off:].reshape(-1))
+    return lam, ts, np.array(dist), np.array(proj), f
+
+
+@pytest.mark.parametrize("factor", [1.05, 0.95])
+def test_time_domain_growth_matches_the_eigenvalue(hp, factor):
+    """rkc2 from the steady state plus a small multiple of the leading mode: the distance
+    from the steady state in the motor's frame grows (1.05 omega_HB) or decays (0.95) at
+    Re lambda within 10 % over about three e-foldings."""
+    amp = 1e-3 if factor > 1 else 1e-2  # um (max component); the decay starts higher
+    lam, ts, dist, proj, f = _motor_frame_run(hp, factor, amp, 3.0 / abs(hp.growth_slope
+                                                                      * 0.05 * hp.omega_hb),
+                                              1e-3)
+    assert (lam.real > 0) == (factor > 1)
+    rate = np.polyfit(ts[1:], np.log(dist[1:]), 1)[0]
+    assert rate == pytest.approx(lam.real, rel=0.10)
+    assert abs(math.log(dist[-1] / dist[0])) > 2.0  # a few e-foldings
+    # the mode's phase turns at Im lambda in the motor frame (the lab precession follows)
+    ph = np.unwrap(np.angle(proj))
+    # sampled every 4 periods of Im: the phase advances by a multiple of 2 pi plus a drift
+    drift = np.polyfit(ts, ph, 1)[0]  # rad/s: measured minus predicted Im
+    precession = f - abs(lam.imag) / (2 * math.pi)
+    assert abs(drift) / (2 * math.pi) < 0.02 * precession
+    print(f"\n{f:.2f} Hz: fitted {rate:.3f} 1/s, predicted {lam.real:.3f} 1/s "
+          f"({rate / lam.real - 1:+.2%}); precession {f - abs(lam.imag) / (2 * math.pi):.3f} Hz")

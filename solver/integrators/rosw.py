@@ -518,14 +518,16 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, L
             return t, 0, NEED_JAC if ctrl[C_JAGE] >= ctrl[C_JREUSE] else NEED_LU
         frame_rotations(D0, Dr, Qr, first, ctrl[C_COROT] > 0.0)
         # ---- the four stages (all rates at t: the motor frame makes them autonomous) ----
+        sbad = 0
         for i in range(4):
             if i == 0:
                 Fs[:, :] = F0
                 UYs[:, :] = UY0
             else:
                 _combine(U, ca, i, ys, M)
-                frame_rhs(X0, D0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, Fs)
+                sw, sb = frame_rhs(X0, D0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, Fs)
                 st[S_RHS] += 1
+                sbad = max(sbad, divergence_code(True, sw, sb, strain_bound, bend_bound))
                 if NY > 0:
                     _marker_stage(Y0, UYst, ca, i, Ys)
                     marker_frame_rates(Ys, Xs, ws, mat[1], mat[2], UYs, Om, c0, c1)
@@ -535,17 +537,29 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, L
             _marker_increment(UYs, UYst, cc, i, h, gam)
         _combine(U, ce.reshape(1, 4), -1, rv, M)   # error estimate
         _combine(U, cm.reshape(1, 4), -1, ys, M)   # y_{n+1}
-        chart_state(X0, D0, ys, Xs, Ds, R)
-        err = _wrms_err(rv, X0, Xs, rtol, atol, first)
+        err = _wrms_err(rv, X0, X0, rtol, atol, first)  # (weights refined below)
+        ebad = 0
+        if np.isfinite(err) and err <= 1.0:
+            # the end state (in the start's frame) and its rates: a state beyond the limits
+            # is a rejected step, not a divergence, unless the steps have shrunk to nothing
+            worst, bend = frame_rhs(X0, D0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, F1p)
+            st[S_RHS] += 1
+            fin = np.isfinite(_wrms_err(F1p, X0, X0, 0.0, 1.0, first))
+            ebad = divergence_code(fin, worst, bend, strain_bound, bend_bound)
+            err = _wrms_err(rv, X0, Xs, rtol, atol, first)
         tn = t1 if last else t + h
-        if not np.isfinite(err) or err > 1.0:
+        if not np.isfinite(err) or err > 1.0 or sbad or ebad:
             st[S_REJ] += 1
             nrej_row += 1
             ctrl[C_LASTREJ] = 1.0
-            ctrl[C_H] = _propose(h, err, ctrl, True) if np.isfinite(err) else 0.1 * h
+            if np.isfinite(err) and err > 1.0 and not (sbad or ebad):
+                ctrl[C_H] = _propose(h, err, ctrl, True)
+            else:
+                ctrl[C_H] = 0.25 * h
             if nrej_row > 30 or ctrl[C_H] < 1e-15 * max(1.0, abs(t)):
                 _copy_state(X0, D0, Y0, X, D, Y)
-                return t, 1, NEED_NONE
+                code = ebad if ebad else (sbad if sbad else 1)
+                return t, code, NEED_NONE
             if ctrl[C_JAGE] >= 1.0:  # a Jacobian that has served a step: rebuild it
                 ctrl[C_HWANT] = min(ctrl[C_H], hmax)
                 ctrl[C_HAVELU] = 0.0
@@ -571,16 +585,26 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, L
                 Yp0[m, d] = Y0[m, d]
                 UYp0[m, d] = UY0[m, d]
                 Yp1[m, d] = s
-        # the new base state: the end turned by the motor's angle over the step
+        # the end's rates at y = 0 of its own chart, (u - Om e_z x (X - c), w - Om e_z), and
+        # its markers' rates, in the start's frame (the Hermite end data) ...
+        for k in range(M):
+            F1p[k, 0] = u[k, 0] + Om * (Xs[k, 1] - c1)
+            F1p[k, 1] = u[k, 1] - Om * (Xs[k, 0] - c0)
+            F1p[k, 2] = u[k, 2]
+            F1p[k, 3] = w[k, 0]
+            F1p[k, 4] = w[k, 1]
+            F1p[k, 5] = w[k, 2] - Om
+        for k in range(first):
+            for d in range(6):
+                F1p[k, d] = 0.0
+        marker_frame_rates(Yp1, Xs, ws, mat[1], mat[2], UYp1, Om, c0, c1)
+        # ... then the new base state: the end turned by the motor's angle over the step
         _copy_state(Xs, Ds, Yp1, X0, D0, Y0)
         turn_z(c0, c1, Om * (tn - t), X0, D0, Y0)
-        worst, bend = _fresh_rates(X0, D0, Y0, ys, tn, motor, mat, ws, Xs, Ds, R, u, w, F0,
-                                   UY0, Om, c0, c1)
-        st[S_RHS] += 1
-        F1p[:, :] = F0
-        turn_vectors_z(-Om * (tn - t), F1p, (0, 3))
-        UYp1[:, :] = UY0
-        turn_vectors_z(-Om * (tn - t), UYp1, (0,))
+        F0[:, :] = F1p
+        turn_vectors_z(Om * (tn - t), F0, (0, 3))
+        UY0[:, :] = UYp1
+        turn_vectors_z(Om * (tn - t), UY0, (0,))
         ctrl[C_TP] = t
         ctrl[C_HP] = tn - t
         ctrl[C_HAVEP] = 1.0
@@ -598,11 +622,6 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, L
         ctrl[C_JAGE] += 1.0
         # a step cut to hit t1 keeps the proposal it was cut from unless it asks for less
         ctrl[C_H] = hnew if not last else min(hnew, max(hprop, h))
-        fin = np.isfinite(_wrms_err(F0, X0, X0, 0.0, 1.0, first))
-        bad = divergence_code(fin, worst, bend, strain_bound, bend_bound)
-        if bad:
-            _copy_state(X0, D0, Y0, X, D, Y)
-            return t, bad, NEED_NONE
     if t == t_out or ctrl[C_HAVEP] == 0.0:
         _copy_state(X0, D0, Y0, X, D, Y)
     else:

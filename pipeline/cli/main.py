@@ -15,7 +15,7 @@ from solver.config import ConfigError
 
 # The command groups, in the order `whirl --help` lists them: pipeline/cli/<group>.py each
 # has register(subparsers).
-COMMAND_GROUPS = ("scene", "integration", "sweep", "reproduce", "hook")
+COMMAND_GROUPS = ("scene", "integration", "bifurcation", "sweep", "reproduce", "hook", "branch")
 
 
 class _Parser(argparse.ArgumentParser):

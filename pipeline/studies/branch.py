@@ -1,0 +1,380 @@
+"""The branch of periodic orbits from the Hopf point (issue 12): cube, resume, Fig. 5 diagram.
+
+``run_branch`` computes the branch (solver.bifurcation.continuation) and writes the cube
+after every converged orbit (atomically: a killed continuation leaves the last complete
+cube), so a rerun with the same scene and parameter resumes from the stored orbits.
+``branch_figure`` draws the computed Fig. 5: the parameter against the amplitude (the
+largest axis angle along the orbit; and the largest mean axis curvature, the measure of
+the time-domain runs' initial tilt), stable orbits solid, unstable dashed, undetermined
+dotted, HB and CF marked, and, when the branch is of the scene of the committed
+``results/bifurcation.nc`` / ``results/bifurcation-branch.nc``, their time-domain outcomes
+on top (pipeline.studies.whirling.bifurcation_summary).
+
+The cube (dimension ``orbit``, in the order along the branch; every variable has units and
+long_name): ``value`` (the parameter), ``omega`` (Hz), ``period`` (s), ``axis_angle_max``,
+``axis_angle_min`` (degree), ``axis_curvature_max``/``_min`` (1/um), ``amplitude_um``,
+``tip_radius_max`` (um), ``multiplier_re``/``_im`` (orbit, multiplier), ``multiplier_max``
+(the largest non-trivial modulus), ``trivial_index``, ``stability`` (int8: 1 stable,
+0 unstable, -1 undetermined), ``residual``, ``newton``, ``gmres_total``, ``gmres_max``,
+``flows``, ``floquet_flows``, ``wall_time``, ``floquet_wall_time``, ``is_fold``, the orbit's
+start state ``X`` (orbit, point, xyz) and ``D`` (orbit, point, director, xyz) (the motor
+frame = the lab at t = 0), ``y`` (orbit, dof: the chart coordinates about the reference)
+and the reference steady state ``X_ref``, ``D_ref``. Attributes: the scene (``config_toml``),
+``param``, HB (``p_hb``, ``crossing_frequency``, ``lyapunov``, ``criticality``,
+``growth_slope``), the folds (``cf``, ``cf_tol``, ``band_percent``), ``end_reason``, the
+method settings (``steps_per_period``, ``orbit_tol``) and the costs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time as _time
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from solver.bifurcation.continuation import Branch, BranchError, BranchStart, hopf_start
+from solver.bifurcation.orbits import STEPS_PER_PERIOD, PeriodicOrbit
+from solver.config import ConfigError, Scene, scene_from_toml
+from solver.version import code_version
+
+RESULTS = Path("results")
+STAB = {"stable": 1, "unstable": 0, "undetermined": -1, None: -1}
+PARAM_UNITS = {"motor.frequency": "Hz"}
+
+
+def _param_units(key: str) -> str:
+    if key in PARAM_UNITS:
+        return PARAM_UNITS[key]
+    try:
+        from solver.config import SECTIONS
+
+        sec, _, name = key.partition(".")
+        import dataclasses
+
+        for f in dataclasses.fields(SECTIONS[sec]):
+            if f.name == name:
+                return str(f.metadata.get("unit", "1"))
+    except Exception:  # noqa: BLE001 - units are documentation only
+        pass
+    return "1"
+
+
+def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
+    """The cube of a (partial) branch (module doc)."""
+    st: BranchStart = branch.start
+    orbs = branch.orbits
+    n = len(orbs)
+    M = st.X.shape[0]
+    nev = max([len(o.multipliers) for o in orbs if o.multipliers is not None], default=0)
+    mre = np.full((n, nev), np.nan)
+    mim = np.full((n, nev), np.nan)
+    for i, o in enumerate(orbs):
+        if o.multipliers is not None:
+            mre[i, :len(o.multipliers)] = o.multipliers.real
+            mim[i, :len(o.multipliers)] = o.multipliers.imag
+    fold_idx = {f.orbit_index for f in branch.folds}
+    pu = _param_units(branch.param)
+
+    def v(name, vals, units, long_name, dims=("orbit",), dtype=float):
+        return name, xr.Variable(dims, np.asarray(vals, dtype=dtype),
+                                 {"units": units, "long_name": long_name})
+
+    def meas(key):
+        return [o.measures.get(key, np.nan) for o in orbs]
+
+    def mmax(o):
+        if o.multipliers is None:
+            return np.nan
+        others = [abs(m) for j, m in enumerate(o.multipliers) if j != o.trivial]
+        return max(others) if others else np.nan
+
+    vars_ = dict([
+        v("value", [o.value for o in orbs], pu, f"continuation parameter {branch.param}"),
+        v("omega", [o.omega for o in orbs], "Hz", "motor frequency"),
+        v("period", [o.T for o in orbs], "s", "period of the orbit in the motor's frame"),
+        v("axis_angle_max", meas("axis_angle_max"), "degree",
+          "largest axis angle along the orbit (the amplitude)"),
+        v("axis_angle_min", meas("axis_angle_min"), "degree",
+          "smallest axis angle along the orbit"),
+        v("axis_curvature_max", meas("axis_curvature_max"), "um-1",
+          "largest mean axis curvature along the orbit (the initial-tilt measure)"),
+        v("axis_curvature_min", meas("axis_curvature_min"), "um-1",
+          "smallest mean axis curvature along the orbit"),
+        v("amplitude_um", meas("amplitude_um"), "um",
+          "largest rms distance of the free points from the orbit's mean shape"),
+        v("tip_radius_max", meas("tip_radius_max"), "um",
+          "largest distance of the free end from the z axis along the orbit"),
+        v("multiplier_re", mre, "1", "Floquet multipliers, real part (largest moduli)",
+          ("orbit", "multiplier")),
+        v("multiplier_im", mim, "1", "Floquet multipliers, imaginary part",
+          ("orbit", "multiplier")),
+        v("multiplier_max", [mmax(o) for o in orbs], "1",
+          "largest modulus of the non-trivial Floquet multipliers"),
+        v("trivial_index", [o.trivial for o in orbs], "1",
+          "index of the trivial multiplier (phase direction) in multiplier", dtype=np.int32),
+        v("stability", [STAB[o.stable] for o in orbs], "1",
+          "1 stable, 0 unstable, -1 undetermined (within the multipliers' error)",
+          dtype=np.int8),
+        v("residual", [o.residual for o in orbs], "1",
+          "rms of Phi_T(x) - x over the free degrees of freedom (um and rad)"),
+        v("newton", [o.newton for o in orbs], "1", "Newton iterations", dtype=np.int32),
+        v("gmres_total", [sum(o.gmres) for o in orbs], "1",
+          "GMRES iterations over all Newton steps", dtype=np.int32),
+        v("gmres_max", [max(o.gmres, default=0) for o in orbs], "1",
+          "GMRES iterations of the longest Newton step", dtype=np.int32),
+        v("flows", [o.flows for o in orbs], "1", "flow maps computed by the shooting",
+          dtype=np.int32),
+        v("floquet_flows", [o.floquet_flows for o in orbs], "1",
+          "flow maps computed by the Floquet analysis", dtype=np.int32),
+        v("wall_time", [o.wall_s for o in orbs], "s", "wall time of the shooting"),
+        v("floquet_wall_time", [o.floquet_wall_s for o in orbs], "s",
+          "wall time of the Floquet analysis"),
+        v("is_fold", [int(i in fold_idx) for i in range(n)], "1",
+          "1 for the refined fold (CF) orbit", dtype=np.int8),
+        v("X", np.array([o.X for o in orbs]).reshape(n, M, 3), "um",
+          "orbit's start state: positions (motor frame = lab at t = 0)",
+          ("orbit", "point", "xyz")),
+        v("D", np.array([o.D for o in orbs]).reshape(n, M, 3, 3), "1",
+          "orbit's start state: triads (rows D1, D2, D3)", ("orbit", "point", "director", "xyz")),
+        v("y", np.array([o.y for o in orbs]).reshape(n, -1), "um or rad",
+          "chart coordinates of the start state about the reference (per point x y z phi0-2)",
+          ("orbit", "dof")),
+        v("X_ref", st.X, "um", "reference: the steady state at HB, positions", ("point", "xyz")),
+        v("D_ref", st.D, "1", "reference: the steady state at HB, triads",
+          ("point", "director", "xyz")),
+    ])
+    ds = xr.Dataset(vars_)
+    attrs = {
+        "title": "periodic orbits in the motor's frame from the Hopf point (whirl branch)",
+        "config_toml": st.scene.to_toml(), "scene_name": st.scene.name,
+        "param": branch.param, "param_units": pu,
+        "p_hb": st.p_hb, "crossing_frequency": st.lam.imag, "lyapunov": st.lyapunov,
+        "criticality": st.criticality, "growth_slope": st.growth_slope,
+        "hopf_wall_time_s": st.wall_s,
+        "steps_per_period": branch.steps, "orbit_tol": branch.tol,
+        "end_reason": branch.end_reason or "running",
+        "folds_json": json.dumps([f.__dict__ for f in branch.folds]),
+        "stability_changes_json": json.dumps([
+            {"value": c.value, "between": list(c.between), "kind": c.kind,
+             "multiplier": [c.multiplier.real, c.multiplier.imag]}
+            for c in branch.stability_changes]),
+        "timings_json": json.dumps(branch.timings),
+        "wall_time_s": wall_s, "code_version": code_version(),
+        "ds_next": float(branch.ds) if branch.ds is not None else math.nan,
+    }
+    if branch.folds:
+        f = branch.folds[0]
+        attrs.update(cf=f.value, cf_tol=f.tol,
+                     band_percent=100.0 * abs(st.p_hb - f.value) / abs(st.p_hb))
+    ds.attrs.update(attrs)
+    return ds
+
+
+def load_orbits(path: Path, start: BranchStart) -> tuple[list[PeriodicOrbit], float | None]:
+    """Stored orbits of the same branch (same scene, parameter, reference) for a resume."""
+    from pipeline.sweeps.query import load_if_exists
+
+    ds = load_if_exists(Path(path))
+    if ds is None:
+        return [], None
+    try:
+        same = (ds.attrs.get("config_toml") == start.scene.to_toml()
+                and ds.attrs.get("param") == start.param
+                and ds["X_ref"].shape == start.X.shape
+                and float(np.abs(ds["X_ref"].values - start.X).max()) < 1e-6)
+        if not same or ds.sizes.get("orbit", 0) == 0:
+            return [], None
+        orbs = []
+        for i in range(ds.sizes["orbit"]):
+            mu = ds["multiplier_re"].values[i] + 1j * ds["multiplier_im"].values[i]
+            mu = mu[np.isfinite(mu)]
+            st = int(ds["stability"].values[i])
+            orbs.append(PeriodicOrbit(
+                param=start.param, value=float(ds["value"].values[i]),
+                omega=float(ds["omega"].values[i]), T=float(ds["period"].values[i]),
+                X=ds["X"].values[i].copy(), D=ds["D"].values[i].copy(),
+                y=ds["y"].values[i].copy(), residual=float(ds["residual"].values[i]),
+                newton=int(ds["newton"].values[i]), gmres=[int(ds["gmres_total"].values[i])],
+                flows=int(ds["flows"].values[i]), wall_s=float(ds["wall_time"].values[i]),
+                measures={k: float(ds[k].values[i]) for k in (
+                    "axis_angle_max", "axis_angle_min", "axis_curvature_max",
+                    "axis_curvature_min", "amplitude_um", "tip_radius_max")},
+                multipliers=mu if mu.size else None,
+                trivial=int(ds["trivial_index"].values[i]),
+                stable={1: "stable", 0: "unstable"}.get(st, "undetermined"),
+                floquet_flows=int(ds["floquet_flows"].values[i]),
+                floquet_wall_s=float(ds["floquet_wall_time"].values[i])))
+        dsn = float(ds.attrs.get("ds_next", math.nan))
+        return orbs, (dsn if math.isfinite(dsn) else None)
+    finally:
+        ds.close()
+
+
+def default_out(scene: Scene) -> Path:
+    return RESULTS / f"branch-{scene.name}.nc"
+
+
+def run_branch(scene: Scene, param: str = "motor.frequency", lo: float | None = None,
+               hi: float | None = None, guess: float | None = None, out: Path | None = None,
+               steps: int = STEPS_PER_PERIOD, max_orbits: int = 40,
+               stop_after_fold: int | None = 6, with_floquet: bool = True, resume: bool = True,
+               log=None, start: BranchStart | None = None, **branch_kw) -> tuple[Path, Branch]:
+    """Compute the branch from the Hopf point and keep the cube at ``out`` up to date.
+
+    start: a BranchStart already computed (hopf_start) instead of a new Hopf search.
+    A BranchError (bad start, failure) is re-raised as one line naming what was stored.
+    """
+    from pipeline.sweeps.store import write_atomic
+
+    t0 = _time.perf_counter()
+    say = log or (lambda s: sys.stderr.write(s + "\n"))
+    out = Path(out) if out is not None else default_out(scene)
+    if start is None:
+        say(f"branch: Hopf point in {param} ...")
+        start = hopf_start(scene, param, guess=guess, lo=lo, hi=hi)
+    say(f"HB at {param} = {start.p_hb:.8g}, lambda = {start.lam.real:.3g} "
+        f"{start.lam.imag:+.6g}i 1/s (T = {start.T0:.6g} s), l1 = {start.lyapunov:.3g} "
+        f"({start.criticality}), {start.wall_s:.1f} s")
+    stored, ds_next = load_orbits(out, start) if resume else ([], None)
+    p_range = (lo, hi) if lo is not None and hi is not None else None
+    br = Branch(start, steps=steps, max_orbits=max_orbits, p_range=p_range,
+                with_floquet=with_floquet, stop_after_fold=stop_after_fold, ds0=ds_next,
+                **branch_kw)
+
+    def store(b, orb):
+        write_atomic(branch_dataset(b, _time.perf_counter() - t0), out)
+
+    try:
+        br.run(store=store, resume=stored or None, log=say)
+    except BranchError as exc:
+        if br.orbits:
+            write_atomic(branch_dataset(br, _time.perf_counter() - t0), out)
+        raise BranchError(f"{exc} ({len(br.orbits)} orbits stored in {out})") from None
+    write_atomic(branch_dataset(br, _time.perf_counter() - t0), out)
+    say(f"branch ends: {br.end_reason}; {len(br.orbits)} orbits in {out} "
+        f"({_time.perf_counter() - t0:.0f} s)")
+    return out, br
+
+
+# ---- Fig. 5 as a computed diagram ----------------------------------------------------------
+
+def _same_scene(a_toml: str, b_toml: str) -> bool:
+    """Same rod, moduli and fluid (the time-domain cubes vary the tilt and the frequency)."""
+    try:
+        a, b = scene_from_toml(a_toml), scene_from_toml(b_toml)
+    except ConfigError:
+        return False
+    return a.rod == b.rod and a.moduli == b.moduli and a.fluid == b.fluid
+
+
+def branch_figure(path, out=None, cube_path=None, branch_td_path=None) -> Path:
+    """Fig. 5 from a branch cube (module doc); returns the .png path (a .pdf beside it)."""
+    from pipeline.figures.rod import save
+    from pipeline.studies.whirling import _plt, bifurcation_summary
+
+    path = Path(path)
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    plt = _plt()
+    p = ds["value"].values
+    ang = ds["axis_angle_max"].values
+    curv = ds["axis_curvature_max"].values
+    stab = ds["stability"].values
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.8))
+    p_hb = float(ds.attrs["p_hb"])
+    cf = ds.attrs.get("cf")
+    pu = ds.attrs.get("param_units", "")
+    with xr.open_dataset(path) as d0:
+        ss_ang = None
+        if "X_ref" in d0:
+            from solver.bifurcation.orbits import MotorFlow
+
+            try:
+                mf = MotorFlow(scene_from_toml(ds.attrs["config_toml"]))
+                ss_ang = mf.axis_angle(d0["X_ref"].values)
+            except ConfigError:
+                ss_ang = None
+    styles = {1: ("-", "stable orbit"), 0: ("--", "unstable orbit"),
+              -1: (":", "undetermined (near HB)")}
+    for ax, yv, ylab in ((axes[0], ang, "largest axis angle along the orbit (degree)"),
+                         (axes[1], curv, "largest mean axis curvature along the orbit (um^-1)")):
+        seen = set()
+        for i in range(len(p) - 1):
+            s = stab[i] if stab[i] == stab[i + 1] else -1
+            ls, lab = styles[int(s)]
+            ax.plot(p[i:i + 2], yv[i:i + 2], ls, color="tab:red", lw=2,
+                    label=None if s in seen else lab)
+            seen.add(s)
+        ax.plot(p, yv, ".", color="tab:red", ms=4)
+        ax.axvline(p_hb, color="k", ls=":", lw=1)
+        ax.text(p_hb, 1.0, " HB", transform=ax.get_xaxis_transform(), va="top", fontsize=9)
+        if cf is not None:
+            ax.axvline(float(cf), color="k", ls=":", lw=1)
+            ax.text(float(cf), 1.0, "CF ", transform=ax.get_xaxis_transform(), va="top",
+                    ha="right", fontsize=9)
+        fold = ds["is_fold"].values == 1
+        ax.plot(p[fold], yv[fold], "ks", ms=6, mfc="none", label="fold (CF) orbit")
+        ax.set_xlabel(f"{ds.attrs['param']} ({pu})")
+        ax.set_ylabel(ylab)
+    # the twirling branch (steady state): stable below HB when l1 > 0 ... on the side
+    # where its growth rate is negative
+    slope = float(ds.attrs.get("growth_slope", 1.0))
+    lo_p, hi_p = min(p.min(), p_hb), max(p.max(), p_hb)
+    span = hi_p - lo_p
+    lo_p, hi_p = lo_p - 0.1 * span, hi_p + 0.1 * span
+    base = ss_ang if ss_ang is not None else np.nan
+    stable_side = (lo_p, p_hb) if slope > 0 else (p_hb, hi_p)
+    unstable_side = (p_hb, hi_p) if slope > 0 else (lo_p, p_hb)
+    axes[0].plot(stable_side, [base, base], "-", color="tab:blue", lw=2,
+                 label="twirling (steady state), stable")
+    axes[0].plot(unstable_side, [base, base], "--", color="tab:blue", lw=2,
+                 label="twirling, unstable")
+    # time-domain outcomes, when of the same scene
+    note = ""
+    s = bifurcation_summary(cube_path, branch_td_path)
+    td_scene = None
+    if s is not None:
+        cp = Path(cube_path or RESULTS / "bifurcation.nc")
+        try:
+            with xr.open_dataset(cp) as c:
+                td_scene = c.attrs.get("base_scene_toml")
+        except (OSError, ValueError):
+            td_scene = None
+    if s is not None and td_scene and ds.attrs["param"] == "motor.frequency" and \
+            _same_scene(td_scene, ds.attrs["config_toml"]):
+        ax = axes[1]
+        om = np.array(s["omega"])
+        c = np.array(s["tilt_c"])
+        lo = np.array(s["tilt_lo"])
+        hi = np.array(s["tilt_hi"])
+        ok = np.isfinite(c)
+        ax.errorbar(om[ok], c[ok], yerr=[c[ok] - lo[ok], hi[ok] - c[ok]], fmt="o", mfc="white",
+                    mec="k", ecolor="k", capsize=3, label="time domain: critical initial tilt")
+        st_ = np.array(s["status"])
+        up = s["upper"] or np.nanmax(hi)
+        ax.plot(om[st_ == "above_upper"], np.full((st_ == "above_upper").sum(), up), "bx",
+                label=f"time domain: twirls up to tilt {up:g}")
+        ax.plot(om[st_ == "below_lower"], np.full((st_ == "below_lower").sum(), s["lower"]),
+                "rv", label=f"time domain: overwhirls from tilt {s['lower']:g}")
+        if "branch_omega" in s:
+            ax.plot(s["branch_omega"], s["branch_curvature"], "^", color="tab:purple",
+                    label="time domain: settled axis curvature (overwhirling branch)")
+            axes[0].plot(s["branch_omega"], s["branch_angle"], "^", color="tab:purple",
+                         label="time domain: settled axis angle")
+    else:
+        note = (" (time-domain outcomes of results/bifurcation*.nc are of another scene: "
+                "not drawn)")
+    for ax in axes:
+        ax.legend(fontsize=7, loc="best")
+    sc = scene_from_toml(ds.attrs["config_toml"])
+    fig.suptitle(
+        f"Fig. 5 computed: periodic orbits from HB ({ds.attrs['criticality']}, l1 = "
+        f"{float(ds.attrs['lyapunov']):.3g}); M = {sc.n_points}, a = {sc.moduli.a:g}, "
+        f"ds = {sc.rod.ds:g}{note}", fontsize=9)
+    fig.tight_layout()
+    out = Path(out) if out is not None else path.with_suffix("")
+    return save(fig, out)

@@ -1,0 +1,90 @@
+"""Periodic orbits from the Hopf point (solver.bifurcation.orbits, .continuation; issue 12).
+
+On sweeps/scenes/branch_coarse.toml (49 points, omega_HB = 1016.75 Hz, subcritical): the
+motor-frame flow map's order, the sqrt law of the branch near HB on the side that the first
+Lyapunov coefficient predicts, the residuals, a resumed continuation with Floquet
+multipliers, and the one-line bad start of `whirl branch`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from pipeline import api
+from solver.bifurcation.continuation import BranchError, fit_sqrt, hopf_start
+from solver.bifurcation.orbits import MotorFlow
+
+SCENE = "sweeps/scenes/branch_coarse.toml"
+STEPS = 128  # flow steps per period (the Hopf offset of the flow map ~0.05 Hz here)
+
+
+@pytest.fixture(scope="module")
+def start():
+    sc = api.scene(SCENE)
+    return hopf_start(sc, guess=1000.0)
+
+
+def test_flow_map_order_and_steady_state(start):
+    """Phi_T leaves the steady state in place; the mode's multiplier converges at order 3."""
+    mf = MotorFlow(start.scene, value=start.p_hb)
+    X, D = start.X, start.D
+    X1, D1, _ = mf.flow(X, D, start.T0, 32)
+    assert np.abs(mf.chart(X, D, X1, D1)).max() < 1e-9
+    errs = []
+    h = 1e-6
+    for n in (32, 64):
+        Xp, Dp = mf.state(X, D, h * start.e)
+        Xq, Dq, _ = mf.flow(Xp, Dp, start.T0, n)
+        y = mf.chart(X, D, Xq, Dq) / h
+        # at HB the critical mode returns to itself after one period: |Phi'(e) - e| -> 0
+        errs.append(np.linalg.norm(y - start.e))
+    assert errs[1] < errs[0] / 5.0  # order 3: ratio ~8
+
+
+def test_sqrt_law_resume_and_floquet(start, tmp_path):
+    """Amplitude ~ sqrt(|p - p0|) on the side of l1; residuals; resume; Floquet."""
+    from pipeline.studies.branch import run_branch
+
+    assert start.criticality == "subcritical" and start.lyapunov > 0
+    assert abs(start.p_hb - 1016.75) < 0.05
+    out = tmp_path / "b.nc"
+    logs = []
+    _, br = run_branch(start.scene, start=start, out=out, steps=STEPS, max_orbits=3,
+                       with_floquet=False, eps_start=(0.3, 0.5, 0.7), log=logs.append)
+    assert len(br.orbits) == 3
+    assert max(o.residual for o in br.orbits) < 1e-9
+    fit = fit_sqrt(br.orbits, start.p_hb)
+    # subcritical with d Re lambda / d omega > 0: the branch lies below HB (b < 0)
+    assert start.growth_slope > 0 and fit["b"] < 0
+    assert abs(fit["m"] - 0.5) < 0.05
+    assert abs(fit["offset"]) < 0.1  # the flow map's own Hopf point, Hz
+    assert all(o.value < fit["p0"] for o in br.orbits)
+    # resume: the three stored orbits are reused, one more by pseudo-arclength
+    logs.clear()
+    _, br2 = run_branch(start.scene, start=start, out=out, steps=STEPS, max_orbits=4,
+                        with_floquet=True, nev=4, eps_start=(0.3, 0.5, 0.7), log=logs.append)
+    assert any("resuming after 3 stored orbits" in s for s in logs)
+    assert len(br2.orbits) == 4 and br2.orbits[-1].value < br2.orbits[-2].value
+    o = br2.orbits[-1]
+    assert abs(o.multipliers[o.trivial] - 1.0) < 1e-3
+    assert o.stable == "unstable"  # subcritical: the orbits near HB are unstable
+    with xr.open_dataset(out) as ds:
+        assert ds.sizes["orbit"] == 4
+        for name, var in ds.variables.items():
+            assert "units" in var.attrs and "long_name" in var.attrs, name
+        assert ds.attrs["criticality"] == "subcritical"
+
+
+def test_bad_start_is_one_line(start, capsys, tmp_path):
+    """No Hopf point in the range: BranchError, and `whirl branch` prints one line, exit 2."""
+    from pipeline.cli.main import main
+
+    with pytest.raises(BranchError, match="no Hopf point"):
+        hopf_start(start.scene, lo=100.0, hi=200.0)
+    rc = main(["branch", SCENE, "--range", "100", "200", "--out", str(tmp_path / "x.nc")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert err[-1].startswith("whirl: error: no Hopf point in [100, 200]")
+    assert not (tmp_path / "x.nc").exists()

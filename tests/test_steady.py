@@ -52,12 +52,15 @@ def test_newton_converges_quadratically(steady500):
     """
     ss = steady500
     mf = MotorFrame(ss.scene)
+    Xr, Dr = ss.X, ss.D
+    for _ in range(2):  # the reference to round-off (converged only to TOL_U)
+        Xr, Dr, _, _ = newton_step(mf, Xr, Dr)
     near = steady_state(_scene(510.0), (ss.X, ss.D))
     X, D = near.X, near.D
-    errs = [np.linalg.norm(chart_difference(X, D, ss.X, ss.D))]
+    errs = [np.linalg.norm(chart_difference(X, D, Xr, Dr))]
     for _ in range(3):
         X, D, G, G0 = newton_step(mf, X, D)
-        errs.append(np.linalg.norm(chart_difference(X, D, ss.X, ss.D)))
+        errs.append(np.linalg.norm(chart_difference(X, D, Xr, Dr)))
     e0, e1, e2, e3 = errs
     assert e0 > 1e-3  # a real perturbation (um, rad)
     assert e1 < 0.1 * e0 and e2 < 0.1 * e1
@@ -128,6 +131,6 @@ def test_start_from_a_short_run_reaches_the_same_state(steady500):
 
 def test_no_convergence_raises_with_the_residual():
     with pytest.raises(SteadyStateError) as err:
-        steady_state(_scene(500.0), max_iter=2)
+        steady_state(_scene(500.0), "helix", max_iter=2)
     assert err.value.residual_u > TOL_U and err.value.iterations == 2
     assert "um/s" in str(err.value)

@@ -35,7 +35,7 @@ chart units (1/(s um^2) for a displacement-dominated q); only its sign is invari
 
 Public API
 ----------
-hopf_point(scene, key="motor.frequency", guess=None, step=0.05, rtol=1e-5, start="helix",
+hopf_point(scene, key="motor.frequency", guess=None, step=0.05, rtol=1e-5, start="auto",
            lyapunov_step=LYAP_STEP, **steady_kw) -> HopfPoint
 growth_rate(scene, key, value, ...) -> (lambda, SteadyState)  one evaluation of g
 lyapunov_coefficient(steady, lam=None, steps=(LYAP_STEP,)) -> dict step -> l1
@@ -132,7 +132,7 @@ class _Tracker:
         sc = with_value(self.scene, self.key, p)
         guess = self._guess(p)
         if isinstance(guess, tuple) and guess[0].shape != MotorFrame(sc).initial_state()[0].shape:
-            guess = "helix"
+            guess = self.start if isinstance(self.start, str) else "auto"
         ss = steady_state(sc, guess, **self.kw)
         self.newton += ss.iterations
         if not self.lams:
@@ -150,7 +150,7 @@ class _Tracker:
         return lam
 
 
-def growth_rate(scene: Scene, key: str, value: float, start="helix", **steady_kw):
+def growth_rate(scene: Scene, key: str, value: float, start="auto", **steady_kw):
     """(lambda, SteadyState): the rightmost complex eigenvalue (Im > 0) at key = value."""
     tr = _Tracker(scene, key, start, steady_kw)
     lam = tr(value)
@@ -180,7 +180,7 @@ def _bracket(tr: _Tracker, p0: float, step: float, max_evals: int = 25):
 
 
 def hopf_point(scene: Scene, key: str = "motor.frequency", guess: float | None = None,
-               step: float = 0.05, rtol: float = 1e-5, start="helix",
+               step: float = 0.05, rtol: float = 1e-5, start="auto",
                lyapunov_step: float = LYAP_STEP, lyapunov_steps=(), **steady_kw) -> HopfPoint:
     """omega_HB: where the rightmost complex pair crosses Re = 0 (module doc).
 

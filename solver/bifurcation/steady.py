@@ -10,22 +10,29 @@ search: each step solves (tau_0 = TAU0 from the helix or a run, inf from a neigh
 
     (I / tau - J) dy = G,        tau_{k+1} = tau_k |G_k| / |G_{k+1}|   (tau in s),
 
-and halves the step until the merit |G| (rotation rates times ds, so that both parts are
-in um/s) falls by a factor (1 - 1e-4 lambda); tau = inf is Newton. A failed line search
-divides tau by 10 (a smaller pseudo-time step follows the dynamics more closely).
+(|G| with the rotation rates times ds, so that both parts are in um/s), each step taken
+whole (a step that makes |G| non-finite or grow tenfold is retried at tau/10); beyond
+TAU_NEWTON the iteration is Newton (tau = inf), whose step length lambda is halved until
+Deuflhard's natural monotonicity test |J^{-1} G(y + lambda dy)| <= (1 - lambda/4) |dy|
+holds (affine invariant; the residual norm is no merit here, as the stiff stretch/shear
+components dominate it); if it never does, pseudo-time takes over again (tau = TAU0).
 Convergence: rms |u - Omega x X| <= tol_u (um/s) and rms |w - Omega| <= tol_w (rad/s)
 over the free points.
 
-Starting points: the scene's initial helix ("helix"), the end of a short run
+Starting points: the scene's initial helix ("helix", pseudo-time then Newton), a frequency
+ramp from the motor at rest, where the helix is the steady state exactly ("ramp":
+continuation in the motor frequency), the first and then the second ("auto", the
+default), the end of a short run
 (solver.run.simulate, rotated into the motor frame; "run"), a state (X, D), or a
 neighbouring SteadyState. ``continuation`` follows a branch in any scene key with a
 secant predictor.
 
 Public API
 ----------
-steady_state(scene, start="helix", *, tol_u=TOL_U, tol_w=TOL_W, max_iter=60, tau0=None,
+steady_state(scene, start="auto", *, tol_u=TOL_U, tol_w=TOL_W, max_iter=60, tau0=None,
              run_time=0.03, frame=None, keep_jacobian=True) -> SteadyState
-continuation(scene, key, values, start="helix", **kw) -> list[SteadyState]
+continuation(scene, key, values, start="auto", **kw) -> list[SteadyState]
+ramp(scene, first=0.25, ...) -> SteadyState     (the "ramp" start)
 SteadyState (dataclass), SteadyStateError (carries the residual reached).
 """
 
@@ -44,6 +51,7 @@ from .frame import MotorFrame, chart_difference, from_lab, value_of, with_value
 TOL_U = 1e-6  # um/s: rms |u - Omega x X| of a converged steady state
 TOL_W = 1e-4  # rad/s: rms |w - Omega| of a converged steady state
 TAU0 = 1e-2  # s: first pseudo-time step from the helix or a run
+TAU_NEWTON = 1e3  # s: beyond this pseudo-time step, plain Newton
 
 
 class SteadyStateError(RuntimeError):
@@ -94,7 +102,8 @@ def _start_state(frame: MotorFrame, start, run_time: float):
         return frame.initial_state()
     if start == "run":
         return run_state(frame.scene, run_time)
-    raise ValueError(f"start: 'helix', 'run', (X, D) or a SteadyState, got {start!r}")
+    raise ValueError(f"start: 'auto', 'ramp', 'helix', 'run', (X, D) or a SteadyState, got "
+                     f"{start!r}")
 
 
 def run_state(scene: Scene, run_time: float):
@@ -113,7 +122,7 @@ def run_state(scene: Scene, run_time: float):
     return from_lab(res.X[-1], res.D[-1], t, value_of(scene, "motor.frequency"))
 
 
-def steady_state(scene: Scene, start="helix", *, tol_u: float = TOL_U, tol_w: float = TOL_W,
+def steady_state(scene: Scene, start="auto", *, tol_u: float = TOL_U, tol_w: float = TOL_W,
                  max_iter: int = 60, tau0: float | None = None, run_time: float = 0.03,
                  frame: MotorFrame | None = None, keep_jacobian: bool = True) -> SteadyState:
     """The relative equilibrium of a scene at constant motor frequency (module doc).
@@ -122,6 +131,14 @@ def steady_state(scene: Scene, start="helix", *, tol_u: float = TOL_U, tol_w: fl
     bring the rms residuals below tol_u (um/s) and tol_w (rad/s).
     """
     t_wall = time.perf_counter()
+    if isinstance(start, str) and start in ("ramp", "auto"):
+        if start == "auto":
+            try:
+                return steady_state(scene, "helix", tol_u=tol_u, tol_w=tol_w, max_iter=max_iter,
+                                    tau0=tau0, frame=frame, keep_jacobian=keep_jacobian)
+            except SteadyStateError:
+                pass
+        return ramp(scene, tol_u=tol_u, tol_w=tol_w, keep_jacobian=keep_jacobian)
     frame = frame if frame is not None else MotorFrame(scene)
     X, D = _start_state(frame, start, run_time)
     G = frame.residual(X, D)
@@ -152,23 +169,91 @@ def steady_state(scene: Scene, start="helix", *, tol_u: float = TOL_U, tol_w: fl
                        jacobian_builds=n_jac + (1 if keep_jacobian else 0))
 
 
+def ramp(scene: Scene, *, first: float = 0.25, min_step: float = 1e-3, max_iter: int = 8,
+         **kw) -> SteadyState:
+    """The steady state at the scene's motor frequency by continuation from the motor at rest.
+
+    At 0 Hz the stress-free helix is the steady state exactly; the frequency is raised in
+    steps (first: the first one, a fraction of the target), each solved by Newton from the
+    secant prediction; a step whose Newton fails (max_iter) is halved, one that converges in
+    <= 3 iterations lets the next grow by 1.5. The result counts all iterations and time.
+    """
+    t_wall = time.perf_counter()
+    target = value_of(scene, "motor.frequency")
+    if target == 0.0 or not scene.motor.enabled:
+        return steady_state(scene, "helix", **kw)
+    frame0 = MotorFrame(with_value(scene, "motor.frequency", 0.0))
+    X0, D0 = frame0.initial_state()
+    branch = [SteadyState(scene=frame0.scene, X=X0, D=D0, omega_hz=0.0, residual_u=0.0,
+                          residual_w=0.0, iterations=0, wall_time_s=0.0)]
+    pvals = [0.0]
+    step = first * target
+    its = evals = jacs = 0
+    while pvals[-1] != target:
+        f = min(pvals[-1] + step, target) if target > 0 else max(pvals[-1] + step, target)
+        sc = scene if f == target else with_value(scene, "motor.frequency", f)
+        try:
+            ss = steady_state(sc, predictor(branch, pvals, f), max_iter=max_iter, tau0=math.inf,
+                              keep_jacobian=(f == target and kw.get("keep_jacobian", True)),
+                              **{k: v for k, v in kw.items() if k != "keep_jacobian"})
+        except SteadyStateError as err:
+            its += err.iterations
+            step *= 0.5
+            if abs(step) < min_step * abs(target):
+                raise SteadyStateError(
+                    f"steady state: the frequency ramp stalled at {pvals[-1]:g} Hz on the way "
+                    f"to {target:g} Hz ({err})", err.residual_u, err.residual_w, its) from None
+            continue
+        its += ss.iterations
+        evals += ss.rhs_evals
+        jacs += ss.jacobian_builds
+        branch = branch[-1:] + [ss]
+        pvals = pvals[-1:] + [f]
+        if ss.iterations <= 3:
+            step *= 1.5
+    ss.iterations = its
+    ss.rhs_evals = evals
+    ss.jacobian_builds = jacs
+    ss.wall_time_s = time.perf_counter() - t_wall
+    return ss
+
+
 def _step(frame, X, D, G, J, tau):
-    """One globalised Newton step: returns (X, D, G, tau) after it."""
+    """One globalised Newton step: returns (X, D, G, tau) after it.
+
+    Pseudo-transient (finite tau): the step dy of (I/tau - J) dy = G is taken whole and
+    tau follows the residual (SER); a step that makes the residual non-finite or grow
+    tenfold is retried with tau / 10. Newton (tau = inf): the step length lambda is halved
+    until Deuflhard's natural monotonicity test |J^{-1} G(y + lambda dy)| <= (1 - lambda/4)
+    |dy| holds (affine invariant: the residual's norm is dominated by the stiff
+    stretch/shear components); when it never does, pseudo-time takes over (tau = TAU0).
+    """
+    N = J.shape[0]
     m0 = _merit(frame, G)
-    for _ in range(8):
-        A = -J if math.isinf(tau) else np.eye(J.shape[0]) / tau - J
-        dy = sla.lu_solve(sla.lu_factor(A, check_finite=False), G, check_finite=False)
+    if math.isinf(tau):
+        lu = sla.lu_factor(-J, check_finite=False)
+        dy = sla.lu_solve(lu, G, check_finite=False)
+        n0 = float(np.linalg.norm(dy))
         lam = 1.0
         while lam >= 1.0 / 64.0:
             Xn, Dn = frame.displace(X, D, lam * dy)
             Gn = frame.residual(Xn, Dn)
-            mn = _merit(frame, Gn)
-            if mn <= (1.0 - 1e-4 * lam) * m0:
-                tau_n = tau * m0 / max(mn, 1e-300) if math.isfinite(tau) else tau
-                return Xn, Dn, Gn, (math.inf if tau_n > 1e6 else tau_n)
+            if np.all(np.isfinite(Gn)):
+                n1 = float(np.linalg.norm(sla.lu_solve(lu, Gn, check_finite=False)))
+                if n1 <= (1.0 - 0.25 * lam) * n0:
+                    return Xn, Dn, Gn, tau
             lam *= 0.5
-        tau = 1e-2 if math.isinf(tau) else tau / 10.0
-    # no decrease at any pseudo-time step: take the last damped step (the caller counts it)
+        tau = TAU0
+    for _ in range(8):
+        lu = sla.lu_factor(np.eye(N) / tau - J, check_finite=False)
+        dy = sla.lu_solve(lu, G, check_finite=False)
+        Xn, Dn = frame.displace(X, D, dy)
+        Gn = frame.residual(Xn, Dn)
+        m1 = _merit(frame, Gn)
+        if math.isfinite(m1) and m1 < 10.0 * m0:
+            tau_n = tau * m0 / max(m1, 1e-300)
+            return Xn, Dn, Gn, (math.inf if tau_n > TAU_NEWTON else tau_n)
+        tau /= 10.0
     return Xn, Dn, Gn, tau
 
 
@@ -181,12 +266,12 @@ def newton_step(frame: MotorFrame, X, D):
     return Xn, Dn, frame.residual(Xn, Dn), G
 
 
-def continuation(scene: Scene, key: str, values, start="helix", **kw) -> list[SteadyState]:
+def continuation(scene: Scene, key: str, values, start="auto", **kw) -> list[SteadyState]:
     """Steady states along values of the scene key "section.key" (secant predictor).
 
     The first value starts from `start`; the second from the first solution; later ones
     from the secant extrapolation of the last two (in the chart of the last one). A
-    parameter that changes the number of points restarts from the helix.
+    parameter that changes the number of points restarts from `start`.
     """
     out: list[SteadyState] = []
     pvals: list[float] = []
@@ -196,7 +281,7 @@ def continuation(scene: Scene, key: str, values, start="helix", **kw) -> list[St
         if out:
             guess = predictor(out, pvals, float(v))
             if guess[0].shape != MotorFrame(sc).initial_state()[0].shape:
-                guess = "helix"
+                guess = start
         out.append(steady_state(sc, guess, **kw))
         pvals.append(float(v))
     return out

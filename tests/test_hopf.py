@@ -164,3 +164,31 @@ def test_time_domain_growth_matches_the_eigenvalue(hp, factor):
     assert abs(drift) / (2 * math.pi) < 0.02 * precession
     print(f"\n{f:.2f} Hz: fitted {rate:.3f} 1/s, predicted {lam.real:.3f} 1/s "
           f"({rate / lam.real - 1:+.2%}); precession {f - abs(lam.imag) / (2 * math.pi):.3f} Hz")
+
+
+def test_any_scene_key_is_a_parameter(hp):
+    """The same Hopf point found in the bending modulus at the critical frequency."""
+    sc = _scene(hp.omega_hb)
+    ha = hopf_point(sc, key="moduli.a", guess=1.02 * A_SOFT, start=hp.steady)
+    assert ha.param == "moduli.a"
+    assert ha.growth_slope < 0.0  # a stiffer rod is more stable
+    assert ha.omega_hb == pytest.approx(A_SOFT, rel=1e-4)
+    assert ha.crossing_frequency == pytest.approx(hp.crossing_frequency, rel=1e-5)
+
+
+def test_omega_hb_converged_under_ds_half():
+    """omega_HB moves by < 1 % when ds is halved at a fixed regularisation eps.
+
+    (eps = 0.15625 um: 2.5 ds on the 49-point rod, the default 5 ds on the 97-point one; at
+    a fixed eps/ds the fluid model itself changes with ds, and eps = 10 ds leaves modes
+    with rates ~1e-4 1/s that make the steady state nearly singular.)
+    """
+    out = []
+    for ds in (0.0625, 0.03125):
+        sc = _scene(2400.0, rod={"ds": ds, "filament_length": 3.0}, fluid={"eps": 0.15625})
+        out.append(hopf_point(sc, rtol=1e-6))
+    w1, w2 = out[0].omega_hb, out[1].omega_hb
+    print(f"\nomega_HB = {w1:.3f} Hz (ds = 0.0625), {w2:.3f} Hz (ds = 0.03125): "
+          f"{w2 / w1 - 1:+.3%}; l1 n = {out[0].lyapunov * 48:.4g}, {out[1].lyapunov * 96:.4g}")
+    assert abs(w2 / w1 - 1.0) < 0.01
+    assert out[0].criticality == out[1].criticality

@@ -55,8 +55,9 @@ from scipy.optimize import brentq
 from ..config import Scene
 from .frame import MotorFrame, value_of, with_value
 from .spectrum import nearest, spectrum
-from .steady import SteadyState, predictor, steady_state
+from .steady import SteadyState, SteadyStateError, predictor, steady_state
 
+NEIGHBOUR_ITER = 12  # Newton iterations from a predicted neighbour before the step is halved
 LYAP_STEP = 2e-2  # chart units (um, rad) along unit directions: difference step of B, C
 
 
@@ -125,15 +126,33 @@ class _Tracker:
             return l0 + (l1 - l0) * (p - ps[0]) / (ps[1] - ps[0])
         return self.lams[ps[0]]
 
-    def __call__(self, p: float) -> complex:
-        p = float(p)
-        if p in self.lams:
-            return self.lams[p]
+    def _solve(self, p: float, depth: int = 0) -> SteadyState:
+        """The steady state at p: Newton from the prediction; on failure, halve the gap to
+        the nearest solution first (continuation in smaller steps, at most 6 halvings)."""
         sc = with_value(self.scene, self.key, p)
         guess = self._guess(p)
         if isinstance(guess, tuple) and guess[0].shape != MotorFrame(sc).initial_state()[0].shape:
             guess = self.start if isinstance(self.start, str) else "auto"
-        ss = steady_state(sc, guess, **self.kw)
+        if not isinstance(guess, tuple):
+            return steady_state(sc, guess, **self.kw)
+        kw = dict(self.kw)
+        kw.setdefault("max_iter", NEIGHBOUR_ITER)
+        try:
+            return steady_state(sc, guess, **kw)
+        except SteadyStateError:
+            if depth >= 6:
+                raise
+        near = min(self.sols, key=lambda v: abs(v - p))
+        mid = 0.5 * (near + p)
+        self.sols[mid] = self._solve(mid, depth + 1)
+        self.newton += self.sols[mid].iterations
+        return self._solve(p, depth + 1)
+
+    def __call__(self, p: float) -> complex:
+        p = float(p)
+        if p in self.lams:
+            return self.lams[p]
+        ss = self._solve(p)
         self.newton += ss.iterations
         if not self.lams:
             sp = spectrum(ss.jacobian, ss.omega_hz, k=12)

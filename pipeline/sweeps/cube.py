@@ -202,6 +202,14 @@ class Critical:
     status: np.ndarray
     how: str
     runs: np.ndarray | None = None
+    suffix: str = "_c"  # the variable is alias(key) + suffix: omega_c, or omega_hb (hopf)
+    lo_doc: str = "largest twirling value of {key}"
+    hi_doc: str = "smallest overwhirling value of {key}"
+    status_doc: str = ""  # long_name of <name>_status (default: the bracket states)
+
+    @property
+    def name(self) -> str:
+        return alias(self.key) + self.suffix
 
 
 @dataclass
@@ -321,8 +329,60 @@ def _bisect_trials(sweep, outcome: dict):
     return labels, vars_, tried, crit
 
 
+# Hopf mode: the figures of each point's Hopf point (pipeline.sweeps.hopf.HOPF_KEYS):
+# name -> (units, long_name); omega_hb itself is the Critical (units of hopf.key).
+HOPF_VARS = {
+    "crossing_frequency": ("rad/s", "Im lambda at the Hopf point (motor frame)"),
+    "precession_frequency": ("Hz", "lab-frame precession frequency, omega - Im lambda/(2 pi)"),
+    "growth_slope": ("1/s per unit of the parameter", "d Re lambda / d parameter at the Hopf point"),
+    "lyapunov": ("1", "first Lyapunov coefficient l1 (Kuznetsov; > 0: subcritical; "
+                 "unit-norm eigenvector in chart units)"),
+    "residual": ("um/s", "rms |u - Omega x X| of the steady state at the Hopf point"),
+    "newton_iterations": ("1", "Newton iterations of the whole search"),
+    "wall_time": ("s", "wall time of the Hopf computation"),
+}
+
+
+def _hopf_part(sweep, outcome: dict) -> ModePart:
+    """Hopf mode: omega_hb (units of hopf.key) at every grid point with its figures, the
+    criticality as a flag, and omega_hb as the Critical (bracket = the search's tolerance)."""
+    from pipeline.sweeps.hopf import CRITICALITY_CODES
+
+    axes, rtol = sweep.axes, sweep.hopf.rtol
+    dims = [alias(k) for k in axes]
+    shape = tuple(len(v) for v in axes.values())
+    vals = {n: np.full(shape, np.nan) for n in ("omega_hb", *HOPF_VARS)}
+    crit_code = np.zeros(shape, dtype=np.int64)
+    status = np.full(shape, "missing", dtype=object)
+    for rec in outcome["records"]:
+        idx = tuple(axes[k].index(rec["point"][k]) for k in axes)
+        status[idx] = rec.get("status") or "failed"
+        if status[idx] != "ok":
+            continue
+        vals["omega_hb"][idx] = rec["omega_hb"]
+        for n in HOPF_VARS:
+            v = rec.get("wall_time_s" if n == "wall_time" else n)
+            vals[n][idx] = np.nan if v is None else float(v)
+        crit_code[idx] = CRITICALITY_CODES.get(rec.get("criticality"), 0)
+    data = {n: xr.Variable(dims, vals[n], {"units": u, "long_name": d})
+            for n, (u, d) in HOPF_VARS.items()}
+    data["criticality"] = xr.Variable(dims, crit_code, {
+        "units": "1", "long_name": "criticality of the Hopf bifurcation (sign of l1)",
+        "flag_values": np.array([-1, 0, 1], dtype=np.int64),
+        "flag_meanings": "supercritical missing subcritical"})
+    crit = Critical(
+        sweep.hopf.key, list(axes), vals["omega_hb"], vals["omega_hb"] * (1 - rtol),
+        vals["omega_hb"] * (1 + rtol), status,
+        "Hopf point of the relative equilibrium (solver.bifurcation.hopf): the rightmost "
+        f"complex pair crosses Re = 0, located to relative {rtol:g}",
+        suffix="_hb", lo_doc="lower end of the Hopf search's tolerance on {key}",
+        hi_doc="upper end of the Hopf search's tolerance on {key}",
+        status_doc="state of the Hopf computation: ok, failed (reason in the point's file), missing")
+    return ModePart(data, critical=crit)
+
+
 # the cube's part of each sweep mode: (sweep, outcome) -> ModePart
-CUBE_MODES = {"grid": _grid_part, "bisect": _bisect_part}
+CUBE_MODES = {"grid": _grid_part, "bisect": _bisect_part, "hopf": _hopf_part}
 
 _STATUS_DOC = (
     "state of the bracket: converged, soft (an undecided run's leaning "
@@ -334,22 +394,22 @@ _STATUS_DOC = (
 
 def _critical_vars(crit: Critical) -> dict[str, xr.Variable]:
     """``<name>_c`` with ``_lo``, ``_hi`` (units of the key), ``_status`` and ``_runs``."""
-    cname = alias(crit.key) + "_c"
+    cname = crit.name
     unit, _doc = key_meta(crit.key)
     odims = [alias(k) for k in crit.other]
     attrs = {"units": unit, "long_name": f"critical value of {crit.key}", "comment": crit.how}
     data = {
         cname: xr.Variable(odims, crit.c, {**attrs, "scene_key": crit.key}),
         cname + "_lo": xr.Variable(
-            odims, crit.lo, {"units": unit, "long_name": f"largest twirling value of {crit.key}"}
+            odims, crit.lo, {"units": unit, "long_name": crit.lo_doc.format(key=crit.key)}
         ),
         cname + "_hi": xr.Variable(
             odims,
             crit.hi,
-            {"units": unit, "long_name": f"smallest overwhirling value of {crit.key}"},
+            {"units": unit, "long_name": crit.hi_doc.format(key=crit.key)},
         ),
         cname + "_status": xr.Variable(
-            odims, crit.status.astype(str), {"units": "1", "long_name": _STATUS_DOC}
+            odims, crit.status.astype(str), {"units": "1", "long_name": crit.status_doc or _STATUS_DOC}
         ),
     }
     if crit.runs is not None:
@@ -390,9 +450,9 @@ def _fit_over(crit: Critical, k: str, cvals: xr.DataArray, lsig: xr.DataArray) -
         ssel = lsig.isel(dict(zip(rest, ridx, strict=False)))
         f = fit_power_law(sel[xa].values, sel.values, sigma=ssel.values)
         m[ridx], mlo[ridx], mhi[ridx], cc[ridx], nn[ridx] = f.m, f.m_lo, f.m_hi, f.c, f.n
-    cname = alias(crit.key) + "_c"
+    cname = crit.name
     cunit, xunit = key_meta(crit.key)[0], key_meta(k)[0]
-    base = _fit_base_attrs(crit.key, k)
+    base = _fit_base_attrs(crit, k)
     return {
         f"fit_m_{xa}": xr.Variable(
             rest, m, {**base, "units": "1", "long_name": f"exponent m of {cname} = c {xa}^m"}
@@ -414,9 +474,10 @@ def _fit_over(crit: Critical, k: str, cvals: xr.DataArray, lsig: xr.DataArray) -
     }
 
 
-def _fit_base_attrs(crit_key: str, k: str) -> dict:
+def _fit_base_attrs(crit: Critical, k: str) -> dict:
     """Attributes shared by the fit variables over axis `k`: what is fitted, how, the paper's m."""
-    cname, xa = alias(crit_key) + "_c", alias(k)
+    crit_key = crit.key
+    cname, xa = crit.name, alias(k)
     base = {
         "fit_of": cname,
         "fit_over": xa,
@@ -463,6 +524,7 @@ def _sweep_attrs(sweep, crit_key: str | None) -> dict:
             }
         ),
         "bisect_json": json.dumps(vars(sweep.bisect)) if sweep.bisect else "",
+        "hopf_json": json.dumps(sweep.hopf.to_dict()) if sweep.hopf else "",
     }
 
 

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.sweeps.classify import FAILED, LABELS, Classifier, Thresholds, static_floor
+from pipeline.sweeps.hopf import hopf_task, read_hopf_summary
 
 # ---- Numba warm-up ----------------------------------------------------------------------
 
@@ -94,6 +95,10 @@ def warm_numba(lock: bool = True) -> dict:
             name="warmup",
         )
         simulate(scene)
+        from solver.bifurcation.frame import MotorFrame  # the Jacobian kernels (hopf mode)
+
+        frame = MotorFrame(scene)
+        frame.jacobian(*frame.initial_state())
         hits, misses = _dispatcher_stats()
     finally:
         if lockf:
@@ -280,6 +285,8 @@ def read_summary(path: str | Path) -> dict | None:
         if isinstance(v, np.generic):
             v = v.item()
         out[k] = v
+    if attrs.get("whirl_kind") == "hopf":  # a hopf sweep's file (pipeline.sweeps.hopf)
+        return read_hopf_summary(attrs)
     if out.get("label_code") is None:
         return None
     return out
@@ -378,12 +385,19 @@ class _SweepRun:
         self.ac = as_completed()
         self.counts = {"done": 0, "cached": 0}
 
+    def task_options(self, point: dict) -> dict:
+        """The settings the mode's task gets besides the scene: the classifier thresholds,
+        or (hopf mode) the Hopf search with this point's starting guess."""
+        if self.sweep.mode == "hopf":
+            return {**self.sweep.hopf.to_dict(), "guess": self.sweep.guess_for(point)}
+        return self.thresholds
+
     def prepare(self, point: dict):
         """The run's scene, hash and run file (runs_dir/<hash>.nc)."""
         from pipeline.sweeps.spec import run_hash
 
         scene = self.sweep.scene_for(point)
-        h = run_hash(scene, self.sweep.thresholds, self.fingerprint)
+        h = run_hash(scene, _Settings(self.task_options(point)), self.fingerprint)
         return scene, h, self.runs_dir / f"{h}.nc"
 
     def submit(self, point: dict, tag: int | None) -> dict | None:
@@ -405,7 +419,7 @@ class _SweepRun:
             self.mode.task,
             scene.to_toml(),
             self.sweep.name,
-            self.thresholds,
+            self.task_options(point),
             str(path.resolve()),
             extra,
             key=f"whirl-run-{h}",
@@ -455,6 +469,16 @@ class _SweepRun:
         write_atomic(ds, path)
         summary.update({"run_hash": h, "horizon_s": scene.time.t_end})
         return summary
+
+
+class _Settings:
+    """A task's settings dict as run_hash takes them (an object with to_dict)."""
+
+    def __init__(self, d: dict):
+        self.d = d
+
+    def to_dict(self) -> dict:
+        return self.d
 
 
 def _point_desc(point: dict) -> str:
@@ -553,6 +577,7 @@ class SweepMode:
 
 SWEEP_MODES = {
     "grid": SweepMode(task=execute_run, start=_start_grid, total=_total_grid),
+    "hopf": SweepMode(task=hopf_task, start=_start_grid, total=_total_grid),
     "bisect": SweepMode(
         task=execute_run, start=_start_bisect, total=_total_bisect, feed=_feed_bisect
     ),

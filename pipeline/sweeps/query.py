@@ -13,6 +13,12 @@ from solver.config import ConfigError
 DEFAULT_VARS = (
     "label",
     "omega_c",
+    "omega_hb",
+    "omega_hb_status",
+    "criticality",
+    "crossing_frequency",
+    "precession_frequency",
+    "residual",
     "final_axis_angle",
     "crank_frequency",
     "growth_rate",
@@ -115,7 +121,7 @@ def query(path, where=None, variables=None, fmt="table") -> str:
     sub = select(ds, parse_where(where))
     names = list(variables) if variables else [v for v in DEFAULT_VARS if v in sub.data_vars]
     if ds.attrs.get("critical_key") and not variables:
-        crit = [v for v in sub.data_vars if v.endswith("_c") and v not in names]
+        crit = [v for v in sub.data_vars if v.endswith(("_c", "_hb")) and v not in names]
         names += crit
         if ds.attrs.get("sweep_mode") == "bisect":
             from pipeline.sweeps.spec import alias
@@ -133,6 +139,9 @@ def query(path, where=None, variables=None, fmt="table") -> str:
         groups.setdefault(tuple(sub[n].dims), []).append(n)
     for dims, ns in groups.items():
         part = sub[ns]
+        if "criticality" in ns:
+            ccodes = dict(zip(sub["criticality"].attrs["flag_values"].tolist(),
+                              sub["criticality"].attrs["flag_meanings"].split(), strict=False))
         if "label" in ns:
             codes = dict(
                 zip(
@@ -147,6 +156,8 @@ def query(path, where=None, variables=None, fmt="table") -> str:
             df = pd.DataFrame({n: [part[n].values.item()] for n in ns})
         if "label" in ns:
             df["label"] = [codes.get(int(c), str(c)) for c in df["label"]]
+        if "criticality" in ns:
+            df["criticality"] = [ccodes.get(int(c), str(c)) for c in df["criticality"]]
         frames.append(df)
     df = frames[0]
     for other in frames[1:]:

@@ -5,7 +5,7 @@ A sweep file (sweeps/*.toml)::
     [sweep]
     name = "bending"                 # optional; default: the file's stem
     scene = "scenes/table1.toml"     # base scene, relative to the sweep file
-    mode = "grid"                    # "grid" or "bisect"
+    mode = "grid"                    # "grid", "bisect" or "hopf"
     description = "..."              # optional
 
     [set]                            # overrides of the base scene, "section.key" = value
@@ -31,6 +31,13 @@ A sweep file (sweeps/*.toml)::
                                      # grid, as in the paper's figures); they seed the bracket
     grid_relative = false            # true: grid values are multiples of each point's guess
 
+    [hopf]                           # mode = "hopf" only: omega_HB at every grid point
+    key = "motor.frequency"          # the bifurcation parameter (any scene key)
+    guess = 1450.0                   # starting value at the base scene
+    scaling = "wolgemuth"            # the guess scaled per point as in [bisect]; "none"
+    rtol = 1e-5                      # relative tolerance of the crossing
+    step = 0.05                      # first relative step of the bracketing
+
     [step]                           # time step of each run (time.dt)
     dt_ref = 3e-8                    # s, at the base scene (default: its time.dt)
     scaling = "fixed"                # "stability": dt_ref min(1, (mu/mu0) (k0/k) (ds/ds0)^4),
@@ -46,7 +53,10 @@ A sweep file (sweeps/*.toml)::
 
 In grid mode every combination of the axes is one run. In bisect mode the axes
 are the *other* parameters and, for each of their combinations, the critical
-value of ``bisect.key`` is found between a twirling and an overwhirling run.
+value of ``bisect.key`` is found between a twirling and an overwhirling run. In hopf
+mode every combination of the axes is one Hopf-point computation (solver.bifurcation:
+the steady state in the motor's frame loses stability at ``hopf.key`` = omega_HB); no
+time integration, so [horizon], [step] and [classify] do not apply.
 """
 
 from __future__ import annotations
@@ -94,7 +104,7 @@ PAPER_EXPONENTS = {
     "rod.filament_length": -2.0536,
     "rod.radius": -0.4,
 }
-_TOP = {"sweep", "set", "axes", "bisect", "horizon", "step", "classify"}
+_TOP = {"sweep", "set", "axes", "bisect", "hopf", "horizon", "step", "classify"}
 
 
 def alias(key: str) -> str:
@@ -188,6 +198,18 @@ class Bisect:
 
 
 @dataclass
+class Hopf:
+    key: str = "motor.frequency"
+    guess: float = 1450.0
+    scaling: str = "wolgemuth"
+    rtol: float = 1e-5
+    step: float = 0.05
+
+    def to_dict(self) -> dict:
+        return dict(vars(self))
+
+
+@dataclass
 class Horizon:
     t_ref: float | None = None  # default: the base scene's t_end
     scaling: str = "relaxation"
@@ -219,6 +241,7 @@ class Sweep:
     step: Step = field(default_factory=Step)
     description: str = ""
     sets: dict = field(default_factory=dict)
+    hopf: Hopf | None = None
 
     @property
     def dims(self) -> list[str]:
@@ -271,7 +294,9 @@ class Sweep:
         return list(bs.grid)
 
     def guess_for(self, point: dict) -> float:
-        bs = self.bisect
+        """The starting value of the bisected (or Hopf) key at a point: the guess, scaled
+        like Wolgemuth's omega_c ~ a/(mu L^2) when asked and the key is the frequency."""
+        bs = self.hopf if self.mode == "hopf" else self.bisect
         g = bs.guess
         if bs.scaling == "wolgemuth" and bs.key == "motor.frequency":
             s, b = self.scene_for(point), self.base_scene
@@ -362,6 +387,26 @@ def _nonneg(v, where):
     return v
 
 
+def _load_hopf(doc: dict, mode: str, axes: dict) -> Hopf | None:
+    """The [hopf] table (hopf mode only): key, guess, scaling, rtol, step."""
+    if mode != "hopf":
+        if "hopf" in doc:
+            raise ConfigError('hopf: only for sweep.mode = "hopf"')
+        return None
+    hopf = _build_small(
+        Hopf, doc.get("hopf", {}), "hopf",
+        {"key": _scene_key, "guess": _pos, "scaling": _choice("wolgemuth", "none"),
+         "rtol": _pos, "step": _pos},
+    )
+    if hopf.key in axes:
+        raise ConfigError(f"axes.{hopf.key}: is the Hopf parameter; remove it from [axes]")
+    if "guess" not in doc.get("hopf", {}):
+        raise ConfigError("hopf.guess: missing (a starting value of the Hopf parameter)")
+    if not 0 < hopf.rtol < 0.1:
+        raise ConfigError(f"hopf.rtol: must be in (0, 0.1), got {hopf.rtol}")
+    return hopf
+
+
 def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
     """Read and validate a sweep file; every run's scene is validated too."""
     path = Path(path)
@@ -389,8 +434,8 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
     if not scene_path.is_file():
         raise ConfigError(f"sweep.scene: no such file {sw['scene']!r} (relative to {path.parent})")
     mode = sw.get("mode", "grid")
-    if mode not in ("grid", "bisect"):
-        raise ConfigError(f"sweep.mode: must be grid or bisect, got {mode!r}")
+    if mode not in ("grid", "bisect", "hopf"):
+        raise ConfigError(f"sweep.mode: must be grid, bisect or hopf, got {mode!r}")
     desc = sw.get("description", "")
     if not isinstance(desc, str):
         raise ConfigError("sweep.description: must be a string")
@@ -449,7 +494,8 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
     elif "bisect" in doc:
         raise ConfigError('bisect: only for sweep.mode = "bisect"')
     elif not axes:
-        raise ConfigError("axes: a grid sweep needs at least one axis")
+        raise ConfigError(f"axes: a {mode} sweep needs at least one axis")
+    hopf = _load_hopf(doc, mode, axes)
 
     horizon = _build_small(
         Horizon,
@@ -487,6 +533,7 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
         step=step,
         description=desc,
         sets=sets,
+        hopf=hopf,
     )
     # validate every point's scene now: a bad value fails before anything runs
     for p in sweep.points():

@@ -1,0 +1,139 @@
+"""`whirl` subcommands of the dynamics in the motor's frame: modes, hopf (linear stability).
+
+- `whirl modes SCENE [--set k=v] [--out F.nc] [--k N]`: the relative equilibrium (the
+  twirling helix, steady in the frame that turns with the motor), its residual, the
+  rightmost eigenvalues as a table and the timings; the netCDF file holds the steady state
+  in the lab frame at t = 0, the eigenvalues and the leading mode shapes.
+- `whirl hopf SCENE [--set k=v] [--guess V] [--param KEY] [--rtol R] [--out F.nc] [--json]`:
+  the Hopf point omega_HB (or the value of --param) where the rightmost complex pair
+  crosses Re = 0, with its criticality from the first Lyapunov coefficient; --json prints
+  one JSON object as the last line of stdout.
+
+A steady state that does not converge, or no Hopf point within the search, ends with
+exit code 2 and one line saying what was reached; nothing is written then.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+from solver.config import ConfigError
+
+
+def _load(args):
+    from solver.config import load_scene
+    from solver.reach import check_reach
+
+    scene = load_scene(args.scene, args.set)
+    check_reach(scene, dense_jacobian=True)
+    if len(scene.motor.schedule) != 1:
+        raise ConfigError("motor.schedule: the motor's frame needs a constant motor (one entry)")
+    return scene
+
+
+def _steady(scene, start: str):
+    from solver.bifurcation.steady import SteadyStateError, steady_state
+
+    try:
+        return steady_state(scene, start=start)
+    except SteadyStateError as exc:
+        raise ConfigError(f"{exc} (try --start run, or a nearer --set)") from None
+
+
+def eigen_table(lams, omega_hz: float) -> str:
+    """The eigenvalues as rows: growth rate (1/s), frequency (rad/s), lab precession (Hz)."""
+    rows = [f"{'#':>3} {'Re lambda (1/s)':>16} {'Im lambda (rad/s)':>18} {'lab frequency (Hz)':>19}"]
+    for i, lam in enumerate(lams):
+        lab = omega_hz - abs(lam.imag) / (2 * math.pi) if lam.imag != 0 else float("nan")
+        rows.append(f"{i:>3} {lam.real:16.6g} {lam.imag:18.6g} {lab:19.6g}")
+    return "\n".join(rows)
+
+
+def cmd_modes(args) -> int:
+    from pipeline.sweeps.hopf import modes_dataset
+    from pipeline.sweeps.store import write_atomic
+    from solver.bifurcation.spectrum import of_steady
+
+    scene = _load(args)
+    out = Path(args.out) if args.out else None
+    if out is not None and out.is_dir():
+        raise ConfigError(f"--out {out}: is a folder")
+    ss = _steady(scene, args.start)
+    spec = of_steady(ss, k=args.k)
+    print(f"steady state at {ss.omega_hz:g} Hz: rms residual {ss.residual_u:.3g} um/s, "
+          f"{ss.residual_w:.3g} rad/s after {ss.iterations} Newton iterations "
+          f"({ss.wall_time_s:.2f} s, {ss.jacobian_builds} Jacobians)")
+    print(f"spectrum: {spec.method}, {spec.wall_time_s:.2f} s")
+    print(eigen_table(spec.eigenvalues, ss.omega_hz))
+    if out is not None:
+        write_atomic(modes_dataset(ss, spec), out)
+        print(f"{out}: written")
+    return 0
+
+
+def cmd_hopf(args) -> int:
+    from pipeline.sweeps.hopf import hopf_dataset, hopf_summary
+    from pipeline.sweeps.spec import _check_key, key_meta
+    from pipeline.sweeps.store import write_atomic
+    from solver.bifurcation.hopf import HopfError, hopf_point
+    from solver.bifurcation.steady import SteadyStateError
+
+    _check_key(args.param, "--param")
+    scene = _load(args)
+    if not 0 < args.rtol < 0.1:
+        raise ConfigError(f"--rtol {args.rtol}: must be in (0, 0.1)")
+    try:
+        hp = hopf_point(scene, key=args.param, guess=args.guess, rtol=args.rtol, start=args.start)
+    except (HopfError, SteadyStateError) as exc:
+        raise ConfigError(f"hopf: {exc}") from None
+    except ConfigError as exc:  # the search stepped out of the key's valid values
+        raise ConfigError(f"hopf: no Hopf point found in {args.param} before the search left "
+                          f"its valid values ({exc})") from None
+    unit = key_meta(args.param)[0]
+    summary = hopf_summary(hp)
+    if args.out:
+        write_atomic(hopf_dataset(hp, unit), args.out)
+    stream = sys.stderr if args.json else sys.stdout
+    print(f"Hopf point: {args.param} = {hp.omega_hb:.8g} {unit} ({hp.criticality}, "
+          f"l1 = {hp.lyapunov:.3g}); crossing frequency {hp.crossing_frequency:.6g} rad/s "
+          f"(motor frame), lab precession {hp.precession_frequency:.5g} Hz; "
+          f"d Re lambda/d param = {hp.growth_slope:.4g}; residual {hp.residual:.2g} um/s; "
+          f"{hp.newton_iterations} Newton iterations, {hp.evaluations} spectra, "
+          f"{hp.wall_time_s:.1f} s", file=stream)
+    if args.out:
+        print(f"{args.out}: written", file=stream)
+    if args.json:
+        print(json.dumps({**summary, "param": args.param, "param_units": unit}))
+    return 0
+
+
+def _scene_args(p) -> None:
+    p.add_argument("scene", help="scene TOML file (sweeps/scenes/*.toml), constant motor")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scene key (TOML syntax for the value); repeatable")
+    p.add_argument("--start", choices=("helix", "run"), default="helix",
+                   help="Newton's start: the scene's initial helix (untilted is best) or a "
+                   "short run")
+
+
+def register(sub) -> None:
+    """Add the linear-stability subcommands to the `whirl` parser's subparsers `sub`."""
+    m = sub.add_parser("modes", help="steady state in the motor's frame and its spectrum")
+    _scene_args(m)
+    m.add_argument("--k", type=int, default=8, help="rightmost eigenvalues to report")
+    m.add_argument("--out", help="netCDF file of the steady state, eigenvalues and modes")
+    m.set_defaults(func=cmd_modes)
+    h = sub.add_parser("hopf", help="Hopf point (omega_HB) and its criticality")
+    _scene_args(h)
+    h.add_argument("--param", default="motor.frequency",
+                   help="the bifurcation parameter, a scene key (default motor.frequency)")
+    h.add_argument("--guess", type=float, default=None,
+                   help="starting value of the parameter (default: the scene's)")
+    h.add_argument("--rtol", type=float, default=1e-5, help="relative tolerance of the crossing")
+    h.add_argument("--out", help="netCDF file of the Hopf point (steady state, critical mode)")
+    h.add_argument("--json", action="store_true",
+                   help="the last line of stdout is one JSON object with the figures")
+    h.set_defaults(func=cmd_hopf)

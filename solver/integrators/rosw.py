@@ -1,82 +1,98 @@
-"""ROSW: a Rosenbrock-W method (ROS34PW2) with a frozen, co-rotated dense Jacobian.
+"""ROSW: a Rosenbrock-W method (ROS34PW2) in the motor's frame, frozen co-rotated Jacobian.
 
 Method. ROS34PW2 of Rang & Angermann, "New Rosenbrock W-methods of order 3
 for partial differential algebraic equations of index 1", BIT 45 (2005)
-761-787 (Table 4.6 there): 4 stages, order 3, embedded order 2, stiffly
-accurate, L-stable, and a W-method: its order conditions hold for any matrix
-A in place of the Jacobian f_y, so a Jacobian that is frozen, turned along
-with the triads and shifted (below) keeps order 3 without Newton iterations;
-each stage is one right-hand side and one solve with a stored LU. In the
-transformed form of Hairer & Wanner (Solving ODEs II, IV.7, eq. 7.25), with
-u_i the stage increments (in the units of y),
+761-787: 4 stages, order 3, embedded order 2, stiffly accurate, L-stable,
+and a W-method: its order conditions hold for any matrix A in place of the
+Jacobian f_y, so a Jacobian that is frozen and turned along with the triads
+keeps order 3 without Newton iterations; each stage is one right-hand side
+and one solve with a stored LU. In the transformed form of Hairer & Wanner
+(Solving ODEs II, IV.7, eq. 7.25), with u_i the stage increments (units of y),
 
-    (I/(gamma h) - A) u_i = f(t_n + alpha_i h, y_n + sum_{j<i} a_ij u_j)
-                            + sum_{j<i} (c_ij / h) u_j,
+    (I/(gamma h) - A) u_i = f(y_n + sum_{j<i} a_ij u_j) + sum_{j<i} (c_ij / h) u_j,
     y_{n+1} = y_n + sum_i m_i u_i,    err = sum_i (m_i - mhat_i) u_i,
 
-a = alpha Gamma^-1, c = diag(1/gamma) - Gamma^-1, m = b Gamma^-1, mhat = bhat
-Gamma^-1 from the method's (alpha_ij, gamma_ij, b, bhat), gamma = 0.4358665215
-(``TABLEAU``). The time derivative f_t is left out (the W-method's A for the
-autonomised system has a zero time column, which keeps the order).
+a = alpha Gamma^-1, c = diag(1/gamma) - Gamma^-1, m = b Gamma^-1,
+mhat = bhat Gamma^-1 from the method's (alpha_ij, gamma_ij, b, bhat),
+gamma = 0.435866521508459 (``TABLEAU``, ``transformed``).
 
-The state. Every step is taken in the chart of solver.integrators.chart
-around the step's starting state (y = 0: positions in um, rotation vectors in
-rad about the starting triads; the triads stay rotations of orthonormal
-triads). The tethered point 0 has no degrees of freedom (n = 6 (M - 1)).
-Passive markers ride along with A = 0 in their block (explicit stages, also
-allowed by the W-method's conditions), outside the error norm.
+The state (``frame_rhs``). Every step is taken in a chart around the step's
+starting state (X_n, D_n) in the frame that turns with the motor: the chart
+point y (M, 6) (positions in um, rotation vectors in rad) stands for the state
+Rz(Om tau) (X_n + y_X, R(phi) D_n) at tau after t_n (about the motor axis,
+Om = 2 pi omega). The rod, the fluid and the motor are symmetric under
+rotations about that axis, so the chart rates
+    dy_X/dtau = u - Om e_z x (X - c),   dphi/dtau = J_l(phi)^-1 (w - Om e_z)
+do not depend on tau: the ODE is autonomous (no stiff forcing through the
+motor's time dependence) and a twirling rod is a steady state of it. Triads
+stay rotations of orthonormal triads; the step's end is turned by Rz(Om h).
+In the lab frame instead (solver.integrators.chart), the same method with the
+motor's f_t left out diverges at steps of 1e-5-1e-4 s (Table I): the stage
+states combine positions along chords of the 1500 Hz rotation and the stiff
+stretch/shear modes see O((Om h)^2) strains.
+The tethered point 0 has no degrees of freedom (n = 6 (M - 1)). Passive
+markers ride along with A = 0 in their block (explicit stages, also allowed
+by the W-method's conditions), outside the error norm.
 
-The matrix. J_r = dF/dy at y = 0 around a base state (X_r, D_r) at t_r, over
-the free degrees of freedom (n x n, by ``solver.jacobian.chart_jacobian``
-when that module exists, else by forward differences of the chart right-hand
-side, n evaluations). A step from the state (X_n, D_n) uses
+The matrix. J_r = dF/dy at y = 0 around a base state (X_r, D_r), over the free
+degrees of freedom (n x n; solver.jacobian.motor_frame_jacobian, by locality,
+O(M^2); forward differences of frame_rhs when that module is missing). A step
+from (X_n, D_n) uses
 
-    A = T J_r T^T + (1/(gamma h) - 1/(gamma h_r)) I,
-    T = blockdiag(Q_k, Q_k),  Q_k = D_n,k^T D_r,k
+    A = T J_r T^T,  T = blockdiag(Q_k, Q_k),  Q_k = D_n,k^T D_r,k
 
-(Q_k turns point k's base triad into its current one: the rotation of the
-rod at the motor frequency carries the Jacobian along), so that
+(Q_k turns point k's base triad into its current one), so that
 I/(gamma h) - A = T (I/(gamma h_r) - J_r) T^T: the LU of
-W_r = I/(gamma h_r) - J_r (scipy.linalg.lu_factor, LAPACK dgetrf) serves
-every step, and a solve is O(n^2) (two triangular solves in a Numba kernel)
-plus 2M small rotations. The shift keeps the linear stability for
-0.4 <= h/h_r <= 1.2 (|R(z, w)| <= 1 on the imaginary axis and the negative
-real axis, checked numerically); a step that wants more than 1.2 h_r is
-held at 1.2 h_r unless it wants 1.5 h_r or more, and below 0.4 h_r or above
-1.5 h_r the LU is refactored at the new step (the Jacobian is kept).
+W_r = I/(gamma h_r) - J_r (scipy.linalg.lu_factor, LAPACK dgetrf, in place)
+serves every step at h = h_r, and a solve is LAPACK dgetrs called from the
+Numba kernel (``lu_solve_inplace``, O(n^2)) plus 2M small rotations. Measured on
+the coarse tilted rod (tests/test_implicit.py): with the turning, one
+Jacobian serves 1 ms of fixed steps at 2e-5 s with order 3; without it the
+stage states leave the strain limits, and the run needs rejections, >= 5x the
+Jacobians and is > 10x less accurate.
 
-Rebuild policy (stated; counted in Stats.jac_builds, lu_factorizations):
-the Jacobian is rebuilt (and refactored) at the current state when a step is
-rejected and the Jacobian has served at least one accepted step since it was
-built ("stale": with a fresh Jacobian a rejection only shrinks h), when the
-hook state changes (new material), on a restart, and after
-``JAC_MAX_AGE_S`` of simulated time. The LU alone is refactored when h
-leaves the band above.
+Step sizes and the LU. Using h != h_r amounts to A = J + (1/(gamma h) -
+1/(gamma h_r)) I, harmless for the order but it inflated the error estimate
+4x at h = 1.2 h_r; so a step that the controller wants in [0.9 h_r, 1.5 h_r)
+is taken at h_r itself, and outside that band the LU is refactored at the new
+h (a last step cut to hit t1 within [0.9, 1/0.9] h_r keeps the LU).
+
+Rebuild policy (counted in Stats.jac_builds, lu_factorizations): the
+Jacobian is rebuilt (and refactored) at the current state when a step is
+rejected and the Jacobian has served at least one accepted step since it
+was built (a rejection with a fresh Jacobian only shrinks h), whenever the LU
+must be refactored and the Jacobian has served ``JAC_REUSE_STEPS`` steps,
+when the hook state changes, on a restart, and after ``JAC_MAX_AGE_S`` of
+simulated time (default: never).
 
 Error control as rkc2: weights atol + rtol max(|X_n|, |X_{n+1}|) for position
 components (um) and atol + rtol for rotation components (rad), RMS over the
 free degrees of freedom, accept when <= 1; h_new = h / quot with
 quot = clamp(err^(1/3) / 0.9, 1/5, 5) and Gustafsson's predictive
 correction (Hairer & Wanner, RODAS), no increase right after a rejection.
+A stage or end state beyond limits.strain_bound / bend_bound is a rejected
+step (h / 4); the run is `diverged` only when the steps shrink to nothing.
 Switch times and t_end are step boundaries; output times inside a step get
-the step's cubic Hermite interpolant (``hermite_out``, as in rkc2), from the
-states and the rates at both ends; the rate at the new state is the next
-step's first stage (one right-hand side per step reused, 4 per step in all).
+the step's cubic Hermite interpolant in the motor frame of the step's start
+(``hermite_out``), turned by the motor's angle. Cost per step: 4 right-hand
+sides (the end state's rates are the next step's first stage), 4 solves.
 
-Scale: J and the LU are two (6(M-1))^2 float64 arrays (the LU in place).
-The integrator declares ``dense_jacobian``, so solver.reach refuses a scene
-whose 3 (6M)^2 doubles exceed the memory budget (half the physical memory)
-when it is read, with one line naming rod.ds or rod.filament_length
-(``max_points``: the largest M allowed here; use rkc2 beyond).
+Scale: J and the LU are two (6(M-1))^2 float64 arrays. The integrator
+declares ``dense_jacobian``, so solver.reach refuses a scene whose
+3 (6M)^2 doubles exceed the memory budget (half the physical memory) when it
+is read, with one line naming rod.ds or rod.filament_length (``max_points``:
+the largest M allowed here; use rkc2 beyond).
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
 import scipy.linalg as sla
 from numba import njit
+from numba.extending import get_cython_function_address
 
 from ..rhs import divergence_code, rhs
 from ..rotations import relative_quaternion, rodrigues, rotate_triad
@@ -129,26 +145,26 @@ S_STEPS, S_RHS, S_REJ, S_DTMIN, S_DTMAX, S_ERR, S_SOLVES = range(7)
 NEED_NONE, NEED_LU, NEED_JAC = 0, 1, 2
 
 
+# LAPACK dgetrs through scipy's Cython table, called from the Numba kernels with the function
+# pointer as an argument (so the kernels stay cacheable): dgetrs(trans, n, nrhs, a, lda, ipiv,
+# b, ldb, info), every argument a pointer.
+_VP = ctypes.c_void_p
+DGETRS = ctypes.CFUNCTYPE(None, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP)(
+    get_cython_function_address("scipy.linalg.cython_lapack", "dgetrs"))
+
+
 @njit(cache=True)
-def lu_solve_inplace(LU, piv, v):
-    """v <- W^-1 v for the LAPACK LU (getrf: P W = L U, L unit lower) in the F-ordered LU."""
-    n = v.shape[0]
-    for i in range(n):
-        p = piv[i]
-        if p != i:
-            tmp = v[i]
-            v[i] = v[p]
-            v[p] = tmp
-    for j in range(n):  # L y = P v, column-oriented (contiguous columns)
-        vj = v[j]
-        if vj != 0.0:
-            for i in range(j + 1, n):
-                v[i] -= LU[i, j] * vj
-    for j in range(n - 1, -1, -1):  # U x = y
-        v[j] /= LU[j, j]
-        vj = v[j]
-        for i in range(j):
-            v[i] -= LU[i, j] * vj
+def lu_solve_inplace(getrs, LU, ipiv1, v, ibuf, cbuf):
+    """v <- W^-1 v by LAPACK dgetrs from getrf's factors (P W = L U) in the F-ordered LU,
+    ipiv1 the 1-based pivots; ibuf (4 int32) and cbuf (b'N') are scratch. O(n^2), bound by
+    reading the factors once (0.4 ms at n = 864 here, 4x a hand-written substitution)."""
+    ibuf[0] = LU.shape[0]
+    ibuf[1] = 1
+    ibuf[2] = LU.shape[0]
+    ibuf[3] = 0
+    getrs(cbuf.ctypes, ibuf[0:].ctypes, ibuf[1:].ctypes, LU.ctypes, ibuf[2:].ctypes,
+          ipiv1.ctypes, v.ctypes, ibuf[2:].ctypes, ibuf[3:].ctypes)
+    return ibuf[3]
 
 
 @njit(cache=True)
@@ -168,7 +184,7 @@ def frame_rotations(D, Dr, Q, first, corot):
 
 
 @njit(cache=True)
-def w_solve(LU, piv, Q, rhs, out, v, first):
+def w_solve(lin, Q, rhs, out, v, first):
     """out <- T W_r^-1 T^T rhs over the free points (T = blockdiag(Q_k, Q_k)); point 0 of a
     tethered rod gets 0."""
     M = rhs.shape[0]
@@ -179,7 +195,8 @@ def w_solve(LU, piv, Q, rhs, out, v, first):
             for a in range(3):  # (Q^T r)_a = sum_b Q[b, a] r_b
                 v[base + o + a] = (Q[k, 0, a] * rhs[k, o] + Q[k, 1, a] * rhs[k, o + 1]
                                    + Q[k, 2, a] * rhs[k, o + 2])
-    lu_solve_inplace(LU, piv, v)
+    getrs, LU, ipiv1, ibuf, cbuf = lin
+    lu_solve_inplace(getrs, LU, ipiv1, v, ibuf, cbuf)
     for d in range(6):
         for k in range(first):
             out[k, d] = 0.0
@@ -457,8 +474,7 @@ def _fresh_rates(X0, D0, Y0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, F0, UY0, Om
 
 
 @njit(cache=True)
-def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, LU, piv, coef,
-               st):
+def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, lin, coef, st):
     """Advance to t_out (steps never pass t1, the last hits it); returns (t, status, need).
 
     need = NEED_LU / NEED_JAC: the caller factors a new LU at ctrl[C_HWANT] (after a new
@@ -532,7 +548,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, L
                     _marker_stage(Y0, UYst, ca, i, Ys)
                     marker_frame_rates(Ys, Xs, ws, mat[1], mat[2], UYs, Om, c0, c1)
             _stage_rhs(U, ca, cc, i, h, Fs, rv, M, first)
-            w_solve(LU, piv, Qr, rv, U[i], vbuf, first)
+            w_solve(lin, Qr, rv, U[i], vbuf, first)
             st[S_SOLVES] += 1
             _marker_increment(UYs, UYst, cc, i, h, gam)
         _combine(U, ce.reshape(1, 4), -1, rv, M)   # error estimate
@@ -662,7 +678,9 @@ class _State:
         )
         self.J = np.zeros((n, n))
         self.LU = np.zeros((n, n), order="F")
-        self.piv = np.zeros(n, dtype=np.int32)
+        self.piv = np.zeros(n, dtype=np.int32)  # 1-based (LAPACK)
+        self.lin = (DGETRS, self.LU, self.piv, np.zeros(4, dtype=np.int32),
+                    np.array([ord("N")], dtype=np.uint8))
         a, c, m, e, al = transformed()
         self.coef = (a, c, m, e, al)
         self.ctrl = np.zeros(N_CTRL)
@@ -704,7 +722,7 @@ class _State:
         lu, piv = sla.lu_factor(self.LU, overwrite_a=True, check_finite=False)
         if lu is not self.LU:  # not expected for an F-ordered float64 buffer
             self.LU[:] = lu
-        self.piv[:] = piv
+        self.piv[:] = piv + 1
         self.ctrl[C_HR] = h
         self.ctrl[C_HAVELU] = 1.0
 
@@ -757,7 +775,7 @@ class ROSW(Integrator):
         while True:
             t, status, need = ros_kernel(
                 prob.X, prob.D, prob.Y, t1, hard, stt.ctrl, motor, prob.mat, prob.ws, prob.u,
-                prob.w, prob.uy, prob.bounds, stt.wk, stt.LU, stt.piv, stt.coef, st,
+                prob.w, prob.uy, prob.bounds, stt.wk, stt.lin, stt.coef, st,
             )
             if need == NEED_NONE:
                 break

@@ -1,0 +1,264 @@
+"""The Rosenbrock-W integrator rosw (issue 11): order, error control, SO(3), stops, dense
+output, rejections, the Jacobian policy, stiff cases.
+
+The coarse 49-point scene of tests/scenes.py (ds = 0.0625 um, L_f = 3 um) at 1500 Hz
+with a tilt, short runs; the work-precision comparison on Table I is
+`make report-accuracy`, not a test.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from solver.integrators import REGISTRY, Stats, describe
+from solver.integrators import rosw as rw
+from solver.run import Problem, simulate
+from tests.scenes import make_scene
+
+T0, T1 = 4e-4, 1.4e-3
+
+
+def scene(integrator="rosw", t_end=1e-3, out=1e-4, **time_kw):
+    return make_scene(
+        motor={"frequency": 1500.0}, initial={"tilt_curvature": 0.1},
+        time={"integrator": integrator, "t_end": t_end, "output_interval": out, **time_kw},
+    )
+
+
+@pytest.fixture(scope="module")
+def relaxed():
+    """The coarse tilted rod after 4e-4 s (tight rkc2): its fast transients have decayed."""
+    prob = Problem(scene("rkc2", rtol=1e-9, atol=1e-10))
+    assert REGISTRY["rkc2"].advance(prob, 0.0, T0, Stats()) == (T0, 0)
+    return prob.X.copy(), prob.D.copy()
+
+
+@pytest.fixture(scope="module")
+def reference(relaxed):
+    prob, _ = advance_from(relaxed, scene("rkc2", rtol=1e-10, atol=1e-11), T0, T1)
+    return prob
+
+
+def advance_from(state, sc, t0, t1, corot=True):
+    prob = Problem(sc)
+    prob.X[:], prob.D[:] = state
+    prob.sync(t0)
+    integ = REGISTRY[sc.time.integrator]
+    if sc.time.integrator == "rosw":
+        integ.state(prob).ctrl[rw.C_COROT] = 1.0 if corot else 0.0
+    stats = Stats()
+    t, status = integ.advance(prob, t0, t1, stats)
+    prob.sync(t)
+    return (prob, stats) if status == 0 and t == t1 else (None, stats)
+
+
+def test_listed_and_coefficients():
+    """Listed as order 3, implicit, adaptive; the transformed ROS34PW2 coefficients satisfy
+    the W-method's first conditions (sum b = 1, stiff accuracy m_4 = 1)."""
+    assert any(ln.startswith("rosw") and "order 3" in ln and "implicit" in ln
+               for ln in describe())
+    a, c, m, e, al = rw.transformed()
+    b = np.asarray(rw.TABLEAU["b"])
+    assert b.sum() == pytest.approx(1.0, abs=1e-14)
+    assert np.asarray(rw.TABLEAU["bhat"]).sum() == pytest.approx(1.0, abs=1e-14)
+    assert m[3] == pytest.approx(1.0, abs=1e-13)  # y_{n+1} = last stage's state + u_4
+    np.testing.assert_allclose(al, [0.0, 0.87173304301691801, 0.73157995778885238, 1.0],
+                               atol=1e-14)
+
+
+def test_jacobian_is_the_frame_rates_derivative(relaxed):
+    """The matrix the steps use (motor_frame_jacobian) is the derivative of frame_rhs,
+    checked against its forward differences at the relaxed state."""
+    prob = Problem(scene())
+    prob.X[:], prob.D[:] = relaxed
+    prob.sync(T0)
+    M = prob.X.shape[0]
+    n = 6 * (M - 1)
+    jac, name = rw.jacobian_builder()
+    J = np.zeros((n, n))
+    Jfd = np.zeros((n, n))
+    motor = prob.motor_args(T0)
+    jac(prob.X, prob.D, T0, motor, prob.mat, prob.ws, J)
+    rw.fd_jacobian(prob.X, prob.D, T0, motor, prob.mat, prob.ws, Jfd)
+    assert np.abs(J - Jfd).max() < 1e-4 * np.abs(J).max(), name
+
+
+def test_convergence_at_nominal_order(relaxed, reference):
+    """Fixed steps h, h/2, h/4 over 1 ms (no error control, one Jacobian turned with the
+    triads): the error falls like h^3."""
+    errs = []
+    for h in (4e-5, 2e-5, 1e-5):
+        prob, st = advance_from(relaxed, scene(dt=h, dt_max=h, rtol=1e6, atol=1e6), T0, T1)
+        assert prob is not None
+        assert st.dt_max == pytest.approx(h, rel=1e-9) and st.dt_min == pytest.approx(h, rel=1e-9)
+        assert st.jac_builds == 1 and st.lu_factorizations == 1  # frozen for the whole run
+        errs.append(max(np.abs(prob.X - reference.X).max(), np.abs(prob.D - reference.D).max()))
+    rates = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
+    for r in rates:
+        assert 2.6 < r < 3.5, (errs, rates)
+
+
+def test_corotation_is_needed(relaxed, reference):
+    """The same fixed steps of 2e-5 s with the frozen Jacobian not turned with the triads:
+    stage states beyond the strain limits force rejections and new Jacobians, and the
+    result is far less accurate; turned along, one Jacobian serves the whole 1 ms."""
+    h = 2e-5
+    sc = scene(dt=h, dt_max=h, rtol=1e6, atol=1e6)
+    on, s_on = advance_from(relaxed, sc, T0, T1, corot=True)
+    off, s_off = advance_from(relaxed, sc, T0, T1, corot=False)
+    assert s_on.rejected == 0 and s_on.jac_builds == 1
+    assert s_off.rejected > 0 and s_off.jac_builds >= 5
+    e_on = np.abs(on.X - reference.X).max()
+    e_off = np.abs(off.X - reference.X).max()
+    assert e_off > 10 * e_on, (e_on, e_off)
+
+
+def test_controller_meets_tolerance(relaxed, reference):
+    """Global error after 1 ms within a small factor of the tolerance, falling with it; no
+    rejected step on this smooth stretch (the Jacobian policy holds)."""
+    errs = []
+    for tol in (1e-3, 1e-4, 1e-5):
+        prob, st = advance_from(relaxed, scene(rtol=tol, atol=tol / 10), T0, T1)
+        assert prob is not None
+        scale = tol / 10 + tol * np.abs(reference.X).max()
+        e = np.abs(prob.X - reference.X).max()
+        assert e <= 3.0 * scale, (tol, e, scale)
+        assert st.error_estimate <= 1.0
+        assert st.linear_solves == 4 * (st.steps + st.rejected)
+        assert st.lu_factorizations >= st.jac_builds >= 1
+        errs.append(e)
+    assert errs[0] > errs[1] > errs[2]
+
+
+def test_rejected_steps_and_rebuilds():
+    """A first step of 5e-4 s from the pre-stressed start is rejected (the error estimate
+    says so) and retried smaller; the run ends within tolerance of a tight reference."""
+    ref = simulate(scene("rkc2", t_end=5e-4, out=5e-4, rtol=1e-9, atol=1e-10))
+    r = simulate(scene(t_end=5e-4, out=5e-4, dt=5e-4, rtol=1e-4, atol=1e-5))
+    assert r.status == ref.status == "ok"
+    assert r.stats.rejected >= 1
+    assert r.stats.lu_factorizations >= 2
+    scale = 1e-5 + 1e-4 * np.abs(ref.obs["tip"]).max()
+    assert np.abs(r.obs["tip"][-1] - ref.obs["tip"][-1]).max() <= 3.0 * scale
+
+
+def test_orthonormal_and_markers():
+    """Triads stay orthonormal to round-off; passive markers ride along like euler's."""
+    d = dict(markers={"positions": [[0.3, 0.0, 0.5], [0.0, 0.4, 1.0]]})
+    r = simulate(make_scene(time={"integrator": "rosw", "t_end": 1e-3, "output_interval": 5e-4,
+                                  "rtol": 1e-4, "atol": 1e-5}, **d))
+    e = simulate(make_scene(time={"integrator": "euler", "t_end": 1e-3, "output_interval": 5e-4},
+                            **d))
+    assert r.status == e.status == "ok"
+    assert np.all(r.obs["ortho_error"] < 1e-13)
+    moved = np.abs(e.markers[-1] - e.markers[0]).max()
+    assert moved > 1e-2
+    assert np.abs(r.markers[-1] - e.markers[-1]).max() < 0.05 * moved
+    assert np.abs(r.obs["tip"][-1] - e.obs["tip"][-1]).max() < 2e-3
+
+
+def test_switch_and_end_times_hit_exactly():
+    """CW -> CCW switch off the output grid: every advance ends on its t1; the switch and
+    t_end are step boundaries, an output in between may be passed (dense output)."""
+    sc = make_scene(
+        motor={"schedule": [{"start": 0.0, "frequency": -1000.0},
+                            {"start": 3.337e-4, "frequency": 1000.0}]},
+        time={"t_end": 1e-3, "output_interval": 5e-4, "integrator": "rosw", "rtol": 1e-4,
+              "atol": 1e-5},
+    )
+    integ = REGISTRY["rosw"]
+    calls = []
+    orig = integ.advance
+
+    def spy(prob, t0, t1, stats, t_hard=None):
+        t, status = orig(prob, t0, t1, stats, t_hard=t_hard)
+        calls.append((t0, t1, t, t_hard, prob.integrator_state.t))
+        return t, status
+
+    integ.advance = spy
+    try:
+        r = simulate(sc)
+    finally:
+        integ.advance = orig
+    assert r.status == "ok"
+    assert [c[1] for c in calls] == [3.337e-4, 5e-4, 1e-3]
+    assert all(c[2] == c[1] for c in calls)
+    assert calls[0][3] is None and calls[0][4] == 3.337e-4
+    assert calls[1][3] == 1e-3 and 5e-4 <= calls[1][4] <= 1e-3
+    assert calls[2][4] == 1e-3
+    e = simulate(make_scene(motor=sc.to_dict()["motor"],
+                            time={"t_end": 1e-3, "output_interval": 5e-4}))
+    assert np.abs(r.obs["tip"][-1] - e.obs["tip"][-1]).max() < 2e-3
+
+
+@pytest.mark.parametrize("tol", [1e-2, 1e-3])
+def test_dense_output_against_cut_steps(tol):
+    """Outputs every 1e-4 s, most of them inside steps: within the tolerance of a tight
+    reference and as accurate as cutting every step at the outputs."""
+    ref = simulate(scene("rkc2", t_end=2e-3, rtol=1e-9, atol=1e-10, dense_output=False))
+    dense = simulate(scene(t_end=2e-3, rtol=tol, atol=tol / 10))
+    cut = simulate(scene(t_end=2e-3, rtol=tol, atol=tol / 10, dense_output=False))
+    assert ref.status == dense.status == cut.status == "ok"
+    scale = tol / 10 + tol * np.abs(ref.obs["tip"]).max()
+    e_dense = np.abs(dense.obs["tip"] - ref.obs["tip"]).max()
+    e_cut = np.abs(cut.obs["tip"] - ref.obs["tip"]).max()
+    assert e_dense <= 3.0 * scale, (e_dense, scale)
+    assert e_dense <= 1.5 * e_cut, (e_dense, e_cut)
+    assert np.all(dense.obs["ortho_error"] < 1e-13)
+
+
+def test_stiff_case_completes():
+    """The stiffest case of `make stiff-cases` on the coarse rod (b3 x 100): rosw completes
+    with steps far beyond the forward-Euler limit and few Jacobians."""
+    from solver.integrators.step_limit import estimate
+
+    sc = make_scene(moduli={"b3": 200.0}, motor={"frequency": 1500.0},
+                    initial={"tilt_curvature": 0.1},
+                    time={"integrator": "rosw", "t_end": 1e-3, "output_interval": 2.5e-4,
+                          "rtol": 0.03, "atol": 3e-3})
+    dt_lim = estimate(sc).dt_euler
+    r = simulate(sc)
+    assert r.status == "ok", r.reason
+    assert r.stats.dt_max > 100 * dt_lim
+    assert r.stats.jac_builds < r.stats.steps
+    assert np.all(r.obs["ortho_error"] < 1e-13)
+
+
+def test_continuation_and_restart(relaxed):
+    """Advance to an output with a later hard stop, then to it: the same steps and end state
+    as one advance; a caller's change of state restarts (new Jacobian)."""
+    t_out, t1 = 5e-4, 9e-4
+    integ = REGISTRY["rosw"]
+    sc = scene(rtol=1e-4, atol=1e-5)
+    a = Problem(sc)
+    a.X[:], a.D[:] = relaxed
+    a.sync(T0)
+    sa = Stats()
+    assert integ.advance(a, T0, t_out, sa, t_hard=t1) == (t_out, 0)
+    assert a.integrator_state.t > t_out
+    a.sync(t_out)
+    assert integ.advance(a, t_out, t1, sa) == (t1, 0)
+    b, sb = advance_from(relaxed, sc, T0, t1)
+    assert sa.steps == sb.steps and sa.rhs_evals == sb.rhs_evals
+    np.testing.assert_allclose(a.X, b.X, rtol=0, atol=1e-13)
+    c = Problem(sc)
+    c.X[:], c.D[:] = relaxed
+    c.sync(T0)
+    sc_ = Stats()
+    integ.advance(c, T0, t_out, sc_, t_hard=t1)
+    c.X[1:] = relaxed[0][1:]
+    c.D[1:] = relaxed[1][1:]
+    assert integ.advance(c, t_out, t1, sc_) == (t1, 0)
+    assert sc_.jac_builds >= 2
+    assert np.abs(c.X - b.X).max() > 1e-6
+
+
+def test_reach():
+    """max_points is what solver.reach allows: its dense arrays fit, one more point's not."""
+    from solver.reach import dense_jacobian_bytes, memory_budget
+
+    M = rw.max_points()
+    assert dense_jacobian_bytes(M) <= memory_budget() < dense_jacobian_bytes(M + 1)

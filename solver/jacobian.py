@@ -21,25 +21,35 @@ k-1/2, k+1/2 only, hence the loads of points k-1, k, k+1 only, so
     dF_i/dY_k = sum_{j=k-1}^{k+1} K(X_i - X_j) dL_j/dY_k
                 + [Y_k a position]  (delta_ik sum_j dK(X_i - X_j)/dy L_j - dK(X_i - X_k)/dy L_k).
 
-Cost: one right-hand side (the base loads and w), 12 M local load windows of at
-most five points, and one pass over all (target, source) pairs that forms the
-6x6 block K_ij, applies it to the 18 load-change columns that involve source j
-and adds the three analytic kernel gradients dK/dy_d L_j: O(M^2) work with a
-constant of a few dozen right-hand sides (``make bench``; test_jacobian reports it).
+Cost: one right-hand side (the base loads and w), 6 M local recomputations of two half
+points (the rotation columns), the position columns analytically, and one pass over all
+(target, source) pairs that applies the kernel to the 18 load-change columns that
+involve source j and adds the three analytic kernel gradients dK/dy_d L_j: O(M^2) work
+with a constant of a few dozen right-hand sides (test_jacobian reports it).
 
 Choices (and why):
-- the local load derivatives dL_j/dY_k by central differences on the window
-  (``H_X``, ``H_PHI``): the loads are linear in the positions through the strains
-  and quadratic through the lever arms, so the central difference in a position
-  is exact to round-off whatever the step; in a rotation the truncation error is
-  O(h^2) = 1e-10 relative at h = 1e-5 rad, round-off ~1e-11 relative (the
-  strains are O(1) combinations of unit vectors divided by ds);
+- the load derivatives in the positions analytically (``position_derivatives``): a
+  position change leaves the half-point triads and curvatures alone, the shears are
+  linear in X and the torques' lever arms bilinear, so they are a few 3x3 products
+  (h_x > 0 selects central differences instead; they agree to round-off, being exact
+  for loads quadratic in X);
+- the load derivatives in the rotations by central differences of the two recomputed
+  half points (``H_PHI``): the truncation error is O(h^2) = 1e-10 relative at
+  h = 1e-5 rad, round-off ~1e-11 relative (the strains are O(1) combinations of unit
+  vectors divided by ds); the critical eigenvalue does not move between 1e-4 and 1e-6
+  (tests/test_hopf.py), where the analytic derivative of the quaternion square root and
+  the strains would be a page of algebra for no measurable gain;
 - the kernel gradient analytically (exact, and cheaper than two more kernel
   evaluations per direction): with r2 = |y|^2, R2 = r2 + eps^2 and the scalar
   factors h1 = (r2 + 2 eps^2) R^-3, g = R^-3, q = (r2 + 5/2 eps^2) R^-5,
   d1 = (10 eps^4 - 7 eps^2 r2 - 2 r2^2) R^-7 / 4, d2 = 3/4 (2 r2 + 7 eps^2) R^-7,
   u = c [h1 f + g (f.y) y + q n x y], w = c [q f x y + d1 n + d2 (n.y) y], and
-  d/dy_d of each factor F(r2) is 2 y_d F'(r2).
+  d/dy_d of each factor F(r2) is 2 y_d F'(r2);
+- per target, every loop runs over sources on separate 1D arrays, which LLVM vectorises
+  (a loop writing several rows of one 2D array does not: it cannot rule out aliasing).
+  Measured at M = 145 (whirling scene, one core): about 50 right-hand sides, of which
+  writing the 6 MB matrix alone is about 10; the right-hand side itself is a vectorised
+  pair loop of ~25 flops per pair against ~1000 here (18 load-change columns per pair).
 
 Public API
 ----------
@@ -64,7 +74,7 @@ from .rotations import (
     rotate_triad,
 )
 
-H_X = 1e-4  # um: position step of the local load differences (exact: loads are quadratic in X)
+H_X = 0.0  # um: position step of the local load differences; 0: analytic (the default)
 H_PHI = 1e-5  # rad: rotation step of the local load differences
 
 
@@ -199,6 +209,96 @@ def _perturbed_loads(X, D, Dhb, Fh, Nh, k, dof, hstep, mat, Xk, Dk, Fl, Nl, q, q
 
 
 @njit(cache=True, error_model="numpy")
+def _cross_into(a0, a1, a2, b0, b1, b2, out, r, t0, scale):
+    """out[r, t0:t0+3] += scale * (a x b)."""
+    out[r, t0] += scale * (a1 * b2 - a2 * b1)
+    out[r, t0 + 1] += scale * (a2 * b0 - a0 * b2)
+    out[r, t0 + 2] += scale * (a0 * b1 - a1 * b0)
+
+
+@njit(cache=True, error_model="numpy")
+def position_derivatives(X, Dhb, Fh, b, ds, off, B):
+    """B[m, d, :, k] for the position degrees d = 0, 1, 2, analytically.
+
+    A position change leaves the half-point triads and curvatures alone; with
+    C_h = (1/ds) sum_i b_i D^i_h (D^i_h)^T, dF_{k-1/2} = C_{k-1/2} e_d, dF_{k+1/2} =
+    -C_{k+1/2} e_d, so df_{k-1} = C_{k-1/2} e_d, df_k = -(C_{k-1/2} + C_{k+1/2}) e_d,
+    df_{k+1} = C_{k+1/2} e_d, and the torques change through the lever arms
+    1/2 (e_j x F_{j+1/2} + e_{j-1} x F_{j-1/2}), e_j = X_{j+1} - X_j.
+    """
+    M = X.shape[0]
+    Cm = np.zeros((3, 3))
+    Cp = np.zeros((3, 3))
+    tmp = np.zeros((3, 6))
+    for k in range(off, M):
+        has_m = k >= 1
+        has_p = k <= M - 2
+        for r in range(3):
+            for t in range(3):
+                Cm[r, t] = 0.0
+                Cp[r, t] = 0.0
+        if has_m:
+            for i in range(3):
+                bi = b[k - 1, i] / ds
+                for r in range(3):
+                    for t in range(3):
+                        Cm[r, t] += bi * Dhb[k - 1, i, r] * Dhb[k - 1, i, t]
+        if has_p:
+            for i in range(3):
+                bi = b[k, i] / ds
+                for r in range(3):
+                    for t in range(3):
+                        Cp[r, t] += bi * Dhb[k, i, r] * Dhb[k, i, t]
+        em0 = X[k, 0] - X[k - 1, 0] if has_m else 0.0
+        em1 = X[k, 1] - X[k - 1, 1] if has_m else 0.0
+        em2 = X[k, 2] - X[k - 1, 2] if has_m else 0.0
+        ep0 = X[k + 1, 0] - X[k, 0] if has_p else 0.0
+        ep1 = X[k + 1, 1] - X[k, 1] if has_p else 0.0
+        ep2 = X[k + 1, 2] - X[k, 2] if has_p else 0.0
+        Fm0 = Fh[k - 1, 0] if has_m else 0.0
+        Fm1 = Fh[k - 1, 1] if has_m else 0.0
+        Fm2 = Fh[k - 1, 2] if has_m else 0.0
+        Fp0 = Fh[k, 0] if has_p else 0.0
+        Fp1 = Fh[k, 1] if has_p else 0.0
+        Fp2 = Fh[k, 2] if has_p else 0.0
+        for d in range(3):
+            # dFm = C_{k-1/2} e_d, dFp = -C_{k+1/2} e_d; the unit vector e_d
+            dm0, dm1, dm2 = Cm[0, d], Cm[1, d], Cm[2, d]
+            dp0, dp1, dp2 = -Cp[0, d], -Cp[1, d], -Cp[2, d]
+            u0 = 1.0 if d == 0 else 0.0
+            u1 = 1.0 if d == 1 else 0.0
+            u2 = 1.0 if d == 2 else 0.0
+            tmp[:] = 0.0
+            # point k-1 (row 0): f += dFm; n += 1/2 (e_d x Fm + e_{k-1} x dFm)
+            tmp[0, 0] = dm0
+            tmp[0, 1] = dm1
+            tmp[0, 2] = dm2
+            _cross_into(u0, u1, u2, Fm0, Fm1, Fm2, tmp, 0, 3, 0.5)
+            _cross_into(em0, em1, em2, dm0, dm1, dm2, tmp, 0, 3, 0.5)
+            # point k (row 1): f += dFp - dFm; n += 1/2 (-e_d x Fp + e_k x dFp + e_d x Fm
+            #                                           + e_{k-1} x dFm)
+            tmp[1, 0] = dp0 - dm0
+            tmp[1, 1] = dp1 - dm1
+            tmp[1, 2] = dp2 - dm2
+            _cross_into(u0, u1, u2, Fp0, Fp1, Fp2, tmp, 1, 3, -0.5)
+            _cross_into(ep0, ep1, ep2, dp0, dp1, dp2, tmp, 1, 3, 0.5)
+            _cross_into(u0, u1, u2, Fm0, Fm1, Fm2, tmp, 1, 3, 0.5)
+            _cross_into(em0, em1, em2, dm0, dm1, dm2, tmp, 1, 3, 0.5)
+            # point k+1 (row 2): f -= dFp; n += 1/2 (-e_d x Fp + e_k x dFp)
+            tmp[2, 0] = -dp0
+            tmp[2, 1] = -dp1
+            tmp[2, 2] = -dp2
+            _cross_into(u0, u1, u2, Fp0, Fp1, Fp2, tmp, 2, 3, -0.5)
+            _cross_into(ep0, ep1, ep2, dp0, dp1, dp2, tmp, 2, 3, 0.5)
+            for m in range(3):
+                j = k - 1 + m
+                if j < off or j > M - 1:
+                    continue
+                for t in range(6):
+                    B[m, d, t, k] = tmp[m, t]
+
+
+@njit(cache=True, error_model="numpy")
 def load_derivatives(X, D, Dhb, Fh, Nh, mat, off, B, h_x=H_X, h_phi=H_PHI):
     """B (3, 6, 6, M) <- B[m, c, t, k] = d L_{k-1+m}[t] / d Y_{k, c}.
 
@@ -220,8 +320,11 @@ def load_derivatives(X, D, Dhb, Fh, Nh, mat, off, B, h_x=H_X, h_phi=H_PHI):
     lp = np.empty((3, 6))
     lm = np.empty((3, 6))
     B[:] = 0.0
+    c_first = 3 if h_x <= 0.0 else 0
+    if h_x <= 0.0:
+        position_derivatives(X, Dhb, Fh, mat[4], mat[0], off, B)
     for k in range(off, M):
-        for c in range(6):
+        for c in range(c_first, 6):
             h = h_x if c < 3 else h_phi
             _perturbed_loads(X, D, Dhb, Fh, Nh, k, c, h, mat, Xk, Dk, Fl, Nl, q, qh, Rm, Dh, lp)
             _perturbed_loads(X, D, Dhb, Fh, Nh, k, c, -h, mat, Xk, Dk, Fl, Nl, q, qh, Rm, Dh, lm)
@@ -235,174 +338,126 @@ def load_derivatives(X, D, Dhb, Fh, Nh, mat, off, B, h_x=H_X, h_phi=H_PHI):
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def _factors(X, i, off, e2, e4, Y, S):
-    """Y (3, M) <- X_i - X_j; S (10, M) <- the kernel's scalar factors and their r2-derivatives.
-
-    S rows: h1, g, q, d1, d2, h1', g', q', d1', d2' (module doc), for sources j >= off.
-    """
-    M = X.shape[0]
-    for j in range(off, M):
-        y0 = X[i, 0] - X[j, 0]
-        y1 = X[i, 1] - X[j, 1]
-        y2 = X[i, 2] - X[j, 2]
-        Y[0, j] = y0
-        Y[1, j] = y1
-        Y[2, j] = y2
-        r2 = y0 * y0 + y1 * y1 + y2 * y2
+def _factors(xi, yi, zi, px, py, pz, e2, e4, y0, y1, y2, h1, g, q, d1, d2, h1p, gp, qp, d1p,
+             d2p):
+    """y = x_i - X_j and the kernel's scalar factors (module doc) and their r2-derivatives
+    (h1', g', q', d1', d2') for every source j; 1D arrays, one loop that LLVM vectorises."""
+    for j in range(px.shape[0]):
+        a0 = xi - px[j]
+        a1 = yi - py[j]
+        a2 = zi - pz[j]
+        y0[j] = a0
+        y1[j] = a1
+        y2[j] = a2
+        r2 = a0 * a0 + a1 * a1 + a2 * a2
         iR2 = 1.0 / (r2 + e2)
-        g = np.sqrt(iR2) * iR2
-        iR5 = g * iR2
+        gg = np.sqrt(iR2) * iR2
+        iR5 = gg * iR2
         iR7 = iR5 * iR2
         iR9 = iR7 * iR2
         p4 = 10.0 * e4 - 7.0 * e2 * r2 - 2.0 * r2 * r2
-        S[0, j] = (r2 + 2.0 * e2) * g
-        S[1, j] = g
-        S[2, j] = (r2 + 2.5 * e2) * iR5
-        S[3, j] = 0.25 * p4 * iR7
-        S[4, j] = 0.75 * (2.0 * r2 + 7.0 * e2) * iR7
-        S[5, j] = g - 1.5 * (r2 + 2.0 * e2) * iR5
-        S[6, j] = -1.5 * iR5
-        S[7, j] = iR5 - 2.5 * (r2 + 2.5 * e2) * iR7
-        S[8, j] = 0.25 * (-7.0 * e2 - 4.0 * r2) * iR7 - 0.875 * p4 * iR9
-        S[9, j] = 1.5 * iR7 - 2.625 * (2.0 * r2 + 7.0 * e2) * iR9
+        h1[j] = (r2 + 2.0 * e2) * gg
+        g[j] = gg
+        q[j] = (r2 + 2.5 * e2) * iR5
+        d1[j] = 0.25 * p4 * iR7
+        d2[j] = 0.75 * (2.0 * r2 + 7.0 * e2) * iR7
+        h1p[j] = gg - 1.5 * (r2 + 2.0 * e2) * iR5
+        gp[j] = -1.5 * iR5
+        qp[j] = iR5 - 2.5 * (r2 + 2.5 * e2) * iR7
+        d1p[j] = 0.25 * (-7.0 * e2 - 4.0 * r2) * iR7 - 0.875 * p4 * iR9
+        d2p[j] = 1.5 * iR7 - 2.625 * (2.0 * r2 + 7.0 * e2) * iR9
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def _load_change_terms(Y, S, B, m, c, k0, k1, A):
-    """A[:, c, k] += K(X_i - X_j) B[m, c, :, k], j = k - 1 + m, for k in [k0, k1).
-
-    A (6, 6, M): rows (u, w) of target i for the column (k, c). A branch-free loop over k
-    that LLVM vectorises (the sources' factors are read at the shifted index j).
-    """
-    s = m - 1
-    Bmc = B[m, c]
-    for k in range(k0, k1):
-        j = k + s
-        y0 = Y[0, j]
-        y1 = Y[1, j]
-        y2 = Y[2, j]
-        h1 = S[0, j]
-        g = S[1, j]
-        q = S[2, j]
-        d1 = S[3, j]
-        d2 = S[4, j]
-        f0 = Bmc[0, k]
-        f1 = Bmc[1, k]
-        f2 = Bmc[2, k]
-        n0 = Bmc[3, k]
-        n1 = Bmc[4, k]
-        n2 = Bmc[5, k]
-        fy = (f0 * y0 + f1 * y1 + f2 * y2) * g
-        ny = (n0 * y0 + n1 * y1 + n2 * y2) * d2
-        A[0, c, k] += h1 * f0 + fy * y0 + q * (n1 * y2 - n2 * y1)
-        A[1, c, k] += h1 * f1 + fy * y1 + q * (n2 * y0 - n0 * y2)
-        A[2, c, k] += h1 * f2 + fy * y2 + q * (n0 * y1 - n1 * y0)
-        A[3, c, k] += q * (f1 * y2 - f2 * y1) + d1 * n0 + ny * y0
-        A[4, c, k] += q * (f2 * y0 - f0 * y2) + d1 * n1 + ny * y1
-        A[5, c, k] += q * (f0 * y1 - f1 * y0) + d1 * n2 + ny * y2
+def _apply(y0, y1, y2, h1, g, q, d1, d2, f0, f1, f2, n0, n1, n2, o0, o1, o2, o3, o4, o5):
+    """(o0..o5)[k] += K(y_k) (f, n)_k: the kernel applied pointwise (1D arrays, vectorised)."""
+    for k in range(o0.shape[0]):
+        a0 = y0[k]
+        a1 = y1[k]
+        a2 = y2[k]
+        F0 = f0[k]
+        F1 = f1[k]
+        F2 = f2[k]
+        N0 = n0[k]
+        N1 = n1[k]
+        N2 = n2[k]
+        qq = q[k]
+        hh = h1[k]
+        dd = d1[k]
+        fy = (F0 * a0 + F1 * a1 + F2 * a2) * g[k]
+        ny = (N0 * a0 + N1 * a1 + N2 * a2) * d2[k]
+        o0[k] += hh * F0 + fy * a0 + qq * (N1 * a2 - N2 * a1)
+        o1[k] += hh * F1 + fy * a1 + qq * (N2 * a0 - N0 * a2)
+        o2[k] += hh * F2 + fy * a2 + qq * (N0 * a1 - N1 * a0)
+        o3[k] += qq * (F1 * a2 - F2 * a1) + dd * N0 + ny * a0
+        o4[k] += qq * (F2 * a0 - F0 * a2) + dd * N1 + ny * a1
+        o5[k] += qq * (F0 * a1 - F1 * a0) + dd * N2 + ny * a2
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def _gradient_terms(Y, S, fpt, npt, off, A, gacc):
-    """A[:, d, j] -= dK(X_i - X_j)/dy_d L_j and gacc[:, d] += the same, summed over j.
+def _gradient(ya, yb, yc, g, q, d2, h1p, gp, qp, d1p, d2p, fa, fb, fc, na, nb, nc,
+              oa, ob, oc, owa, owb, owc):
+    """o -= d(u, w)/dy_a of K(y_j) L_j for every source j; returns the six sums over j.
 
-    The target-position column (i, d) gets gacc, the source columns (j, d) the negative.
-    At j = i (y = 0) the two cancel, as they must (the self term does not move).
+    (a, b, c) is a cyclic permutation of (0, 1, 2) with a the direction of the derivative;
+    rows (u_a, u_b, u_c, w_a, w_b, w_c). With pu = 2 (h1' f + g' (f.y) y + q' n x y) and
+    pw = 2 (q' f x y + d1' n + d2' (n.y) y):
+      du/dy_a = pu y_a + g (f_a y + (f.y) e_a) + q n x e_a,
+      dw/dy_a = pw y_a + d2 (n_a y + (n.y) e_a) + q f x e_a,  n x e_a = (0, n_c, -n_b).
     """
-    M = Y.shape[1]
-    for r in range(6):
-        for d in range(3):
-            gacc[r, d] = 0.0
-    for j in range(off, M):
-        y0 = Y[0, j]
-        y1 = Y[1, j]
-        y2 = Y[2, j]
-        g = S[1, j]
-        q = S[2, j]
-        d2 = S[4, j]
-        f0 = fpt[j, 0]
-        f1 = fpt[j, 1]
-        f2 = fpt[j, 2]
-        n0 = npt[j, 0]
-        n1 = npt[j, 1]
-        n2 = npt[j, 2]
-        fy = f0 * y0 + f1 * y1 + f2 * y2
-        ny = n0 * y0 + n1 * y1 + n2 * y2
-        h1p = S[5, j]
-        gp = S[6, j]
-        qp = S[7, j]
-        d1p = S[8, j]
-        d2p = S[9, j]
-        pu0 = 2.0 * (h1p * f0 + gp * fy * y0 + qp * (n1 * y2 - n2 * y1))
-        pu1 = 2.0 * (h1p * f1 + gp * fy * y1 + qp * (n2 * y0 - n0 * y2))
-        pu2 = 2.0 * (h1p * f2 + gp * fy * y2 + qp * (n0 * y1 - n1 * y0))
-        pw0 = 2.0 * (qp * (f1 * y2 - f2 * y1) + d1p * n0 + d2p * ny * y0)
-        pw1 = 2.0 * (qp * (f2 * y0 - f0 * y2) + d1p * n1 + d2p * ny * y1)
-        pw2 = 2.0 * (qp * (f0 * y1 - f1 * y0) + d1p * n2 + d2p * ny * y2)
-        gf0 = g * f0
-        gf1 = g * f1
-        gf2 = g * f2
-        dn0 = d2 * n0
-        dn1 = d2 * n1
-        dn2 = d2 * n2
-        gfy = g * fy
-        dny = d2 * ny
-        # G[r, d] = d(u, w)_r / dy_d; q (n x e_d), q (f x e_d) with
-        # v x e_0 = (0, v2, -v1), v x e_1 = (-v2, 0, v0), v x e_2 = (v1, -v0, 0)
-        g00 = pu0 * y0 + gf0 * y0 + gfy
-        g10 = pu1 * y0 + gf0 * y1 + q * n2
-        g20 = pu2 * y0 + gf0 * y2 - q * n1
-        g01 = pu0 * y1 + gf1 * y0 - q * n2
-        g11 = pu1 * y1 + gf1 * y1 + gfy
-        g21 = pu2 * y1 + gf1 * y2 + q * n0
-        g02 = pu0 * y2 + gf2 * y0 + q * n1
-        g12 = pu1 * y2 + gf2 * y1 - q * n0
-        g22 = pu2 * y2 + gf2 * y2 + gfy
-        g30 = pw0 * y0 + dn0 * y0 + dny
-        g40 = pw1 * y0 + dn0 * y1 + q * f2
-        g50 = pw2 * y0 + dn0 * y2 - q * f1
-        g31 = pw0 * y1 + dn1 * y0 - q * f2
-        g41 = pw1 * y1 + dn1 * y1 + dny
-        g51 = pw2 * y1 + dn1 * y2 + q * f0
-        g32 = pw0 * y2 + dn2 * y0 + q * f1
-        g42 = pw1 * y2 + dn2 * y1 - q * f0
-        g52 = pw2 * y2 + dn2 * y2 + dny
-        A[0, 0, j] -= g00
-        A[1, 0, j] -= g10
-        A[2, 0, j] -= g20
-        A[3, 0, j] -= g30
-        A[4, 0, j] -= g40
-        A[5, 0, j] -= g50
-        A[0, 1, j] -= g01
-        A[1, 1, j] -= g11
-        A[2, 1, j] -= g21
-        A[3, 1, j] -= g31
-        A[4, 1, j] -= g41
-        A[5, 1, j] -= g51
-        A[0, 2, j] -= g02
-        A[1, 2, j] -= g12
-        A[2, 2, j] -= g22
-        A[3, 2, j] -= g32
-        A[4, 2, j] -= g42
-        A[5, 2, j] -= g52
-        gacc[0, 0] += g00
-        gacc[1, 0] += g10
-        gacc[2, 0] += g20
-        gacc[3, 0] += g30
-        gacc[4, 0] += g40
-        gacc[5, 0] += g50
-        gacc[0, 1] += g01
-        gacc[1, 1] += g11
-        gacc[2, 1] += g21
-        gacc[3, 1] += g31
-        gacc[4, 1] += g41
-        gacc[5, 1] += g51
-        gacc[0, 2] += g02
-        gacc[1, 2] += g12
-        gacc[2, 2] += g22
-        gacc[3, 2] += g32
-        gacc[4, 2] += g42
-        gacc[5, 2] += g52
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    s4 = 0.0
+    s5 = 0.0
+    for j in range(oa.shape[0]):
+        a = ya[j]
+        b = yb[j]
+        c = yc[j]
+        Fa = fa[j]
+        Fb = fb[j]
+        Fc = fc[j]
+        Na = na[j]
+        Nb = nb[j]
+        Nc = nc[j]
+        gg = g[j]
+        qq = q[j]
+        dd = d2[j]
+        fy = Fa * a + Fb * b + Fc * c
+        ny = Na * a + Nb * b + Nc * c
+        hp = h1p[j]
+        gpf = gp[j] * fy
+        qv = qp[j]
+        dv = d1p[j]
+        dpn = d2p[j] * ny
+        pua = 2.0 * (hp * Fa + gpf * a + qv * (Nb * c - Nc * b))
+        pub = 2.0 * (hp * Fb + gpf * b + qv * (Nc * a - Na * c))
+        puc = 2.0 * (hp * Fc + gpf * c + qv * (Na * b - Nb * a))
+        pwa = 2.0 * (qv * (Fb * c - Fc * b) + dv * Na + dpn * a)
+        pwb = 2.0 * (qv * (Fc * a - Fa * c) + dv * Nb + dpn * b)
+        pwc = 2.0 * (qv * (Fa * b - Fb * a) + dv * Nc + dpn * c)
+        gfa = gg * Fa
+        dna = dd * Na
+        ga = pua * a + gfa * a + gg * fy
+        gb = pub * a + gfa * b + qq * Nc
+        gc = puc * a + gfa * c - qq * Nb
+        wa = pwa * a + dna * a + dd * ny
+        wb = pwb * a + dna * b + qq * Fc
+        wc = pwc * a + dna * c - qq * Fb
+        oa[j] -= ga
+        ob[j] -= gb
+        oc[j] -= gc
+        owa[j] -= wa
+        owb[j] -= wb
+        owc[j] -= wc
+        s0 += ga
+        s1 += gb
+        s2 += gc
+        s3 += wa
+        s4 += wb
+        s5 += wc
+    return s0, s1, s2, s3, s4, s5
 
 
 @njit(cache=True, error_model="numpy")
@@ -412,29 +467,55 @@ def assemble(X, fpt, npt, w, B, eps, mu, off, J):
     Per target i: the kernel factors over all sources, then for each of the 18 load-change
     slots (m, c) a vectorised pass over the columns k with source j = k - 1 + m, and the
     analytic kernel gradients (module doc); the row block goes to J with 1/2 [w_i]x on
-    its rotation diagonal block.
+    its rotation diagonal block. Everything per target runs on 1D arrays (vectorised).
     """
     M = X.shape[0]
     c8 = 1.0 / (8.0 * np.pi * mu)
     e2 = eps * eps
     e4 = e2 * e2
-    Y = np.zeros((3, M))
-    S = np.zeros((10, M))
+    P = np.empty((3, M))
+    for k in range(M):
+        for d in range(3):
+            P[d, k] = X[k, d]
+    L = np.empty((6, M))  # base loads, rows f0 f1 f2 n0 n1 n2
+    for k in range(M):
+        for d in range(3):
+            L[d, k] = fpt[k, d]
+            L[3 + d, k] = npt[k, d]
+    S = np.zeros((13, M))  # y0 y1 y2 h1 g q d1 d2 h1' g' q' d1' d2'
     A = np.empty((6, 6, M))
-    gacc = np.empty((6, 3))
     for i in range(off, M):
         ri = 6 * (i - off)
-        _factors(X, i, off, e2, e4, Y, S)
+        _factors(X[i, 0], X[i, 1], X[i, 2], P[0], P[1], P[2], e2, e4, S[0], S[1], S[2],
+                 S[3], S[4], S[5], S[6], S[7], S[8], S[9], S[10], S[11], S[12])
         A[:] = 0.0
         for m in range(3):
             k0 = max(off, off + 1 - m)
             k1 = min(M, M + 1 - m)
+            j0 = k0 + m - 1
+            j1 = k1 + m - 1
             for c in range(6):
-                _load_change_terms(Y, S, B, m, c, k0, k1, A)
-        _gradient_terms(Y, S, fpt, npt, off, A, gacc)
-        for d in range(3):
-            for r in range(6):
-                A[r, d, i] += gacc[r, d]
+                Bm = B[m, c]
+                _apply(S[0, j0:j1], S[1, j0:j1], S[2, j0:j1], S[3, j0:j1], S[4, j0:j1],
+                       S[5, j0:j1], S[6, j0:j1], S[7, j0:j1], Bm[0, k0:k1], Bm[1, k0:k1],
+                       Bm[2, k0:k1], Bm[3, k0:k1], Bm[4, k0:k1], Bm[5, k0:k1],
+                       A[0, c, k0:k1], A[1, c, k0:k1], A[2, c, k0:k1], A[3, c, k0:k1],
+                       A[4, c, k0:k1], A[5, c, k0:k1])
+        for a in range(3):
+            b = (a + 1) % 3
+            cc = (a + 2) % 3
+            sums = _gradient(S[a, off:], S[b, off:], S[cc, off:], S[4, off:], S[5, off:],
+                             S[7, off:], S[8, off:], S[9, off:], S[10, off:], S[11, off:],
+                             S[12, off:], L[a, off:], L[b, off:], L[cc, off:], L[3 + a, off:],
+                             L[3 + b, off:], L[3 + cc, off:], A[a, a, off:], A[b, a, off:],
+                             A[cc, a, off:], A[3 + a, a, off:], A[3 + b, a, off:],
+                             A[3 + cc, a, off:])
+            A[a, a, i] += sums[0]
+            A[b, a, i] += sums[1]
+            A[cc, a, i] += sums[2]
+            A[3 + a, a, i] += sums[3]
+            A[3 + b, a, i] += sums[4]
+            A[3 + cc, a, i] += sums[5]
         for r in range(6):
             for k in range(off, M):
                 ck = 6 * (k - off)

@@ -94,3 +94,18 @@ def test_jacobian_cost_in_rhs_equivalents():
     t_jac = (time.perf_counter() - t0) / 5
     print(f"\nM = {prob.X.shape[0]}: jacobian {t_jac * 1e3:.2f} ms = {t_jac / t_rhs:.1f} RHS")
     assert t_jac / t_rhs < 6 * prob.X.shape[0]  # far below the 6n RHS of a difference Jacobian
+
+
+def test_analytic_position_columns_equal_the_differences():
+    """The default (analytic) load derivatives in the positions equal central differences,
+    which are exact for loads quadratic in X."""
+    prob = _problem(rod={"hook_length": 0.25}, initial={"tilt_curvature": 0.3})
+    prob.X[1:] += 1e-3 * np.random.default_rng(2).standard_normal(prob.X[1:].shape)
+    M = prob.X.shape[0]
+    n = M - 1
+    motor = prob.motor_args(0.0)
+    Ja = chart_jacobian(prob.X, prob.D, 0.0, motor, prob.mat, prob.ws, np.empty((6 * n, 6 * n)))
+    Jd = chart_jacobian(prob.X, prob.D, 0.0, motor, prob.mat, prob.ws, np.empty((6 * n, 6 * n)),
+                        h_x=1e-3)
+    assert _relerr(Ja, Jd) < 1e-12
+    assert _relerr(Ja[:, 0::6], Jd[:, 0::6]) < 1e-10

@@ -155,9 +155,10 @@ DGETRS = ctypes.CFUNCTYPE(None, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP)(
 
 @njit(cache=True)
 def lu_solve_inplace(getrs, LU, ipiv1, v, ibuf, cbuf):
-    """v <- W^-1 v by LAPACK dgetrs from getrf's factors (P W = L U) in the F-ordered LU,
-    ipiv1 the 1-based pivots; ibuf (4 int32) and cbuf (b'N') are scratch. O(n^2), bound by
-    reading the factors once (0.4 ms at n = 864 here, 4x a hand-written substitution)."""
+    """v <- W^-1 v by LAPACK dgetrs from getrf's factors of W^T (P W^T = L U) in the F-ordered
+    LU, ipiv1 the 1-based pivots; ibuf (4 int32) and cbuf (b'T': solve with the transpose)
+    are scratch. O(n^2), bound by reading the factors once (0.4 ms at n = 864 here, 4x a
+    hand-written substitution)."""
     ibuf[0] = LU.shape[0]
     ibuf[1] = 1
     ibuf[2] = LU.shape[0]
@@ -680,7 +681,7 @@ class _State:
         self.LU = np.zeros((n, n), order="F")
         self.piv = np.zeros(n, dtype=np.int32)  # 1-based (LAPACK)
         self.lin = (DGETRS, self.LU, self.piv, np.zeros(4, dtype=np.int32),
-                    np.array([ord("N")], dtype=np.uint8))
+                    np.array([ord("T")], dtype=np.uint8))
         a, c, m, e, al = transformed()
         self.coef = (a, c, m, e, al)
         self.ctrl = np.zeros(N_CTRL)
@@ -715,9 +716,10 @@ class _State:
         return float(self.ctrl[C_T])
 
     def factor(self, h):
-        """LU of W_r = I/(gamma h) - J (LAPACK getrf, in place in the F-ordered buffer)."""
+        """LU of W_r^T = I/(gamma h) - J^T (LAPACK getrf, in place in the F-ordered buffer,
+        which holds J^T as a contiguous copy of the C-ordered J); the solves use trans = 'T'."""
         n = self.J.shape[0]
-        np.negative(self.J, out=self.LU)
+        np.negative(self.J, out=self.LU.T)
         self.LU.flat[:: n + 1] += 1.0 / (GAMMA * h)
         lu, piv = sla.lu_factor(self.LU, overwrite_a=True, check_finite=False)
         if lu is not self.LU:  # not expected for an F-ordered float64 buffer

@@ -378,3 +378,95 @@ def branch_figure(path, out=None, cube_path=None, branch_td_path=None) -> Path:
     fig.tight_layout()
     out = Path(out) if out is not None else path.with_suffix("")
     return save(fig, out)
+
+
+# ---- validation in the time domain ------------------------------------------------------------
+
+def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
+                   integrator: str = "rkc2", rtol: float = 1e-6, grow: float = 5.0,
+                   log=None) -> dict:
+    """From orbit ``index`` of a branch cube, runs in the lab from the steady state plus
+    (1 + frac) and (1 - frac) times the orbit's deviation from it (chart coordinates).
+
+    The motor-frame distance d(t) (rms over the free points of |X - X_ss|, um) is sampled
+    8 times per period; its maximum over each period, over the orbit's own maximum, is the
+    envelope ratio. Decided "large" once the ratio passes 1 + grow frac (the state leaves
+    outwards), "twirling" once it falls below 1 - grow frac; the run goes on until the
+    outcome is plain (ratio > 2 or an axis angle past 90 degrees; ratio < 0.2) or t_max.
+    Returns {"+": {...}, "-": {...}} with outcome, t_decided, t_end (the run length, s),
+    the final ratio and axis angle, steps, rhs_evals and wall time.
+    """
+    import dataclasses
+
+    from solver.bifurcation.frame import from_lab
+    from solver.bifurcation.orbits import MotorFlow, scene_with
+    from solver.bifurcation.steady import steady_state
+    from solver.integrators import REGISTRY, Stats
+    from solver.run import Problem
+
+    say = log or (lambda s: None)
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    scene = scene_from_toml(ds.attrs["config_toml"])
+    param = ds.attrs["param"]
+    p = float(ds["value"].values[index])
+    T = float(ds["period"].values[index])
+    Xr, Dr = ds["X_ref"].values, ds["D_ref"].values
+    y = ds["y"].values[index]
+    sc = scene_with(scene, param, p)
+    sc = dataclasses.replace(sc, time=dataclasses.replace(sc.time, integrator=integrator,
+                                                          rtol=rtol, atol=rtol * 1e-2))
+    ss = steady_state(sc, (Xr, Dr))
+    mf = MotorFlow(sc)
+    y_ss = mf.chart(Xr, Dr, ss.X, ss.D)
+    Xo, Do = mf.state(Xr, Dr, y)
+    _, _, traj = mf.flow(Xo, Do, T, record=True)
+
+    def dist(X):
+        return float(np.sqrt(np.mean(np.sum((X[1:] - ss.X[1:]) ** 2, axis=1))))
+
+    d_orb = max(dist(X) for X, _ in traj)
+    out = {"index": int(index), "value": p, "period": T, "orbit_distance_um": d_orb,
+           "orbit_axis_angle_max": float(ds["axis_angle_max"].values[index]), "frac": frac,
+           "integrator": integrator, "rtol": rtol}
+    for sign, name in ((1.0, "+"), (-1.0, "-")):
+        t_wall = _time.perf_counter()
+        X0, D0 = mf.state(Xr, Dr, y_ss + (1.0 + sign * frac) * (y - y_ss))
+        prob = Problem(sc)
+        prob.X[:] = X0
+        prob.D[:] = D0
+        integ = REGISTRY[integrator]
+        stats = Stats()
+        t = 0.0
+        dt = T / 8.0
+        env, ratio, outcome, t_dec, ang, ang_last = 0.0, 1.0, "undecided", None, 0.0, 0.0
+        k = 0
+        while t < t_max:
+            t_next = min(t + dt, t_max)
+            prob.sync(t)
+            _, code = integ.advance(prob, t, t_next, stats)
+            if code:
+                outcome = outcome if outcome != "undecided" else "diverged"
+                break
+            t = t_next
+            k += 1
+            Xm, _ = from_lab(prob.X, prob.D, t, mf.omega)
+            env = max(env, dist(Xm))
+            ang = max(ang, mf.axis_angle(Xm))
+            if k % 8 == 0:
+                ratio = env / d_orb
+                if t_dec is None and ratio > 1.0 + grow * frac:
+                    outcome, t_dec = "large", t
+                elif t_dec is None and ratio < 1.0 - grow * frac:
+                    outcome, t_dec = "twirling", t
+                if (outcome == "large" and (ratio > 2.0 or ang > 90.0)) or \
+                        (outcome == "twirling" and ratio < 0.2):
+                    break
+                env, ang_last, ang = 0.0, ang, 0.0
+        out[name] = {"outcome": outcome, "t_decided": t_dec, "t_end": t, "ratio": ratio,
+                     "axis_angle_last_period": ang if k % 8 else ang_last,
+                     "steps": stats.steps, "rhs_evals": stats.rhs_evals,
+                     "wall_s": _time.perf_counter() - t_wall}
+        say(f"{name}{frac:g}: {outcome} (decided at {t_dec} s; ran {t:.4g} s, envelope ratio "
+            f"{ratio:.3g}, {out[name]['wall_s']:.1f} s wall)")
+    return out

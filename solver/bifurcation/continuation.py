@@ -2,7 +2,10 @@
 
 Start (``hopf_start``). The Hopf point of solver.bifurcation.hopf (omega_HB, the critical
 pair lambda = +-i omega_0, its eigenvector q and the first Lyapunov coefficient) on the
-steady state x_ss, which becomes the chart's reference for the whole branch. q is turned
+steady state x_ss, which becomes the chart's reference for the whole branch. Where the
+steady-state Newton fails from the initial helix (the whirling scene, M = 145, at 1450 Hz),
+the steady state is followed up in the motor frequency from 25 Hz (18 geometric steps,
+solver.bifurcation.steady.continuation) and the Hopf search starts from it. q is turned
 in the complex plane until Re q . Im q = 0 with |Re q| >= |Im q|; e = Re q/|Re q| and
 g = Im q/|Im q|. The first two orbits have their amplitude prescribed, e . y = eps_1,
 eps_2 (chart units: um and rad), the phase by g . y = 0 and the parameter free (near a
@@ -26,11 +29,12 @@ fold_tol (relative). The CF value is reported with that numerical tolerance; the
 discretisation error is measured separately (``flow_check``: the fold orbit's residual
 and parameter with twice the steps).
 
-Stability. Floquet multipliers per orbit (orbits.floquet); the trivial multiplier's
-distance from 1 is the error estimate of the others; an orbit is "stable" when every other
-multiplier lies inside the unit circle by more than that error, "unstable" when one lies
-outside by more, else "undetermined" (close to the Hopf point the multiplier of the
-amplitude direction is 1 - O(eps^2)). A change of the stability between neighbours is
+Stability. Floquet multipliers per orbit (orbits.floquet: the trivial one and its partner
+near 1 from the trace of their pair); the trivial multiplier's distance from 1 (or MU_ERR)
+is the error estimate of the others; an orbit is "stable" when every other multiplier lies
+inside the unit circle by more than twice that error, "unstable" when one lies outside by
+more, else "undetermined" (close to the Hopf point the amplitude direction's multiplier
+is 1 + O(eps^2)). A change of the stability between neighbours is
 recorded with the type of the crossing multiplier (real > 0: fold; real < 0: period
 doubling; complex: torus).
 
@@ -57,7 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import ConfigError, Scene
-from .frame import value_of
+from .frame import value_of, with_value
 from .orbits import (
     STEPS_PER_PERIOD,
     MotorFlow,
@@ -72,6 +76,7 @@ from .orbits import (
 ORBIT_TOL = 1e-9  # rms |Phi_T(x) - x| (um, rad) of a converged orbit
 FOLD_TOL = 1e-6  # relative: CF refined until the parabola's vertex moves less than this
 EPS_START = (0.05, 0.1)  # chart amplitudes of the first two orbits
+MU_ERR = 1e-5  # floor of the multipliers' error estimate (finite-difference products)
 
 
 class BranchError(ConfigError):
@@ -124,7 +129,16 @@ def hopf_start(scene: Scene, param: str = "motor.frequency", guess: float | None
         guess = 0.5 * (lo + hi)
     where = f" in [{lo:g}, {hi:g}]" if lo is not None and hi is not None else ""
     try:
-        hp = hopf_point(scene, key=param, guess=guess)
+        try:
+            hp = hopf_point(scene, key=param, guess=guess)
+        except SteadyStateError:
+            if param != "motor.frequency":
+                raise
+            # Newton from the helix fails at high frequency on long/soft rods: follow the
+            # steady state up from a slow motor instead (solver.bifurcation.steady)
+            hp = hopf_point(scene, key=param, guess=guess,
+                            start=_ramped_steady(scene, float(guess if guess is not None
+                                                               else value_of(scene, param))))
     except HopfError as exc:
         raise BranchError(f"no Hopf point{where}: {exc}") from None
     except SteadyStateError as exc:
@@ -140,6 +154,16 @@ def hopf_start(scene: Scene, param: str = "motor.frequency", guess: float | None
                        lyapunov=hp.lyapunov, criticality=hp.criticality,
                        growth_slope=hp.growth_slope, X=ss.X.copy(), D=ss.D.copy(), e=e, g=g,
                        wall_s=_time.perf_counter() - t0, hopf=hp)
+
+
+def _ramped_steady(scene: Scene, omega: float, f0: float = 25.0, n: int = 18):
+    """The steady state at omega (Hz) by continuation from f0 Hz (geometric steps)."""
+    from .steady import continuation
+
+    vals = np.geomspace(f0, omega, n) if omega > f0 else [omega]
+    br = continuation(with_value(scene, "motor.frequency", float(vals[0])), "motor.frequency",
+                      [float(v) for v in vals])
+    return (br[-1].X, br[-1].D)
 
 
 @dataclass
@@ -499,7 +523,7 @@ def _max_nontrivial(mu, itr) -> float:
 
 def stability_of(mu, itr) -> str:
     """'stable' / 'unstable' / 'undetermined' from the multipliers (module doc)."""
-    err = max(abs(mu[itr] - 1.0), 1e-6)
+    err = max(abs(mu[itr] - 1.0), MU_ERR)
     big = _max_nontrivial(mu, itr)
     if big < 1.0 - 2.0 * err:
         return "stable"

@@ -33,7 +33,8 @@ Hz by default, or any scene key), equations
                                                            pseudo-arclength equation)
 
 by Newton-Krylov: GMRES on the bordered Jacobian, whose products are one flow each (forward
-differences of the flow, relative step ``FD_REL``), right-preconditioned (optional) by the
+differences of the flow, relative step ``FD_REL``; those flows reuse the LU factors of
+the base flow at the iterate, ``MotorFlow.flow(lus=...)``), right-preconditioned (optional) by the
 bordered matrix with exp(J_ss T) - I in place of the monodromy minus I (J_ss the dense
 motor-frame Jacobian at the reference); the T and p columns of that matrix are exact (the
 rate at Phi_T, and one flow). The residual reported is the rms of r over the 6 n components
@@ -75,6 +76,7 @@ from ..rhs import divergence_code, rhs
 from ..rotations import relative_quaternion
 from .frame import MotorFrame, value_of, with_value
 
+NEAR_ONE = 0.05  # multipliers within this of 1 are the trivial one's partners (floquet)
 FD_REL = 1e-7  # relative step of the flow differences (of |y| + 1e-3)
 STEPS_PER_PERIOD = 64  # fixed Rosenbrock steps per period (measured: module doc, report)
 REFRESH = 4  # steps between Jacobian rebuilds inside a flow
@@ -254,12 +256,16 @@ class MotorFlow:
         return J
 
     # ---- the flow map ------------------------------------------------------------------
-    def flow(self, X, D, T, steps=None, record=False):
+    def flow(self, X, D, T, steps=None, record=False, lus=None, keep=None):
         """(X_T, D_T, traj): the motor-frame state after time T from (X, D).
 
         Fixed-step ROS34PW2 with ``steps`` steps (default self.steps) and the dense Jacobian
         rebuilt every self.refresh steps. traj: the list of states (X, D) at the step
         boundaries when record, else None. Raises OrbitError if the flow diverges.
+        lus: the LU factors of an earlier flow (``keep``: a list that receives this flow's),
+        used instead of new Jacobians: a W-method keeps its order with any matrix, so the
+        flows of a Jacobian-vector product reuse those of the base flow (no Jacobian, no
+        LU: about a fifth of the cost at M = 145).
         """
         steps = self.steps if steps is None else int(steps)
         if not (T > 0.0 and math.isfinite(T)):
@@ -277,10 +283,15 @@ class MotorFlow:
         lu = None
         for step in range(steps):
             if step % self.refresh == 0:
-                J = self.jacobian(X, D)
-                W = -J
-                W[np.diag_indices_from(W)] += 1.0 / (GAMMA * h)
-                lu = sla.lu_factor(W, overwrite_a=True, check_finite=False)
+                if lus is not None:
+                    lu = lus[step // self.refresh]
+                else:
+                    J = self.jacobian(X, D)
+                    W = -J
+                    W[np.diag_indices_from(W)] += 1.0 / (GAMMA * h)
+                    lu = sla.lu_factor(W, overwrite_a=True, check_finite=False)
+                    if keep is not None:
+                        keep.append(lu)
             for i in range(4):
                 ys[:] = 0.0
                 for j in range(i):
@@ -339,12 +350,12 @@ class FlowCache:
         self.steps = steps
         self.flows = 0
 
-    def residual(self, z, record=False):
-        """r(z) = chart(Phi_T(x(y))) - y, and the trajectory if record."""
+    def residual(self, z, record=False, lus=None, keep=None):
+        """r(z) = chart(Phi_T(x(y))) - y, and the trajectory if record (flow's lus/keep)."""
         y, T, p = z[:-2], z[-2], z[-1]
         mf = self.frames(p)
         X, D = mf.state(self.Xr, self.Dr, y)
-        X1, D1, traj = mf.flow(X, D, T, self.steps, record)
+        X1, D1, traj = mf.flow(X, D, T, self.steps, record, lus=lus, keep=keep)
         self.flows += 1
         return mf.chart(self.Xr, self.Dr, X1, D1) - y, (X1, D1), traj
 
@@ -383,10 +394,11 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
     N = z.size
 
     def full_residual(zz):
-        r, end, _ = cache.residual(zz)
-        return np.concatenate([r, [g @ (zz[:-2] - yg), k @ zz - c]]), r
+        lus = []
+        r, end, _ = cache.residual(zz, keep=lus)
+        return np.concatenate([r, [g @ (zz[:-2] - yg), k @ zz - c]]), r, lus
 
-    Fz, r = full_residual(z)
+    Fz, r, base_lus = full_residual(z)
     info.residuals.append(rms(r))
     scale = np.ones(N)
     scale[-2] = max(abs(z[-2]), 1e-12)
@@ -405,14 +417,14 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
         # J dz (forward differences of the flow about z, in scaled unknowns)
         base_r = Fz[:-2]
 
-        def matvec(v, z=z, base_r=base_r):
+        def matvec(v, z=z, base_r=base_r, base_lus=base_lus):
             dz = v * scale
             nrm = np.linalg.norm(dz[:-2]) + abs(dz[-2]) / scale[-2] * 1e-3 + \
                 abs(dz[-1]) / scale[-1] * 1e-3
             if nrm == 0.0:
                 return np.zeros(N)
             eps = FD_REL * (np.linalg.norm(z[:-2]) / math.sqrt(N) + 1e-3) / nrm
-            rp, _, _ = cache.residual(z + eps * dz)
+            rp, _, _ = cache.residual(z + eps * dz, lus=base_lus)
             out = np.empty(N)
             out[:-2] = (rp - base_r) / eps
             out[-2] = g @ dz[:-2]
@@ -449,9 +461,9 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
         old = np.linalg.norm(Fz[:-2])
         for _ in range(6 if damping else 1):
             try:
-                Fn, rn = full_residual(z + lam * dz)
+                Fn, rn, lus_n = full_residual(z + lam * dz)
             except OrbitError:
-                Fn, rn = None, None
+                Fn, rn, lus_n = None, None, None
             if Fn is not None and (np.linalg.norm(Fn[:-2]) < old or not damping):
                 break
             lam *= 0.5
@@ -463,7 +475,7 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
                             f"{info.newton} iterations (no decrease along the GMRES step)")
             break
         z = z + lam * dz
-        Fz, r = Fn, rn
+        Fz, r, base_lus = Fn, rn, lus_n
         info.residuals.append(rms(r))
     info.flows = cache.flows
     info.wall_s = _time.perf_counter() - t0
@@ -484,11 +496,14 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6):
 
     Returns (mu (complex, by decreasing modulus), i_trivial, flows): i_trivial is the index
     of the multiplier whose eigenvector lies closest to the flow direction (the phase
-    shift, multiplier 1).
+    shift, multiplier 1). When two multipliers lie within NEAR_ONE of 1, that one is set to
+    1 and the other to their sum minus 1 (the trace of the pair's invariant subspace, well
+    conditioned where the pair is nearly defective, as near HB).
     """
     Xr, Dr = ref
     X, D = mf.state(Xr, Dr, y)
-    X1, D1, _ = mf.flow(X, D, T, steps)
+    lus = []
+    X1, D1, _ = mf.flow(X, D, T, steps, keep=lus)
     base = mf.chart(Xr, Dr, X1, D1)
     N = y.size
     count = [1]
@@ -500,7 +515,7 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6):
             return np.zeros(N)
         eps = FD_REL * yn / nv
         Xp, Dp = mf.state(Xr, Dr, y + eps * v)
-        Xq, Dq, _ = mf.flow(Xp, Dp, T, steps)
+        Xq, Dq, _ = mf.flow(Xp, Dp, T, steps, lus=lus)
         count[0] += 1
         return (mf.chart(Xr, Dr, Xq, Dq) - base) / eps
 
@@ -512,6 +527,17 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6):
     f = mf.rates(X, D)  # the flow direction at the start (chart about the state ~ about ref)
     fn = f / (np.linalg.norm(f) + 1e-300)
     overlap = [abs(np.vdot(V[:, i] / np.linalg.norm(V[:, i]), fn)) for i in range(len(mu))]
+    near = [i for i in np.argsort(np.abs(mu - 1.0))[:2] if abs(mu[i] - 1.0) < NEAR_ONE]
+    if len(near) == 2:
+        # the trivial multiplier (exactly 1) and the amplitude direction's: near HB they
+        # form a nearly defective pair that Arnoldi resolves poorly (even as a complex
+        # pair), while their sum (the trace on that invariant subspace) is well conditioned
+        mu = mu.copy()
+        i_a, i_b = sorted(near, key=lambda i: -overlap[i])
+        total = mu[i_a] + mu[i_b]
+        mu[i_a] = 1.0
+        mu[i_b] = complex(total.real - 1.0, 0.0)
+        return mu, int(i_a), count[0]
     i_triv = int(np.argmax([ov if abs(m - 1.0) < 0.1 else -1.0 for ov, m in zip(overlap, mu)]))
     return mu, i_triv, count[0]
 

@@ -116,6 +116,7 @@ TABLEAU = dict(
 H_KEEP_LO, H_REFAC = 0.9, 1.5  # h / h_r kept at h_r in [0.9, 1.5); refactored outside
 JAC_MAX_AGE_S = math.inf  # simulated time a Jacobian may serve (inf: only the rejection test)
 JAC_REUSE_STEPS = 1  # a refactorisation rebuilds a Jacobian that has served this many steps
+STRAIN_GROWTH, STRAIN_FLOOR = 4.0, 0.02  # a step may not raise the strain deviations beyond
 
 
 def transformed(tab=TABLEAU, gamma=GAMMA):
@@ -138,8 +139,9 @@ def transformed(tab=TABLEAU, gamma=GAMMA):
 
 # ctrl (float64 array, persists across advance calls)
 (C_H, C_RTOL, C_ATOL, C_HMAX, C_T, C_HAVEF0, C_TP, C_HP, C_HAVEP, C_HR, C_HAVELU, C_JAGE,
- C_ERROLD, C_HOLD, C_NSTEP, C_LASTREJ, C_HWANT, C_COROT, C_JT, C_JMAXAGE, C_JREUSE) = range(21)
-N_CTRL = 21
+ C_ERROLD, C_HOLD, C_NSTEP, C_LASTREJ, C_HWANT, C_COROT, C_JT, C_JMAXAGE, C_JREUSE,
+ C_STRAIN, C_BEND) = range(23)
+N_CTRL = 23
 # st (float64 array of per-call accounting)
 S_STEPS, S_RHS, S_REJ, S_DTMIN, S_DTMAX, S_ERR, S_SOLVES = range(7)
 NEED_NONE, NEED_LU, NEED_JAC = 0, 1, 2
@@ -508,6 +510,8 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
                                    Om, c0, c1)
         st[S_RHS] += 1
         ctrl[C_HAVEF0] = 1.0
+        ctrl[C_STRAIN] = worst
+        ctrl[C_BEND] = bend
         fin = np.isfinite(_wrms_err(F0, X0, X0, 0.0, 1.0, first))
         bad = divergence_code(fin, worst, bend, strain_bound, bend_bound)
         if bad:
@@ -563,6 +567,12 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
             st[S_RHS] += 1
             fin = np.isfinite(_wrms_err(F1p, X0, X0, 0.0, 1.0, first))
             ebad = divergence_code(fin, worst, bend, strain_bound, bend_bound)
+            # the stiff strains (relaxed within microseconds) may not jump within a step:
+            # an end state whose shear/stretch or bend deviation grew past STRAIN_GROWTH
+            # times the start's (and past a floor) is an inaccurate step, whatever err says
+            if ebad == 0 and (worst > max(STRAIN_GROWTH * ctrl[C_STRAIN], STRAIN_FLOOR)
+                              or bend > max(STRAIN_GROWTH * ctrl[C_BEND], STRAIN_FLOOR)):
+                ebad = -1
             err = _wrms_err(rv, X0, Xs, rtol, atol, first)
         tn = t1 if last else t + h
         if not np.isfinite(err) or err > 1.0 or sbad or ebad:
@@ -575,7 +585,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
                 ctrl[C_H] = 0.25 * h
             if nrej_row > 30 or ctrl[C_H] < 1e-15 * max(1.0, abs(t)):
                 _copy_state(X0, D0, Y0, X, D, Y)
-                code = ebad if ebad else (sbad if sbad else 1)
+                code = ebad if ebad > 0 else (sbad if sbad else 1)
                 return t, code, NEED_NONE
             if ctrl[C_JAGE] >= 1.0:  # a Jacobian that has served a step: rebuild it
                 ctrl[C_HWANT] = min(ctrl[C_H], hmax)
@@ -584,6 +594,8 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
             continue
         # ---- accept: keep both ends (in the start's frame) for dense output ----
         nrej_row = 0
+        ctrl[C_STRAIN] = worst
+        ctrl[C_BEND] = bend
         for k in range(M):
             for d in range(3):
                 Xp[k, d] = X0[k, d]

@@ -189,6 +189,9 @@ def test_omega_hb_converged_under_ds_half():
         out.append(hopf_point(sc, rtol=1e-6))
     w1, w2 = out[0].omega_hb, out[1].omega_hb
     print(f"\nomega_HB = {w1:.3f} Hz (ds = 0.0625), {w2:.3f} Hz (ds = 0.03125): "
-          f"{w2 / w1 - 1:+.3%}; l1 n = {out[0].lyapunov * 48:.4g}, {out[1].lyapunov * 96:.4g}")
+          f"{w2 / w1 - 1:+.3%}; n l1 = {out[0].lyapunov_per_point:.4g}, "
+          f"{out[1].lyapunov_per_point:.4g}")
     assert abs(w2 / w1 - 1.0) < 0.01
     assert out[0].criticality == out[1].criticality
+    # n l1 (the mode at unit rms per point) does not depend on the resolution
+    assert out[1].lyapunov_per_point == pytest.approx(out[0].lyapunov_per_point, rel=0.05)

@@ -32,6 +32,10 @@ be checked before its sign is trusted (tests/test_hopf.py). l1 > 0: subcritical 
 bifurcating periodic orbit is unstable and coexists with the stable steady state below
 p_HB); l1 < 0: supercritical. The units of l1 follow the normalisation <q, q> = 1 in
 chart units (1/(s um^2) for a displacement-dominated q); only its sign is invariant.
+Scaling q by s scales l1 by 1/s^2, so l1 falls like 1/n with the number n of free points
+for the same physical mode; ``lyapunov_per_point`` = n l1 (q scaled to unit rms per
+point) is comparable across resolutions (tests/test_hopf.py: 0.00142 and 0.00144 at 48 and
+96 free points).
 
 Public API
 ----------
@@ -87,6 +91,7 @@ class HopfPoint:
     rightmost: bool = True  # the tracked pair is the rightmost of the full spectrum there
     spectrum_method: str = ""
     lyapunov_steps: dict = field(default_factory=dict)  # step -> l1
+    lyapunov_per_point: float = 0.0  # n l1: q scaled to unit rms per free point (module doc)
 
     def as_dict(self) -> dict:
         """The scalar results (JSON-ready)."""
@@ -97,6 +102,7 @@ class HopfPoint:
                 "criticality": self.criticality, "residual": self.residual,
                 "residual_w": self.residual_w, "newton_iterations": self.newton_iterations,
                 "wall_time_s": self.wall_time_s, "evaluations": self.evaluations,
+                "lyapunov_per_point": self.lyapunov_per_point,
                 "rightmost": self.rightmost, "spectrum_method": self.spectrum_method}
 
 
@@ -235,7 +241,8 @@ def hopf_point(scene: Scene, key: str = "motor.frequency", guess: float | None =
         residual=ss.residual_u, residual_w=ss.residual_w, newton_iterations=tr.newton,
         wall_time_s=time.perf_counter() - t_wall, eigenvalue=lam, steady=ss,
         mode=q.reshape(-1, 6), evaluations=len(tr.lams), rightmost=bool(rightmost),
-        spectrum_method=full.method, lyapunov_steps=l1s)
+        spectrum_method=full.method, lyapunov_steps=l1s,
+        lyapunov_per_point=float(l1 * (q.size // 6)))
 
 
 # ---- the first Lyapunov coefficient ------------------------------------------------------

@@ -10,8 +10,11 @@ J is the motor-frame Jacobian (solver.jacobian.motor_frame_jacobian) at a steady
 
 Methods: dense LAPACK (scipy.linalg.eig, all 6n eigenvalues) up to ``DENSE_MAX`` degrees of
 freedom; beyond, shift-invert Arnoldi (scipy.sparse.linalg.eigs on the LU of J - sigma I)
-at the shifts sigma = 0 and i Omega (the twirling helix's slow modes sit near Im = 0 and,
-in the rotating frame, near Im = +-Omega), the union sorted by real part. The conjugate
+at the shifts sigma = 0, i Omega and 2 i Omega, two eigenvalues each (a slow lab-frame
+mode of azimuthal order m sits near Im = m Omega in the rotating frame: the twirling
+helix's slow modes are near 0 and +-Omega), the union sorted by real part. Beyond the
+nearest two, the shift-inverted spectrum is clustered and ARPACK needs hundreds of solves
+(measured: k = 2 in 0.3 s, k = 4 in 3-7 s at 864 degrees of freedom). The conjugate
 shift is not needed: J is real, so its eigenvalues come in conjugate pairs. The method
 used is recorded in Spectrum.method.
 
@@ -20,7 +23,7 @@ Mode shapes: eigenvectors as (n, 6) complex arrays over the free points, [dx, dy
 
 Public API
 ----------
-spectrum(J, omega_hz, k=8, method="auto", dense_max=DENSE_MAX, shifts=None) -> Spectrum
+spectrum(J, omega_hz, k=8, method="auto", dense_max=DENSE_MAX, shifts=None, per_shift=2)
 of_steady(steady, k=8, **kw) -> Spectrum          (J and omega from a SteadyState)
 nearest(J, sigma, k=1, lu=None) -> (lams, vecs)    shift-invert about one complex sigma
 left_vector(J, lam) -> p                           J^T p = lam p (for the normal form)
@@ -36,7 +39,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
-DENSE_MAX = 1200  # degrees of freedom (200 free points) up to which the dense method is used
+DENSE_MAX = 2000  # degrees of freedom (333 free points) up to which the dense method is used
 
 
 @dataclass
@@ -124,11 +127,13 @@ def left_vector(J: np.ndarray, lam: complex) -> np.ndarray:
 
 
 def spectrum(J: np.ndarray, omega_hz: float, k: int = 8, method: str = "auto",
-             dense_max: int = DENSE_MAX, shifts=None) -> Spectrum:
+             dense_max: int = DENSE_MAX, shifts=None, per_shift: int = 2) -> Spectrum:
     """The k rightmost eigenvalues of J with mode shapes (module doc).
 
     method: "dense", "shift-invert" or "auto" (dense up to dense_max degrees of freedom).
-    shifts (shift-invert only): complex shifts, default 0 and i 2 pi omega_hz.
+    shifts (shift-invert only): complex shifts, default 0, i Omega and 2 i Omega
+    (Omega = 2 pi omega_hz); per_shift: eigenvalues per shift (beyond the nearest two the
+    shift-inverted spectrum is clustered and ARPACK needs hundreds of solves).
     """
     t0 = time.perf_counter()
     N = J.shape[0]
@@ -141,10 +146,10 @@ def spectrum(J: np.ndarray, omega_hz: float, k: int = 8, method: str = "auto",
         raise ValueError(f"method: 'auto', 'dense' or 'shift-invert', got {method!r}")
     Om = 2.0 * math.pi * omega_hz
     if shifts is None:
-        shifts = [0.0] + ([1j * Om] if Om != 0.0 else [])
+        shifts = [0.0] + ([1j * Om, 2j * Om] if Om != 0.0 else [])
     all_l, all_v = [], []
     for s in shifts:
-        lams, vecs = nearest(J, s, k=max(k, 6))
+        lams, vecs = nearest(J, s, k=per_shift)
         all_l.append(lams)
         all_v.append(vecs)
     lams = np.concatenate(all_l)

@@ -117,6 +117,7 @@ H_KEEP_LO, H_REFAC = 0.9, 1.5  # h / h_r kept at h_r in [0.9, 1.5); refactored o
 JAC_MAX_AGE_S = math.inf  # simulated time a Jacobian may serve (inf: only the rejection test)
 JAC_REUSE_STEPS = 1  # a refactorisation rebuilds a Jacobian that has served this many steps
 STRAIN_GROWTH, STRAIN_FLOOR = 4.0, 0.02  # a step may not raise the strain deviations beyond
+HCAP_FACTOR, HCAP_GROWTH = 0.8, 1.25  # after a rejection at h: steps <= 0.8 h, cap x1.25 per step
 
 
 def transformed(tab=TABLEAU, gamma=GAMMA):
@@ -140,8 +141,8 @@ def transformed(tab=TABLEAU, gamma=GAMMA):
 # ctrl (float64 array, persists across advance calls)
 (C_H, C_RTOL, C_ATOL, C_HMAX, C_T, C_HAVEF0, C_TP, C_HP, C_HAVEP, C_HR, C_HAVELU, C_JAGE,
  C_ERROLD, C_HOLD, C_NSTEP, C_LASTREJ, C_HWANT, C_COROT, C_JT, C_JMAXAGE, C_JREUSE,
- C_STRAIN, C_BEND) = range(23)
-N_CTRL = 23
+ C_STRAIN, C_BEND, C_HCAP) = range(24)
+N_CTRL = 24
 # st (float64 array of per-call accounting)
 S_STEPS, S_RHS, S_REJ, S_DTMIN, S_DTMAX, S_ERR, S_SOLVES = range(7)
 NEED_NONE, NEED_LU, NEED_JAC = 0, 1, 2
@@ -579,6 +580,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
             st[S_REJ] += 1
             nrej_row += 1
             ctrl[C_LASTREJ] = 1.0
+            ctrl[C_HCAP] = HCAP_FACTOR * h  # what failed bounds the next steps (see below)
             if np.isfinite(err) and err > 1.0 and not (sbad or ebad):
                 ctrl[C_H] = _propose(h, err, ctrl, True)
             else:
@@ -644,6 +646,12 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
         t = tn
         ctrl[C_T] = t
         hnew = _propose(h, err, ctrl, ctrl[C_LASTREJ] > 0.0)
+        # after a rejection the steps grow back towards the failed size by HCAP_GROWTH per
+        # accepted step instead of jumping to it (a 5x jump into the same failure costs a
+        # Jacobian and two LUs)
+        if ctrl[C_HCAP] > 0.0:
+            hnew = min(hnew, ctrl[C_HCAP])
+            ctrl[C_HCAP] *= HCAP_GROWTH
         ctrl[C_ERROLD] = max(err, 1e-4)
         ctrl[C_HOLD] = h
         ctrl[C_NSTEP] += 1.0

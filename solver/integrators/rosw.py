@@ -70,8 +70,13 @@ components (um) and atol + rtol for rotation components (rad), RMS over the
 free degrees of freedom, accept when <= 1; h_new = h / quot with
 quot = clamp(err^(1/3) / 0.9, 1/5, 5) and Gustafsson's predictive
 correction (Hairer & Wanner, RODAS), no increase right after a rejection.
-A stage or end state beyond limits.strain_bound / bend_bound is a rejected
-step (h / 4); the run is `diverged` only when the steps shrink to nothing.
+A stage or end state beyond limits.strain_bound / bend_bound, or an end state
+whose shear/stretch or bend deviation exceeds 4x the start's (and 0.02), is a
+rejected step (h / 4): the stiff strains relax within microseconds and may not
+jump within a step, whatever the error estimate says (at rtol >= 0.03 the
+position tolerance, rtol |X| ~ 0.1 um, exceeds the segment length). The run
+is `diverged` only when the steps shrink to nothing. After a rejection at h
+the next steps are capped at 0.8 h, the cap growing 1.25x per accepted step.
 Switch times and t_end are step boundaries; output times inside a step get
 the step's cubic Hermite interpolant in the motor frame of the step's start
 (``hermite_out``), turned by the motor's angle. Cost per step: 4 right-hand

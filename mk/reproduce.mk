@@ -7,15 +7,15 @@ fig2: $(STAMP)
 	$(VENV)/bin/whirl fig2
 
 ## make fig3: the four Fig. 3 sweeps, then the combined figure.
-fig3: sweep-bending sweep-twist sweep-viscosity sweep-length
+fig3: sweep-bending sweep-twist sweep-viscosity sweep-length hopf-fig3
 	$(VENV)/bin/whirl figures
 
 ## make fig4: the two radius sweeps, then the figure.
-fig4: sweep-radius
+fig4: sweep-radius hopf-fig4
 	$(VENV)/bin/whirl figures
 
 ## make bifurcation: paper Fig. 5 (tilt bisection per frequency + the overwhirling branch).
-bifurcation: $(STAMP)
+bifurcation: $(STAMP) hopf-bifurcation
 	$(VENV)/bin/whirl sweep sweeps/bifurcation.toml $(SWEEP_OPTS) --no-figure
 	$(VENV)/bin/whirl sweep sweeps/bifurcation-branch.toml $(SWEEP_OPTS) --no-figure
 	$(VENV)/bin/whirl figures

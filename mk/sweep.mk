@@ -37,3 +37,24 @@ sweep-radius: $(STAMP)
 
 ## make sweeps: every paper sweep above (hours with forward Euler; see README).
 sweeps: sweep-bending sweep-twist sweep-viscosity sweep-length sweep-radius
+
+# Hopf sweeps (issue 10): omega_HB from the linear stability of the twirling state at the
+# same points as each time-domain study (sweeps/<study>-hopf.toml): one Hopf point per grid
+# point, seconds each; results/<study>-hopf.nc with the power-law fits of omega_HB.
+.PHONY: hopf-bending hopf-twist hopf-viscosity hopf-length hopf-radius hopf-bifurcation hopf-fig3 hopf-fig4
+
+hopf-bending hopf-twist hopf-viscosity hopf-length: hopf-%: $(STAMP)
+	$(WHIRL) sweep sweeps/$*-hopf.toml $(SWEEP_OPTS)
+
+## make hopf-bifurcation: omega_HB of the whirling scene (Fig. 5), one point, no figure.
+hopf-bifurcation: $(STAMP)
+	$(WHIRL) sweep sweeps/bifurcation-hopf.toml --no-figure $(SWEEP_OPTS)
+
+## make hopf-radius: Fig. 4a and 4b from linear stability.
+hopf-radius: $(STAMP)
+	$(WHIRL) sweep sweeps/radius-a-hopf.toml $(SWEEP_OPTS)
+	$(WHIRL) sweep sweeps/radius-length-hopf.toml $(SWEEP_OPTS)
+
+## make hopf-fig3 / hopf-fig4: the Hopf sweeps of the Fig. 3 / Fig. 4 studies.
+hopf-fig3: hopf-bending hopf-twist hopf-viscosity hopf-length
+hopf-fig4: hopf-radius

@@ -23,7 +23,8 @@ from typing import Any
 
 from solver.config import ConfigError, Scene, apply_overrides, read_toml, scene_from_dict
 
-__all__ = ["ConfigError", "scene", "run", "load_sweep", "sweep", "open_cube", "select"]
+__all__ = ["ConfigError", "scene", "run", "modes", "hopf", "load_sweep", "sweep", "open_cube",
+           "select"]
 
 
 def _as_overrides(overrides: dict[str, Any] | None) -> list[str]:
@@ -61,6 +62,26 @@ def run(scene_: Scene, out: str | Path | None = None, progress=None):
     if out is not None:
         write_atomic(ds, out)
     return ds
+
+
+def modes(scene_: Scene, k: int = 8, start: str = "helix"):
+    """The steady state in the motor's frame and its k rightmost eigenvalues and modes, as the
+    Dataset that `whirl modes --out` writes (growth_rate 1/s, frequency rad/s, ...)."""
+    from pipeline.sweeps.hopf import modes_dataset
+    from solver.bifurcation.spectrum import of_steady
+    from solver.bifurcation.steady import steady_state
+
+    ss = steady_state(scene_, start=start)
+    return modes_dataset(ss, of_steady(ss, k=k))
+
+
+def hopf(scene_: Scene, key: str = "motor.frequency", guess: float | None = None,
+         rtol: float = 1e-5):
+    """The Hopf point in `key` (solver.bifurcation.hopf.HopfPoint: omega_hb, crossing and
+    precession frequencies, growth_slope, lyapunov, criticality, residual, costs)."""
+    from solver.bifurcation.hopf import hopf_point
+
+    return hopf_point(scene_, key=key, guess=guess, rtol=rtol)
 
 
 def load_sweep(path: str | Path):

@@ -31,6 +31,10 @@ def test_readme_snippet_runs(tmp_path, monkeypatch, capsys):
     assert env["run"].attrs["status"] == "ok"
     assert env["cube"].sizes["omega"] == 2 and env["cube"].sizes["a"] == 2
     assert out[-1].endswith("Hz")
+    hp = env["hp"]
+    assert hp.criticality in ("subcritical", "supercritical") and hp.residual < 1e-6
+    assert (env["spec"].growth_rate.values < 0).all()  # below omega_HB twirling is stable
+    assert any(line.startswith("omega_HB = ") for line in out)
 
 
 def test_scene_overrides_and_sources():

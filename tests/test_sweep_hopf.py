@@ -133,3 +133,19 @@ def test_bad_input_is_one_line(files, args, msg):
     proc = whirl(*[a.format(d=files) for a in args])
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and msg in proc.stderr, proc.stderr
+
+
+def test_omega_hb_scales_exactly_as_one_over_viscosity():
+    """An identity of Stokes flow: u = G(X) L / mu, so mu -> k mu with Omega -> Omega / k
+    leaves the motor-frame steady state unchanged and divides the spectrum by k; hence
+    omega_HB mu is constant (to the search's tolerance, 1e-5), and so is the crossing
+    frequency times mu, while l1 keeps its sign."""
+    from solver.bifurcation.hopf import hopf_point
+    from solver.config import scene_from_toml
+
+    base = scene_from_toml(SCENE)
+    h1 = hopf_point(base, guess=730.0)
+    h2 = hopf_point(scene_from_toml(SCENE + "[fluid]\nmu = 2e-6\n"), guess=365.0)
+    assert h2.omega_hb * 2.0 == pytest.approx(h1.omega_hb, rel=3e-5)
+    assert h2.crossing_frequency * 2.0 == pytest.approx(h1.crossing_frequency, rel=3e-5)
+    assert np.sign(h1.lyapunov) == np.sign(h2.lyapunov)

@@ -39,6 +39,8 @@ FIG4 = {
     "radius-a": ("radius-a.nc", "r0", -0.4, "r0, a = 0.005 and 0.01, L_f = 4.5 um"),
     "radius-length": ("radius-length.nc", "r0", -0.4, "r0, L_f = 4.5, 5.5, 6.5 um, a = 0.005"),
 }
+# each study's Hopf sweep (omega_HB from linear stability, sweeps/<study>-hopf.toml)
+HOPF = {k: f"{k}-hopf.nc" for k in (*FIG3, *FIG4, "bifurcation")}
 
 
 def _plt():
@@ -141,6 +143,7 @@ def sweep_panels(spec: dict, out: Path, title: str) -> Path | None:
 
     cubes = {k: _open(RESULTS / v[0]) for k, v in spec.items()}
     cubes = {k: v for k, v in cubes.items() if v is not None}
+    hopf = {k: _open(RESULTS / HOPF[k]) for k in spec}
     if not cubes:
         return None
     plt = _plt()
@@ -150,7 +153,8 @@ def sweep_panels(spec: dict, out: Path, title: str) -> Path | None:
     fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.2 * rows), squeeze=False)
     for ax, (k, (_, x, paper, what)) in zip(axes.ravel(), spec.items()):
         if k in cubes:
-            draw_sweep(ax, cubes[k], title=f"{what} (paper m = {paper:g})", xaxis=x)
+            draw_sweep(ax, cubes[k], title=f"{what} (paper m = {paper:g})", xaxis=x,
+                       hopf=hopf[k])
         else:
             ax.text(0.5, 0.5, f"{k}: not run yet", ha="center", transform=ax.transAxes)
             ax.set_axis_off()
@@ -158,7 +162,7 @@ def sweep_panels(spec: dict, out: Path, title: str) -> Path | None:
         ax.set_axis_off()
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
-    for c in cubes.values():
+    for c in (*cubes.values(), *(h for h in hopf.values() if h is not None)):
         c.close()
     return save(fig, out)
 
@@ -261,6 +265,13 @@ def fig5_figure(out=None) -> Path | None:
             ax.axvspan(a_, b_, color="tab:orange", alpha=0.15, zorder=0)
             ax.axvline(0.5 * (a_ + b_), color="k", ls=":", lw=1)
             ax.text(0.5 * (a_ + b_), ax.get_ylim()[1] * 0.98, name, ha="center", va="top")
+    h = _open(RESULTS / HOPF["bifurcation"])
+    if h is not None:  # the Hopf point computed from linear stability
+        hb_c = float(h["omega_hb"].values.ravel()[0])
+        kind = "subcritical" if float(h["lyapunov"].values.ravel()[0]) > 0 else "supercritical"
+        ax.axvline(hb_c, color="tab:purple", lw=1.5,
+                   label=f"omega_HB = {hb_c:.1f} Hz, computed ({kind})")
+        h.close()
     ax.set_xlabel("motor frequency omega (Hz)")
     ax.set_ylabel("initial mean axis curvature (um^-1)")
     ax.set_ylim(bottom=-0.02)
@@ -328,6 +339,115 @@ def _omega_c_table(name):
         lines.append(f"{tag}: {c:.0f} Hz [{lo:.0f}, {hi:.0f}] ({st})")
     ds.close()
     return "; ".join(lines)
+
+
+def _hopf_fit_rows(name, spec) -> list[str]:
+    """Rows of the Hopf table: the exponent of omega_HB beside the time-domain one."""
+    fname, x, paper, what = spec
+    h = _open(RESULTS / HOPF[name])
+    t = _open(RESULTS / fname)
+    if h is None:
+        return [f"| {what} | {paper:g} | | not run | | | |"]
+    fm = f"fit_m_{x}"
+    series = list(h[fm].dims) if fm in h else []
+    rows = []
+    for sel in _combos(h, series):
+        def fit(ds):
+            if ds is None or fm not in ds:
+                return math.nan, math.nan, math.nan
+            return tuple(float(ds[f"fit_{n}_{x}"].sel(sel) if sel else ds[f"fit_{n}_{x}"])
+                         for n in ("m", "m_lo", "m_hi"))
+        mt, lt, ht = fit(t)
+        mh, lh, hh = fit(h)
+        tag = ", ".join(f"{k} = {v:g}" for k, v in sel.items())
+        agree = "yes" if lh <= paper <= hh else ("no" if np.isfinite(lh) else "n/a")
+        crit = h["criticality"].values.ravel()
+        kinds = {1: "subcritical", -1: "supercritical", 0: "missing"}
+        cr = ", ".join(f"{int((crit == c).sum())} {n}" for c, n in kinds.items() if (crit == c).any())
+        rows.append(f"| {what}{' (' + tag + ')' if tag else ''} | {paper:g} | {mt:.3f} "
+                    f"[{lt:.3f}, {ht:.3f}] | {mh:.3f} [{lh:.3f}, {hh:.3f}] | {agree} | "
+                    f"{int(h.attrs.get('runs', 0))} | {float(h.attrs.get('runs_wall_time_s', 0)):.0f} s "
+                    f"| {cr} |")
+    for d in (h, t):
+        if d is not None:
+            d.close()
+    return rows
+
+
+def _combos(ds, series: list[str]) -> list[dict]:
+    if not series:
+        return [dict()]
+    grid = np.array(np.meshgrid(*[ds[s].values for s in series], indexing="ij"))
+    return [dict(zip(series, v, strict=False)) for v in grid.reshape(len(series), -1).T]
+
+
+def _distance_line(name, spec) -> str:
+    """How far each time-domain omega_c (with its bracket status) lies from omega_HB."""
+    fname, _x, _paper, what = spec
+    h, t = _open(RESULTS / HOPF[name]), _open(RESULTS / fname)
+    if h is None or t is None or "omega_c" not in t:
+        return ""
+    hb = h["omega_hb"]
+    parts = []
+    for idx in np.ndindex(hb.shape):
+        sel = {d: hb[d].values[i] for d, i in zip(hb.dims, idx)}
+        try:
+            tc = t["omega_c"].sel(sel, method="nearest")
+        except (KeyError, ValueError):
+            continue
+        v, c = float(hb.values[idx]), float(tc)
+        st = str(t["omega_c_status"].sel(sel, method="nearest").values)
+        tag = ", ".join(f"{k} = {val:g}" for k, val in sel.items())
+        parts.append(f"{tag}: omega_c {c:.0f} Hz ({st}) vs omega_HB {v:.1f} Hz "
+                     f"({100 * (c - v) / v:+.1f} %)")
+    h.close()
+    t.close()
+    return f"- {what}: " + "; ".join(parts) if parts else ""
+
+
+def hopf_section() -> str:
+    """The exponents from omega_HB, the time-domain omega_c against omega_HB, Fig. 5's HB."""
+    out = ["### Critical frequencies from linear stability (omega_HB)", "",
+           "omega_HB is where the twirling state, a steady state in the frame that turns with the",
+           "motor, loses stability: its rightmost pair of eigenvalues crosses Re = 0 (Newton for",
+           "the steady state, dense eigenvalues, Brent to relative 1e-5; `make hopf-fig3",
+           "hopf-fig4`). It needs no initial tilt and no horizon, so it is exact where the time",
+           "domain is `soft`.", "",
+           "| study (Fig.) | paper m | m from omega_c (time domain) | m from omega_HB [95 % CI] "
+           "| paper inside CI | Hopf points | compute | criticality (sign of l1) |",
+           "|---|---|---|---|---|---|---|---|"]
+    for k, spec in {**FIG3, **FIG4}.items():
+        out += _hopf_fit_rows(k, spec)
+    out += ["", "The time-domain omega_c (initial tilt 0.1 um^-1, bisection) against omega_HB:"]
+    out += [line for k, spec in {**FIG3, **FIG4}.items() if (line := _distance_line(k, spec))]
+    out.append("")
+    return "\n".join(out)
+
+
+def fig5_hopf_lines(s: dict | None) -> list[str]:
+    """Where the time-domain HB bracket of Fig. 5 stands against the computed omega_HB."""
+    h = _open(RESULTS / HOPF["bifurcation"])
+    if h is None:
+        return []
+    hb = float(h["omega_hb"].values.ravel()[0])
+    l1 = float(h["lyapunov"].values.ravel()[0])
+    slope = float(h["growth_slope"].values.ravel()[0])
+    prec = float(h["precession_frequency"].values.ravel()[0])
+    h.close()
+    lines = [f"- omega_HB = {hb:.2f} Hz computed (Hopf point of the steady state, relative "
+             f"1e-5): l1 = {l1:.3g}, {'subcritical' if l1 > 0 else 'supercritical'}; "
+             f"d Re lambda/d omega = {slope:.3g} 1/(s Hz); lab precession {prec:.1f} Hz."]
+    if s is not None and np.isfinite(s["HB"][0]):
+        lo, hi = s["HB"]
+        g_lo, g_hi = slope * (lo - hb), slope * (hi - hb)
+        lines.append(
+            f"- The time-domain HB bracket ({lo:.0f}, {hi:.0f}) Hz lies "
+            f"{lo - hb:+.0f} to {hi - hb:+.0f} Hz from omega_HB. Why: there the twirling state is "
+            f"unstable but grows at only {g_lo:.2g}-{g_hi:.2g} 1/s (e-folding "
+            f"{1 / max(g_hi, 1e-9):.2g}-{1 / max(g_lo, 1e-9):.2g} s), so a small initial tilt "
+            "cannot reach the overwhirling threshold within the runs' horizon: the time-domain "
+            "estimate of HB is biased upwards by critical slowing down.")
+    return lines
 
 
 def whirling_section() -> str:
@@ -403,7 +523,9 @@ def whirling_section() -> str:
         out.append(f"- {s['runs']} runs, {s['wall_time_s'] / 60:.1f} min of compute"
                    + (f"; branch: {s['branch_runs']} runs, {s['branch_wall_time_s'] / 60:.1f} min"
                       if "branch_runs" in s else ""))
-        out.append("")
+    out += fig5_hopf_lines(s)
+    out.append("")
+    out.append(hopf_section())
     return "\n".join(out)
 
 

@@ -351,14 +351,15 @@ def _hopf_fit_rows(name, spec) -> list[str]:
     fm = f"fit_m_{x}"
     series = list(h[fm].dims) if fm in h else []
     rows = []
+    def fit(ds, sel):
+        if ds is None or fm not in ds:
+            return math.nan, math.nan, math.nan
+        return tuple(float(ds[f"fit_{n}_{x}"].sel(sel) if sel else ds[f"fit_{n}_{x}"])
+                     for n in ("m", "m_lo", "m_hi"))
+
     for sel in _combos(h, series):
-        def fit(ds):
-            if ds is None or fm not in ds:
-                return math.nan, math.nan, math.nan
-            return tuple(float(ds[f"fit_{n}_{x}"].sel(sel) if sel else ds[f"fit_{n}_{x}"])
-                         for n in ("m", "m_lo", "m_hi"))
-        mt, lt, ht = fit(t)
-        mh, lh, hh = fit(h)
+        mt, lt, ht = fit(t, sel)
+        mh, lh, hh = fit(h, sel)
         tag = ", ".join(f"{k} = {v:g}" for k, v in sel.items())
         agree = "yes" if lh <= paper <= hh else ("no" if np.isfinite(lh) else "n/a")
         crit = h["criticality"].values.ravel()

@@ -37,6 +37,14 @@ for the same physical mode; ``lyapunov_per_point`` = n l1 (q scaled to unit rms 
 point) is comparable across resolutions (tests/test_hopf.py: 0.00142 and 0.00144 at 48 and
 96 free points).
 
+Parameters that change the discretisation (rod.ds, rod.filament_length, rod.hook_length:
+the number of points and round(L_h / ds) hook segments) make g piecewise in p; each
+evaluation then starts afresh ("auto") when the number of points changes, and Brent
+converges to a jump if the crossing falls there: prefer continuous keys (moduli.*,
+motor.frequency, fluid.*). Measured on sweeps/scenes/vibrio.toml with the hook relaxed at
+570 Hz: the pair crosses at moduli.hook_a_relaxed = 1.120e-4 g um^3/s^2 (subcritical), and
+a second, nearly static pair (Im ~ 76 rad/s) turns unstable between 5e-5 and 3e-5.
+
 Public API
 ----------
 hopf_point(scene, key="motor.frequency", guess=None, step=0.05, rtol=1e-5, start="auto",

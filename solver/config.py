@@ -439,6 +439,10 @@ def apply_overrides(data: dict, overrides: list[str] | None) -> dict:
             table.pop("frequency", None)
         if sec == "fluid" and key == "eps_over_ds":
             table.pop("eps", None)
+        # a key that sets another replaces it (and the other way round)
+        for a_, b_ in (("rod", ("helix_angle", "pitch")), ("initial", ("tilt_angle", "tilt_curvature"))):
+            if sec == a_ and key in b_:
+                table.pop(b_[1 - b_.index(key)], None)
         table[key] = parse_value(text.strip())
     return data
 

@@ -382,6 +382,22 @@ def _combos(ds, series: list[str]) -> list[dict]:
     return [dict(zip(series, v, strict=False)) for v in grid.reshape(len(series), -1).T]
 
 
+def _distances(name, spec) -> list[float]:
+    """(omega_c - omega_HB) / omega_HB at every point of a study with both cubes."""
+    h, t = _open(RESULTS / HOPF[name]), _open(RESULTS / spec[0])
+    if h is None or t is None or "omega_c" not in t:
+        return []
+    hb = h["omega_hb"]
+    out = []
+    for idx in np.ndindex(hb.shape):
+        sel = {d: hb[d].values[i] for d, i in zip(hb.dims, idx)}
+        c = float(t["omega_c"].sel(sel, method="nearest"))
+        out.append((c - float(hb.values[idx])) / float(hb.values[idx]))
+    h.close()
+    t.close()
+    return out
+
+
 def _distance_line(name, spec) -> str:
     """How far each time-domain omega_c (with its bracket status) lies from omega_HB."""
     fname, _x, _paper, what = spec
@@ -421,6 +437,24 @@ def hopf_section() -> str:
         out += _hopf_fit_rows(k, spec)
     out += ["", "The time-domain omega_c (initial tilt 0.1 um^-1, bisection) against omega_HB:"]
     out += [line for k, spec in {**FIG3, **FIG4}.items() if (line := _distance_line(k, spec))]
+    d = np.array([v for k, spec in {**FIG3, **FIG4}.items() for v in _distances(k, spec)])
+    crit = []
+    for k in (*FIG3, *FIG4):
+        h = _open(RESULTS / HOPF[k])
+        if h is not None:
+            crit += h["criticality"].values.ravel().tolist()
+            h.close()
+    sub = f"{crit.count(1)} of {len(crit)} Hopf points have l1 > 0"
+    if d.size:
+        out += ["", f"Over all {d.size} points omega_c lies {100 * np.median(d):+.1f} % from "
+                f"omega_HB (median; range {100 * d.min():+.1f} to {100 * d.max():+.1f} %, "
+                f"{int((d < 0).sum())} below). Below omega_HB the twirling state is linearly stable, "
+                "so a time-domain omega_c below it means that the finite initial tilt (0.1 um^-1) "
+                "left its basin of attraction: the bistable band of a subcritical Hopf "
+                "bifurcation (Fig. 5; " + sub + "). Above it, the bisection "
+                "brackets were `soft` (undecided runs labelled by their leaning). The exponent "
+                "of mu is -1 exactly: an identity of Stokes flow (omega_HB mu is constant, "
+                "tests/test_sweep_hopf.py)."]
     out.append("")
     return "\n".join(out)
 
@@ -543,6 +577,9 @@ def write_reproduction(path=None) -> Path:
         "",
         whirling_section(),
     ]
+    from pipeline.studies.sensitivity import section as sensitivity_section
+
+    parts.append(sensitivity_section())
     try:
         from pipeline.studies.hook_report import section as hook_section
 

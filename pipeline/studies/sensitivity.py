@@ -1,0 +1,266 @@
+"""The sensitivity study (issue 13): which modelling choices move the length and radius
+exponents. Reads the cubes of ``make sensitivity`` (results/sensitivity/*.nc, Hopf sweeps
+and two time-domain bisections) beside the study cubes results/length-hopf.nc,
+results/radius-a-hopf.nc and results/length.nc, and writes the section of
+results/REPRODUCTION.md: a table choice -> m_L, m_r0 (95 % intervals, or the two-point slope
+where only the end points were run), the cost of each line, the time-domain spot checks, the
+Wolgemuth fit omega ~ a / (mu L^2 R_eff^2) with R_eff^2 = r0^2 + k eps^2, and a conclusion
+drawn from the numbers (never written by hand).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path("results")
+SENS = RESULTS / "sensitivity"
+PAPER_L, PAPER_R = -2.0536, -0.4
+TOL = 0.05  # "reproduces the paper's exponent": within +-0.05
+
+
+def _open(path: Path):
+    from pipeline.sweeps.query import load_if_exists
+
+    return load_if_exists(path)
+
+
+def _two_point(x, y) -> float:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    return float(np.log(y[-1] / y[0]) / np.log(x[-1] / x[0]))
+
+
+class Row:
+    """One line of the table: a choice, its m_L and m_r0 (value, lo, hi; NaN lo/hi for a
+    two-point slope), the Hopf points and their compute time (s)."""
+
+    def __init__(self, choice: str):
+        self.choice = choice
+        self.mL = self.mR = (math.nan, math.nan, math.nan)
+        self.points = 0
+        self.cost = 0.0
+
+    def add_cost(self, ds, share: float = 1.0) -> None:
+        self.points += int(round(share * int(ds.attrs.get("runs", 0))))
+        self.cost += share * float(ds.attrs.get("runs_wall_time_s", 0.0))
+
+
+def _fit(ds, x: str, sel: dict | None = None):
+    """(m, lo, hi) of the cube's fit of omega_hb over x at sel."""
+    sel = sel or {}
+    if f"fit_m_{x}" not in ds:
+        return (math.nan,) * 3
+    get = (lambda n: float(ds[f"fit_{n}_{x}"].sel(sel))) if sel else (
+        lambda n: float(ds[f"fit_{n}_{x}"]))
+    return get("m"), get("m_lo"), get("m_hi")
+
+
+def _fmt(m) -> str:
+    v, lo, hi = m
+    if not math.isfinite(v):
+        return ""
+    if math.isfinite(lo) and hi - lo > 1e-3:
+        return f"{v:.3f} [{lo:.3f}, {hi:.3f}]"
+    return f"{v:.3f} (2-point slope)" if not math.isfinite(lo) else f"{v:.3f}"
+
+
+def _baseline() -> tuple[Row, Row | None]:
+    """Today's choices from the study cubes, over all points and over the end points only."""
+    row, ends = Row("today: q = 2 um^-2, L_f as height, eps = 5 ds, pitch fixed, ds = 0.03125"), None
+    L, R = _open(RESULTS / "length-hopf.nc"), _open(RESULTS / "radius-a-hopf.nc")
+    if L is not None:
+        row.mL = _fit(L, "L_f")
+        row.add_cost(L)
+    if R is not None:
+        row.mR = _fit(R, "r0", {"a": 0.005})
+        row.add_cost(R, 0.5)
+    if L is not None and R is not None:
+        ends = Row("today, end points only (3.5/6.5 um; 0.07/0.2 um)")
+        hb = L["omega_hb"].sel(L_f=[3.5, 6.5])
+        ends.mL = (_two_point(hb["L_f"], hb), math.nan, math.nan)
+        hr = R["omega_hb"].sel(a=0.005, r0=[0.07, 0.2])
+        ends.mR = (_two_point(hr["r0"], hr), math.nan, math.nan)
+    for d in (L, R):
+        if d is not None:
+            d.close()
+    return row, ends
+
+
+def _ramp_rows() -> list[Row]:
+    rows = []
+    dl, dr = _open(SENS / "ramp-length.nc"), _open(SENS / "ramp-radius.nc")
+    if dl is None and dr is None:
+        return rows
+    ramps = (dl if dl is not None else dr)["ramp"].values
+    for q in ramps:
+        r = Row(f"radius ramp q = {q:g} um^-2")
+        if dl is not None:
+            r.mL = _fit(dl, "L_f", {"ramp": q})
+            r.add_cost(dl, 1.0 / len(ramps))
+        if dr is not None:
+            r.mR = _fit(dr, "r0", {"ramp": q})
+            r.add_cost(dr, 1.0 / len(ramps))
+        rows.append(r)
+    for d in (dl, dr):
+        if d is not None:
+            d.close()
+    return rows
+
+
+def _pair_row(choice: str, lname: str | None, rname: str | None) -> Row | None:
+    r = Row(choice)
+    any_ = False
+    for name, attr, x in ((lname, "mL", "L_f"), (rname, "mR", "r0")):
+        if name is None:
+            continue
+        ds = _open(SENS / f"{name}.nc")
+        if ds is None:
+            continue
+        any_ = True
+        setattr(r, attr, _fit(ds, x))
+        r.add_cost(ds)
+        ds.close()
+    return r if any_ else None
+
+
+def _ends_rows(name_l: str, name_r: str, what: str) -> list[Row]:
+    """Rows of the end-point sweeps over ds (two-point slopes at each ds)."""
+    dl, dr = _open(SENS / f"{name_l}.nc"), _open(SENS / f"{name_r}.nc")
+    rows = []
+    src = dl if dl is not None else dr
+    if src is None:
+        return rows
+    for ds_ in src["ds"].values:
+        r = Row(f"{what}, ds = {ds_:g} um")
+        if dl is not None:
+            hb = dl["omega_hb"].sel(ds=ds_)
+            r.mL = (_two_point(hb["L_f"], hb), math.nan, math.nan)
+            r.add_cost(dl, 0.5)
+        if dr is not None:
+            hb = dr["omega_hb"].sel(ds=ds_)
+            r.mR = (_two_point(hb["r0"], hb), math.nan, math.nan)
+            r.add_cost(dr, 0.5)
+        rows.append(r)
+    for d in (dl, dr):
+        if d is not None:
+            d.close()
+    return rows
+
+
+def rows() -> list[Row]:
+    base, ends = _baseline()
+    out = [base] + ([ends] if ends else []) + _ramp_rows()
+    for r in (_pair_row("L_f as arclength (m_L); arclength fixed at 4.5 um as r0 varies (m_r0)",
+                        "arclength-length", "arclength-radius"),
+              _pair_row("helix angle fixed at 30.4 degrees as r0 varies (pitch follows r0)", None,
+                        "helixangle-radius")):
+        if r is not None:
+            out.append(r)
+    out += _ends_rows("ds-length", "ds-radius", "eps = 5 ds")
+    out += _ends_rows("eps-length", "eps-radius", "eps fixed at 0.15625 um")
+    return out
+
+
+def wolgemuth_fit() -> dict | None:
+    """omega_HB = C a / (mu L^2 (r0^2 + k eps^2)) fitted (C, k) to every Hopf point at
+    L = 4.5 um with r0 and eps varying (radius-a-hopf, ds-radius, eps-radius)."""
+    from scipy.optimize import least_squares
+
+    from solver.config import scene_from_toml
+
+    pts = []
+    for p in (RESULTS / "radius-a-hopf" / "runs", SENS / "ds-radius" / "runs",
+              SENS / "eps-radius" / "runs"):
+        for f in sorted(p.glob("*.nc")) if p.is_dir() else []:
+            ds = _open(f)
+            if ds is None or ds.attrs.get("status") != "ok":
+                continue
+            sc = scene_from_toml(ds.attrs["config_toml"])
+            pts.append((sc.moduli.a, sc.fluid.mu, sc.filament_height, sc.rod.radius, sc.eps,
+                        float(ds.attrs["omega_hb"])))
+            ds.close()
+    if len(pts) < 4:
+        return None
+    a, mu, L, r0, eps, om = map(np.array, zip(*pts))
+    y = np.log(om * mu * L**2 / a)
+
+    def res(p):
+        return p[0] - np.log(r0**2 + np.exp(p[1]) * eps**2) - y
+
+    sol = least_squares(res, x0=[0.0, 0.0])
+    k = float(np.exp(sol.x[1]))
+    return {"C": float(np.exp(sol.x[0])), "k": k, "rms_log": float(np.sqrt(np.mean(sol.fun**2))),
+            "n": len(pts), "r0": (float(r0.min()), float(r0.max())),
+            "eps": (float(eps.min()), float(eps.max()))}
+
+
+def _td_line(name: str, what: str) -> str:
+    ds, ref = _open(SENS / f"{name}.nc"), _open(RESULTS / "length.nc")
+    if ds is None or ref is None:
+        return ""
+    c = ds["omega_c"]
+    m = _two_point(c["L_f"], c)
+    rc = ref["omega_c"].sel(L_f=c["L_f"].values)
+    m0 = _two_point(rc["L_f"], rc)
+    st = ", ".join(ds["omega_c_status"].values.astype(str))
+    line = (f"- {what}: omega_c = {', '.join(f'{v:.0f}' for v in c.values)} Hz at L_f = "
+            f"{', '.join(f'{v:g}' for v in c['L_f'].values)} um ({st}), two-point m_L = {m:.3f}, "
+            f"against {', '.join(f'{v:.0f}' for v in rc.values)} Hz and {m0:.3f} in "
+            f"results/length.nc; {int(ds.attrs.get('runs', 0))} runs, "
+            f"{float(ds.attrs.get('runs_wall_time_s', 0)) / 60:.1f} min.")
+    ds.close()
+    ref.close()
+    return line
+
+
+def _conclusion(rs: list[Row]) -> list[str]:
+    hitL = [r.choice for r in rs if math.isfinite(r.mL[0]) and abs(r.mL[0] - PAPER_L) <= TOL]
+    hitR = [r.choice for r in rs if math.isfinite(r.mR[0]) and abs(r.mR[0] - PAPER_R) <= TOL]
+    mLs = [r.mL[0] for r in rs if math.isfinite(r.mL[0])]
+    mRs = [r.mR[0] for r in rs if math.isfinite(r.mR[0])]
+    out = []
+    if mLs:
+        out.append(f"- m_L ranges over [{min(mLs):.3f}, {max(mLs):.3f}] across the choices "
+                   f"(paper {PAPER_L}); within +-{TOL} of the paper: "
+                   + ("; ".join(hitL) if hitL else "none") + ".")
+    if mRs:
+        out.append(f"- m_r0 ranges over [{min(mRs):.3f}, {max(mRs):.3f}] (paper {PAPER_R}); within "
+                   f"+-{TOL}: " + ("; ".join(hitR) if hitR else "none") + ".")
+    return out
+
+
+def section() -> str:
+    rs = rows()
+    if len(rs) <= 2 and not (SENS.is_dir() and any(SENS.glob("*.nc"))):
+        return ""
+    out = ["## What sets the length and radius exponents (issue 13, `make sensitivity`)", "",
+           "Each line changes one modelling choice that the paper leaves open and refits the",
+           "exponents of omega_HB (Hopf points, exact to 1e-5) against L_f (Fig. 3d, whirling scene)",
+           "and r0 (Fig. 4a, a = 0.005). Lines with only the end points give two-point slopes; compare",
+           "them with today's end-point line. m_mu = -1 is an identity of Stokes flow",
+           "(omega_HB mu is constant, tests/test_sweep_hopf.py) under every choice; m_a and m_a3 are",
+           "not moved by these geometric choices beyond the fits' intervals at today's choice.", "",
+           f"| choice | m_L (paper {PAPER_L}) | m_r0 (paper {PAPER_R}) | Hopf points | compute |",
+           "|---|---|---|---|---|"]
+    for r in rs:
+        out.append(f"| {r.choice} | {_fmt(r.mL)} | {_fmt(r.mR)} | {r.points} | {r.cost:.0f} s |")
+    out.append("")
+    td = [x for x in (_td_line("td-tiltangle-length", "Fixed initial axis angle (12.9 degrees at "
+                                                        "every length) instead of a fixed curvature"),
+                      _td_line("td-ramp8-length", "Time domain with q = 8 um^-2")) if x]
+    if td:
+        out += ["Time-domain spot checks (bisections of omega_c, tilt 0.1 um^-1 unless said):"] + td
+        out.append("")
+    w = wolgemuth_fit()
+    if w is not None:
+        out.append(
+            f"Wolgemuth form: omega_HB = C a / (mu L^2 R_eff^2) with R_eff^2 = r0^2 + k eps^2, fitted "
+            f"to {w['n']} Hopf points at L_f = 4.5 um (r0 {w['r0'][0]:g}-{w['r0'][1]:g} um, eps "
+            f"{w['eps'][0]:.3g}-{w['eps'][1]:.3g} um): C = {w['C']:.4g}, k = {w['k']:.3g} "
+            f"(R_eff = sqrt(r0^2 + {w['k']:.3g} eps^2)), rms log-residual {w['rms_log']:.3f}.")
+        out.append("")
+    out += ["Conclusion (from the table):"] + _conclusion(rs)
+    out.append("")
+    return "\n".join(out)

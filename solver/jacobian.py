@@ -47,9 +47,11 @@ Choices (and why):
   d/dy_d of each factor F(r2) is 2 y_d F'(r2);
 - per target, every loop runs over sources on separate 1D arrays, which LLVM vectorises
   (a loop writing several rows of one 2D array does not: it cannot rule out aliasing).
-  Measured at M = 145 (whirling scene, one core): about 50 right-hand sides, of which
-  writing the 6 MB matrix alone is about 10; the right-hand side itself is a vectorised
-  pair loop of ~25 flops per pair against ~1000 here (18 load-change columns per pair).
+  Measured (whirling scene, one core of a shared machine, min and median of 40
+  interleaved timings): 3.4 ms = 52 right-hand sides at M = 145, 14 ms = 48-62 at
+  M = 289; writing the 6 MB matrix alone costs about 10 of them at M = 145, and the
+  right-hand side is a vectorised pair loop of ~25 flops per pair against ~1000 here
+  (18 load-change columns per pair), so ~15 is the floor of this scheme.
 
 Public API
 ----------
@@ -395,13 +397,39 @@ def _apply(y0, y1, y2, h1, g, q, d1, d2, f0, f1, f2, n0, n1, n2, o0, o1, o2, o3,
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def _gradient(ya, yb, yc, g, q, d2, h1p, gp, qp, d1p, d2p, fa, fb, fc, na, nb, nc,
+def _gradient_common(y0, y1, y2, gp, qp, d1p, d2p, h1p, f0, f1, f2, n0, n1, n2,
+                     pu0, pu1, pu2, pw0, pw1, pw2):
+    """pu = 2 (h1' f + g' (f.y) y + q' n x y), pw = 2 (q' f x y + d1' n + d2' (n.y) y) per source."""
+    for j in range(y0.shape[0]):
+        a0 = y0[j]
+        a1 = y1[j]
+        a2 = y2[j]
+        F0 = f0[j]
+        F1 = f1[j]
+        F2 = f2[j]
+        N0 = n0[j]
+        N1 = n1[j]
+        N2 = n2[j]
+        hp = h1p[j]
+        gpf = gp[j] * (F0 * a0 + F1 * a1 + F2 * a2)
+        qv = qp[j]
+        dv = d1p[j]
+        dpn = d2p[j] * (N0 * a0 + N1 * a1 + N2 * a2)
+        pu0[j] = 2.0 * (hp * F0 + gpf * a0 + qv * (N1 * a2 - N2 * a1))
+        pu1[j] = 2.0 * (hp * F1 + gpf * a1 + qv * (N2 * a0 - N0 * a2))
+        pu2[j] = 2.0 * (hp * F2 + gpf * a2 + qv * (N0 * a1 - N1 * a0))
+        pw0[j] = 2.0 * (qv * (F1 * a2 - F2 * a1) + dv * N0 + dpn * a0)
+        pw1[j] = 2.0 * (qv * (F2 * a0 - F0 * a2) + dv * N1 + dpn * a1)
+        pw2[j] = 2.0 * (qv * (F0 * a1 - F1 * a0) + dv * N2 + dpn * a2)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _gradient(ya, yb, yc, g, q, d2, pua, pub, puc, pwa, pwb, pwc, fa, fb, fc, na, nb, nc,
               oa, ob, oc, owa, owb, owc):
     """o -= d(u, w)/dy_a of K(y_j) L_j for every source j; returns the six sums over j.
 
     (a, b, c) is a cyclic permutation of (0, 1, 2) with a the direction of the derivative;
-    rows (u_a, u_b, u_c, w_a, w_b, w_c). With pu = 2 (h1' f + g' (f.y) y + q' n x y) and
-    pw = 2 (q' f x y + d1' n + d2' (n.y) y):
+    rows (u_a, u_b, u_c, w_a, w_b, w_c); pu, pw from ``_gradient_common``:
       du/dy_a = pu y_a + g (f_a y + (f.y) e_a) + q n x e_a,
       dw/dy_a = pw y_a + d2 (n_a y + (n.y) e_a) + q f x e_a,  n x e_a = (0, n_c, -n_b).
     """
@@ -424,27 +452,14 @@ def _gradient(ya, yb, yc, g, q, d2, h1p, gp, qp, d1p, d2p, fa, fb, fc, na, nb, n
         gg = g[j]
         qq = q[j]
         dd = d2[j]
-        fy = Fa * a + Fb * b + Fc * c
-        ny = Na * a + Nb * b + Nc * c
-        hp = h1p[j]
-        gpf = gp[j] * fy
-        qv = qp[j]
-        dv = d1p[j]
-        dpn = d2p[j] * ny
-        pua = 2.0 * (hp * Fa + gpf * a + qv * (Nb * c - Nc * b))
-        pub = 2.0 * (hp * Fb + gpf * b + qv * (Nc * a - Na * c))
-        puc = 2.0 * (hp * Fc + gpf * c + qv * (Na * b - Nb * a))
-        pwa = 2.0 * (qv * (Fb * c - Fc * b) + dv * Na + dpn * a)
-        pwb = 2.0 * (qv * (Fc * a - Fa * c) + dv * Nb + dpn * b)
-        pwc = 2.0 * (qv * (Fa * b - Fb * a) + dv * Nc + dpn * c)
         gfa = gg * Fa
         dna = dd * Na
-        ga = pua * a + gfa * a + gg * fy
-        gb = pub * a + gfa * b + qq * Nc
-        gc = puc * a + gfa * c - qq * Nb
-        wa = pwa * a + dna * a + dd * ny
-        wb = pwb * a + dna * b + qq * Fc
-        wc = pwc * a + dna * c - qq * Fb
+        ga = pua[j] * a + gfa * a + gg * (Fa * a + Fb * b + Fc * c)
+        gb = pub[j] * a + gfa * b + qq * Nc
+        gc = puc[j] * a + gfa * c - qq * Nb
+        wa = pwa[j] * a + dna * a + dd * (Na * a + Nb * b + Nc * c)
+        wb = pwb[j] * a + dna * b + qq * Fc
+        wc = pwc[j] * a + dna * c - qq * Fb
         oa[j] -= ga
         ob[j] -= gb
         oc[j] -= gc
@@ -483,6 +498,7 @@ def assemble(X, fpt, npt, w, B, eps, mu, off, J):
             L[d, k] = fpt[k, d]
             L[3 + d, k] = npt[k, d]
     S = np.zeros((13, M))  # y0 y1 y2 h1 g q d1 d2 h1' g' q' d1' d2'
+    PW = np.zeros((6, M))  # pu0 pu1 pu2 pw0 pw1 pw2 (_gradient_common)
     A = np.empty((6, 6, M))
     for i in range(off, M):
         ri = 6 * (i - off)
@@ -501,15 +517,19 @@ def assemble(X, fpt, npt, w, B, eps, mu, off, J):
                        Bm[2, k0:k1], Bm[3, k0:k1], Bm[4, k0:k1], Bm[5, k0:k1],
                        A[0, c, k0:k1], A[1, c, k0:k1], A[2, c, k0:k1], A[3, c, k0:k1],
                        A[4, c, k0:k1], A[5, c, k0:k1])
+        _gradient_common(S[0, off:], S[1, off:], S[2, off:], S[9, off:], S[10, off:],
+                         S[11, off:], S[12, off:], S[8, off:], L[0, off:], L[1, off:],
+                         L[2, off:], L[3, off:], L[4, off:], L[5, off:], PW[0, off:],
+                         PW[1, off:], PW[2, off:], PW[3, off:], PW[4, off:], PW[5, off:])
         for a in range(3):
             b = (a + 1) % 3
             cc = (a + 2) % 3
             sums = _gradient(S[a, off:], S[b, off:], S[cc, off:], S[4, off:], S[5, off:],
-                             S[7, off:], S[8, off:], S[9, off:], S[10, off:], S[11, off:],
-                             S[12, off:], L[a, off:], L[b, off:], L[cc, off:], L[3 + a, off:],
-                             L[3 + b, off:], L[3 + cc, off:], A[a, a, off:], A[b, a, off:],
-                             A[cc, a, off:], A[3 + a, a, off:], A[3 + b, a, off:],
-                             A[3 + cc, a, off:])
+                             S[7, off:], PW[a, off:], PW[b, off:], PW[cc, off:],
+                             PW[3 + a, off:], PW[3 + b, off:], PW[3 + cc, off:], L[a, off:],
+                             L[b, off:], L[cc, off:], L[3 + a, off:], L[3 + b, off:],
+                             L[3 + cc, off:], A[a, a, off:], A[b, a, off:], A[cc, a, off:],
+                             A[3 + a, a, off:], A[3 + b, a, off:], A[3 + cc, a, off:])
             A[a, a, i] += sums[0]
             A[b, a, i] += sums[1]
             A[cc, a, i] += sums[2]

@@ -29,6 +29,10 @@ from dataclasses import replace
 import numpy as np
 
 TOLS = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3)
+# rosw (solver.integrators.rosw, issue 11): its error estimate is ~4x pessimistic and its
+# loose end (rtol >= 0.03) damps the tilted helix's wobble, so its useful range is tighter
+IMPLICIT_TOLS = (1e-2, 1e-3, 3e-4, 1e-4, 1e-5, 1e-6)
+ACCEPT_TIGHT = 1e-6  # the second error level at which the integrators are compared
 REF_TOL = 1e-7
 ACCEPT_ERR = 1e-3
 DENSE_TOL = 0.3
@@ -59,12 +63,13 @@ def _run(scene):
 def _warm_up(scene):
     """Compile/load every kernel once so that no run's wall time includes it."""
     tiny = _with(scene, t_end=4 * scene.time.dt, output_interval=4 * scene.time.dt)
-    for name in ("euler", "rkc2"):
+    for name in ("euler", "rkc2", "rosw"):
         _run(_with(tiny, integrator=name))
 
 
 def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
-                    output_interval=None, crosscheck=True, frequent=True, log=print):
+                    output_interval=None, crosscheck=True, frequent=True, log=print,
+                    implicit_tolerances=IMPLICIT_TOLS):
     """Run the study; returns a list of row dicts (one per run)."""
     t_end = scene.time.t_end if t_end is None else t_end
     out_iv = t_end / 10 if output_interval is None else output_interval
@@ -86,17 +91,18 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
             runs.append(("euler", math.nan, sc.time.dt / 2, None, False))
         runs += [("rkc2", tol, math.nan, None, True) for tol in tolerances]
         runs.append(("rkc2", REF_TOL, math.nan, None, True))
+        runs += [("rosw", tol, math.nan, None, True) for tol in implicit_tolerances]
         if frequent and FREQUENT_OUT < out_iv:
             runs += [("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, True),
                      ("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, False)]
         for name, tol, dt, oiv, dense in runs:
             if name == "euler":
                 r, wall = _run(_with(sc, integrator="euler", dt=dt))
-            elif tol == REF_TOL and oiv is None:
+            elif name == "rkc2" and tol == REF_TOL and oiv is None:
                 r, wall = ref, ref_wall
             else:
                 kw = {} if oiv is None else dict(output_interval=oiv)
-                r, wall = _run(_with(sc, integrator="rkc2", rtol=tol, atol=tol / 10,
+                r, wall = _run(_with(sc, integrator=name, rtol=tol, atol=tol / 10,
                                      dense_output=dense, **kw))
             ok = r.status == "ok"
             e_tip = float(np.linalg.norm(r.obs["tip"][-1] - tip_ref) / L) if ok else math.nan
@@ -109,9 +115,11 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                 steps=st.steps, rejected=st.rejected,
                 dt_min=st.dt_min if st.steps else math.nan,
                 dt_max=st.dt_max if st.steps else math.nan,
-                reference=bool(tol == REF_TOL),
+                reference=bool(name == "rkc2" and tol == REF_TOL),
                 output_interval=out_iv if oiv is None else oiv,
                 dense_output=bool(dense and name != "euler"),
+                jac_builds=st.jac_builds, lu_factorizations=st.lu_factorizations,
+                linear_solves=st.linear_solves,
             )
             rows.append(row)
             extra = "" if oiv is None else f" (outputs every {oiv:g} s, dense {dense})"
@@ -119,6 +127,27 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                 f"{r.status}, tip err {e_tip:.3g} L, angle err {e_ang:.3g} deg, "
                 f"{st.rhs_evals} RHS, {wall:.2f} s")
     return rows, dict(t_end=t_end, output_interval=out_iv)
+
+
+def fastest(rows, ds, name, accept, main_iv):
+    """The fastest run of integrator ``name`` at ds with err_tip <= accept (or None)."""
+    good = [r for r in rows if r["ds"] == ds and r["integrator"] == name and not r["reference"]
+            and r["status"] == "ok" and r["err_tip"] <= accept
+            and r["output_interval"] == main_iv]
+    return min(good, key=lambda r: r["wall_s"]) if good else None
+
+
+def implicit_vs_explicit(rows, levels=(ACCEPT_ERR, ACCEPT_TIGHT)):
+    """Per resolution and error level: rosw's fastest run against rkc2's (wall-time ratio)."""
+    out = []
+    for ds in sorted({r["ds"] for r in rows}):
+        main_iv = [r for r in rows if r["ds"] == ds][0]["output_interval"]
+        for lev in levels:
+            a = fastest(rows, ds, "rosw", lev, main_iv)
+            b = fastest(rows, ds, "rkc2", lev, main_iv)
+            out.append(dict(ds=ds, level=lev, rosw=a, rkc2=b,
+                            ratio=(b["wall_s"] / a["wall_s"]) if a and b else math.nan))
+    return out
 
 
 def speedups(rows, scene_dt, accept=ACCEPT_ERR):
@@ -161,7 +190,7 @@ def write_outputs(rows, meta, scene, out_dir):
     cols = {}
     units = dict(ds="um", rtol="1", dt="s", err_tip="1", err_angle="degree", wall_s="s",
                  rhs_evals="1", steps="1", rejected="1", dt_min="s", dt_max="s", n_points="1",
-                 output_interval="s")
+                 output_interval="s", jac_builds="1", lu_factorizations="1", linear_solves="1")
     longs = dict(
         ds="point spacing", n_points="number of points", integrator="time integrator",
         rtol="relative tolerance (adaptive runs; atol = rtol/10)", dt="fixed step (euler)",
@@ -171,7 +200,9 @@ def write_outputs(rows, meta, scene, out_dir):
         rhs_evals="right-hand-side evaluations", steps="accepted steps", rejected="rejected steps",
         dt_min="smallest step", dt_max="largest step", reference="this run is the reference",
         output_interval="time between outputs",
-        dense_output="steps pass output times (interpolated outputs); false: outputs cut steps")
+        dense_output="steps pass output times (interpolated outputs); false: outputs cut steps",
+        jac_builds="dense Jacobians built (rosw)", lu_factorizations="LU factorisations (rosw)",
+        linear_solves="solves with stored LU factors (rosw)")
     for k in rows[0]:
         v = np.array([r[k] for r in rows])
         if v.dtype.kind in "US":
@@ -189,6 +220,9 @@ def write_outputs(rows, meta, scene, out_dir):
         if s["best"] is not None:
             attrs[f"speedup_wall_ds_{s['ds']:g}"] = s["speedup_wall"]
             attrs[f"speedup_rhs_ds_{s['ds']:g}"] = s["speedup_rhs"]
+    for c in implicit_vs_explicit(rows):
+        if not math.isnan(c["ratio"]):
+            attrs[f"rosw_over_rkc2_speed_ds_{c['ds']:g}_err_{c['level']:g}"] = c["ratio"]
     ds_ = xr.Dataset(cols, coords={"run": np.arange(n)}, attrs=attrs)
     write_atomic(ds_, out / "accuracy.nc")
 
@@ -196,7 +230,7 @@ def write_outputs(rows, meta, scene, out_dir):
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     marks = ["o", "s", "^", "D"]
     for i, ds in enumerate(sorted({r["ds"] for r in rows})):
-        for name, color in (("euler", "C3"), ("rkc2", "C0")):
+        for name, color in (("euler", "C3"), ("rkc2", "C0"), ("rosw", "C2")):
             rr = [r for r in rows if r["ds"] == ds and r["integrator"] == name
                   and not r["reference"] and r["status"] == "ok" and r["err_tip"] > 0
                   and r["output_interval"] == meta["output_interval"]]
@@ -204,9 +238,10 @@ def write_outputs(rows, meta, scene, out_dir):
                 continue
             rr.sort(key=lambda r: r["wall_s"])
             ax.loglog([r["wall_s"] for r in rr], [r["err_tip"] for r in rr], marker=marks[i % 4],
-                      color=color, ls="-" if name == "rkc2" else ":",
+                      color=color, ls=":" if name == "euler" else "-",
                       label=f"{name}, ds = {ds:g} um")
     ax.axhline(ACCEPT_ERR, color="k", lw=0.8, ls="--", label="acceptance 1e-3 L")
+    ax.axhline(ACCEPT_TIGHT, color="k", lw=0.8, ls="-.", label="1e-6 L")
     ax.set_xlabel("wall time (s)")
     ax.set_ylabel("tip error at t_end / rod length")
     ax.set_title(f"{scene.name}: t_end = {meta['t_end'] * 1e3:g} ms")
@@ -224,8 +259,8 @@ def write_outputs(rows, meta, scene, out_dir):
         "process on a shared 2-core machine: compare ratios, not absolute times.",
         "",
         "| ds (um) | M | integrator | rtol / dt | status | tip err / L | angle err (deg) | "
-        "wall (s) | RHS | steps | rejected | dt min (s) | dt max (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "wall (s) | RHS | steps | rejected | dt min (s) | dt max (s) | Jacobians / LUs / solves |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         setting = f"dt {r['dt']:.3g}" if r["integrator"] == "euler" else f"rtol {r['rtol']:.3g}"
@@ -238,7 +273,9 @@ def write_outputs(rows, meta, scene, out_dir):
         lines.append(
             f"| {r['ds']:g} | {r['n_points']} | {r['integrator']} | {setting} | {stat} | "
             f"{r['err_tip']:.3g} | {r['err_angle']:.3g} | {r['wall_s']:.2f} | {r['rhs_evals']} | "
-            f"{r['steps']} | {r['rejected']} | {r['dt_min']:.3g} | {r['dt_max']:.3g} |")
+            f"{r['steps']} | {r['rejected']} | {r['dt_min']:.3g} | {r['dt_max']:.3g} | "
+            + (f"{r['jac_builds']} / {r['lu_factorizations']} / {r['linear_solves']} |"
+               if r["integrator"] == "rosw" else "- |"))
     lines += ["", "## Speed-up at tip error <= 1e-3 L (against euler at the scene's dt)", ""]
     for s in sp:
         if s["best"] is None:
@@ -246,11 +283,24 @@ def write_outputs(rows, meta, scene, out_dir):
             continue
         b, e = s["best"], s["euler"]
         lines.append(
-            f"- ds = {s['ds']:g} um: rkc2 rtol {b['rtol']:g} (tip err {b['err_tip']:.2g} L, "
+            f"- ds = {s['ds']:g} um: {b['integrator']} rtol {b['rtol']:g} (tip err {b['err_tip']:.2g} L, "
             f"{b['wall_s']:.2f} s, {b['rhs_evals']} RHS) vs euler dt {e['dt']:.3g} "
             f"(tip err {e['err_tip']:.2g} L, {e['wall_s']:.2f} s, {e['rhs_evals']} RHS): "
             f"**{s['speedup_wall']:.1f}x** in wall time, "
             f"{s['speedup_rhs']:.1f}x in RHS evaluations")
+    lines += ["", "## rosw against rkc2 (fastest run of each reaching the error level)", ""]
+    for c in implicit_vs_explicit(rows):
+        a, b = c["rosw"], c["rkc2"]
+        if a is None or b is None:
+            lines.append(f"- ds = {c['ds']:g} um, tip err <= {c['level']:g} L: "
+                         f"{'rosw' if a is None else 'rkc2'} reached no run at this level")
+            continue
+        lines.append(
+            f"- ds = {c['ds']:g} um, tip err <= {c['level']:g} L: rosw rtol {a['rtol']:g} "
+            f"({a['err_tip']:.2g} L, {a['wall_s']:.2f} s, {a['rhs_evals']} RHS, "
+            f"{a['jac_builds']} Jacobians, {a['lu_factorizations']} LUs) vs rkc2 rtol "
+            f"{b['rtol']:g} ({b['err_tip']:.2g} L, {b['wall_s']:.2f} s, {b['rhs_evals']} RHS): "
+            f"**{c['ratio']:.2f}x** in wall time (> 1: rosw faster)")
     sims = meta["t_end"] * 1e3
     lines += ["", "## Cost per simulated ms", ""]
     for ds in sorted({r["ds"] for r in rows}):

@@ -4,7 +4,8 @@ Prints a table for M = 149 points (Table I spacing; filament 4.625 um so that
 the point count matches the paper's 149): the O(M^2) pair sum, the elastic
 part, the whole right-hand side, pair interactions per second, and steps per
 second of `euler` over two run lengths (a rate that does not fall with run
-length shows that the stepping loop allocates nothing per step).
+length shows that the stepping loop allocates nothing per step), and the same
+for rkc2 and rosw (Table I, tilted, 1500 Hz).
 Timings are medians of repeated runs on a shared machine: compare ratios.
 """
 
@@ -91,6 +92,20 @@ def main(argv=None) -> int:
         r = simulate(sc)
         rk.append((r.stats.rhs_evals / r.wall_time_s, r.stats.steps / r.wall_time_s,
                    r.wall_time_s / (t_end * 1e3)))
+    # rosw: the same over two run lengths (Jacobians and LUs included)
+    ro = []
+    for t_end in (2e-3, 1e-2):
+        sc = scene_from_dict({
+            "rod": {"ds": ds, "filament_length": (args.points - 1) * ds},
+            "initial": {"tilt_curvature": 0.1}, "motor": {"frequency": 1500.0},
+            "time": {"integrator": "rosw", "rtol": 1e-3, "t_end": t_end,
+                     "output_interval": 1e-3},
+        })
+        simulate(sc, stop_time=1e-3)  # warm
+        r = simulate(sc)
+        st = r.stats
+        ro.append((st.steps / r.wall_time_s, st.rhs_evals / r.wall_time_s,
+                   r.wall_time_s / (t_end * 1e3), st.jac_builds, st.lu_factorizations))
     rows = [
         ("points M", f"{M}"),
         ("pair sum (u, w at all points)", f"{t_pair * 1e3:.4f} ms (min {t_pair_min * 1e3:.4f})"),
@@ -105,6 +120,11 @@ def main(argv=None) -> int:
         ("rkc2 (rtol 0.3, 1500 Hz) RHS/s, 2 ms run", f"{rk[0][0]:.0f} ({rk[0][1]:.0f} steps/s)"),
         ("rkc2 (rtol 0.3, 1500 Hz) RHS/s, 10 ms run", f"{rk[1][0]:.0f} ({rk[1][1]:.0f} steps/s)"),
         ("rkc2 wall time per simulated ms", f"{rk[1][2]:.3f} s"),
+        ("rosw (rtol 1e-3, 1500 Hz) steps/s, 2 ms run",
+         f"{ro[0][0]:.0f} ({ro[0][1]:.0f} RHS/s; {ro[0][3]} Jacobians, {ro[0][4]} LUs)"),
+        ("rosw (rtol 1e-3, 1500 Hz) steps/s, 10 ms run",
+         f"{ro[1][0]:.0f} ({ro[1][1]:.0f} RHS/s; {ro[1][3]} Jacobians, {ro[1][4]} LUs)"),
+        ("rosw wall time per simulated ms", f"{ro[1][2]:.3f} s"),
     ]
     width = max(len(r[0]) for r in rows)
     print(f"| {'quantity':<{width}} | value |")

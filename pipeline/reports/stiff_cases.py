@@ -1,7 +1,7 @@
 """Stiff and extreme cases (issue 3): `whirl stiff-cases`, `make stiff-cases`.
 
 Each case modifies the Table I scene and runs it with the paper's scheme at
-its default dt (3e-8 s) and with rkc2; the table gives the estimated
+its default dt (3e-8 s), with rkc2 and with rosw; the table gives the estimated
 |lambda|max and forward-Euler limit, then per run: status (with the reason
 and time of a divergence), steps, RHS evaluations, smallest and largest dt and
 wall time. A diverging run ends as a labelled `diverged` run (the driver stops
@@ -48,7 +48,7 @@ def stability_table(scene, t_end=2e-3, rtol=0.03, log=print):
         sc = case_scene(scene, changes)
         sc = replace(sc, time=replace(sc.time, t_end=t_end, output_interval=t_end / 4))
         est = estimate(sc)
-        for name in ("euler", "rkc2"):
+        for name in ("euler", "rkc2", "rosw"):
             run_sc = replace(sc, time=replace(sc.time, integrator=name, rtol=rtol, atol=rtol / 10))
             t0 = time.perf_counter()
             r = simulate(run_sc)
@@ -72,7 +72,7 @@ def to_markdown(rows, scene, t_end, rtol):
         f"# Stiff and extreme cases ({scene.name}, t_end = {t_end:g} s)",
         "",
         f"Each case changes one thing in the {scene.name} scene; euler runs at the scene's dt, "
-        f"rkc2 at rtol {rtol:g} (atol = rtol/10). |lambda|max and the forward-Euler limit are the "
+        f"rkc2 and rosw at rtol {rtol:g} (atol = rtol/10). |lambda|max and the forward-Euler limit are the "
         "Arnoldi estimate at t = 0 (solver.integrators.step_limit). Wall times from one run on a shared "
         "2-core machine.",
         "",

@@ -5,8 +5,12 @@ the steady state in the motor's frame (solver.bifurcation.steady) is followed by
 continuation with a secant predictor, and the rightmost complex pair lambda(p) of its
 Jacobian (solver.bifurcation.spectrum) is tracked by shift-invert about its last value.
 The Hopf point p_HB is the zero of g(p) = Re lambda(p): bracketed by secant steps from the
-guess, then located by Brent's method (scipy.optimize.brentq) to |dp| <= rtol |p|
-(default 1e-5). Reported with it:
+guess (from the stable side: if the rightmost complex pair is unstable at the guess, the
+search first steps to where it is stable, identifying the rightmost pair afresh from the
+full spectrum at each step, so that the first crossing is found), then located by
+Brent's method (scipy.optimize.brentq) to |dp| <= rtol |p| (default 1e-5). ``rightmost``
+says whether the pair at the crossing is the rightmost of the full spectrum there.
+Reported with it:
 
     crossing_frequency   omega_0 = Im lambda(p_HB)            rad/s, motor frame
     precession_frequency omega - omega_0 / (2 pi)             Hz, lab (motor.frequency omega)
@@ -162,12 +166,22 @@ class _Tracker:
         self.newton += self.sols[mid].iterations
         return self._solve(p, depth + 1)
 
+    def identify(self, p: float) -> complex:
+        """The rightmost complex eigenvalue at p from the full spectrum; tracking restarts
+        from it (the eigenvalue history is dropped, the solutions are kept)."""
+        p = float(p)
+        self.lams = {}
+        return self(p)
+
     def __call__(self, p: float) -> complex:
         p = float(p)
         if p in self.lams:
             return self.lams[p]
-        ss = self._solve(p)
-        self.newton += ss.iterations
+        if p in self.sols:
+            ss = self.sols[p]
+        else:
+            ss = self._solve(p)
+            self.newton += ss.iterations
         if not self.lams:
             sp = spectrum(ss.jacobian, ss.omega_hz, k=12)
             i = sp.leading_complex()
@@ -191,14 +205,37 @@ def growth_rate(scene: Scene, key: str, value: float, start="auto", **steady_kw)
 
 
 def _bracket(tr: _Tracker, p0: float, step: float, max_evals: int = 25):
-    """(pa, pb) with Re lambda of opposite signs, by secant steps from p0."""
-    g0 = tr(p0).real
+    """(pa, pb) with Re lambda of opposite signs, the first crossing from the stable side.
+
+    At p0 the rightmost complex pair is identified (full spectrum) and followed one step
+    (relative `step`) to learn in which direction it destabilises. If it is unstable at p0,
+    the search first moves to the stable side in steps of 3 `step` (relative), identifying
+    the rightmost pair afresh at each, so that the crossing found is the first one met
+    from the stable side and not another pair's. Then secant steps towards the zero.
+    """
+    g0 = tr.identify(p0).real
     p1 = p0 * (1.0 + step) if p0 != 0.0 else step
     g1 = tr(p1).real
-    if g1 < g0 and g0 < 0.0 or g1 > g0 and g0 > 0.0:  # moving away from the crossing: turn
-        p1 = p0 * (1.0 - step) if p0 != 0.0 else -step
-        g1 = tr(p1).real
-    pa, ga, pb, gb = p0, g0, p1, g1
+    rising = g1 > g0  # Re lambda grows with p
+    if g0 > 0.0:
+        down = -1.0 if rising else 1.0
+        pa, ga = p0, g0
+        for _ in range(max_evals):
+            pb = pa * (1.0 + 3.0 * down * step) if pa != 0.0 else 3.0 * down * step
+            gb = tr.identify(pb).real
+            if gb <= 0.0:
+                break
+            pa, ga = pb, gb
+        else:
+            raise HopfError(f"{tr.key}: the pair stays unstable from {p0:g} to {pb:g}")
+        pa, ga, pb = pb, gb, pb * (1.0 - down * step) if pb != 0.0 else -down * step
+        gb = tr(pb).real
+    elif not rising:  # stable and moving towards more stability: turn
+        pa, ga = p0, g0
+        pb = p0 * (1.0 - step) if p0 != 0.0 else -step
+        gb = tr(pb).real
+    else:
+        pa, ga, pb, gb = p0, g0, p1, g1
     for _ in range(max_evals):
         if ga * gb <= 0.0:
             return (pa, pb) if pa < pb else (pb, pa)

@@ -17,9 +17,11 @@ z~ = (y, T / (0.01 T_HB), p / (0.01 p_HB)) (so a 1 % change of the parameter or 
 period weighs as much as a unit chart displacement): secant tangent tau from the last two
 orbits, predictor z~_k + ds tau, corrector by solver.bifurcation.orbits.shoot with the
 extra equation tau . (z~ - z~_pred) = 0 and the phase section through the last orbit along
-its flow direction. The step grows by 1.5 after a corrector of <= 3 Newton iterations
-(up to ds_max) and is halved and retried after a failure (down to ds_min: the branch ends
-with "loss of convergence").
+its flow direction. The step grows by 1.5 after a corrector of <= NEWTON_GROW (6) Newton
+iterations (up to ds_max) and is halved and retried after a failure or more than
+NEWTON_SLOW (9) iterations (down to ds_min: the branch ends with "loss of convergence").
+(With the LU factors reused in the Jacobian-vector flows, orbits.flow, a corrector takes
+4-6 iterations where fresh factors take 3-4, at a third of the cost per iteration.)
 
 Fold (CF). A sign change of the parameter's increments marks a fold; it is refined by a
 parabola through the three orbits about the extremum in the local branch coordinate
@@ -76,6 +78,8 @@ from .orbits import (
 ORBIT_TOL = 1e-9  # rms |Phi_T(x) - x| (um, rad) of a converged orbit
 FOLD_TOL = 1e-6  # relative: CF refined until the parabola's vertex moves less than this
 EPS_START = (0.05, 0.1)  # chart amplitudes of the first two orbits
+NEWTON_GROW = 6  # the step grows by 1.5 after a corrector of at most this many iterations
+NEWTON_SLOW = 9  # a corrector that needs more is a failure (the step is halved)
 MU_ERR = 1e-5  # floor of the multipliers' error estimate (finite-difference products)
 
 
@@ -366,7 +370,7 @@ class Branch:
                 c = float(tau @ (zb + ds * tau))
                 try:
                     z, info, traj = self._solve(zp, phase, k, c)
-                    if info.newton > 6:
+                    if info.newton > NEWTON_SLOW:
                         raise OrbitError("slow corrector")
                     break
                 except OrbitError as exc:
@@ -376,7 +380,7 @@ class Branch:
                         self.end_reason = (f"loss of convergence after {self.param} = "
                                            f"{last.value:.7g} (step below {self.ds_min:g}: {exc})")
                         return
-            self.ds = min(self.ds_max, ds * 1.5) if info.newton <= 3 else ds
+            self.ds = min(self.ds_max, ds * 1.5) if info.newton <= NEWTON_GROW else ds
             if not self._in_range(z[-1]):
                 self.end_reason = (f"{self.param} left the range {self.p_range} "
                                    f"({z[-1]:.6g})")

@@ -13,3 +13,8 @@ stiff-cases: $(STAMP)
 	$(VENV)/bin/whirl stiff-cases sweeps/scenes/table1.toml --out results/stiff-cases.md $(STAB_ARGS)
 
 stability: stiff-cases
+
+## make hopf-check: the Hopf point of the whirling scene against the time domain (runs at
+##   0.95 and 1.05 omega_HB from the steady state + the critical mode; results/hopf-check.md).
+hopf-check: $(STAMP)
+	$(PY) -m pipeline.reports.hopf_check sweeps/scenes/whirling.toml --out results/hopf-check.md

@@ -44,7 +44,7 @@ def sweep_figure(ds, path: str | Path) -> Path:
     return path
 
 
-def _series(ds, series: list[str]) -> list[dict]:
+def series_selections(ds, series: list[str]) -> list[dict]:
     """Every combination of the series axes' values as a selection dict ([{}] for none)."""
     if not series:
         return [dict()]
@@ -67,7 +67,7 @@ def draw_hopf(ax, hds, x: str | None = None, label_prefix: str = "omega_HB") -> 
     series = [a for a in xs if a != x]
     name = next(v for v in hds.data_vars if v.endswith("_hb"))
     fm = f"fit_m_{x}"
-    for i, sel in enumerate(_series(hds, series)):
+    for i, sel in enumerate(series_selections(hds, series)):
         y = hds[name].sel(sel) if sel else hds[name]
         tag = ", ".join(f"{k} = {v:.4g}" for k, v in sel.items())
         ax.plot(hds[x].values, y.values, "D-", color=f"C{(i + 4) % 10}", ms=5, lw=0.8,
@@ -151,7 +151,7 @@ def draw_sweep(ax, ds, title: str | None = None, xaxis: str | None = None, hopf=
     crit = ds[cname]
     if fm in ds:
         xx = np.geomspace(float(ds[x].min()) * 0.9, float(ds[x].max()) * 1.1, 50)
-        for i, sel in enumerate(_series(ds, series)):
+        for i, sel in enumerate(series_selections(ds, series)):
             m, c, lo, hi = _fit_of(ds, x, sel)
             cs = crit.sel(sel) if sel else crit
             tag = ", ".join(f"{k} = {v:.4g}" for k, v in sel.items())

@@ -93,14 +93,14 @@ def _ramp_rows() -> list[Row]:
     dl, dr = _open(SENS / "ramp-length.nc"), _open(SENS / "ramp-radius.nc")
     if dl is None and dr is None:
         return rows
-    ramps = (dl if dl is not None else dr)["ramp"].values
+    ramps = (dl if dl is not None else dr)["rod_ramp"].values
     for q in ramps:
         r = Row(f"radius ramp q = {q:g} um^-2")
         if dl is not None:
-            r.mL = _fit(dl, "L_f", {"ramp": q})
+            r.mL = _fit(dl, "L_f", {"rod_ramp": q})
             r.add_cost(dl, 1.0 / len(ramps))
         if dr is not None:
-            r.mR = _fit(dr, "r0", {"ramp": q})
+            r.mR = _fit(dr, "r0", {"rod_ramp": q})
             r.add_cost(dr, 1.0 / len(ramps))
         rows.append(r)
     for d in (dl, dr):

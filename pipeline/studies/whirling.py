@@ -296,10 +296,9 @@ def _fit_row(name, spec):
         return f"| {what} | {paper:g} | no fit | | | | |"
     m = ds[fm]
     series = list(m.dims)
-    combos = [dict()] if not series else [
-        dict(zip(series, vals, strict=False))
-        for vals in np.array(np.meshgrid(*[ds[s].values for s in series], indexing="ij"))
-        .reshape(len(series), -1).T]
+    from pipeline.figures.sweep import series_selections
+
+    combos = series_selections(ds, series)
     runs = int(ds.attrs.get("runs", 0))
     wall = float(ds.attrs.get("runs_wall_time_s", np.nan))
     for sel in combos:
@@ -357,7 +356,9 @@ def _hopf_fit_rows(name, spec) -> list[str]:
         return tuple(float(ds[f"fit_{n}_{x}"].sel(sel) if sel else ds[f"fit_{n}_{x}"])
                      for n in ("m", "m_lo", "m_hi"))
 
-    for sel in _combos(h, series):
+    from pipeline.figures.sweep import series_selections
+
+    for sel in series_selections(h, series):
         mt, lt, ht = fit(t, sel)
         mh, lh, hh = fit(h, sel)
         tag = ", ".join(f"{k} = {v:g}" for k, v in sel.items())
@@ -373,13 +374,6 @@ def _hopf_fit_rows(name, spec) -> list[str]:
         if d is not None:
             d.close()
     return rows
-
-
-def _combos(ds, series: list[str]) -> list[dict]:
-    if not series:
-        return [dict()]
-    grid = np.array(np.meshgrid(*[ds[s].values for s in series], indexing="ij"))
-    return [dict(zip(series, v, strict=False)) for v in grid.reshape(len(series), -1).T]
 
 
 def _distances(name, spec) -> list[float]:

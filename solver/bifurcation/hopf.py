@@ -41,6 +41,17 @@ for the same physical mode; ``lyapunov_per_point`` = n l1 (q scaled to unit rms 
 point) is comparable across resolutions (tests/test_hopf.py: 0.00142 and 0.00144 at 48 and
 96 free points).
 
+Measured on sweeps/scenes/whirling.toml without tilt (M = 145, one core): Re lambda =
+-9.228, -3.483, -0.409, +2.806 1/s at 1400, 1450, 1475, 1500 Hz (Im = 8662 to 9273 rad/s;
+the rest of the spectrum at -232.7 1/s and below); omega_HB = 1478.2444 Hz, crossing
+frequency 9140.03 rad/s, lab precession 23.56 Hz, d Re lambda / d omega = 0.1265 1/(s Hz),
+l1 = +3.58e-6 (3.59, 3.60, 3.58, 3.51e-6 at steps 0.005, 0.01, 0.02, 0.04): subcritical;
+4.7 s from a guess of 1450 Hz, the steady state included. rkc2 from the steady state plus
+the mode (rtol 1e-3) grew at 9.93 1/s at 1.05 omega_HB (predicted 9.99) and decayed at
+-8.70 1/s at 0.95 omega_HB (predicted -8.75), precessing at 25.73 and 21.56 Hz (predicted
+25.74, 21.57). A guess far above omega_HB costs much more (a = 0.0025 from 1500 Hz:
+omega_HB = 532.0 Hz in 155 s, the steady states far beyond onset being hard to reach).
+
 Parameters that change the discretisation (rod.ds, rod.filament_length, rod.hook_length:
 the number of points and round(L_h / ds) hook segments) make g piecewise in p; each
 evaluation then starts afresh ("auto") when the number of points changes, and Brent

@@ -140,6 +140,7 @@ class _Tracker:
         self.sols: dict[float, SteadyState] = {}
         self.lams: dict[float, complex] = {}
         self.newton = 0
+        self.evaluations = 0
 
     def _guess(self, p: float):
         if not self.sols:
@@ -188,6 +189,7 @@ class _Tracker:
         p = float(p)
         if p in self.lams:
             return self.lams[p]
+        self.evaluations += 1
         if p in self.sols:
             ss = self.sols[p]
         else:
@@ -296,7 +298,7 @@ def hopf_point(scene: Scene, key: str = "motor.frequency", guess: float | None =
         lyapunov=float(l1), criticality="subcritical" if l1 > 0.0 else "supercritical",
         residual=ss.residual_u, residual_w=ss.residual_w, newton_iterations=tr.newton,
         wall_time_s=time.perf_counter() - t_wall, eigenvalue=lam, steady=ss,
-        mode=q.reshape(-1, 6), evaluations=len(tr.lams), rightmost=bool(rightmost),
+        mode=q.reshape(-1, 6), evaluations=tr.evaluations, rightmost=bool(rightmost),
         spectrum_method=full.method, lyapunov_steps=l1s,
         lyapunov_per_point=float(l1 * (q.size // 6)))
 

@@ -28,10 +28,10 @@ from dataclasses import replace
 
 import numpy as np
 
-TOLS = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3)
+TOLS = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3, 1e-5)
 # rosw (solver.integrators.rosw, issue 11): its error estimate is ~4x pessimistic and its
 # loose end (rtol >= 0.03) damps the tilted helix's wobble, so its useful range is tighter
-IMPLICIT_TOLS = (1e-2, 1e-3, 3e-4, 1e-4, 1e-5, 1e-6)
+IMPLICIT_TOLS = (1e-2, 1e-3, 3e-4, 1e-4, 1e-5, 1e-6, 1e-7)
 ACCEPT_TIGHT = 1e-6  # the second error level at which the integrators are compared
 REF_TOL = 1e-7
 ACCEPT_ERR = 1e-3
@@ -292,8 +292,9 @@ def write_outputs(rows, meta, scene, out_dir):
     for c in implicit_vs_explicit(rows):
         a, b = c["rosw"], c["rkc2"]
         if a is None or b is None:
-            lines.append(f"- ds = {c['ds']:g} um, tip err <= {c['level']:g} L: "
-                         f"{'rosw' if a is None else 'rkc2'} reached no run at this level")
+            who = " and ".join(n for n, x in (("rosw", a), ("rkc2", b)) if x is None)
+            lines.append(f"- ds = {c['ds']:g} um, tip err <= {c['level']:g} L: no {who} run "
+                         "reached this level")
             continue
         lines.append(
             f"- ds = {c['ds']:g} um, tip err <= {c['level']:g} L: rosw rtol {a['rtol']:g} "

@@ -9,12 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from solver.bifurcation.frame import MotorFrame, chart_difference, from_lab
+from solver.bifurcation.frame import MotorFrame
 from solver.bifurcation.hopf import growth_rate, hopf_point, kuznetsov_l1
-from solver.bifurcation.spectrum import left_vector, nearest
+from solver.bifurcation.perturb import perturbed_run
+from solver.bifurcation.spectrum import nearest
 from solver.bifurcation.steady import TOL_U, TOL_W
-from solver.integrators import REGISTRY, Stats
-from solver.run import Problem
 from tests.scenes import make_scene
 
 A_SOFT = 0.005
@@ -119,28 +118,11 @@ def test_critical_eigenvalue_converged_in_the_jacobian_steps(hp):
 
 
 def _motor_frame_run(hp, factor, amp, t_end, rtol):
-    """Distance from the steady state in the motor's frame, sampled every motor-frame period."""
+    """Distance from the steady state in the motor's frame, sampled every 4 motor-frame periods."""
     f = factor * hp.omega_hb
     lam, ss = growth_rate(hp.steady.scene, "motor.frequency", f, hp.steady)
-    sc = _scene(f, time={"integrator": "rkc2", "rtol": rtol, "atol": 1e-7})
-    mf = MotorFrame(sc)
-    _, vs = nearest(ss.jacobian, lam, k=1)
-    q = vs[:, 0] / np.abs(vs[:, 0]).max()
-    p = left_vector(ss.jacobian, lam)  # J^T p = lam p: p^T y follows exp(lam t)
-    prob = Problem(sc)
-    prob.X[:], prob.D[:] = mf.displace(ss.X, ss.D, amp * q.real)
-    prob.sync(0.0)
-    period = 2 * math.pi / abs(lam.imag)
-    ts = period * np.arange(0, int(t_end / period) + 1, 4)
-    dist, proj = [], []
-    st = Stats()
-    for i, t in enumerate(ts):
-        if i:
-            REGISTRY["rkc2"].advance(prob, ts[i - 1], t, st)
-        Xm, Dm = from_lab(prob.X, prob.D, t, f)
-        dist.append(np.sqrt(np.mean(np.sum((Xm - ss.X) ** 2, axis=1))))
-        proj.append(p @ chart_difference(Xm, Dm, ss.X, ss.D)[mf.off:].reshape(-1))
-    return lam, ts, np.array(dist), np.array(proj), f
+    run = perturbed_run(ss, lam, amp, t_end, "rkc2", rtol, atol=1e-7)
+    return lam, run.times, run.distance, run.projection, f
 
 
 @pytest.mark.parametrize("factor", [1.05, 0.95])

@@ -777,8 +777,8 @@ class ROSW(Integrator):
     adaptive = True
     dense = True
     dense_jacobian = True  # solver.reach refuses scenes whose (6M)^2 arrays do not fit
-    summary = ("Rosenbrock-W ROS34PW2 (L-stable), frozen co-rotated dense Jacobian + LU, "
-               "SO(3) chart, time.rtol/atol, dense output")
+    summary = ("Rosenbrock-W ROS34PW2 (L-stable) in the motor's frame, frozen co-rotated "
+               "dense Jacobian + LU, time.rtol/atol, dense output")
 
     def state(self, prob) -> _State:
         stt = prob.integrator_state

@@ -69,7 +69,9 @@ def test_sqrt_law_resume_and_floquet(start, tmp_path):
     assert len(br2.orbits) == 4 and br2.orbits[-1].value < br2.orbits[-2].value
     o = br2.orbits[-1]
     assert abs(o.multipliers[o.trivial] - 1.0) < 1e-3
-    assert o.stable == "unstable"  # subcritical: the orbits near HB are unstable
+    # subcritical: the orbits near HB are unstable (or within the multipliers' error of 1)
+    assert o.stable in ("unstable", "undetermined") and max(
+        abs(m) for i, m in enumerate(o.multipliers) if i != o.trivial) > 1.0
     with xr.open_dataset(out) as ds:
         assert ds.sizes["orbit"] == 4
         for name, var in ds.variables.items():

@@ -384,9 +384,11 @@ def branch_figure(path, out=None, cube_path=None, branch_td_path=None) -> Path:
 
 def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
                    integrator: str = "rkc2", rtol: float = 1e-6, grow: float = 5.0,
-                   log=None) -> dict:
+                   steps: int | None = None, log=None) -> dict:
     """From orbit ``index`` of a branch cube, runs in the lab from the steady state plus
     (1 + frac) and (1 - frac) times the orbit's deviation from it (chart coordinates).
+    integrator: a lab-frame integrator of solver.integrators (at rtol), or "motorflow":
+    the shooting's own fixed-step motor-frame flow (a consistency check, not independent).
 
     The motor-frame distance d(t) (rms over the free points of |X - X_ss|, um) is sampled
     8 times per period; its maximum over each period, over the orbit's own maximum, is the
@@ -395,6 +397,13 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     outcome is plain (ratio > 2 or an axis angle past 90 degrees; ratio < 0.2) or t_max.
     Returns {"+": {...}, "-": {...}} with outcome, t_decided, t_end (the run length, s),
     the final ratio and axis angle, steps, rhs_evals and wall time.
+
+    steps: re-solve the orbit first with this many flow steps per period (its amplitude
+    e . (y - y_ss) fixed, the parameter free). An orbit's position along its unstable
+    direction has the condition number 1/(mu - 1): a flow-map error delta moves it by
+    delta/(mu - 1), so a +-1 % test needs the map accurate to ~1e-2 (mu - 1) of the
+    amplitude (measured on branch_coarse.toml: the 45-degree orbit, mu = 1.044, moves by
+    more than 1 % between 128 and 256 steps per period).
     """
     import dataclasses
 
@@ -417,8 +426,33 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     sc = dataclasses.replace(sc, time=dataclasses.replace(sc.time, integrator=integrator,
                                                           rtol=rtol, atol=rtol * 1e-2))
     ss = steady_state(sc, (Xr, Dr))
-    mf = MotorFlow(sc)
+    mf = MotorFlow(sc) if steps is None else MotorFlow(sc, steps=int(steps))
     y_ss = mf.chart(Xr, Dr, ss.X, ss.D)
+    dp = 0.0
+    if steps is not None:
+        from solver.bifurcation.orbits import shoot
+
+        e = (y - y_ss) / np.linalg.norm(y - y_ss)
+        f = mf.frame.residual_chart(Xr, Dr, y)
+        z0 = np.concatenate([y, [T, p]])
+        frames = {}
+
+        def frame_at(q):
+            if q not in frames:
+                frames.clear()
+                frames[q] = MotorFlow(scene, param, q, steps=int(steps))
+            return frames[q]
+
+        z, info, _ = shoot(frame_at, z0, (Xr, Dr), (f / np.linalg.norm(f), y),
+                           np.concatenate([e, [0.0, 0.0]]), float(e @ y), steps=int(steps))
+        y, T, dp = z[:-2], float(z[-2]), float(z[-1] - p)
+        p = float(z[-1])
+        say(f"orbit {index} re-solved with {steps} steps per period: {param} moves by "
+            f"{dp:.3g}, residual {info.residuals[-1]:.2e}")
+        sc = dataclasses.replace(scene_with(scene, param, p), time=sc.time)
+        ss = steady_state(sc, (ss.X, ss.D))
+        mf = MotorFlow(sc, steps=int(steps))
+        y_ss = mf.chart(Xr, Dr, ss.X, ss.D)
     Xo, Do = mf.state(Xr, Dr, y)
     _, _, traj = mf.flow(Xo, Do, T, record=True)
 
@@ -427,30 +461,37 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
 
     d_orb = max(dist(X) for X, _ in traj)
     out = {"index": int(index), "value": p, "period": T, "orbit_distance_um": d_orb,
+           "steps_per_period": mf.steps, "value_shift": dp,
            "orbit_axis_angle_max": float(ds["axis_angle_max"].values[index]), "frac": frac,
            "integrator": integrator, "rtol": rtol}
     for sign, name in ((1.0, "+"), (-1.0, "-")):
         t_wall = _time.perf_counter()
         X0, D0 = mf.state(Xr, Dr, y_ss + (1.0 + sign * frac) * (y - y_ss))
+        own = integrator == "motorflow"  # the shooting's own flow map, as a consistency check
         prob = Problem(sc)
         prob.X[:] = X0
         prob.D[:] = D0
-        integ = REGISTRY[integrator]
+        integ = None if own else REGISTRY[integrator]
         stats = Stats()
+        Xm, Dm = X0.copy(), D0.copy()
         t = 0.0
         dt = T / 8.0
         env, ratio, outcome, t_dec, ang, ang_last = 0.0, 1.0, "undecided", None, 0.0, 0.0
         k = 0
         while t < t_max:
-            t_next = min(t + dt, t_max)
-            prob.sync(t)
-            _, code = integ.advance(prob, t, t_next, stats)
-            if code:
-                outcome = outcome if outcome != "undecided" else "diverged"
-                break
+            t_next = t + dt
+            if own:
+                Xm, Dm, _ = mf.flow(Xm, Dm, dt, steps=max(1, mf.steps // 8))
+                stats.add(max(1, mf.steps // 8), 4 * max(1, mf.steps // 8), 0, dt / 8, dt / 8)
+            else:
+                prob.sync(t)
+                _, code = integ.advance(prob, t, t_next, stats)
+                if code:
+                    outcome = outcome if outcome != "undecided" else "diverged"
+                    break
+                Xm, _ = from_lab(prob.X, prob.D, t_next, mf.omega)
             t = t_next
             k += 1
-            Xm, _ = from_lab(prob.X, prob.D, t, mf.omega)
             env = max(env, dist(Xm))
             ang = max(ang, mf.axis_angle(Xm))
             if k % 8 == 0:

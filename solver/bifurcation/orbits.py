@@ -496,9 +496,11 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6):
 
     Returns (mu (complex, by decreasing modulus), i_trivial, flows): i_trivial is the index
     of the multiplier whose eigenvector lies closest to the flow direction (the phase
-    shift, multiplier 1). When two multipliers lie within NEAR_ONE of 1, that one is set to
-    1 and the other to their sum minus 1 (the trace of the pair's invariant subspace, well
-    conditioned where the pair is nearly defective, as near HB).
+    shift, multiplier 1; searched within NEAR_ONE of 1). When that one comes out as one of a
+    complex-conjugate pair (the nearly defective pair near HB), it is set to 1 and its
+    partner to their sum minus 1 (the trace on the pair's invariant subspace, well
+    conditioned). Slow stable modes crowd near 1 too (0.997 on the whirling scene), so
+    the pairing is never by distance from 1 alone.
     """
     Xr, Dr = ref
     X, D = mf.state(Xr, Dr, y)
@@ -524,21 +526,20 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6):
     mu, V = spla.eigs(op, k=k, which="LM", tol=tol, ncv=min(N - 1, max(2 * k + 8, 20)))
     order = np.argsort(-np.abs(mu))
     mu, V = mu[order], V[:, order]
-    f = mf.rates(X, D)  # the flow direction at the start (chart about the state ~ about ref)
+    f = mf.frame.residual_chart(Xr, Dr, y)  # the flow direction at the start (chart about ref)
     fn = f / (np.linalg.norm(f) + 1e-300)
     overlap = [abs(np.vdot(V[:, i] / np.linalg.norm(V[:, i]), fn)) for i in range(len(mu))]
-    near = [i for i in np.argsort(np.abs(mu - 1.0))[:2] if abs(mu[i] - 1.0) < NEAR_ONE]
-    if len(near) == 2:
-        # the trivial multiplier (exactly 1) and the amplitude direction's: near HB they
-        # form a nearly defective pair that Arnoldi resolves poorly (even as a complex
-        # pair), while their sum (the trace on that invariant subspace) is well conditioned
+    i_triv = int(np.argmax([ov if abs(m - 1.0) < NEAR_ONE else -1.0
+                            for ov, m in zip(overlap, mu)]))
+    if abs(mu[i_triv].imag) > 1e-12:
+        # near HB the trivial multiplier (exactly 1) and the amplitude direction's form a
+        # nearly defective pair that Arnoldi may return as a complex-conjugate pair; their
+        # sum (the trace on that invariant subspace) is well conditioned
+        j = int(np.argmin(np.abs(mu - np.conj(mu[i_triv])) + (np.arange(len(mu)) == i_triv)))
         mu = mu.copy()
-        i_a, i_b = sorted(near, key=lambda i: -overlap[i])
-        total = mu[i_a] + mu[i_b]
-        mu[i_a] = 1.0
-        mu[i_b] = complex(total.real - 1.0, 0.0)
-        return mu, int(i_a), count[0]
-    i_triv = int(np.argmax([ov if abs(m - 1.0) < 0.1 else -1.0 for ov, m in zip(overlap, mu)]))
+        total = mu[i_triv] + mu[j]
+        mu[i_triv] = 1.0
+        mu[j] = complex(total.real - 1.0, 0.0)
     return mu, i_triv, count[0]
 
 

@@ -18,6 +18,7 @@ fig4: sweep-radius hopf-fig4
 bifurcation: $(STAMP) hopf-bifurcation
 	$(VENV)/bin/whirl sweep sweeps/bifurcation.toml $(SWEEP_OPTS) --no-figure
 	$(VENV)/bin/whirl sweep sweeps/bifurcation-branch.toml $(SWEEP_OPTS) --no-figure
+	$(MAKE) branch
 	$(VENV)/bin/whirl figures
 
 ## make figures: redraw every figure from the committed results (the sweep figures

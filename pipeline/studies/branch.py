@@ -320,19 +320,6 @@ def branch_figure(path, out=None, cube_path=None, branch_td_path=None) -> Path:
         ax.plot(p[fold], yv[fold], "ks", ms=6, mfc="none", label="fold (CF) orbit")
         ax.set_xlabel(f"{ds.attrs['param']} ({pu})")
         ax.set_ylabel(ylab)
-    # the twirling branch (steady state): stable below HB when l1 > 0 ... on the side
-    # where its growth rate is negative
-    slope = float(ds.attrs.get("growth_slope", 1.0))
-    lo_p, hi_p = min(p.min(), p_hb), max(p.max(), p_hb)
-    span = hi_p - lo_p
-    lo_p, hi_p = lo_p - 0.1 * span, hi_p + 0.1 * span
-    base = ss_ang if ss_ang is not None else np.nan
-    stable_side = (lo_p, p_hb) if slope > 0 else (p_hb, hi_p)
-    unstable_side = (p_hb, hi_p) if slope > 0 else (lo_p, p_hb)
-    axes[0].plot(stable_side, [base, base], "-", color="tab:blue", lw=2,
-                 label="twirling (steady state), stable")
-    axes[0].plot(unstable_side, [base, base], "--", color="tab:blue", lw=2,
-                 label="twirling, unstable")
     # time-domain outcomes, when of the same scene
     note = ""
     s = bifurcation_summary(cube_path, branch_td_path)
@@ -361,13 +348,31 @@ def branch_figure(path, out=None, cube_path=None, branch_td_path=None) -> Path:
         ax.plot(om[st_ == "below_lower"], np.full((st_ == "below_lower").sum(), s["lower"]),
                 "rv", label=f"time domain: overwhirls from tilt {s['lower']:g}")
         if "branch_omega" in s:
-            ax.plot(s["branch_omega"], s["branch_curvature"], "^", color="tab:purple",
-                    label="time domain: settled axis curvature (overwhirling branch)")
-            axes[0].plot(s["branch_omega"], s["branch_angle"], "^", color="tab:purple",
-                         label="time domain: settled axis angle")
+            from pipeline.sweeps.classify import OVERWHIRLING
+
+            sel = np.array(s["branch_label"]) == OVERWHIRLING
+            bo = np.array(s["branch_omega"])[sel]
+            ax.plot(bo, np.array(s["branch_curvature"])[sel], "^", color="tab:purple",
+                    label="time domain: settled axis curvature (large-amplitude runs)")
+            axes[0].plot(bo, np.array(s["branch_angle"])[sel], "^", color="tab:purple",
+                         label="time domain: settled axis angle (large-amplitude runs)")
     else:
         note = (" (time-domain outcomes of results/bifurcation*.nc are of another scene: "
                 "not drawn)")
+    # the twirling branch (the steady state at HB's axis angle): stable on the side where
+    # its growth rate is negative
+    slope = float(ds.attrs.get("growth_slope", 1.0))
+    lo_p, hi_p = min(p.min(), p_hb), max(p.max(), p_hb)
+    span = hi_p - lo_p
+    lo_p, hi_p = min(lo_p - 0.1 * span, axes[0].get_xlim()[0]), \
+        max(hi_p + 0.1 * span, axes[0].get_xlim()[1])
+    base = ss_ang if ss_ang is not None else np.nan
+    stable_side = (lo_p, p_hb) if slope > 0 else (p_hb, hi_p)
+    unstable_side = (p_hb, hi_p) if slope > 0 else (lo_p, p_hb)
+    axes[0].plot(stable_side, [base, base], "-", color="tab:blue", lw=2,
+                 label="twirling (steady state), stable")
+    axes[0].plot(unstable_side, [base, base], "--", color="tab:blue", lw=2,
+                 label="twirling, unstable")
     for ax in axes:
         ax.legend(fontsize=7, loc="best")
     sc = scene_from_toml(ds.attrs["config_toml"])

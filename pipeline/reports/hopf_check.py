@@ -21,7 +21,7 @@ import math
 from pathlib import Path
 
 
-def check(scene, factors=(0.95, 1.05), amp=1e-3, e_folds=3.0, integrator="rkc2",
+def check(scene, factors=(0.95, 1.05), amp=(1e-2, 1e-3), e_folds=3.0, integrator="rkc2",
           rtol=1e-3, guess=None) -> dict:
     from solver.bifurcation.hopf import growth_rate, hopf_point
     from solver.bifurcation.perturb import perturbed_run
@@ -31,9 +31,12 @@ def check(scene, factors=(0.95, 1.05), amp=1e-3, e_folds=3.0, integrator="rkc2",
     for fac in factors:
         f = fac * hp.omega_hb
         lam, ss = growth_rate(hp.steady.scene, "motor.frequency", f, hp.steady)
-        run = perturbed_run(ss, lam, amp, e_folds / abs(lam.real), integrator, rtol)
+        # a decaying run starts larger (amp[0]) so that it ends above the integrator's error
+        # (at 1e-3 um it fell to the rtol 1e-3 floor: -6.5 against -8.75 1/s)
+        a = amp[0] if lam.real < 0 else amp[1]
+        run = perturbed_run(ss, lam, a, e_folds / abs(lam.real), integrator, rtol)
         rate, d = run.fitted_rate(), run.distance
-        rows.append({"factor": fac, "omega": f, "re": lam.real, "im": lam.imag, "rate": rate,
+        rows.append({"factor": fac, "omega": f, "amp": a, "re": lam.real, "im": lam.imag, "rate": rate,
                      "rel": rate / lam.real - 1.0, "t_end": float(run.times[-1]),
                      "e_folds": float(math.log(d[-1] / d[0])), "drift_hz": run.phase_drift_hz(),
                      "precession": f - abs(lam.imag) / (2 * math.pi),
@@ -47,15 +50,15 @@ def to_markdown(res: dict, scene_path: str) -> str:
         "# Linear stability against the time domain", "",
         f"Scene `{scene_path}` (untilted). omega_HB = {hp.omega_hb:.3f} Hz ({hp.criticality}, "
         f"l1 = {hp.lyapunov:.3g}), {hp.wall_time_s:.1f} s. Runs: {res['integrator']} at rtol "
-        f"{res['rtol']:g} from the steady state + {res['amp']:g} um x the critical mode (max "
-        "component); distance from the steady state in the motor's frame sampled every 4 "
+        f"{res['rtol']:g} from the steady state + amp x the critical mode (largest component "
+        "amp um); distance from the steady state in the motor's frame sampled every 4 "
         "periods of Im lambda, log-linear fit (pipeline/reports/hopf_check.py).", "",
-        "| omega / omega_HB | omega (Hz) | Re lambda (1/s) | fitted rate (1/s) | difference | "
+        "| omega / omega_HB | omega (Hz) | amp (um) | Re lambda (1/s) | fitted rate (1/s) | difference | "
         "run (s) | e-foldings | phase drift (Hz) | lab precession (Hz) | wall (s) | RHS |",
-        "|---|---|---|---|---|---|---|---|---|---|---|"]
+        "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         lines.append(
-            f"| {r['factor']:g} | {r['omega']:.2f} | {r['re']:.4g} | {r['rate']:.4g} | "
+            f"| {r['factor']:g} | {r['omega']:.2f} | {r['amp']:g} | {r['re']:.4g} | {r['rate']:.4g} | "
             f"{100 * r['rel']:+.1f} % | {r['t_end']:.3f} | {r['e_folds']:+.2f} | "
             f"{r['drift_hz']:+.3f} | {r['precession']:.3f} | {r['wall']:.0f} | {r['rhs']} |")
     lines += ["", "A phase drift near 0 means that the mode turns at Im lambda in the motor's "

@@ -132,8 +132,9 @@ def hopf_task(config_toml: str, name: str, opts: dict, path: str, extra: dict) -
     t0 = time.perf_counter()
     try:
         scene = scene_from_toml(config_toml, name=name)
+        tols = {k: opts[k] for k in ("tol_u", "tol_w") if k in opts}
         hp = hopf_point(scene, key=opts["key"], guess=opts["guess"], step=opts["step"],
-                        rtol=opts["rtol"])
+                        rtol=opts["rtol"], **tols)
         ds = hopf_dataset(hp, key_meta(opts["key"])[0])
         summary = {**hopf_summary(hp), "status": "ok", "reason": "", "label": "hopf"}
     except Exception as exc:  # stored, labelled, not retried

@@ -37,6 +37,8 @@ A sweep file (sweeps/*.toml)::
     scaling = "wolgemuth"            # the guess scaled per point as in [bisect]; "none"
     rtol = 1e-5                      # relative tolerance of the crossing
     step = 0.05                      # first relative step of the bracketing
+    tol_u = 1e-6                     # optional: the steady state's rms residual, um/s and
+    tol_w = 1e-4                     # rad/s (raise them where round-off is above them)
 
     [step]                           # time step of each run (time.dt)
     dt_ref = 3e-8                    # s, at the base scene (default: its time.dt)
@@ -204,9 +206,11 @@ class Hopf:
     scaling: str = "wolgemuth"
     rtol: float = 1e-5
     step: float = 0.05
+    tol_u: float | None = None  # steady-state tolerances (um/s, rad/s); None: the solver's
+    tol_w: float | None = None
 
     def to_dict(self) -> dict:
-        return dict(vars(self))
+        return {k: v for k, v in vars(self).items() if v is not None}
 
 
 @dataclass
@@ -396,7 +400,7 @@ def _load_hopf(doc: dict, mode: str, axes: dict) -> Hopf | None:
     hopf = _build_small(
         Hopf, doc.get("hopf", {}), "hopf",
         {"key": _scene_key, "guess": _pos, "scaling": _choice("wolgemuth", "none"),
-         "rtol": _pos, "step": _pos},
+         "rtol": _pos, "step": _pos, "tol_u": _pos, "tol_w": _pos},
     )
     if hopf.key in axes:
         raise ConfigError(f"axes.{hopf.key}: is the Hopf parameter; remove it from [axes]")

@@ -258,6 +258,10 @@ def _bracket(tr: _Tracker, p0: float, step: float, max_evals: int = 25):
         dp_new = math.copysign(min(max(abs(sec) * 1.2, 0.5 * abs(dp)), 4.0 * abs(dp)), sec)
         pa, ga = pb, gb
         pb = pb + dp_new
+        if pb * p0 <= 0.0 and p0 != 0.0:  # e.g. the motor's sense of rotation reversed
+            raise HopfError(f"{tr.key}: no crossing on the side of {p0:g} (the search reached "
+                            f"{pa:g} with Re lambda = {ga:.3g} 1/s and would change the sign "
+                            f"of {tr.key})")
         gb = tr(pb).real
     raise HopfError(f"{tr.key}: no sign change of the growth rate between {p0:g} and {pb:g}")
 

@@ -5,7 +5,8 @@ the point count matches the paper's 149): the O(M^2) pair sum, the elastic
 part, the whole right-hand side, pair interactions per second, and steps per
 second of `euler` over two run lengths (a rate that does not fall with run
 length shows that the stepping loop allocates nothing per step), and the same
-for rkc2 and rosw (Table I, tilted, 1500 Hz).
+for rkc2 and rosw (Table I, tilted, 1500 Hz); then the motor-frame machinery (dense
+Jacobian, eigenvalues, Newton, one omega_HB) at M = 145 and 289 (eps = 5 ds).
 Timings are medians of repeated runs on a shared machine: compare ratios.
 """
 
@@ -126,12 +127,43 @@ def main(argv=None) -> int:
          f"{ro[1][0]:.0f} ({ro[1][1]:.0f} RHS/s; {ro[1][3]} Jacobians, {ro[1][4]} LUs)"),
         ("rosw wall time per simulated ms", f"{ro[1][2]:.3f} s"),
     ]
+    rows += _bifurcation_rows(ds)
     width = max(len(r[0]) for r in rows)
     print(f"| {'quantity':<{width}} | value |")
     print(f"|{'-' * (width + 2)}|-------|")
     for k, v in rows:
         print(f"| {k:<{width}} | {v} |")
     return 0
+
+
+def _bifurcation_rows(ds: float) -> list[tuple[str, str]]:
+    """The motor-frame machinery at M = 145 and 289 (the whirling scene, untilted, 1400 Hz):
+    the dense Jacobian (and its cost in right-hand sides; goal 20, limit 50), the rightmost
+    eigenvalues, one Newton iteration, the steady state, and one omega_HB at M = 145."""
+    from solver.bifurcation.hopf import hopf_point
+    from solver.bifurcation.timing import timings
+    from solver.config import load_scene
+
+    rows = []
+    for dsi in (ds, ds / 2):
+        sc = load_scene("sweeps/scenes/whirling.toml", ["initial.tilt_curvature=0.0",
+                                                         "motor.frequency=1400.0",
+                                                         f"rod.ds={dsi}"])
+        t = timings(sc, repeats=5)
+        m = t["M"]
+        rows += [
+            (f"M = {m}: dense Jacobian ({t['dofs']} dofs)",
+             f"{t['jacobian_s'] * 1e3:.1f} ms = {t['jacobian_rhs']:.0f} RHS"),
+            (f"M = {m}: rightmost eigenvalues", f"{t['eig_s']:.2f} s ({t['eig_method']})"),
+            (f"M = {m}: one Newton iteration", f"{t['newton_iteration_s'] * 1e3:.0f} ms"),
+            (f"M = {m}: steady state from the helix",
+             f"{t['steady_s']:.2f} s ({t['steady_iterations']} iterations)"),
+        ]
+    sc = load_scene("sweeps/scenes/whirling.toml", ["initial.tilt_curvature=0.0"])
+    hp = hopf_point(sc, guess=1450.0)
+    rows.append(("M = 145: one omega_HB (guess 1450 Hz)",
+                 f"{hp.wall_time_s:.1f} s ({hp.omega_hb:.3f} Hz, {hp.evaluations} spectra)"))
+    return rows
 
 
 if __name__ == "__main__":

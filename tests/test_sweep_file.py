@@ -26,6 +26,10 @@ scaling = "fixed"
 """
 
 
+# a hopf sweep over the bending modulus alone (the frequency is the Hopf parameter)
+HOPF = GOOD.replace('mode = "grid"', 'mode = "hopf"').replace('"motor.frequency" = [300.0, 4000.0]\n', "")
+
+
 def write(tmp_path, text, name="s.toml"):
     p = tmp_path / name
     p.write_text(text)
@@ -57,7 +61,7 @@ def test_smoke_and_paper_sweep_files_validate():
 
 BAD = [
     ("[sweep]\nmode = 'grid'\n", "sweep.scene: missing"),
-    (GOOD.replace('mode = "grid"', 'mode = "spiral"'), "sweep.mode: must be grid or bisect"),
+    (GOOD.replace('mode = "grid"', 'mode = "spiral"'), "sweep.mode: must be grid, bisect or hopf"),
     (GOOD.replace('"moduli.a" =', '"moduli.bogus" ='), "axes.moduli.bogus: unknown key"),
     (GOOD.replace('"moduli.a" =', '"nosuch.a" ='), "axes.nosuch.a: unknown section"),
     (GOOD.replace("[300.0, 4000.0]", '[300.0, "fast"]'), "motor.frequency: must be a number"),
@@ -65,6 +69,13 @@ BAD = [
     (GOOD.replace("[300.0, 4000.0]", "[300.0, 300.0]"), "axes.motor.frequency: values repeat"),
     (GOOD.replace("0.025, stop", "-0.025, stop"), "log range needs positive"),
     (GOOD + "\n[bisect]\nguess = 1.0\n", "bisect: only for"),
+    (GOOD + "\n[hopf]\nguess = 1.0\n", "hopf: only for"),
+    (GOOD.replace('mode = "grid"', 'mode = "hopf"') + "\n[hopf]\nguess = 700.0\n",
+     "axes.motor.frequency: is the Hopf parameter"),
+    (HOPF, "hopf.guess: missing"),
+    (HOPF + "\n[hopf]\nguess = 700.0\nrtol = 0.5\n", "hopf.rtol: must be in (0, 0.1)"),
+    (HOPF + "\n[hopf]\nguess = 700.0\nkey = \"rod.x\"\n", "hopf.rod.x: unknown key"),
+    (HOPF + "\n[hopf]\nguess = 700.0\ntol_u = -1.0\n", "hopf.tol_u: must be positive"),
     (GOOD.replace('mode = "grid"', 'mode = "bisect"'), "axes.motor.frequency: is the bisected key"),
     (
         GOOD.replace('mode = "grid"', 'mode = "bisect"').replace(

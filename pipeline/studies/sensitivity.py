@@ -184,6 +184,10 @@ def wolgemuth_fit() -> dict | None:
     if len(pts) < 4:
         return None
     a, mu, L, r0, eps, om = map(np.array, zip(*pts))
+    ok = np.isfinite(om) & (om > 0)
+    a, mu, L, r0, eps, om = (v[ok] for v in (a, mu, L, r0, eps, om))
+    if om.size < 4:
+        return None
     y = np.log(om * mu * L**2 / a)
 
     def res(p):

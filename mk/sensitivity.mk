@@ -2,9 +2,9 @@
 # length and radius exponents. Hopf sweeps (seconds per point) under each choice, two
 # time-domain spot checks, then the section of results/REPRODUCTION.md. Cubes land in
 # results/sensitivity/<name>.nc (runs stored beside them, so a rerun resumes).
-SENS_HOPF := ramp-length ramp-radius arclength-length arclength-radius helixangle-radius \
+SENS_HOPF := ramp-length ramp-radius ramp05-bending arclength-length arclength-radius helixangle-radius \
 	eps-length eps-radius ds-length ds-radius
-SENS_TD := td-tiltangle-length td-ramp8-length
+SENS_TD := td-tiltangle-length td-ramp8-length td-ramp05-length td-helixangle-radius
 .PHONY: sensitivity sensitivity-hopf sensitivity-time-domain
 
 ## make sensitivity: the whole study (about an hour on 2 cores), then REPRODUCTION.md.

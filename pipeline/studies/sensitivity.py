@@ -200,19 +200,23 @@ def wolgemuth_fit() -> dict | None:
             "eps": (float(eps.min()), float(eps.max()))}
 
 
-def _td_line(name: str, what: str) -> str:
-    ds, ref = _open(SENS / f"{name}.nc"), _open(RESULTS / "length.nc")
+def _td_line(name: str, what: str, ref_name: str = "length.nc", x: str = "L_f",
+             ref_sel: dict | None = None) -> str:
+    """A time-domain spot check: omega_c at two values of x and the two-point exponent,
+    against the same two values in the study's own cube (ref_name at ref_sel)."""
+    ds, ref = _open(SENS / f"{name}.nc"), _open(RESULTS / ref_name)
     if ds is None or ref is None:
         return ""
     c = ds["omega_c"]
-    m = _two_point(c["L_f"], c)
-    rc = ref["omega_c"].sel(L_f=c["L_f"].values)
-    m0 = _two_point(rc["L_f"], rc)
+    m = _two_point(c[x], c)
+    rc = ref["omega_c"].sel(ref_sel or {}).sel({x: c[x].values})
+    m0 = _two_point(rc[x], rc)
+    unit = ds[x].attrs.get("units", "")
     st = ", ".join(ds["omega_c_status"].values.astype(str))
-    line = (f"- {what}: omega_c = {', '.join(f'{v:.0f}' for v in c.values)} Hz at L_f = "
-            f"{', '.join(f'{v:g}' for v in c['L_f'].values)} um ({st}), two-point m_L = {m:.3f}, "
+    line = (f"- {what}: omega_c = {', '.join(f'{v:.0f}' for v in c.values)} Hz at {x} = "
+            f"{', '.join(f'{v:g}' for v in c[x].values)} {unit} ({st}), two-point m = {m:.3f}, "
             f"against {', '.join(f'{v:.0f}' for v in rc.values)} Hz and {m0:.3f} in "
-            f"results/length.nc; {int(ds.attrs.get('runs', 0))} runs, "
+            f"results/{ref_name}; {int(ds.attrs.get('runs', 0))} runs, "
             f"{float(ds.attrs.get('runs_wall_time_s', 0)) / 60:.1f} min.")
     ds.close()
     ref.close()
@@ -232,7 +236,31 @@ def _conclusion(rs: list[Row]) -> list[str]:
     if mRs:
         out.append(f"- m_r0 ranges over [{min(mRs):.3f}, {max(mRs):.3f}] (paper {PAPER_R}); within "
                    f"+-{TOL}: " + ("; ".join(hitR) if hitR else "none") + ".")
+    if hitL or hitR:
+        out.append(
+            "- What that implies: the exponents are not universal numbers of the physics; they "
+            "move by more than their intervals with set-up choices that the paper does not state "
+            "(how the radius ramps up at the motor end, which occupies a fixed 1-2 um of a "
+            "3.5-6.5 um filament, and how the helix is scaled when r0 changes). A choice that "
+            "the paper leaves open reproduces each of its exponents, so our Fig. 3d and Fig. 4 "
+            "disagree with its unstated set-up, not with its physics. The scene defaults stay "
+            "(q = 2, fixed pitch): nothing in the paper selects the other choices, and changing "
+            "them would move every committed study.")
+    else:
+        out.append("- No single choice reproduces the paper's exponents within the tolerance.")
     return out
+
+
+def _bending_line() -> list[str]:
+    """m_a under the ramp that moves m_L, against today's (Fig. 3a, Hopf points)."""
+    d, ref = _open(SENS / "ramp05-bending.nc"), _open(RESULTS / "bending-hopf.nc")
+    if d is None or ref is None:
+        return []
+    m, m0 = _fit(d, "a"), _fit(ref, "a")
+    d.close()
+    ref.close()
+    return [f"Fig. 3a under q = 0.5 um^-2: m_a = {_fmt(m)} against {_fmt(m0)} at q = 2 (paper "
+            "0.9472; sweeps/sensitivity/ramp05-bending.toml). m_a3 (0.014 at q = 2) was not rerun."]
 
 
 def section() -> str:
@@ -244,16 +272,20 @@ def section() -> str:
            "exponents of omega_HB (Hopf points, exact to 1e-5) against L_f (Fig. 3d, whirling scene)",
            "and r0 (Fig. 4a, a = 0.005). Lines with only the end points give two-point slopes; compare",
            "them with today's end-point line. m_mu = -1 is an identity of Stokes flow",
-           "(omega_HB mu is constant, tests/test_sweep_hopf.py) under every choice; m_a and m_a3 are",
-           "not moved by these geometric choices beyond the fits' intervals at today's choice.", "",
+           "(omega_HB mu is constant, tests/test_sweep_hopf.py) under every choice.", ""]
+    out += _bending_line() + ["",
            f"| choice | m_L (paper {PAPER_L}) | m_r0 (paper {PAPER_R}) | Hopf points | compute |",
            "|---|---|---|---|---|"]
     for r in rs:
         out.append(f"| {r.choice} | {_fmt(r.mL)} | {_fmt(r.mR)} | {r.points} | {r.cost:.0f} s |")
     out.append("")
-    td = [x for x in (_td_line("td-tiltangle-length", "Fixed initial axis angle (12.9 degrees at "
-                                                        "every length) instead of a fixed curvature"),
-                      _td_line("td-ramp8-length", "Time domain with q = 8 um^-2")) if x]
+    td = [x for x in (
+        _td_line("td-tiltangle-length", "Fixed initial axis angle (12.9 degrees at every length) "
+                 "instead of a fixed curvature"),
+        _td_line("td-ramp05-length", "q = 0.5 um^-2"),
+        _td_line("td-ramp8-length", "q = 8 um^-2"),
+        _td_line("td-helixangle-radius", "helix angle fixed (30.39 degrees) as r0 varies, a = 0.005",
+                 "radius-a.nc", "r0", {"a": 0.005})) if x]
     if td:
         out += ["Time-domain spot checks (bisections of omega_c, tilt 0.1 um^-1 unless said):"] + td
         out.append("")

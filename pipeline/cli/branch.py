@@ -61,6 +61,28 @@ def cmd_branch_figure(args) -> int:
     return 0
 
 
+def cmd_branch_validate(args) -> int:
+    from pipeline.studies.branch import validate_orbit
+
+    res = []
+    for i in args.index:
+        r = validate_orbit(args.cube, i, frac=args.frac, t_max=args.t_max,
+                           integrator=args.integrator, rtol=args.rtol, steps=args.steps,
+                           log=lambda s: sys.stderr.write(s + "\n"))
+        res.append(r)
+        for sgn in "+-":
+            o = r[sgn]
+            print(f"orbit {i} ({r['value']:.6g}, axis angle {r['orbit_axis_angle_max']:.3g} deg) "
+                  f"{sgn}{args.frac:g}: {o['outcome']} (decided at {o['t_decided']} s, ran "
+                  f"{o['t_end']:.3g} s, envelope ratio {o['ratio']:.3g}, {o['wall_s']:.0f} s)")
+    if args.out:
+        from pathlib import Path
+
+        Path(args.out).write_text(json.dumps(res, indent=1) + "\n")
+        print(f"{args.out}: validation (JSON)")
+    return 0
+
+
 def register(sub) -> None:
     """Add `whirl branch` and `whirl branch-figure` to the `whirl` parser's subparsers."""
     p = sub.add_parser("branch", help="periodic orbits from the Hopf point: continuation, "
@@ -83,6 +105,18 @@ def register(sub) -> None:
     p.add_argument("--figure", default=None, help="also draw the diagram to FIGURE(.png/.pdf)")
     p.add_argument("--json", action="store_true", help="last line: the summary as JSON")
     p.set_defaults(func=cmd_branch)
+    v = sub.add_parser("branch-validate", help="time-domain check of stored orbits: +-1 %% of "
+                       "the amplitude leaves outwards / towards twirling")
+    v.add_argument("cube")
+    v.add_argument("--index", type=int, nargs="+", required=True, help="orbit indices")
+    v.add_argument("--frac", type=float, default=0.01)
+    v.add_argument("--t-max", type=float, default=0.3, help="run length limit (s)")
+    v.add_argument("--integrator", default="rosw", help="lab integrator, or motorflow")
+    v.add_argument("--rtol", type=float, default=1e-7)
+    v.add_argument("--steps", type=int, default=None,
+                   help="re-solve the orbit with this many flow steps per period first")
+    v.add_argument("--out", default=None, help="write the results as JSON")
+    v.set_defaults(func=cmd_branch_validate)
     f = sub.add_parser("branch-figure", help="draw Fig. 5 from a branch cube")
     f.add_argument("cube")
     f.add_argument("--out", default=None)

@@ -516,3 +516,38 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
         say(f"{name}{frac:g}: {outcome} (decided at {t_dec} s; ran {t:.4g} s, envelope ratio "
             f"{ratio:.3g}, {out[name]['wall_s']:.1f} s wall)")
     return out
+
+
+def recompute_floquet(path, indices, nev: int = 6, log=None) -> Path:
+    """Recompute the Floquet multipliers (and stability) of stored orbits, in place."""
+    from pipeline.sweeps.store import write_atomic
+    from solver.bifurcation.continuation import stability_of
+    from solver.bifurcation.orbits import MotorFlow, floquet
+
+    say = log or (lambda s: None)
+    path = Path(path)
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    scene = scene_from_toml(ds.attrs["config_toml"])
+    ref = (ds["X_ref"].values, ds["D_ref"].values)
+    steps = int(ds.attrs["steps_per_period"])
+    for i in indices:
+        mf = MotorFlow(scene, ds.attrs["param"], float(ds["value"].values[i]), steps=steps)
+        t0 = _time.perf_counter()
+        mu, itr, nfl = floquet(mf, ref, ds["y"].values[i], float(ds["period"].values[i]),
+                               steps, nev=min(nev, ds.sizes["multiplier"]))
+        k = len(mu)
+        ds["multiplier_re"].values[i, :] = np.nan
+        ds["multiplier_im"].values[i, :] = np.nan
+        ds["multiplier_re"].values[i, :k] = mu.real
+        ds["multiplier_im"].values[i, :k] = mu.imag
+        ds["trivial_index"].values[i] = itr
+        others = [abs(m) for j, m in enumerate(mu) if j != itr]
+        ds["multiplier_max"].values[i] = max(others) if others else np.nan
+        ds["stability"].values[i] = STAB[stability_of(mu, itr)]
+        ds["floquet_flows"].values[i] = nfl
+        ds["floquet_wall_time"].values[i] = _time.perf_counter() - t0
+        say(f"orbit {i}: |mu|max {ds['multiplier_max'].values[i]:.5f} "
+            f"({stability_of(mu, itr)}), {nfl} flows")
+    write_atomic(ds, path)
+    return path

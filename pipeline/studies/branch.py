@@ -198,7 +198,9 @@ def load_orbits(path: Path, start: BranchStart) -> tuple[list[PeriodicOrbit], fl
                 omega=float(ds["omega"].values[i]), T=float(ds["period"].values[i]),
                 X=ds["X"].values[i].copy(), D=ds["D"].values[i].copy(),
                 y=ds["y"].values[i].copy(), residual=float(ds["residual"].values[i]),
-                newton=int(ds["newton"].values[i]), gmres=[int(ds["gmres_total"].values[i])],
+                newton=int(ds["newton"].values[i]),
+                gmres=[int(ds["gmres_max"].values[i]),
+                       int(ds["gmres_total"].values[i]) - int(ds["gmres_max"].values[i])],
                 flows=int(ds["flows"].values[i]), wall_s=float(ds["wall_time"].values[i]),
                 measures={k: float(ds[k].values[i]) for k in (
                     "axis_angle_max", "axis_angle_min", "axis_curvature_max",

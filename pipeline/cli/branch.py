@@ -28,6 +28,8 @@ def cmd_branch(args) -> int:
             raise ConfigError("--range: LO and HI must differ")
     out = args.out or default_out(scene)
     kw = {}
+    if args.reuse_lu is not None:
+        kw["reuse_lu"] = args.reuse_lu
     if args.steps is not None:
         if args.steps < 8:
             raise ConfigError("--steps: at least 8 steps per period")
@@ -101,6 +103,8 @@ def register(sub) -> None:
     p.add_argument("--past-fold", type=int, default=6,
                    help="orbits to continue past the fold (CF)")
     p.add_argument("--no-floquet", action="store_true", help="skip the Floquet multipliers")
+    p.add_argument("--reuse-lu", type=int, default=None, metavar="N",
+                   help="only the first N Newton iterations reuse the base flow's LU factors")
     p.add_argument("--fresh", action="store_true", help="ignore a stored cube (no resume)")
     p.add_argument("--figure", default=None, help="also draw the diagram to FIGURE(.png/.pdf)")
     p.add_argument("--json", action="store_true", help="last line: the summary as JSON")

@@ -198,7 +198,7 @@ class Branch:
                  ds_max: float = 2.0, ds_min: float = 1e-3, with_floquet: bool = True,
                  nev: int = 6, eps_start=EPS_START, fold_tol: float = FOLD_TOL,
                  stop_after_fold: int | None = None, refine_fold: bool = True,
-                 gmres_rtol: float = 1e-3):
+                 gmres_rtol: float = 1e-3, reuse_lu: int | None = None):
         self.start = start
         self.scene = start.scene
         self.param = start.param
@@ -216,6 +216,7 @@ class Branch:
         self.stop_after_fold = stop_after_fold
         self.refine_fold = refine_fold
         self.gmres_rtol = gmres_rtol
+        self.reuse_lu = reuse_lu
         self.ref = (start.X, start.D)
         self.orbits: list[PeriodicOrbit] = []
         self.folds: list[Fold] = []
@@ -254,7 +255,8 @@ class Branch:
 
     def _solve(self, z0, phase, k, c, log=None):
         z, info, traj = shoot(self.frame, z0, self.ref, phase, k, c, steps=self.steps,
-                              tol=self.tol, gmres_rtol=self.gmres_rtol, log=log)
+                              tol=self.tol, gmres_rtol=self.gmres_rtol, log=log,
+                              reuse_lu=self.reuse_lu)
         self.timings["shooting_s"] += info.wall_s
         self.timings["flows"] += info.flows
         self.timings["gmres"] += int(sum(info.gmres))

@@ -377,7 +377,8 @@ def rms(v) -> float:
 
 
 def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max_newton=12,
-          gmres_rtol=1e-3, gmres_max=120, precond=None, damping=True, log=None):
+          gmres_rtol=1e-3, gmres_max=120, precond=None, damping=True, log=None,
+          reuse_lu=None):
     """Newton-Krylov for a periodic orbit: z = (y (6 n), T, p) from z0.
 
     frames(p) -> MotorFlow at parameter p; ref = (X_r, D_r) the chart's reference state;
@@ -385,6 +386,9 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
     k . z = c. precond: None or a callable z -> dense (6n+2)^2 approximate Jacobian (its LU
     right-preconditions GMRES). tol: on the rms of r (um / rad). Returns (z, info, traj)
     with traj the recorded orbit at the solution. Raises OrbitError when Newton fails.
+    reuse_lu: the Newton iterations (from the first) whose Jacobian-vector flows reuse the
+    base flow's LU factors (None: all; later ones build their own: exact products, Newton
+    converges quadratically again, each product ~3.5x dearer at M = 145).
     """
     t0 = _time.perf_counter()
     cache = FlowCache(frames, ref, steps)
@@ -424,7 +428,8 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
             if nrm == 0.0:
                 return np.zeros(N)
             eps = FD_REL * (np.linalg.norm(z[:-2]) / math.sqrt(N) + 1e-3) / nrm
-            rp, _, _ = cache.residual(z + eps * dz, lus=base_lus)
+            use = base_lus if reuse_lu is None or info.newton < reuse_lu else None
+            rp, _, _ = cache.residual(z + eps * dz, lus=use)
             out = np.empty(N)
             out[:-2] = (rp - base_r) / eps
             out[-2] = g @ dz[:-2]

@@ -163,31 +163,43 @@ def rows() -> list[Row]:
     return out
 
 
+def _hopf_points(path: Path) -> list[tuple]:
+    """(a, mu, H, r0, eps, omega_hb) of every ok point of a hopf cube, each point's scene
+    rebuilt from the cube's base scene and axes (so eps = 5 ds or fixed, as it ran)."""
+    import json
+
+    from solver.config import apply_overrides, scene_from_dict, scene_from_toml
+
+    ds = _open(path)
+    if ds is None:
+        return []
+    base = scene_from_toml(ds.attrs["base_scene_toml"]).to_dict()
+    axes = json.loads(ds.attrs["axes"])  # alias -> scene key
+    hb, st = ds["omega_hb"], ds["omega_hb_status"]
+    out = []
+    for idx in np.ndindex(hb.shape):
+        if str(st.values[idx]) != "ok":
+            continue
+        sets = [f"{axes[d]}={float(hb[d].values[i])!r}" for d, i in zip(hb.dims, idx)]
+        sc = scene_from_dict(apply_overrides(json.loads(json.dumps(base)), sets))
+        out.append((sc.moduli.a, sc.fluid.mu, sc.filament_height, sc.rod.radius, sc.eps,
+                    float(hb.values[idx])))
+    ds.close()
+    return out
+
+
 def wolgemuth_fit() -> dict | None:
     """omega_HB = C a / (mu L^2 (r0^2 + k eps^2)) fitted (C, k) to every Hopf point at
-    L = 4.5 um with r0 and eps varying (radius-a-hopf, ds-radius, eps-radius)."""
+    L = 4.5 um with r0 and eps varying (radius-a-hopf, ds-radius, eps-radius cubes)."""
     from scipy.optimize import least_squares
 
-    from solver.config import scene_from_toml
-
     pts = []
-    for p in (RESULTS / "radius-a-hopf" / "runs", SENS / "ds-radius" / "runs",
-              SENS / "eps-radius" / "runs"):
-        for f in sorted(p.glob("*.nc")) if p.is_dir() else []:
-            ds = _open(f)
-            if ds is None or ds.attrs.get("status") != "ok":
-                continue
-            sc = scene_from_toml(ds.attrs["config_toml"])
-            pts.append((sc.moduli.a, sc.fluid.mu, sc.filament_height, sc.rod.radius, sc.eps,
-                        float(ds.attrs["omega_hb"])))
-            ds.close()
+    for p in (RESULTS / "radius-a-hopf.nc", SENS / "ds-radius.nc", SENS / "eps-radius.nc"):
+        pts += _hopf_points(p)
+    pts = [q for q in pts if np.isfinite(q[-1]) and q[-1] > 0]
     if len(pts) < 4:
         return None
     a, mu, L, r0, eps, om = map(np.array, zip(*pts))
-    ok = np.isfinite(om) & (om > 0)
-    a, mu, L, r0, eps, om = (v[ok] for v in (a, mu, L, r0, eps, om))
-    if om.size < 4:
-        return None
     y = np.log(om * mu * L**2 / a)
 
     def res(p):
@@ -278,6 +290,9 @@ def section() -> str:
            "|---|---|---|---|---|"]
     for r in rs:
         out.append(f"| {r.choice} | {_fmt(r.mL)} | {_fmt(r.mR)} | {r.points} | {r.cost:.0f} s |")
+    out.append("Empty cells: the Hopf points failed; the cube's omega_hb_status and each point's "
+               "file say why (at ds / 2 with eps fixed, eps = 10 ds and the steady state is "
+               "near-singular).")
     out.append("")
     td = [x for x in (
         _td_line("td-tiltangle-length", "Fixed initial axis angle (12.9 degrees at every length) "
@@ -295,7 +310,12 @@ def section() -> str:
             f"Wolgemuth form: omega_HB = C a / (mu L^2 R_eff^2) with R_eff^2 = r0^2 + k eps^2, fitted "
             f"to {w['n']} Hopf points at L_f = 4.5 um (r0 {w['r0'][0]:g}-{w['r0'][1]:g} um, eps "
             f"{w['eps'][0]:.3g}-{w['eps'][1]:.3g} um): C = {w['C']:.4g}, k = {w['k']:.3g} "
-            f"(R_eff = sqrt(r0^2 + {w['k']:.3g} eps^2)), rms log-residual {w['rms_log']:.3f}.")
+            f"(R_eff = sqrt(r0^2 + ({math.sqrt(w['k']):.3g} eps)^2)), rms log-residual "
+            f"{w['rms_log']:.3f}. The model has no rod radius besides the regularisation: eps "
+            f"plays it, with the helix radius and {math.sqrt(w['k']):.3g} eps adding in "
+            "quadrature. With omega ~ R_eff^-2, m_r0 = -2 r0^2/R_eff^2 varies along the axis "
+            "(-0.22 at r0 = 0.07 um to -1.0 at 0.2 um at eps = 0.156 um), which is why omega bends down at large "
+            "r0 and no single power law fits Fig. 4.")
         out.append("")
     out += ["Conclusion (from the table):"] + _conclusion(rs)
     out.append("")

@@ -212,6 +212,12 @@ def wolgemuth_fit() -> dict | None:
             "eps": (float(eps.min()), float(eps.max()))}
 
 
+def _local_m(w: dict, r0: float) -> float:
+    """d log omega / d log r0 of the fitted Wolgemuth form at r0 (eps the smallest fitted)."""
+    e2 = w["k"] * w["eps"][0] ** 2
+    return -2.0 * r0 * r0 / (r0 * r0 + e2)
+
+
 def _td_line(name: str, what: str, ref_name: str = "length.nc", x: str = "L_f",
              ref_sel: dict | None = None) -> str:
     """A time-domain spot check: omega_c at two values of x and the two-point exponent,
@@ -314,8 +320,9 @@ def section() -> str:
             f"{w['rms_log']:.3f}. The model has no rod radius besides the regularisation: eps "
             f"plays it, with the helix radius and {math.sqrt(w['k']):.3g} eps adding in "
             "quadrature. With omega ~ R_eff^-2, m_r0 = -2 r0^2/R_eff^2 varies along the axis "
-            "(-0.22 at r0 = 0.07 um to -1.0 at 0.2 um at eps = 0.156 um), which is why omega bends down at large "
-            "r0 and no single power law fits Fig. 4.")
+            f"({_local_m(w, w['r0'][0]):.2f} at r0 = {w['r0'][0]:g} um to "
+            f"{_local_m(w, w['r0'][1]):.2f} at {w['r0'][1]:g} um, eps = {w['eps'][0]:.3g} um), "
+            "which is why omega bends down at large r0 and no single power law fits Fig. 4.")
         out.append("")
     out += ["Conclusion (from the table):"] + _conclusion(rs)
     out.append("")

@@ -479,6 +479,39 @@ def fig5_hopf_lines(s: dict | None) -> list[str]:
     return lines
 
 
+def fig5_branch_lines(s: dict | None) -> list[str]:
+    """The computed branch of periodic orbits (make branch): HB, CF, the band, criticality."""
+    br = _open(RESULTS / "branch-whirling.nc")
+    if br is None:
+        return []
+    a = br.attrs
+    n = br.sizes.get("orbit", 0)
+    res = float(np.nanmax(br["residual"].values)) if "residual" in br else math.nan
+    lines = [f"- Computed branch (`make branch`, results/branch-whirling.nc, figures/fig5-branch): "
+             f"{n} periodic orbits in the motor's frame from HB = {float(a['p_hb']):.3f} Hz "
+             f"({a['criticality']}, l1 = {float(a['lyapunov']):.3g}; the orbits leave below HB, "
+             f"as l1 > 0 predicts), every orbit's residual <= {res:.1e}."]
+    if "cf" in a:
+        cf, tol, band = float(a["cf"]), float(a["cf_tol"]), float(a["band_percent"])
+        lines.append(f"- CF (the fold of the branch) = {cf:.4f} +- {tol:.1g} Hz at "
+                     f"{int(a['steps_per_period'])} steps per period: the bistable band CF-HB is "
+                     f"{band:.2f} % of HB (paper's Fig. 5: HB above CF with a band between them).")
+        if s is not None and np.isfinite(s["CF"][0]) and "axis_curvature_max" in br:
+            om, curv = br["omega"].values, br["axis_curvature_max"].values
+            before = np.arange(om.size) <= int(np.nanargmin(om))  # HB down to the fold
+            f0 = s["CF"][0]
+            k = before & np.isfinite(curv)
+            c0 = float(np.interp(f0, om[k][::-1], curv[k][::-1]))
+            lines.append(f"- The time-domain CF bracket ({f0:.0f}, {s['CF'][1]:.0f}) Hz lies "
+                         f"{f0 - cf:+.0f} Hz above the computed CF. At {f0:.0f} Hz the unstable "
+                         f"orbit's largest axis curvature is {c0:.2f} um^-1, against "
+                         f"{s['upper']:g} um^-1, the largest initial tilt that the bisection tried: "
+                         "the basin's edge lay beyond the tilts tried, so every run twirled there.")
+    lines.append(f"- Where the branch ends: {a.get('end_reason', '')}")
+    br.close()
+    return lines
+
+
 def whirling_section() -> str:
     out = ["## Whirling without a hook (paper section III.A, Figs. 2-5)", ""]
     out += [
@@ -553,6 +586,7 @@ def whirling_section() -> str:
                    + (f"; branch: {s['branch_runs']} runs, {s['branch_wall_time_s'] / 60:.1f} min"
                       if "branch_runs" in s else ""))
     out += fig5_hopf_lines(s)
+    out += fig5_branch_lines(s)
     out.append("")
     out.append(hopf_section())
     return "\n".join(out)

@@ -36,7 +36,8 @@ class Rod:
     """Geometry of the rod: hook (straight) then filament (helix), paper eqs 1-2."""
 
     ds: float = _f(0.03125, "um", "spacing of the points in the Lagrangian parameter s", POS)
-    filament_length: float = _f(4.5, "um", "length L_f of the helical filament (its height in s unless rod.length_measure says otherwise)", POS)
+    filament_length: float = _f(4.5, "um", "length L_f of the helical filament (its height in s "
+                                "unless rod.length_measure says otherwise)", POS)
     hook_length: float = _f(0.0, "um", "length L_h of the straight hook (0: no hook)", NONNEG)
     radius: float = _f(0.14, "um", "helical radius r0 of the filament", NONNEG)
     pitch: float = _f(1.49, "um", "helical pitch 2 pi/|alpha|", POS)

@@ -24,13 +24,15 @@ bifurcation: $(STAMP) hopf-bifurcation
 ## make figures: redraw every figure from the committed results (the sweep figures
 ##   results/<sweep>.png, Figs. 2-8); then REPRODUCTION.md. Never simulates.
 ##   (results/accuracy.png is redrawn by make report-accuracy, which times runs.)
-SWEEP_CUBES := $(filter-out results/accuracy.nc results/fig6.nc results/hook-%.nc results/bifurcation%.nc \
+SWEEP_CUBES := $(filter-out results/accuracy.nc results/fig6.nc results/hook-%.nc results/bifurcation%.nc results/branch-%.nc \
 	results/length-ds2.nc,$(wildcard results/*.nc))
 figures: $(STAMP)
 	@for c in $(SWEEP_CUBES); do $(VENV)/bin/whirl sweep-figure $$c || exit 1; done
 	$(VENV)/bin/whirl figures
 	$(VENV)/bin/whirl hook-fig6 --figure-only
 	$(VENV)/bin/whirl hook-figure fig7 fig8
+	$(VENV)/bin/whirl branch-figure results/branch-whirling.nc --out results/figures/fig5-branch
+	$(VENV)/bin/whirl branch-figure results/branch-coarse.nc --out results/figures/branch-coarse
 	$(VENV)/bin/whirl reproduction-report
 
 ## make reproduction: everything of issue 5 from scratch (about an hour on 2 cores).

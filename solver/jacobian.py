@@ -371,8 +371,10 @@ def _factors(xi, yi, zi, px, py, pz, e2, e4, y0, y1, y2, h1, g, q, d1, d2, h1p, 
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def _apply(y0, y1, y2, h1, g, q, d1, d2, f0, f1, f2, n0, n1, n2, o0, o1, o2, o3, o4, o5):
-    """(o0..o5)[k] += K(y_k) (f, n)_k: the kernel applied pointwise (1D arrays, vectorised)."""
+def _apply(y0, y1, y2, h1, g, q, d1, d2, f0, f1, f2, n0, n1, n2, o0, o1, o2, o3, o4, o5, acc):
+    """(o0..o5)[k] += K(y_k) (f, n)_k (acc) or = (not acc, the first pass: no zero fill of the
+    outputs needed): the kernel applied pointwise (1D arrays, vectorised; the loop-invariant
+    branch is unswitched)."""
     for k in range(o0.shape[0]):
         a0 = y0[k]
         a1 = y1[k]
@@ -388,12 +390,25 @@ def _apply(y0, y1, y2, h1, g, q, d1, d2, f0, f1, f2, n0, n1, n2, o0, o1, o2, o3,
         dd = d1[k]
         fy = (F0 * a0 + F1 * a1 + F2 * a2) * g[k]
         ny = (N0 * a0 + N1 * a1 + N2 * a2) * d2[k]
-        o0[k] += hh * F0 + fy * a0 + qq * (N1 * a2 - N2 * a1)
-        o1[k] += hh * F1 + fy * a1 + qq * (N2 * a0 - N0 * a2)
-        o2[k] += hh * F2 + fy * a2 + qq * (N0 * a1 - N1 * a0)
-        o3[k] += qq * (F1 * a2 - F2 * a1) + dd * N0 + ny * a0
-        o4[k] += qq * (F2 * a0 - F0 * a2) + dd * N1 + ny * a1
-        o5[k] += qq * (F0 * a1 - F1 * a0) + dd * N2 + ny * a2
+        v0 = hh * F0 + fy * a0 + qq * (N1 * a2 - N2 * a1)
+        v1 = hh * F1 + fy * a1 + qq * (N2 * a0 - N0 * a2)
+        v2 = hh * F2 + fy * a2 + qq * (N0 * a1 - N1 * a0)
+        v3 = qq * (F1 * a2 - F2 * a1) + dd * N0 + ny * a0
+        v4 = qq * (F2 * a0 - F0 * a2) + dd * N1 + ny * a1
+        v5 = qq * (F0 * a1 - F1 * a0) + dd * N2 + ny * a2
+        if acc:
+            v0 += o0[k]
+            v1 += o1[k]
+            v2 += o2[k]
+            v3 += o3[k]
+            v4 += o4[k]
+            v5 += o5[k]
+        o0[k] = v0
+        o1[k] = v1
+        o2[k] = v2
+        o3[k] = v3
+        o4[k] = v4
+        o5[k] = v5
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
@@ -504,8 +519,9 @@ def assemble(X, fpt, npt, w, B, eps, mu, off, J):
         ri = 6 * (i - off)
         _factors(X[i, 0], X[i, 1], X[i, 2], P[0], P[1], P[2], e2, e4, S[0], S[1], S[2],
                  S[3], S[4], S[5], S[6], S[7], S[8], S[9], S[10], S[11], S[12])
-        A[:] = 0.0
-        for m in range(3):
+        # m = 1 (the column's own point) covers every column k >= off: it assigns, so A
+        # needs no zero fill; m = 0, 2 (the neighbours) accumulate onto it.
+        for m in (1, 0, 2):
             k0 = max(off, off + 1 - m)
             k1 = min(M, M + 1 - m)
             j0 = k0 + m - 1
@@ -516,7 +532,7 @@ def assemble(X, fpt, npt, w, B, eps, mu, off, J):
                        S[5, j0:j1], S[6, j0:j1], S[7, j0:j1], Bm[0, k0:k1], Bm[1, k0:k1],
                        Bm[2, k0:k1], Bm[3, k0:k1], Bm[4, k0:k1], Bm[5, k0:k1],
                        A[0, c, k0:k1], A[1, c, k0:k1], A[2, c, k0:k1], A[3, c, k0:k1],
-                       A[4, c, k0:k1], A[5, c, k0:k1])
+                       A[4, c, k0:k1], A[5, c, k0:k1], m != 1)
         _gradient_common(S[0, off:], S[1, off:], S[2, off:], S[9, off:], S[10, off:],
                          S[11, off:], S[12, off:], S[8, off:], L[0, off:], L[1, off:],
                          L[2, off:], L[3, off:], L[4, off:], L[5, off:], PW[0, off:],

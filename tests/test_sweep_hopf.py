@@ -80,7 +80,7 @@ def test_hopf_sweep_cube(cube):
     from solver.bifurcation.hopf import hopf_point
     from solver.config import scene_from_toml
 
-    hp = hopf_point(scene_from_toml(SCENE.replace("a = 0.005", "a = 0.005")), guess=730.0)
+    hp = hopf_point(scene_from_toml(SCENE), guess=730.0)
     assert float(hb.sel(a=0.005)) == pytest.approx(hp.omega_hb, rel=2e-5)
 
 
@@ -91,7 +91,7 @@ def test_hopf_sweep_resumes_from_stored_points(files, cube):
     with xr.open_dataset(files / "res" / "tiny-hopf.nc") as ds:
         np.testing.assert_array_equal(ds["omega_hb"].values, cube[0]["omega_hb"].values)
     q = whirl("query", files / "res" / "tiny-hopf.nc")
-    assert q.returncode == 0 and "subcritical" in q.stdout or "supercritical" in q.stdout
+    assert q.returncode == 0 and ("subcritical" in q.stdout or "supercritical" in q.stdout)
 
 
 def test_hopf_command_json(files, tmp_path):

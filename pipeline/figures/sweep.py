@@ -54,8 +54,9 @@ def series_selections(ds, series: list[str]) -> list[dict]:
 
 def _fit_of(ds, x: str, sel: dict):
     """(m, c, m_lo, m_hi) of the cube's fit over x at the selection."""
-    return tuple(float(ds[f"fit_{n}_{x}"].sel(sel)) if sel else float(ds[f"fit_{n}_{x}"])
-                 for n in ("m", "c", "m_lo", "m_hi"))
+    from pipeline.sweeps.cube import fit_values
+
+    return fit_values(ds, x, sel, ("m", "c", "m_lo", "m_hi"))
 
 
 def draw_hopf(ax, hds, x: str | None = None, label_prefix: str = "omega_HB") -> str:

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.sweeps.cube import fit_values
+
 RESULTS = Path("results")
 SENS = RESULTS / "sensitivity"
 PAPER_L, PAPER_R = -2.0536, -0.4
@@ -47,16 +49,6 @@ class Row:
         self.cost += share * float(ds.attrs.get("runs_wall_time_s", 0.0))
 
 
-def _fit(ds, x: str, sel: dict | None = None):
-    """(m, lo, hi) of the cube's fit of omega_hb over x at sel."""
-    sel = sel or {}
-    if f"fit_m_{x}" not in ds:
-        return (math.nan,) * 3
-    get = (lambda n: float(ds[f"fit_{n}_{x}"].sel(sel))) if sel else (
-        lambda n: float(ds[f"fit_{n}_{x}"]))
-    return get("m"), get("m_lo"), get("m_hi")
-
-
 def _fmt(m) -> str:
     v, lo, hi = m
     if not math.isfinite(v):
@@ -71,10 +63,10 @@ def _baseline() -> tuple[Row, Row | None]:
     row, ends = Row("today: q = 2 um^-2, L_f as height, eps = 5 ds, pitch fixed, ds = 0.03125"), None
     L, R = _open(RESULTS / "length-hopf.nc"), _open(RESULTS / "radius-a-hopf.nc")
     if L is not None:
-        row.mL = _fit(L, "L_f")
+        row.mL = fit_values(L, "L_f")
         row.add_cost(L)
     if R is not None:
-        row.mR = _fit(R, "r0", {"a": 0.005})
+        row.mR = fit_values(R, "r0", {"a": 0.005})
         row.add_cost(R, 0.5)
     if L is not None and R is not None:
         ends = Row("today, end points only (3.5/6.5 um; 0.07/0.2 um)")
@@ -97,10 +89,10 @@ def _ramp_rows() -> list[Row]:
     for q in ramps:
         r = Row(f"radius ramp q = {q:g} um^-2")
         if dl is not None:
-            r.mL = _fit(dl, "L_f", {"rod_ramp": q})
+            r.mL = fit_values(dl, "L_f", {"rod_ramp": q})
             r.add_cost(dl, 1.0 / len(ramps))
         if dr is not None:
-            r.mR = _fit(dr, "r0", {"rod_ramp": q})
+            r.mR = fit_values(dr, "r0", {"rod_ramp": q})
             r.add_cost(dr, 1.0 / len(ramps))
         rows.append(r)
     for d in (dl, dr):
@@ -119,7 +111,7 @@ def _pair_row(choice: str, lname: str | None, rname: str | None) -> Row | None:
         if ds is None:
             continue
         any_ = True
-        setattr(r, attr, _fit(ds, x))
+        setattr(r, attr, fit_values(ds, x))
         r.add_cost(ds)
         ds.close()
     return r if any_ else None
@@ -274,7 +266,7 @@ def _bending_line() -> list[str]:
     d, ref = _open(SENS / "ramp05-bending.nc"), _open(RESULTS / "bending-hopf.nc")
     if d is None or ref is None:
         return []
-    m, m0 = _fit(d, "a"), _fit(ref, "a")
+    m, m0 = fit_values(d, "a"), fit_values(ref, "a")
     d.close()
     ref.close()
     return [f"Fig. 3a under q = 0.5 um^-2: m_a = {_fmt(m)} against {_fmt(m0)} at q = 2 (paper "

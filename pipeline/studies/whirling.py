@@ -350,17 +350,12 @@ def _hopf_fit_rows(name, spec) -> list[str]:
     fm = f"fit_m_{x}"
     series = list(h[fm].dims) if fm in h else []
     rows = []
-    def fit(ds, sel):
-        if ds is None or fm not in ds:
-            return math.nan, math.nan, math.nan
-        return tuple(float(ds[f"fit_{n}_{x}"].sel(sel) if sel else ds[f"fit_{n}_{x}"])
-                     for n in ("m", "m_lo", "m_hi"))
-
     from pipeline.figures.sweep import series_selections
+    from pipeline.sweeps.cube import fit_values
 
     for sel in series_selections(h, series):
-        mt, lt, ht = fit(t, sel)
-        mh, lh, hh = fit(h, sel)
+        mt, lt, ht = fit_values(t, x, sel)
+        mh, lh, hh = fit_values(h, x, sel)
         tag = ", ".join(f"{k} = {v:g}" for k, v in sel.items())
         agree = "yes" if lh <= paper <= hh else ("no" if np.isfinite(lh) else "n/a")
         crit = h["criticality"].values.ravel()

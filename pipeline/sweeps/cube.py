@@ -548,6 +548,15 @@ def _outcome_attrs(outcome: dict) -> dict:
     }
 
 
+def fit_values(ds, x: str, sel: dict | None = None, names=("m", "m_lo", "m_hi")) -> tuple:
+    """The cube's power-law fit over axis x at the selection of the other axes: the values
+    of fit_<name>_<x> for each name (m, m_lo, m_hi, c, n); NaN when the cube has no fit."""
+    if ds is None or f"fit_m_{x}" not in ds:
+        return (math.nan,) * len(names)
+    return tuple(float(ds[f"fit_{n}_{x}"].sel(sel)) if sel else float(ds[f"fit_{n}_{x}"])
+                 for n in names)
+
+
 def build_cube(sweep, outcome: dict) -> xr.Dataset:
     """The cube of a finished sweep from run_sweep's records and bisection states.
 

@@ -24,6 +24,8 @@ import traceback
 import numpy as np
 import xarray as xr
 
+from pipeline.sweeps.store import provenance
+
 # the figures of a Hopf point that a sweep's summary, the cube and `whirl hopf --json` carry
 HOPF_KEYS = (
     "omega_hb", "crossing_frequency", "precession_frequency", "growth_slope", "lyapunov",
@@ -31,15 +33,6 @@ HOPF_KEYS = (
     "spectrum_method", "rightmost", "wall_time_s",
 )
 CRITICALITY_CODES = {"subcritical": 1, "supercritical": -1}
-
-
-def _provenance(scene) -> dict:
-    import socket
-
-    from solver.version import code_version
-
-    return {"config_toml": scene.to_toml(), "code_version": code_version(),
-            "host": socket.gethostname(), "Conventions": "CF-1.8"}
 
 
 def _state_vars(X: np.ndarray, D: np.ndarray) -> dict:
@@ -82,7 +75,7 @@ def modes_dataset(steady, spec) -> xr.Dataset:
     ds = xr.Dataset({**_state_vars(steady.X, steady.D),
                      **_spectrum_vars(spec.eigenvalues, spec.modes, steady.omega_hz,
                                       steady.X.shape[0])})
-    ds.attrs.update(_provenance(steady.scene))
+    ds.attrs.update(provenance(steady.scene))
     ds.attrs.update({
         "title": "whirl modes: relative equilibrium in the motor's frame and its spectrum",
         "motor_frequency_hz": steady.omega_hz,
@@ -111,7 +104,7 @@ def hopf_dataset(hp, param_unit: str) -> xr.Dataset:
     lam = np.array([hp.eigenvalue])
     ds = xr.Dataset({**_state_vars(hp.steady.X, hp.steady.D),
                      **_spectrum_vars(lam, q, hp.steady.omega_hz, hp.steady.X.shape[0])})
-    ds.attrs.update(_provenance(hp.steady.scene))
+    ds.attrs.update(provenance(hp.steady.scene))
     ds.attrs.update(hopf_summary(hp))
     ds.attrs.update({"title": "whirl hopf: Hopf point of the relative equilibrium",
                      "param": hp.param, "param_units": param_unit, "status": "ok"})

@@ -21,15 +21,24 @@ from solver.version import code_version
 FORMAT_VERSION = "whirl-run-1"
 
 
+def provenance(scene) -> dict:
+    """What every output file of one scene carries: its resolved configuration (TOML that
+    re-runs it), the code version (package + git commit), host, creation time (UTC)."""
+    return {
+        "code_version": code_version(),
+        "host": socket.gethostname(),
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "scene_name": scene.name,
+        "config_toml": scene.to_toml(),
+        "Conventions": "CF-1.8",
+    }
+
+
 def run_attrs(result) -> dict:
     st = result.stats
     attrs = {
         "format_version": FORMAT_VERSION,
-        "code_version": code_version(),
-        "host": socket.gethostname(),
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "scene_name": result.scene.name,
-        "config_toml": result.scene.to_toml(),
+        **provenance(result.scene),
         "status": result.status,
         "reason": result.reason,
         "stop_reason": result.stop_reason,
@@ -48,7 +57,6 @@ def run_attrs(result) -> dict:
         "wall_time_s": float(result.wall_time_s),
         "n_points": int(result.scene.n_points),
         "eps_um": float(result.scene.eps),
-        "Conventions": "CF-1.8",
     }
     for k, v in result.definitions.items():
         attrs[k] = v

@@ -98,7 +98,6 @@ import numpy as np
 import scipy.linalg as sla
 from numba import njit
 from numba.extending import get_cython_function_address
-from threadpoolctl import threadpool_limits
 
 from ..rhs import divergence_code, rhs
 from ..rotations import relative_quaternion, rodrigues, rotate_triad
@@ -747,11 +746,9 @@ class _State:
         n = self.J.shape[0]
         np.negative(self.J, out=self.LU.T)
         self.LU.flat[:: n + 1] += 1.0 / (GAMMA * h)
-        # one BLAS thread below n = 2048: the factorisation gains little from threads there,
-        # and on a shared machine they oversubscribe the cores (13 ms single-threaded
-        # against 35-200 ms threaded at n = 864 on this 2-core machine under load)
-        with threadpool_limits(limits=1 if n < 2048 else None, user_api="blas"):
-            lu, piv = sla.lu_factor(self.LU, overwrite_a=True, check_finite=False)
+        # BLAS threads: solver/__init__.py sets one for the whole package (13 ms
+        # single-threaded against 35-200 ms threaded at n = 864 on this 2-core machine)
+        lu, piv = sla.lu_factor(self.LU, overwrite_a=True, check_finite=False)
         if lu is not self.LU:  # not expected for an F-ordered float64 buffer
             self.LU[:] = lu
         self.piv[:] = piv + 1

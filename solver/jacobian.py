@@ -45,13 +45,17 @@ Choices (and why):
   d1 = (10 eps^4 - 7 eps^2 r2 - 2 r2^2) R^-7 / 4, d2 = 3/4 (2 r2 + 7 eps^2) R^-7,
   u = c [h1 f + g (f.y) y + q n x y], w = c [q f x y + d1 n + d2 (n.y) y], and
   d/dy_d of each factor F(r2) is 2 y_d F'(r2);
-- per target, every loop runs over sources on separate 1D arrays, which LLVM vectorises
-  (a loop writing several rows of one 2D array does not: it cannot rule out aliasing).
-  Measured (whirling scene, one core of a shared machine, min and median of 40
-  interleaved timings): 3.4 ms = 52 right-hand sides at M = 145, 14 ms = 48-62 at
-  M = 289; writing the 6 MB matrix alone costs about 10 of them at M = 145, and the
-  right-hand side is a vectorised pair loop of ~25 flops per pair against ~1000 here
-  (18 load-change columns per pair), so ~15 is the floor of this scheme.
+- per target, every loop runs over sources with unit stride and whole arrays indexed at
+  unsigned offsets, which LLVM vectorises (256-bit AVX). Three things each stopped it
+  and are avoided: a signed runtime offset (Numba's negative-index wraparound select),
+  a branch inside the loop (an assign-or-add flag), and slicing 20 arguments per call,
+  whose two reference-count updates per slice (~20 ns) cost as much as the arithmetic.
+  Measured (whirling scene, idle 2-core machine, best of 40): 2.16 ms = 34 right-hand
+  sides at M = 145 (before the rewrite 3.19 ms = 51), 7.5 ms = 35 at M = 289. Of the
+  2.16 ms: load derivatives 0.5, kernel passes ~0.7, gradients ~0.3, writing the 6 MB
+  matrix ~0.4 (memory bound). The right-hand side is a vectorised pair loop of ~25 flops
+  per pair against ~1000 here (18 load-change columns per pair), so ~15 is the floor of
+  this scheme.
 
 Public API
 ----------
@@ -340,17 +344,14 @@ def load_derivatives(X, D, Dhb, Fh, Nh, mat, off, B, h_x=H_X, h_phi=H_PHI):
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def _factors(xi, yi, zi, px, py, pz, e2, e4, y0, y1, y2, h1, g, q, d1, d2, h1p, gp, qp, d1p,
-             d2p):
-    """y = x_i - X_j and the kernel's scalar factors (module doc) and their r2-derivatives
-    (h1', g', q', d1', d2') for every source j; 1D arrays, one loop that LLVM vectorises."""
-    for j in range(px.shape[0]):
-        a0 = xi - px[j]
-        a1 = yi - py[j]
-        a2 = zi - pz[j]
-        y0[j] = a0
-        y1[j] = a1
-        y2[j] = a2
+def _factors(xi, yi, zi, P, e2, e4, S):
+    """S[:, j] <- y = x_i - X_j and the kernel's scalar factors (module doc) and their
+    r2-derivatives for every source j: rows y0 y1 y2 h1 g q d1 d2 h1' g' q' d1' d2'.
+    P (3, M) the source positions; one loop over j that LLVM vectorises."""
+    for j in range(P.shape[1]):
+        a0 = xi - P[0, j]
+        a1 = yi - P[1, j]
+        a2 = zi - P[2, j]
         r2 = a0 * a0 + a1 * a1 + a2 * a2
         iR2 = 1.0 / (r2 + e2)
         gg = np.sqrt(iR2) * iR2
@@ -358,129 +359,118 @@ def _factors(xi, yi, zi, px, py, pz, e2, e4, y0, y1, y2, h1, g, q, d1, d2, h1p, 
         iR7 = iR5 * iR2
         iR9 = iR7 * iR2
         p4 = 10.0 * e4 - 7.0 * e2 * r2 - 2.0 * r2 * r2
-        h1[j] = (r2 + 2.0 * e2) * gg
-        g[j] = gg
-        q[j] = (r2 + 2.5 * e2) * iR5
-        d1[j] = 0.25 * p4 * iR7
-        d2[j] = 0.75 * (2.0 * r2 + 7.0 * e2) * iR7
-        h1p[j] = gg - 1.5 * (r2 + 2.0 * e2) * iR5
-        gp[j] = -1.5 * iR5
-        qp[j] = iR5 - 2.5 * (r2 + 2.5 * e2) * iR7
-        d1p[j] = 0.25 * (-7.0 * e2 - 4.0 * r2) * iR7 - 0.875 * p4 * iR9
-        d2p[j] = 1.5 * iR7 - 2.625 * (2.0 * r2 + 7.0 * e2) * iR9
+        S[0, j] = a0
+        S[1, j] = a1
+        S[2, j] = a2
+        S[3, j] = (r2 + 2.0 * e2) * gg
+        S[4, j] = gg
+        S[5, j] = (r2 + 2.5 * e2) * iR5
+        S[6, j] = 0.25 * p4 * iR7
+        S[7, j] = 0.75 * (2.0 * r2 + 7.0 * e2) * iR7
+        S[8, j] = gg - 1.5 * (r2 + 2.0 * e2) * iR5
+        S[9, j] = -1.5 * iR5
+        S[10, j] = iR5 - 2.5 * (r2 + 2.5 * e2) * iR7
+        S[11, j] = 0.25 * (-7.0 * e2 - 4.0 * r2) * iR7 - 0.875 * p4 * iR9
+        S[12, j] = 1.5 * iR7 - 2.625 * (2.0 * r2 + 7.0 * e2) * iR9
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def _apply(y0, y1, y2, h1, g, q, d1, d2, f0, f1, f2, n0, n1, n2, o0, o1, o2, o3, o4, o5, acc):
-    """(o0..o5)[k] += K(y_k) (f, n)_k (acc) or = (not acc, the first pass: no zero fill of the
-    outputs needed): the kernel applied pointwise (1D arrays, vectorised; the loop-invariant
-    branch is unswitched)."""
-    for k in range(o0.shape[0]):
-        a0 = y0[k]
-        a1 = y1[k]
-        a2 = y2[k]
-        F0 = f0[k]
-        F1 = f1[k]
-        F2 = f2[k]
-        N0 = n0[k]
-        N1 = n1[k]
-        N2 = n2[k]
-        qq = q[k]
-        hh = h1[k]
-        dd = d1[k]
-        fy = (F0 * a0 + F1 * a1 + F2 * a2) * g[k]
-        ny = (N0 * a0 + N1 * a1 + N2 * a2) * d2[k]
+def _apply(S, j0, B, m, c, k0, n, A):
+    """A[:, c, k0 + k] += K(y_{j0 + k}) B[m, c, :, k0 + k] for k < n: the kernel applied
+    to the load changes of slot (m, c). Offsets are unsigned: Numba wraps negative signed
+    indices, and that select on a runtime offset stops LLVM vectorising the loop; so does
+    a branch inside it (an assign-or-add flag), hence always add onto a zeroed A."""
+    for kk in range(n):
+        k = np.uint64(kk)
+        p = j0 + k
+        q = k0 + k
+        a0 = S[0, p]
+        a1 = S[1, p]
+        a2 = S[2, p]
+        hh = S[3, p]
+        qq = S[5, p]
+        dd = S[6, p]
+        F0 = B[m, c, 0, q]
+        F1 = B[m, c, 1, q]
+        F2 = B[m, c, 2, q]
+        N0 = B[m, c, 3, q]
+        N1 = B[m, c, 4, q]
+        N2 = B[m, c, 5, q]
+        fy = (F0 * a0 + F1 * a1 + F2 * a2) * S[4, p]
+        ny = (N0 * a0 + N1 * a1 + N2 * a2) * S[7, p]
         v0 = hh * F0 + fy * a0 + qq * (N1 * a2 - N2 * a1)
         v1 = hh * F1 + fy * a1 + qq * (N2 * a0 - N0 * a2)
         v2 = hh * F2 + fy * a2 + qq * (N0 * a1 - N1 * a0)
         v3 = qq * (F1 * a2 - F2 * a1) + dd * N0 + ny * a0
         v4 = qq * (F2 * a0 - F0 * a2) + dd * N1 + ny * a1
         v5 = qq * (F0 * a1 - F1 * a0) + dd * N2 + ny * a2
-        if acc:
-            v0 += o0[k]
-            v1 += o1[k]
-            v2 += o2[k]
-            v3 += o3[k]
-            v4 += o4[k]
-            v5 += o5[k]
-        o0[k] = v0
-        o1[k] = v1
-        o2[k] = v2
-        o3[k] = v3
-        o4[k] = v4
-        o5[k] = v5
+        A[0, c, q] += v0
+        A[1, c, q] += v1
+        A[2, c, q] += v2
+        A[3, c, q] += v3
+        A[4, c, q] += v4
+        A[5, c, q] += v5
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def _gradient_common(y0, y1, y2, gp, qp, d1p, d2p, h1p, f0, f1, f2, n0, n1, n2,
-                     pu0, pu1, pu2, pw0, pw1, pw2):
-    """pu = 2 (h1' f + g' (f.y) y + q' n x y), pw = 2 (q' f x y + d1' n + d2' (n.y) y) per source."""
-    for j in range(y0.shape[0]):
-        a0 = y0[j]
-        a1 = y1[j]
-        a2 = y2[j]
-        F0 = f0[j]
-        F1 = f1[j]
-        F2 = f2[j]
-        N0 = n0[j]
-        N1 = n1[j]
-        N2 = n2[j]
-        hp = h1p[j]
-        gpf = gp[j] * (F0 * a0 + F1 * a1 + F2 * a2)
-        qv = qp[j]
-        dv = d1p[j]
-        dpn = d2p[j] * (N0 * a0 + N1 * a1 + N2 * a2)
-        pu0[j] = 2.0 * (hp * F0 + gpf * a0 + qv * (N1 * a2 - N2 * a1))
-        pu1[j] = 2.0 * (hp * F1 + gpf * a1 + qv * (N2 * a0 - N0 * a2))
-        pu2[j] = 2.0 * (hp * F2 + gpf * a2 + qv * (N0 * a1 - N1 * a0))
-        pw0[j] = 2.0 * (qv * (F1 * a2 - F2 * a1) + dv * N0 + dpn * a0)
-        pw1[j] = 2.0 * (qv * (F2 * a0 - F0 * a2) + dv * N1 + dpn * a1)
-        pw2[j] = 2.0 * (qv * (F0 * a1 - F1 * a0) + dv * N2 + dpn * a2)
+def _gradient(S, L, a, j0, n, A):
+    """A[:, a, j] -= d(u, w)/dy_a of K(y_j) L_j for the sources j = j0 .. j0 + n - 1;
+    returns the six sums over j (the target's own column gets them).
 
-
-@njit(cache=True, fastmath=True, error_model="numpy")
-def _gradient(ya, yb, yc, g, q, d2, pua, pub, puc, pwa, pwb, pwc, fa, fb, fc, na, nb, nc,
-              oa, ob, oc, owa, owb, owc):
-    """o -= d(u, w)/dy_a of K(y_j) L_j for every source j; returns the six sums over j.
-
-    (a, b, c) is a cyclic permutation of (0, 1, 2) with a the direction of the derivative;
-    rows (u_a, u_b, u_c, w_a, w_b, w_c); pu, pw from ``_gradient_common``:
+    (a, b, c) cyclic with a the direction of the derivative; rows (u_a, u_b, u_c, w_a, w_b,
+    w_c); with pu = 2 (h1' f + g' (f.y) y + q' n x y), pw = 2 (q' f x y + d1' n + d2' (n.y) y):
       du/dy_a = pu y_a + g (f_a y + (f.y) e_a) + q n x e_a,
       dw/dy_a = pw y_a + d2 (n_a y + (n.y) e_a) + q f x e_a,  n x e_a = (0, n_c, -n_b).
     """
+    b = (a + 1) % 3
+    c = (a + 2) % 3
     s0 = 0.0
     s1 = 0.0
     s2 = 0.0
     s3 = 0.0
     s4 = 0.0
     s5 = 0.0
-    for j in range(oa.shape[0]):
-        a = ya[j]
-        b = yb[j]
-        c = yc[j]
-        Fa = fa[j]
-        Fb = fb[j]
-        Fc = fc[j]
-        Na = na[j]
-        Nb = nb[j]
-        Nc = nc[j]
-        gg = g[j]
-        qq = q[j]
-        dd = d2[j]
+    for jj in range(n):
+        j = j0 + np.uint64(jj)
+        ya = S[a, j]
+        yb = S[b, j]
+        yc = S[c, j]
+        Fa = L[a, j]
+        Fb = L[b, j]
+        Fc = L[c, j]
+        Na = L[3 + a, j]
+        Nb = L[3 + b, j]
+        Nc = L[3 + c, j]
+        gg = S[4, j]
+        qq = S[5, j]
+        dd = S[7, j]
+        fdy = Fa * ya + Fb * yb + Fc * yc
+        ndy = Na * ya + Nb * yb + Nc * yc
+        hp = S[8, j]
+        gpf = S[9, j] * fdy
+        qv = S[10, j]
+        dv = S[11, j]
+        dpn = S[12, j] * ndy
+        pua = 2.0 * (hp * Fa + gpf * ya + qv * (Nb * yc - Nc * yb))
+        pub = 2.0 * (hp * Fb + gpf * yb + qv * (Nc * ya - Na * yc))
+        puc = 2.0 * (hp * Fc + gpf * yc + qv * (Na * yb - Nb * ya))
+        pwa = 2.0 * (qv * (Fb * yc - Fc * yb) + dv * Na + dpn * ya)
+        pwb = 2.0 * (qv * (Fc * ya - Fa * yc) + dv * Nb + dpn * yb)
+        pwc = 2.0 * (qv * (Fa * yb - Fb * ya) + dv * Nc + dpn * yc)
         gfa = gg * Fa
         dna = dd * Na
-        ga = pua[j] * a + gfa * a + gg * (Fa * a + Fb * b + Fc * c)
-        gb = pub[j] * a + gfa * b + qq * Nc
-        gc = puc[j] * a + gfa * c - qq * Nb
-        wa = pwa[j] * a + dna * a + dd * (Na * a + Nb * b + Nc * c)
-        wb = pwb[j] * a + dna * b + qq * Fc
-        wc = pwc[j] * a + dna * c - qq * Fb
-        oa[j] -= ga
-        ob[j] -= gb
-        oc[j] -= gc
-        owa[j] -= wa
-        owb[j] -= wb
-        owc[j] -= wc
+        ga = pua * ya + gfa * ya + gg * fdy
+        gb = pub * ya + gfa * yb + qq * Nc
+        gc = puc * ya + gfa * yc - qq * Nb
+        wa = pwa * ya + dna * ya + dd * ndy
+        wb = pwb * ya + dna * yb + qq * Fc
+        wc = pwc * ya + dna * yc - qq * Fb
+        A[a, a, j] -= ga
+        A[b, a, j] -= gb
+        A[c, a, j] -= gc
+        A[3 + a, a, j] -= wa
+        A[3 + b, a, j] -= wb
+        A[3 + c, a, j] -= wc
         s0 += ga
         s1 += gb
         s2 += gc
@@ -497,55 +487,38 @@ def assemble(X, fpt, npt, w, B, eps, mu, off, J):
     Per target i: the kernel factors over all sources, then for each of the 18 load-change
     slots (m, c) a vectorised pass over the columns k with source j = k - 1 + m, and the
     analytic kernel gradients (module doc); the row block goes to J with 1/2 [w_i]x on
-    its rotation diagonal block. Everything per target runs on 1D arrays (vectorised).
+    its rotation diagonal block. The passes index whole arrays at unsigned offsets: a
+    slice per argument would cost two reference-count updates each (~20 ns), which at
+    M = 145 was as much as the arithmetic.
     """
     M = X.shape[0]
     c8 = 1.0 / (8.0 * np.pi * mu)
     e2 = eps * eps
     e4 = e2 * e2
     P = np.empty((3, M))
-    for k in range(M):
-        for d in range(3):
-            P[d, k] = X[k, d]
     L = np.empty((6, M))  # base loads, rows f0 f1 f2 n0 n1 n2
     for k in range(M):
         for d in range(3):
+            P[d, k] = X[k, d]
             L[d, k] = fpt[k, d]
             L[3 + d, k] = npt[k, d]
-    S = np.zeros((13, M))  # y0 y1 y2 h1 g q d1 d2 h1' g' q' d1' d2'
-    PW = np.zeros((6, M))  # pu0 pu1 pu2 pw0 pw1 pw2 (_gradient_common)
+    S = np.empty((13, M))
     A = np.empty((6, 6, M))
+    uoff = np.uint64(off)
     for i in range(off, M):
         ri = 6 * (i - off)
-        _factors(X[i, 0], X[i, 1], X[i, 2], P[0], P[1], P[2], e2, e4, S[0], S[1], S[2],
-                 S[3], S[4], S[5], S[6], S[7], S[8], S[9], S[10], S[11], S[12])
-        # m = 1 (the column's own point) covers every column k >= off: it assigns, so A
-        # needs no zero fill; m = 0, 2 (the neighbours) accumulate onto it.
-        for m in (1, 0, 2):
+        _factors(X[i, 0], X[i, 1], X[i, 2], P, e2, e4, S)
+        A[:] = 0.0
+        for m in range(3):
             k0 = max(off, off + 1 - m)
             k1 = min(M, M + 1 - m)
-            j0 = k0 + m - 1
-            j1 = k1 + m - 1
             for c in range(6):
-                Bm = B[m, c]
-                _apply(S[0, j0:j1], S[1, j0:j1], S[2, j0:j1], S[3, j0:j1], S[4, j0:j1],
-                       S[5, j0:j1], S[6, j0:j1], S[7, j0:j1], Bm[0, k0:k1], Bm[1, k0:k1],
-                       Bm[2, k0:k1], Bm[3, k0:k1], Bm[4, k0:k1], Bm[5, k0:k1],
-                       A[0, c, k0:k1], A[1, c, k0:k1], A[2, c, k0:k1], A[3, c, k0:k1],
-                       A[4, c, k0:k1], A[5, c, k0:k1], m != 1)
-        _gradient_common(S[0, off:], S[1, off:], S[2, off:], S[9, off:], S[10, off:],
-                         S[11, off:], S[12, off:], S[8, off:], L[0, off:], L[1, off:],
-                         L[2, off:], L[3, off:], L[4, off:], L[5, off:], PW[0, off:],
-                         PW[1, off:], PW[2, off:], PW[3, off:], PW[4, off:], PW[5, off:])
+                _apply(S, np.uint64(k0 + m - 1), B, np.uint64(m), np.uint64(c), np.uint64(k0),
+                       k1 - k0, A)
         for a in range(3):
+            sums = _gradient(S, L, np.uint64(a), uoff, M - off, A)
             b = (a + 1) % 3
             cc = (a + 2) % 3
-            sums = _gradient(S[a, off:], S[b, off:], S[cc, off:], S[4, off:], S[5, off:],
-                             S[7, off:], PW[a, off:], PW[b, off:], PW[cc, off:],
-                             PW[3 + a, off:], PW[3 + b, off:], PW[3 + cc, off:], L[a, off:],
-                             L[b, off:], L[cc, off:], L[3 + a, off:], L[3 + b, off:],
-                             L[3 + cc, off:], A[a, a, off:], A[b, a, off:], A[cc, a, off:],
-                             A[3 + a, a, off:], A[3 + b, a, off:], A[3 + cc, a, off:])
             A[a, a, i] += sums[0]
             A[b, a, i] += sums[1]
             A[cc, a, i] += sums[2]

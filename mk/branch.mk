@@ -9,7 +9,7 @@ BRANCH := $(VENV)/bin/whirl branch
 ##   results/branch-whirling.nc and results/figures/fig5-branch.{png,pdf}.
 branch: $(STAMP)
 	$(BRANCH) sweeps/scenes/whirling.toml --set initial.tilt_curvature=0 \
-		--set motor.frequency=1450 --range 1300 1600 --steps 96 --reuse-lu 0 \
+		--set motor.frequency=1450 --range 1300 1600 --steps 192 \
 		--max-orbits 90 --out results/branch-whirling.nc --figure results/figures/fig5-branch
 
 ## make branch-coarse: the same on the 49-point scene sweeps/scenes/branch_coarse.toml.

@@ -43,6 +43,28 @@ def test_flow_map_order_and_steady_state(start):
     assert errs[1] < errs[0] / 5.0  # order 3: ratio ~8
 
 
+def test_corotated_frozen_jacobian(start):
+    """A Jacobian frozen for 8 steps and turned with the triads is as good as a fresh one.
+
+    From the steady state plus the critical mode (chart amplitude 1: the triads swing by
+    tenths of a radian per period), one period at 64 steps against 512 steps with a fresh
+    Jacobian every step. Measured: 1.8e-5 turned, 1.1e-4 not, 2.2e-5 fresh at every step.
+    """
+    errs = {}
+    ref = None
+    for steps, refresh, corot in ((512, 1, False), (64, 1, False), (64, 8, False), (64, 8, True)):
+        mf = MotorFlow(start.scene, value=start.p_hb, steps=steps, refresh=refresh, corot=corot)
+        Xp, Dp = mf.state(start.X, start.D, 1.0 * start.e)
+        Xq, Dq, _ = mf.flow(Xp, Dp, start.T0, steps)
+        y = mf.chart(start.X, start.D, Xq, Dq)
+        if ref is None:
+            ref = y
+            continue
+        errs[(refresh, corot)] = float(np.sqrt(np.mean((y - ref) ** 2)))
+    assert errs[(8, True)] < errs[(8, False)] / 3.0
+    assert errs[(8, True)] < 1.5 * errs[(1, False)]
+
+
 def test_sqrt_law_resume_and_floquet(start, tmp_path):
     """Amplitude ~ sqrt(|p - p0|) on the side of l1; residuals; resume; Floquet."""
     from pipeline.studies.branch import run_branch

@@ -37,7 +37,7 @@ import numpy as np
 import xarray as xr
 
 from solver.bifurcation.continuation import Branch, BranchError, BranchStart, hopf_start
-from solver.bifurcation.orbits import STEPS_PER_PERIOD, PeriodicOrbit
+from solver.bifurcation.orbits import COROT, STEPS_PER_PERIOD, PeriodicOrbit, refresh_steps
 from solver.config import ConfigError, Scene, scene_from_toml
 from solver.version import code_version
 
@@ -156,6 +156,8 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
         "criticality": st.criticality, "growth_slope": st.growth_slope,
         "hopf_wall_time_s": st.wall_s,
         "steps_per_period": branch.steps, "orbit_tol": branch.tol,
+        "jacobian_refresh_steps": refresh_steps(branch.steps),
+        "jacobian_corotated": int(COROT),
         "end_reason": branch.end_reason or "running",
         "folds_json": json.dumps([f.__dict__ for f in branch.folds]),
         "stability_changes_json": json.dumps([
@@ -174,8 +176,10 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
     return ds
 
 
-def load_orbits(path: Path, start: BranchStart) -> tuple[list[PeriodicOrbit], float | None]:
-    """Stored orbits of the same branch (same scene, parameter, reference) for a resume."""
+def load_orbits(path: Path, start: BranchStart, steps: int | None = None
+                ) -> tuple[list[PeriodicOrbit], float | None]:
+    """Stored orbits of the same branch (same scene, parameter, reference and, given steps,
+    the same flow discretisation) for a resume."""
     from pipeline.sweeps.query import load_if_exists
 
     ds = load_if_exists(Path(path))
@@ -186,6 +190,11 @@ def load_orbits(path: Path, start: BranchStart) -> tuple[list[PeriodicOrbit], fl
                 and ds.attrs.get("param") == start.param
                 and ds["X_ref"].shape == start.X.shape
                 and float(np.abs(ds["X_ref"].values - start.X).max()) < 1e-6)
+        if steps is not None:
+            same = same and (int(ds.attrs.get("steps_per_period", -1)) == int(steps)
+                             and int(ds.attrs.get("jacobian_refresh_steps", -1))
+                             == refresh_steps(steps)
+                             and int(ds.attrs.get("jacobian_corotated", 0)) == int(COROT))
         if not same or ds.sizes.get("orbit", 0) == 0:
             return [], None
         orbs = []
@@ -241,7 +250,7 @@ def run_branch(scene: Scene, param: str = "motor.frequency", lo: float | None = 
     say(f"HB at {param} = {start.p_hb:.8g}, lambda = {start.lam.real:.3g} "
         f"{start.lam.imag:+.6g}i 1/s (T = {start.T0:.6g} s), l1 = {start.lyapunov:.3g} "
         f"({start.criticality}), {start.wall_s:.1f} s")
-    stored, ds_next = load_orbits(out, start) if resume else ([], None)
+    stored, ds_next = load_orbits(out, start, steps) if resume else ([], None)
     p_range = (lo, hi) if lo is not None and hi is not None else None
     br = Branch(start, steps=steps, max_orbits=max_orbits, p_range=p_range,
                 with_floquet=with_floquet, stop_after_fold=stop_after_fold, ds0=ds_next,

@@ -79,7 +79,8 @@ from .frame import MotorFrame, value_of, with_value
 NEAR_ONE = 0.05  # multipliers within this of 1 are the trivial one's partners (floquet)
 FD_REL = 1e-7  # relative step of the flow differences (of |y| + 1e-3)
 STEPS_PER_PERIOD = 64  # fixed Rosenbrock steps per period (measured: module doc, report)
-REFRESH = 4  # steps between Jacobian rebuilds inside a flow
+REBUILDS = 12  # Jacobian rebuilds per flow (period): every max(1, round(steps / 12)) steps
+COROT = True  # turn the frozen Jacobian with each point's triad (rosw's T J_r T^T)
 
 # ROS34PW2 (Rang & Angermann 2005, Table 4.6): alpha_ij, gamma_ij, gamma_ii = GAMMA, b
 GAMMA = 0.435866521508459
@@ -109,6 +110,11 @@ def _transformed():
 
 
 A_TR, C_TR, M_TR = _transformed()
+
+
+def refresh_steps(steps: int) -> int:
+    """Steps between Jacobian rebuilds inside a flow of ``steps`` steps (REBUILDS per flow)."""
+    return max(1, round(int(steps) / REBUILDS))
 
 
 class OrbitError(ConfigError):
@@ -173,7 +179,8 @@ class MotorFlow:
     """
 
     def __init__(self, scene: Scene, param: str = "motor.frequency", value: float | None = None,
-                 steps: int = STEPS_PER_PERIOD, refresh: int = REFRESH):
+                 steps: int = STEPS_PER_PERIOD, refresh: int | None = None,
+                 corot: bool = COROT):
         if value is not None:
             scene = scene_with(scene, param, value)
         if not scene.motor.enabled:
@@ -196,7 +203,8 @@ class MotorFlow:
         self.bounds = (scene.limits.strain_bound, scene.limits.bend_bound)
         self.ws = fr.ws
         self.steps = int(steps)
-        self.refresh = int(refresh)
+        self.refresh = refresh_steps(self.steps) if refresh is None else int(refresh)
+        self.corot = bool(corot)
         self._Xs = np.empty((self.M, 3))
         self._Ds = np.empty((self.M, 3, 3))
         self._R = np.empty((3, 3))
@@ -211,7 +219,7 @@ class MotorFlow:
 
     def at(self, value: float) -> MotorFlow:
         """The same problem at another parameter value (the counters are shared by the caller)."""
-        return MotorFlow(self.scene, self.param, value, self.steps, self.refresh)
+        return MotorFlow(self.scene, self.param, value, self.steps, self.refresh, self.corot)
 
     # ---- states ------------------------------------------------------------------------
     def initial_state(self):
@@ -281,17 +289,23 @@ class MotorFlow:
         Xn = np.empty_like(X)
         Dn = np.empty_like(D)
         lu = None
+        Db = None
+        Q = None
         for step in range(steps):
             if step % self.refresh == 0:
                 if lus is not None:
-                    lu = lus[step // self.refresh]
+                    lu, Db = lus[step // self.refresh]
                 else:
                     J = self.jacobian(X, D)
                     W = -J
                     W[np.diag_indices_from(W)] += 1.0 / (GAMMA * h)
                     lu = sla.lu_factor(W, overwrite_a=True, check_finite=False)
+                    Db = D.copy()
                     if keep is not None:
-                        keep.append(lu)
+                        keep.append((lu, Db))
+            if self.corot:
+                # Q_k turns the triad at the build into the current one; W^-1 -> T W^-1 T^T
+                Q = np.einsum("kia,kib->kab", D[1:], Db[1:])
             for i in range(4):
                 ys[:] = 0.0
                 for j in range(i):
@@ -305,7 +319,12 @@ class MotorFlow:
                 for j in range(i):
                     if C_TR[i, j] != 0.0:
                         b += (C_TR[i, j] / h) * U[j, 1:]
-                U[i, 1:] = sla.lu_solve(lu, b.ravel(), check_finite=False).reshape(n, 6)
+                if Q is None:
+                    U[i, 1:] = sla.lu_solve(lu, b.ravel(), check_finite=False).reshape(n, 6)
+                else:
+                    v = np.einsum("kba,kjb->kja", Q, b.reshape(n, 2, 3))
+                    x = sla.lu_solve(lu, v.ravel(), check_finite=False).reshape(n, 2, 3)
+                    U[i, 1:] = np.einsum("kab,kjb->kja", Q, x).reshape(n, 6)
             ys[:] = 0.0
             for i in range(4):
                 ys += M_TR[i] * U[i]

@@ -104,7 +104,8 @@ def register(sub) -> None:
                    help="orbits to continue past the fold (CF)")
     p.add_argument("--no-floquet", action="store_true", help="skip the Floquet multipliers")
     p.add_argument("--reuse-lu", type=int, default=None, metavar="N",
-                   help="only the first N Newton iterations reuse the base flow's LU factors")
+                   help="only the first N Newton iterations reuse the base flow's LU factors "
+                        "(default: while each iteration cuts the residual 100-fold)")
     p.add_argument("--fresh", action="store_true", help="ignore a stored cube (no resume)")
     p.add_argument("--figure", default=None, help="also draw the diagram to FIGURE(.png/.pdf)")
     p.add_argument("--json", action="store_true", help="last line: the summary as JSON")

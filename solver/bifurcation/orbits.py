@@ -78,6 +78,7 @@ from .frame import MotorFrame, value_of, with_value
 
 NEAR_ONE = 0.05  # multipliers within this of 1 are the trivial one's partners (floquet)
 FD_REL = 1e-7  # relative step of the flow differences (of |y| + 1e-3)
+REUSE_CONTRACTION = 0.01  # reused factors in the products while Newton contracts this fast
 STEPS_PER_PERIOD = 64  # fixed Rosenbrock steps per period (measured: module doc, report)
 REBUILDS = 12  # Jacobian rebuilds per flow (period): every max(1, round(steps / 12)) steps
 COROT = True  # turn the frozen Jacobian with each point's triad (rosw's T J_r T^T)
@@ -406,8 +407,11 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
     right-preconditions GMRES). tol: on the rms of r (um / rad). Returns (z, info, traj)
     with traj the recorded orbit at the solution. Raises OrbitError when Newton fails.
     reuse_lu: the Newton iterations (from the first) whose Jacobian-vector flows reuse the
-    base flow's LU factors (None: all; later ones build their own: exact products, Newton
-    converges quadratically again, each product ~3.5x dearer at M = 145).
+    base flow's LU factors; later ones build their own (exact products: Newton converges
+    quadratically again, each product ~1.8x dearer at M = 145, 192 steps). None: adaptive,
+    reuse while every Newton step has cut the residual by at least REUSE_CONTRACTION
+    (the products with reused factors miss the factors' own dependence on the state, so
+    far from HB their Newton converges linearly), fresh factors from then on.
     """
     t0 = _time.perf_counter()
     cache = FlowCache(frames, ref, steps)
@@ -447,7 +451,12 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
             if nrm == 0.0:
                 return np.zeros(N)
             eps = FD_REL * (np.linalg.norm(z[:-2]) / math.sqrt(N) + 1e-3) / nrm
-            use = base_lus if reuse_lu is None or info.newton < reuse_lu else None
+            if reuse_lu is None:
+                res = info.residuals
+                ok = all(b <= REUSE_CONTRACTION * a for a, b in zip(res[:-1], res[1:]))
+                use = base_lus if ok else None
+            else:
+                use = base_lus if info.newton < reuse_lu else None
             rp, _, _ = cache.residual(z + eps * dz, lus=use)
             out = np.empty(N)
             out[:-2] = (rp - base_r) / eps
@@ -521,9 +530,9 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6):
     Returns (mu (complex, by decreasing modulus), i_trivial, flows): i_trivial is the index
     of the multiplier whose eigenvector lies closest to the flow direction (the phase
     shift, multiplier 1; searched within NEAR_ONE of 1). When that one comes out as one of a
-    complex-conjugate pair (the nearly defective pair near HB), it is set to 1 and its
-    partner to their sum minus 1 (the trace on the pair's invariant subspace, well
-    conditioned). Slow stable modes crowd near 1 too (0.997 on the whirling scene), so
+    complex-conjugate pair (the nearly defective pair near HB), it is set to 1 + |Im| and its
+    partner to their sum minus that (the trace on the pair's invariant subspace is well
+    conditioned, |Im| is the uncertainty of the split). Slow stable modes crowd near 1 too (0.997 on the whirling scene), so
     the pairing is never by distance from 1 alone.
     """
     Xr, Dr = ref
@@ -558,12 +567,16 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6):
     if abs(mu[i_triv].imag) > 1e-12:
         # near HB the trivial multiplier (exactly 1) and the amplitude direction's form a
         # nearly defective pair that Arnoldi may return as a complex-conjugate pair; their
-        # sum (the trace on that invariant subspace) is well conditioned
+        # sum (the trace on that invariant subspace) is well conditioned; the pair's
+        # imaginary part is the uncertainty of that split, so the trivial one is reported
+        # as 1 + |Im| (its distance from 1 is the others' error estimate: an orbit next to
+        # HB comes out "undetermined", not "stable" by 1e-5)
         j = int(np.argmin(np.abs(mu - np.conj(mu[i_triv])) + (np.arange(len(mu)) == i_triv)))
         mu = mu.copy()
         total = mu[i_triv] + mu[j]
-        mu[i_triv] = 1.0
-        mu[j] = complex(total.real - 1.0, 0.0)
+        split = abs(mu[i_triv].imag)
+        mu[i_triv] = complex(1.0 + split, 0.0)
+        mu[j] = complex(total.real - 1.0 - split, 0.0)
     return mu, i_triv, count[0]
 
 

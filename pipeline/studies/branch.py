@@ -314,12 +314,19 @@ def branch_figure(path, out=None, cube_path=None, branch_td_path=None) -> Path:
     for ax, yv, ylab in ((axes[0], ang, "largest axis angle along the orbit (degree)"),
                          (axes[1], curv, "largest mean axis curvature along the orbit (um^-1)")):
         seen = set()
-        for i in range(len(p) - 1):
-            s = stab[i] if stab[i] == stab[i + 1] else -1
-            ls, lab = styles[int(s)]
-            ax.plot(p[i:i + 2], yv[i:i + 2], ls, color="tab:red", lw=2,
-                    label=None if s in seen else lab)
-            seen.add(s)
+        # one polyline per run of equal stability (a dash pattern restarted on every short
+        # segment draws as a solid line)
+        seg = [int(stab[i]) if stab[i] == stab[i + 1] else -1 for i in range(len(p) - 1)]
+        i = 0
+        while i < len(seg):
+            j = i
+            while j + 1 < len(seg) and seg[j + 1] == seg[i]:
+                j += 1
+            ls, lab = styles[seg[i]]
+            ax.plot(p[i:j + 2], yv[i:j + 2], ls, color="tab:red", lw=2,
+                    label=None if seg[i] in seen else lab)
+            seen.add(seg[i])
+            i = j + 1
         ax.plot(p, yv, ".", color="tab:red", ms=4)
         ax.axvline(p_hb, color="k", ls=":", lw=1)
         ax.text(p_hb, 1.0, " HB", transform=ax.get_xaxis_transform(), va="top", fontsize=9)
@@ -328,7 +335,8 @@ def branch_figure(path, out=None, cube_path=None, branch_td_path=None) -> Path:
             ax.text(float(cf), 1.0, "CF ", transform=ax.get_xaxis_transform(), va="top",
                     ha="right", fontsize=9)
         fold = ds["is_fold"].values == 1
-        ax.plot(p[fold], yv[fold], "ks", ms=6, mfc="none", label="fold (CF) orbit")
+        if fold.any():
+            ax.plot(p[fold], yv[fold], "ks", ms=6, mfc="none", label="fold (CF) orbit")
         ax.set_xlabel(f"{ds.attrs['param']} ({pu})")
         ax.set_ylabel(ylab)
     # time-domain outcomes, when of the same scene
@@ -398,6 +406,25 @@ def branch_figure(path, out=None, cube_path=None, branch_td_path=None) -> Path:
 
 # ---- validation in the time domain ------------------------------------------------------------
 
+def _steady_at(sc: Scene, param: str, p: float, p_ref: float, ref):
+    """The twirling steady state of scene sc (parameter value p), from the reference state
+    at p_ref: directly, else followed from p_ref in steps of <= 10 (the parameter's units).
+    A steady state that cannot be found is a BranchError (one line)."""
+    from solver.bifurcation.orbits import scene_with
+    from solver.bifurcation.steady import SteadyStateError, continuation, steady_state
+
+    try:
+        return steady_state(sc, ref)
+    except SteadyStateError:
+        pass
+    n = int(math.ceil(abs(p - p_ref) / 10.0)) + 1
+    try:
+        return continuation(scene_with(sc, param, p_ref), param, np.linspace(p_ref, p, n),
+                            start=ref)[-1]
+    except SteadyStateError as exc:
+        raise BranchError(f"the steady state at {param} = {p:.6g}: {exc}") from None
+
+
 def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
                    integrator: str = "rkc2", rtol: float = 1e-6, grow: float = 5.0,
                    steps: int | None = None, log=None) -> dict:
@@ -441,7 +468,7 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     sc = scene_with(scene, param, p)
     sc = dataclasses.replace(sc, time=dataclasses.replace(sc.time, integrator=integrator,
                                                           rtol=rtol, atol=rtol * 1e-2))
-    ss = steady_state(sc, (Xr, Dr))
+    ss = _steady_at(sc, param, p, float(ds.attrs["p_hb"]), (Xr, Dr))
     mf = MotorFlow(sc) if steps is None else MotorFlow(sc, steps=int(steps))
     y_ss = mf.chart(Xr, Dr, ss.X, ss.D)
     dp = 0.0

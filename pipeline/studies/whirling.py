@@ -502,8 +502,68 @@ def fig5_branch_lines(s: dict | None) -> list[str]:
                          f"orbit's largest axis curvature is {c0:.2f} um^-1, against "
                          f"{s['upper']:g} um^-1, the largest initial tilt that the bisection tried: "
                          "the basin's edge lay beyond the tilts tried, so every run twirled there.")
+    else:
+        lines += _no_fold_lines(br, s)
     lines.append(f"- Where the branch ends: {a.get('end_reason', '')}")
     br.close()
+    lines += _validation_lines(RESULTS / "branch-whirling-validation.json")
+    return lines
+
+
+def _validation_lines(path) -> list[str]:
+    """The time-domain check of unstable orbits (whirl branch-validate), when stored."""
+    try:
+        res = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return []
+    out = []
+    for r in res:
+        p, m = r["+"], r["-"]
+        out.append(
+            f"- Time-domain check of orbit {r['index']} ({r['value']:.2f} Hz, re-solved with "
+            f"{r['steps_per_period']} steps per period; axis angle {r['orbit_axis_angle_max']:.1f} "
+            f"deg; lab-frame {r['integrator']} at rtol {r['rtol']:g}): from +{100 * r['frac']:g} % "
+            f"of its amplitude the run ends {p['outcome']} (decided at {_num(p['t_decided'])} s of "
+            f"{p['t_end']:.3g} s run), from -{100 * r['frac']:g} % {m['outcome']} (decided at "
+            f"{_num(m['t_decided'])} s of {m['t_end']:.3g} s).")
+    return out
+
+
+def _num(x) -> str:
+    return "-" if x is None else f"{float(x):.3g}"
+
+
+def _no_fold_lines(br, s: dict | None) -> list[str]:
+    """A branch without a fold: where its orbits reach the overwhirling threshold (90 deg)."""
+    a = br.attrs
+    om, ang = br["omega"].values, br["axis_angle_max"].values
+    stab = br["stability"].values
+    mu = br["multiplier_max"].values[stab == 0]
+    hb = float(a["p_hb"])
+    lines = []
+    k = np.nonzero(ang >= 90.0)[0]
+    if k.size and k[0] > 0:
+        i = int(k[0])
+        w90 = float(np.interp(90.0, [ang[i - 1], ang[i]], [om[i - 1], om[i]]))
+        lines.append(
+            f"- No fold: the branch leaves HB downwards and stays unstable ({mu.size} of "
+            f"{om.size} orbits unstable, largest non-trivial |mu| {np.nanmin(mu):.4f}-"
+            f"{np.nanmax(mu):.4f}; the rest next to HB within their error of 1) until its largest axis angle passes "
+            f"90 degrees, the overwhirling threshold, at {w90:.1f} Hz ({int(a['steps_per_period'])} "
+            f"steps per period). Below HB the stable twirling state is surrounded by this unstable "
+            f"orbit down to at least {w90:.1f} Hz, i.e. a bistable band of >= "
+            f"{100.0 * (hb - w90) / hb:.1f} % of HB; the paper's CF is not a fold of this branch "
+            "(an earlier flow map with a stale, unturned Jacobian showed a spurious fold at "
+            "1398.7 Hz, 69.5 degrees).")
+    if s is not None and np.isfinite(s["CF"][0]) and "axis_curvature_max" in br:
+        curv = br["axis_curvature_max"].values
+        f0 = s["CF"][0]
+        order = np.argsort(om)
+        c0 = float(np.interp(f0, om[order], curv[order]))
+        lines.append(f"- At the time-domain CF bracket's lower end ({f0:.0f} Hz) the unstable "
+                     f"orbit's largest axis curvature is {c0:.2f} um^-1, against {s['upper']:g} "
+                     "um^-1, the largest initial tilt that the bisection tried: the basin's edge "
+                     "lay beyond the tilts tried, so every run twirled there.")
     return lines
 
 

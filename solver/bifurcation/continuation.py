@@ -32,7 +32,8 @@ discretisation error is measured separately (``flow_check``: the fold orbit's re
 and parameter with twice the steps).
 
 Stability. Floquet multipliers per orbit (orbits.floquet: the trivial one and its partner
-near 1 from the trace of their pair); the trivial multiplier's distance from 1 (or MU_ERR)
+near 1 from the trace of their pair); the trivial multiplier's distance from 1, or MU_ERR
+(1e-3, Arnoldi's accuracy on the nearly defective pair next to HB), whichever is larger,
 is the error estimate of the others; an orbit is "stable" when every other multiplier lies
 inside the unit circle by more than twice that error, "unstable" when one lies outside by
 more, else "undetermined" (close to the Hopf point the amplitude direction's multiplier
@@ -80,7 +81,11 @@ FOLD_TOL = 1e-6  # relative: CF refined until the parabola's vertex moves less t
 EPS_START = (0.05, 0.1)  # chart amplitudes of the first two orbits
 NEWTON_GROW = 6  # the step grows by 1.5 after a corrector of at most this many iterations
 NEWTON_SLOW = 9  # a corrector that needs more is a failure (the step is halved)
-MU_ERR = 1e-5  # floor of the multipliers' error estimate (finite-difference products)
+# floor of the multipliers' error estimate: next to HB the trivial multiplier and the
+# amplitude direction's form a nearly defective pair, and Arnoldi's values of such a pair
+# carry errors ~ sqrt(tol) = 1e-3 (ARPACK tol 1e-6); measured on the whirling branch, other
+# start vectors moved its largest non-trivial multiplier next to HB by up to 1e-3
+MU_ERR = 1e-3
 
 
 class BranchError(ConfigError):

@@ -14,8 +14,14 @@ The flow map Phi_T. A fixed-step Rosenbrock method in the motor frame (``flow``)
 ROS34PW2 W-method of Rang & Angermann (BIT 45, 2005; order 3, L-stable, stiffly accurate:
 the stiff Floquet multipliers come out ~0), each step in the chart about the step's
 starting state, with the dense motor-frame Jacobian (solver.jacobian.motor_frame_jacobian)
-rebuilt every ``refresh`` steps (a W-method keeps order 3 with any matrix, so a stale one
-costs accuracy constants only). Why not the lab-frame integrators: a shooting Newton differences
+rebuilt REBUILDS (12) times per flow and, in between, turned with each point's triad: the
+solve uses T W^-1 T^T, T = blockdiag(Q_k, Q_k) with Q_k the rotation from point k's triad at
+the rebuild to its current one (as solver.integrators.rosw), which costs two small rotations
+per point and keeps the LU. A W-method keeps order 3 with any matrix, but its stiff accuracy
+needs the matrix close to J: the triads swing by tenths of a radian per period in this frame,
+and unturned, a Jacobian 4 of 96 steps old put an error of 1.1e-2 on a period of the
+47-degree whirling orbit (1.4e-3 turned, 2.9e-4 turned at 192 steps; 8 steps unturned
+diverged). Why not the lab-frame integrators: a shooting Newton differences
 the flow (Jacobian-vector products by finite differences), and an adaptive step controller
 (stage counts, rejections) makes the computed flow a non-smooth function of the initial
 state at the level of its tolerance; a fixed number of steps per period makes Phi_T smooth in
@@ -556,7 +562,11 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6):
 
     op = spla.LinearOperator((N, N), matvec=mv, dtype=float)
     k = min(nev, N - 2)
-    mu, V = spla.eigs(op, k=k, which="LM", tol=tol, ncv=min(N - 1, max(2 * k + 8, 20)))
+    # a fixed start vector: ARPACK's random one makes the multipliers next to HB (a nearly
+    # defective pair) differ from run to run at the 1e-3 level
+    v0 = np.random.default_rng(12).standard_normal(N)
+    mu, V = spla.eigs(op, k=k, which="LM", tol=tol, v0=v0,
+                      ncv=min(N - 1, max(2 * k + 8, 20)))
     order = np.argsort(-np.abs(mu))
     mu, V = mu[order], V[:, order]
     f = mf.frame.residual_chart(Xr, Dr, y)  # the flow direction at the start (chart about ref)

@@ -159,6 +159,9 @@ NEED_NONE, NEED_LU, NEED_JAC = 0, 1, 2
 _VP = ctypes.c_void_p
 DGETRS = ctypes.CFUNCTYPE(None, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP)(
     get_cython_function_address("scipy.linalg.cython_lapack", "dgetrs"))
+SGETRS = ctypes.CFUNCTYPE(None, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP)(
+    get_cython_function_address("scipy.linalg.cython_lapack", "sgetrs"))
+LU_SINGLE = False  # factors in float32 (sgetrf/sgetrs): half the memory traffic per solve
 
 
 @njit(cache=True)
@@ -204,8 +207,12 @@ def w_solve(lin, Q, rhs, out, v, first):
             for a in range(3):  # (Q^T r)_a = sum_b Q[b, a] r_b
                 v[base + o + a] = (Q[k, 0, a] * rhs[k, o] + Q[k, 1, a] * rhs[k, o + 1]
                                    + Q[k, 2, a] * rhs[k, o + 2])
-    getrs, LU, ipiv1, ibuf, cbuf = lin
-    lu_solve_inplace(getrs, LU, ipiv1, v, ibuf, cbuf)
+    getrs, LU, ipiv1, ibuf, cbuf, vb = lin
+    for i in range(v.shape[0]):
+        vb[i] = v[i]
+    lu_solve_inplace(getrs, LU, ipiv1, vb, ibuf, cbuf)
+    for i in range(v.shape[0]):
+        v[i] = vb[i]
     for d in range(6):
         for k in range(first):
             out[k, d] = 0.0
@@ -703,10 +710,12 @@ class _State:
             z6(), z6(), z3(), z3(), z3(), z3(), np.zeros(4), z6(),
         )
         self.J = np.zeros((n, n))
-        self.LU = np.zeros((n, n), order="F")
+        dt_lu = np.float32 if LU_SINGLE else np.float64
+        self.LU = np.zeros((n, n), order="F", dtype=dt_lu)
         self.piv = np.zeros(n, dtype=np.int32)  # 1-based (LAPACK)
-        self.lin = (DGETRS, self.LU, self.piv, np.zeros(4, dtype=np.int32),
-                    np.array([ord("T")], dtype=np.uint8))
+        self.lin = (SGETRS if LU_SINGLE else DGETRS, self.LU, self.piv,
+                    np.zeros(4, dtype=np.int32), np.array([ord("T")], dtype=np.uint8),
+                    np.zeros(n, dtype=dt_lu))
         a, c, m, e, al = transformed()
         self.coef = (a, c, m, e, al)
         self.ctrl = np.zeros(N_CTRL)

@@ -119,6 +119,9 @@ class Time:
                      "(positions in um, rotation vectors in rad)", POS)
     dt_max: float | None = _f(None, "s", "adaptive integrators: largest step (default none)", POS)
     max_stages: int = _f(500, "1", "stabilised integrators: most stages per step", POS)
+    lu_precision: str = _f("single", "1", "rosw: precision of the frozen Jacobian's LU factors "
+                           "(single halves the memory a solve reads; a W-method keeps its "
+                           "order with any matrix)", None, choices=("single", "double"))
     dense_output: bool = _f(True, "1", "adaptive integrators: step past output times and "
                             "interpolate the state there (cubic Hermite in the step's chart); "
                             "false cuts a step at every output time. Switch times and t_end "

@@ -101,6 +101,24 @@ def test_convergence_at_nominal_order(relaxed, reference):
         assert 2.6 < r < 3.5, (errs, rates)
 
 
+def test_single_precision_factors(relaxed, reference):
+    """float32 LU factors (time.lu_precision = "single", the default) against float64 on the
+    same fixed steps: the two runs differ by far less than the method's own error, since a
+    W-method keeps its order with any matrix and the factors' rounding only perturbs it."""
+    h = 1e-5
+    runs = {}
+    for prec in ("single", "double"):
+        prob, st = advance_from(relaxed, scene(dt=h, dt_max=h, rtol=1e6, atol=1e6,
+                                               lu_precision=prec), T0, T1)
+        assert prob is not None and st.rejected == 0
+        runs[prec] = prob
+    assert REGISTRY["rosw"].state(runs["single"]).LU.dtype == np.float32
+    assert REGISTRY["rosw"].state(runs["double"]).LU.dtype == np.float64
+    e_method = np.abs(runs["double"].X - reference.X).max()
+    e_single = np.abs(runs["single"].X - runs["double"].X).max()
+    assert e_single < 0.05 * e_method, (e_single, e_method)
+
+
 def test_corotation_is_needed(relaxed, reference):
     """The same fixed steps of 2e-5 s with the frozen Jacobian not turned with the triads:
     stage states beyond the strain limits force rejections and new Jacobians, and the

@@ -31,7 +31,7 @@ import numpy as np
 TOLS = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3, 1e-5)
 # rosw (solver.integrators.rosw, issue 11): its error estimate is ~4x pessimistic and its
 # loose end (rtol >= 0.03) damps the tilted helix's wobble, so its useful range is tighter
-IMPLICIT_TOLS = (1e-2, 1e-3, 3e-4, 1e-4, 1e-5, 1e-6, 1e-7)
+IMPLICIT_TOLS = (1e-2, 1e-3, 3e-4, 1e-4, 1e-5, 1e-6, 3e-7, 1e-7)
 ACCEPT_TIGHT = 1e-6  # the second error level at which the integrators are compared
 REF_TOL = 1e-7
 ACCEPT_ERR = 1e-3

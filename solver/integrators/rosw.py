@@ -44,8 +44,9 @@ from (X_n, D_n) uses
 (Q_k turns point k's base triad into its current one), so that
 I/(gamma h) - A = T (I/(gamma h_r) - J_r) T^T: the LU of
 W_r = I/(gamma h_r) - J_r (scipy.linalg.lu_factor, LAPACK dgetrf, in place)
-serves every step at h = h_r, and a solve is LAPACK dgetrs called from the
-Numba kernel (``lu_solve_inplace``, O(n^2)) plus 2M small rotations. Measured on
+serves every step at h = h_r, and a solve is LAPACK dgetrs (sgetrs on float32 factors
+with time.lu_precision = "single", the default) called from the Numba kernel
+(``lu_solve_inplace``, O(n^2)) plus 2M small rotations. Measured on
 the coarse tilted rod (tests/test_implicit.py): with the turning, one
 Jacobian serves 1 ms of fixed steps at 2e-5 s with order 3; without it the
 stage states leave the strain limits, and the run needs rejections, >= 5x the
@@ -161,7 +162,7 @@ DGETRS = ctypes.CFUNCTYPE(None, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP)(
     get_cython_function_address("scipy.linalg.cython_lapack", "dgetrs"))
 SGETRS = ctypes.CFUNCTYPE(None, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP)(
     get_cython_function_address("scipy.linalg.cython_lapack", "sgetrs"))
-LU_SINGLE = False  # factors in float32 (sgetrf/sgetrs): half the memory traffic per solve
+
 
 
 @njit(cache=True)
@@ -710,10 +711,15 @@ class _State:
             z6(), z6(), z3(), z3(), z3(), z3(), np.zeros(4), z6(),
         )
         self.J = np.zeros((n, n))
-        dt_lu = np.float32 if LU_SINGLE else np.float64
+        # time.lu_precision "single": float32 factors (sgetrf/sgetrs), half the memory that
+        # a solve reads (the solve is bound by reading them): measured on Table I tilted,
+        # 10 ms, M = 145: 0.84 -> 0.54 s at rtol 3e-4 (tip error 4.15e-4 L both) and
+        # 8.88 -> 5.96 s at rtol 1e-7 (1.63e-7 -> 1.70e-7 L)
+        single = getattr(tm, "lu_precision", "double") == "single"
+        dt_lu = np.float32 if single else np.float64
         self.LU = np.zeros((n, n), order="F", dtype=dt_lu)
         self.piv = np.zeros(n, dtype=np.int32)  # 1-based (LAPACK)
-        self.lin = (SGETRS if LU_SINGLE else DGETRS, self.LU, self.piv,
+        self.lin = (SGETRS if single else DGETRS, self.LU, self.piv,
                     np.zeros(4, dtype=np.int32), np.array([ord("T")], dtype=np.uint8),
                     np.zeros(n, dtype=dt_lu))
         a, c, m, e, al = transformed()

@@ -186,7 +186,7 @@ def load_orbits(path: Path, start: BranchStart, steps: int | None = None
     if ds is None:
         return [], None
     try:
-        same = (ds.attrs.get("config_toml") == start.scene.to_toml()
+        same = (_same_branch_scene(ds.attrs.get("config_toml", ""), start.scene)
                 and ds.attrs.get("param") == start.param
                 and ds["X_ref"].shape == start.X.shape
                 and float(np.abs(ds["X_ref"].values - start.X).max()) < 1e-6)
@@ -272,6 +272,21 @@ def run_branch(scene: Scene, param: str = "motor.frequency", lo: float | None = 
 
 
 # ---- Fig. 5 as a computed diagram ----------------------------------------------------------
+
+def _same_branch_scene(toml: str, scene: Scene) -> bool:
+    """The stored cube's scene is this one, apart from the sections that the branch does not
+    use (time, output: its flows are fixed-step and its own), so that a new time key does
+    not throw a finished branch away."""
+    try:
+        a = scene_from_toml(toml).to_dict()
+    except ConfigError:
+        return False
+    b = scene.to_dict()
+    for d in (a, b):
+        d.pop("time", None)
+        d.pop("output", None)
+    return a == b
+
 
 def _same_scene(a_toml: str, b_toml: str) -> bool:
     """Same rod, moduli and fluid (the time-domain cubes vary the tilt and the frequency)."""

@@ -16,7 +16,7 @@ import pytest
 from solver.integrators import REGISTRY, Stats, describe
 from solver.integrators import rosw as rw
 from solver.run import Problem, simulate
-from tests.scenes import make_scene
+from tests.scenes import check_switch_and_end_times, make_scene
 
 T0, T1 = 4e-4, 1.4e-3
 
@@ -187,26 +187,7 @@ def test_switch_and_end_times_hit_exactly():
         time={"t_end": 1e-3, "output_interval": 5e-4, "integrator": "rosw", "rtol": 1e-4,
               "atol": 1e-5},
     )
-    integ = REGISTRY["rosw"]
-    calls = []
-    orig = integ.advance
-
-    def spy(prob, t0, t1, stats, t_hard=None):
-        t, status = orig(prob, t0, t1, stats, t_hard=t_hard)
-        calls.append((t0, t1, t, t_hard, prob.integrator_state.t))
-        return t, status
-
-    integ.advance = spy
-    try:
-        r = simulate(sc)
-    finally:
-        integ.advance = orig
-    assert r.status == "ok"
-    assert [c[1] for c in calls] == [3.337e-4, 5e-4, 1e-3]
-    assert all(c[2] == c[1] for c in calls)
-    assert calls[0][3] is None and calls[0][4] == 3.337e-4
-    assert calls[1][3] == 1e-3 and 5e-4 <= calls[1][4] <= 1e-3
-    assert calls[2][4] == 1e-3
+    r = check_switch_and_end_times(sc, "rosw")
     e = simulate(make_scene(motor=sc.to_dict()["motor"],
                             time={"t_end": 1e-3, "output_interval": 5e-4}))
     assert np.abs(r.obs["tip"][-1] - e.obs["tip"][-1]).max() < 2e-3

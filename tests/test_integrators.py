@@ -15,6 +15,7 @@ import pytest
 from solver.config import scene_from_dict
 from solver.integrators import REGISTRY, Stats, describe
 from solver.run import Problem, simulate
+from tests.scenes import check_switch_and_end_times
 
 
 def small(integrator="rkc2", motor=True, t_end=2e-3, **time_kw):
@@ -112,28 +113,7 @@ def test_switch_times_hit_exactly():
                  "rtol": 1e-4, "atol": 1e-5},
     }
     sc = scene_from_dict(d)
-    integ = REGISTRY["rkc2"]
-    calls = []
-    orig = integ.advance
-
-    def spy(prob, t0, t1, stats, t_hard=None):
-        t, status = orig(prob, t0, t1, stats, t_hard=t_hard)
-        calls.append((t0, t1, t, t_hard, prob.integrator_state.t))
-        return t, status
-
-    integ.advance = spy
-    try:
-        r = simulate(sc)
-    finally:
-        integ.advance = orig
-    assert r.status == "ok"
-    assert [c[1] for c in calls] == [3.337e-4, 5e-4, 1e-3]
-    assert all(c[2] == c[1] for c in calls)
-    # the switch is a hard stop (no t_hard: a step ends exactly on it); the output at
-    # 5e-4 may be passed (dense output) but not t_end, which the last step hits exactly
-    assert calls[0][3] is None and calls[0][4] == 3.337e-4
-    assert calls[1][3] == 1e-3 and 5e-4 <= calls[1][4] <= 1e-3
-    assert calls[2][4] == 1e-3
+    r = check_switch_and_end_times(sc, "rkc2")
     # the same run by the paper's scheme at a small step agrees
     e = simulate(scene_from_dict({**d, "time": {**d["time"], "integrator": "euler", "dt": 1e-7}}))
     assert np.abs(r.obs["tip"][-1] - e.obs["tip"][-1]).max() < 2e-3

@@ -38,7 +38,7 @@ import xarray as xr
 
 from solver.bifurcation.continuation import Branch, BranchError, BranchStart, hopf_start
 from solver.bifurcation.orbits import COROT, STEPS_PER_PERIOD, PeriodicOrbit, refresh_steps
-from solver.config import ConfigError, Scene, scene_from_toml
+from solver.config import SECTIONS, ConfigError, Scene, scene_from_toml
 from solver.version import code_version
 
 RESULTS = Path("results")
@@ -50,8 +50,6 @@ def _param_units(key: str) -> str:
     if key in PARAM_UNITS:
         return PARAM_UNITS[key]
     try:
-        from solver.config import SECTIONS
-
         sec, _, name = key.partition(".")
         import dataclasses
 
@@ -273,28 +271,29 @@ def run_branch(scene: Scene, param: str = "motor.frequency", lo: float | None = 
 
 # ---- Fig. 5 as a computed diagram ----------------------------------------------------------
 
+def _same_sections(toml: str, scene: Scene, sections) -> bool:
+    """The scene stored as TOML equals ``scene`` in the given sections (False if unreadable)."""
+    try:
+        a = scene_from_toml(toml)
+    except ConfigError:
+        return False
+    return all(getattr(a, name) == getattr(scene, name) for name in sections)
+
+
 def _same_branch_scene(toml: str, scene: Scene) -> bool:
     """The stored cube's scene is this one, apart from the sections that the branch does not
     use (time, output: its flows are fixed-step and its own), so that a new time key does
     not throw a finished branch away."""
-    try:
-        a = scene_from_toml(toml).to_dict()
-    except ConfigError:
-        return False
-    b = scene.to_dict()
-    for d in (a, b):
-        d.pop("time", None)
-        d.pop("output", None)
-    return a == b
+    return _same_sections(toml, scene, [k for k in SECTIONS if k not in ("time", "output")])
 
 
 def _same_scene(a_toml: str, b_toml: str) -> bool:
     """Same rod, moduli and fluid (the time-domain cubes vary the tilt and the frequency)."""
     try:
-        a, b = scene_from_toml(a_toml), scene_from_toml(b_toml)
+        b = scene_from_toml(b_toml)
     except ConfigError:
         return False
-    return a.rod == b.rod and a.moduli == b.moduli and a.fluid == b.fluid
+    return _same_sections(a_toml, b, ("rod", "moduli", "fluid"))
 
 
 def branch_figure(path, out=None, cube_path=None, branch_td_path=None) -> Path:

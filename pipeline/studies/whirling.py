@@ -492,16 +492,11 @@ def fig5_branch_lines(s: dict | None) -> list[str]:
                      f"{int(a['steps_per_period'])} steps per period: the bistable band CF-HB is "
                      f"{band:.2f} % of HB (paper's Fig. 5: HB above CF with a band between them).")
         if s is not None and np.isfinite(s["CF"][0]) and "axis_curvature_max" in br:
-            om, curv = br["omega"].values, br["axis_curvature_max"].values
-            before = np.arange(om.size) <= int(np.nanargmin(om))  # HB down to the fold
             f0 = s["CF"][0]
-            k = before & np.isfinite(curv)
-            c0 = float(np.interp(f0, om[k][::-1], curv[k][::-1]))
+            up_to = int(np.nanargmin(br["omega"].values))  # HB down to the fold
             lines.append(f"- The time-domain CF bracket ({f0:.0f}, {s['CF'][1]:.0f}) Hz lies "
-                         f"{f0 - cf:+.0f} Hz above the computed CF. At {f0:.0f} Hz the unstable "
-                         f"orbit's largest axis curvature is {c0:.2f} um^-1, against "
-                         f"{s['upper']:g} um^-1, the largest initial tilt that the bisection tried: "
-                         "the basin's edge lay beyond the tilts tried, so every run twirled there.")
+                         f"{f0 - cf:+.0f} Hz above the computed CF. At {f0:.0f} Hz "
+                         + _basin_edge(br, f0, s["upper"], up_to))
     else:
         lines += _no_fold_lines(br, s)
     lines.append(f"- Where the branch ends: {a.get('end_reason', '')}")
@@ -540,6 +535,7 @@ def _no_fold_lines(br, s: dict | None) -> list[str]:
     stab = br["stability"].values
     mu = br["multiplier_max"].values[stab == 0]
     hb = float(a["p_hb"])
+    steps = int(a["steps_per_period"])
     lines = []
     k = np.nonzero(ang >= 90.0)[0]
     if k.size and k[0] > 0:
@@ -548,23 +544,30 @@ def _no_fold_lines(br, s: dict | None) -> list[str]:
         lines.append(
             f"- No fold: the branch leaves HB downwards and stays unstable ({mu.size} of "
             f"{om.size} orbits unstable, largest non-trivial |mu| {np.nanmin(mu):.4f}-"
-            f"{np.nanmax(mu):.4f}; the rest next to HB within their error of 1) until its largest axis angle passes "
-            f"90 degrees, the overwhirling threshold, at {w90:.1f} Hz ({int(a['steps_per_period'])} "
-            f"steps per period). Below HB the stable twirling state is surrounded by this unstable "
+            f"{np.nanmax(mu):.4f}; the rest within their error of 1) until its largest axis "
+            f"angle passes 90 degrees, the overwhirling threshold, at {w90:.1f} Hz ({steps} "
+            "steps per period). Below HB the stable twirling state is surrounded by this unstable "
             f"orbit down to at least {w90:.1f} Hz, i.e. a bistable band of >= "
             f"{100.0 * (hb - w90) / hb:.1f} % of HB; the paper's CF is not a fold of this branch "
             "(an earlier flow map with a stale, unturned Jacobian showed a spurious fold at "
             "1398.7 Hz, 69.5 degrees).")
     if s is not None and np.isfinite(s["CF"][0]) and "axis_curvature_max" in br:
-        curv = br["axis_curvature_max"].values
         f0 = s["CF"][0]
-        order = np.argsort(om)
-        c0 = float(np.interp(f0, om[order], curv[order]))
-        lines.append(f"- At the time-domain CF bracket's lower end ({f0:.0f} Hz) the unstable "
-                     f"orbit's largest axis curvature is {c0:.2f} um^-1, against {s['upper']:g} "
-                     "um^-1, the largest initial tilt that the bisection tried: the basin's edge "
-                     "lay beyond the tilts tried, so every run twirled there.")
+        lines.append(f"- At the time-domain CF bracket's lower end ({f0:.0f} Hz) "
+                     + _basin_edge(br, f0, s["upper"], om.size - 1))
     return lines
+
+
+def _basin_edge(br, f0: float, upper: float, up_to: int) -> str:
+    """The unstable orbit's largest axis curvature at f0 (orbits 0..up_to, interpolated in
+    the frequency) against the largest initial tilt that the time-domain bisection tried."""
+    om, curv = br["omega"].values, br["axis_curvature_max"].values
+    k = (np.arange(om.size) <= up_to) & np.isfinite(curv)
+    order = np.argsort(om[k])
+    c0 = float(np.interp(f0, om[k][order], curv[k][order]))
+    return (f"the unstable orbit's largest axis curvature is {c0:.2f} um^-1, against {upper:g} "
+            "um^-1, the largest initial tilt that the bisection tried: the basin's edge lay "
+            "beyond the tilts tried, so every run twirled there.")
 
 
 def whirling_section() -> str:

@@ -277,7 +277,8 @@ class Branch:
                             wall_s=info.wall_s, measures=orbit_measures(mf, traj))
         if self.with_floquet:
             t0 = _time.perf_counter()
-            mu, itr, nfl = floquet(mf, self.ref, orb.y, orb.T, self.steps, nev=self.nev)
+            mu, itr, nfl = floquet(mf, self.ref, orb.y, orb.T, self.steps, nev=self.nev,
+                                   base_flow=info.base_flow)
             orb.multipliers, orb.trivial, orb.floquet_flows = mu, itr, nfl
             orb.floquet_wall_s = _time.perf_counter() - t0
             self.timings["floquet_s"] += orb.floquet_wall_s
@@ -574,13 +575,6 @@ def fit_sqrt(orbits, p_hb: float, key: str = "amplitude_um", n: int | None = Non
     m = np.polyfit(np.log(d[ok]), np.log(amp[ok]), 1)[0] if ok.sum() >= 2 else math.nan
     return {"p0": float(p0), "b": float(b), "m": float(m), "n": int(len(orbs)),
             "offset": float(p0 - p_hb), "side": "below" if b < 0 else "above"}
-
-
-def param_value(scene: Scene, key: str) -> float:
-    try:
-        return float(value_of(scene, key))
-    except (ValueError, AttributeError) as exc:
-        raise BranchError(f"{key}: {exc}") from None
 
 
 def summary(branch: Branch) -> dict:

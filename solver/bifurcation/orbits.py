@@ -58,7 +58,7 @@ MotorFlow(scene, param="motor.frequency", value=None): the compiled problem at a
     .at(value) -> a MotorFlow at another parameter value (same reference), .chart / .state.
 PeriodicOrbit: the dataclass of one converged orbit (state, T, parameter, residual, cost, ...).
 shoot(mf_at, z0, ref, phase, k, c, ...) -> (z, info): the Newton-Krylov solve.
-floquet(mf, X, D, T, steps, nev) -> (multipliers, trivial index).
+floquet(mf, ref, y, T, steps, nev, base_flow=None) -> (multipliers, trivial index, flows).
 orbit_measures(mf, traj) -> dict: axis angle (max/min), amplitude in um along the orbit.
 OrbitError: a shooting that fails (Newton stalls, the flow diverges) with a one-line reason.
 """
@@ -76,6 +76,7 @@ from numba import njit
 
 from ..config import ConfigError, Scene
 from ..integrators.chart import chart_state, jinv_apply
+from ..integrators.rosw import GAMMA, frame_rotations, lin_of, transformed, w_solve
 from ..jacobian import motor_frame_jacobian
 from ..observables import axis_curvature, axis_direction, axis_first_point, axis_window, helical_axis
 from ..rhs import divergence_code, rhs
@@ -89,34 +90,8 @@ STEPS_PER_PERIOD = 64  # fixed Rosenbrock steps per period (measured: module doc
 REBUILDS = 12  # Jacobian rebuilds per flow (period): every max(1, round(steps / 12)) steps
 COROT = True  # turn the frozen Jacobian with each point's triad (rosw's T J_r T^T)
 
-# ROS34PW2 (Rang & Angermann 2005, Table 4.6): alpha_ij, gamma_ij, gamma_ii = GAMMA, b
-GAMMA = 0.435866521508459
-_ALPHA = ((0.0, 0.0, 0.0),
-          (0.87173304301691801, 0.0, 0.0),
-          (0.84457060015369423, -0.11299064236484185, 0.0),
-          (0.0, 0.0, 1.0))
-_GAM = ((0.0, 0.0, 0.0),
-        (-0.87173304301691801, 0.0, 0.0),
-        (-0.90338057013044082, 0.054180672388095326, 0.0),
-        (0.24212380706095346, -1.2232505839045147, 0.54526025533510214))
-_B = (0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.435866521508459)
-
-
-def _transformed():
-    """(a, c, m) of the transformed form (Hairer & Wanner IV.7, eq. 7.25)."""
-    s = 4
-    G = np.zeros((s, s))
-    Al = np.zeros((s, s))
-    for i in range(s):
-        G[i, i] = GAMMA
-        for j in range(i):
-            G[i, j] = _GAM[i][j]
-            Al[i, j] = _ALPHA[i][j]
-    Gi = np.linalg.inv(G)
-    return np.tril(Al @ Gi, -1), np.tril(np.diag(1.0 / np.diag(G)) - Gi, -1), np.asarray(_B) @ Gi
-
-
-A_TR, C_TR, M_TR = _transformed()
+# ROS34PW2 in the transformed form (Hairer & Wanner IV.7), the tableau of rosw
+A_TR, C_TR, M_TR, _, _ = transformed()
 
 
 def refresh_steps(steps: int) -> int:
@@ -271,6 +246,15 @@ class MotorFlow:
         return J
 
     # ---- the flow map ------------------------------------------------------------------
+    def _factor(self, X, D, h):
+        """The solve tuple (rosw.lin_of) of W = I/(gamma h) - J at (X, D): getrf of W^T in
+        place in the F-ordered transpose of the C-ordered matrix (as rosw.factor)."""
+        W = self.jacobian(X, D)
+        np.negative(W, out=W)
+        W[np.diag_indices_from(W)] += 1.0 / (GAMMA * h)
+        lu, piv = sla.lu_factor(W.T, overwrite_a=True, check_finite=False)
+        return lin_of(lu, (piv + 1).astype(np.int32))
+
     def flow(self, X, D, T, steps=None, record=False, lus=None, keep=None):
         """(X_T, D_T, traj): the motor-frame state after time T from (X, D).
 
@@ -286,7 +270,7 @@ class MotorFlow:
         if not (T > 0.0 and math.isfinite(T)):
             raise OrbitError(f"flow: the period must be positive and finite, got {T!r} s")
         h = T / steps
-        M, n = self.M, self.n
+        M = self.M
         X = np.ascontiguousarray(X, dtype=float).copy()
         D = np.ascontiguousarray(D, dtype=float).copy()
         traj = [(X.copy(), D.copy())] if record else None
@@ -295,24 +279,19 @@ class MotorFlow:
         ys = np.zeros((M, 6))
         Xn = np.empty_like(X)
         Dn = np.empty_like(D)
-        lu = None
-        Db = None
-        Q = None
+        rb = np.zeros((M, 6))
+        Q = np.empty((M, 3, 3))
+        lin = Db = None
         for step in range(steps):
             if step % self.refresh == 0:
                 if lus is not None:
-                    lu, Db = lus[step // self.refresh]
+                    lin, Db = lus[step // self.refresh]
                 else:
-                    J = self.jacobian(X, D)
-                    W = -J
-                    W[np.diag_indices_from(W)] += 1.0 / (GAMMA * h)
-                    lu = sla.lu_factor(W, overwrite_a=True, check_finite=False)
-                    Db = D.copy()
+                    lin, Db = self._factor(X, D, h), D.copy()
                     if keep is not None:
-                        keep.append((lu, Db))
-            if self.corot:
-                # Q_k turns the triad at the build into the current one; W^-1 -> T W^-1 T^T
-                Q = np.einsum("kia,kib->kab", D[1:], Db[1:])
+                        keep.append((lin, Db))
+            # Q_k turns the triad at the build into the current one: W^-1 -> T W^-1 T^T
+            frame_rotations(D, Db, Q, 1, self.corot)
             for i in range(4):
                 ys[:] = 0.0
                 for j in range(i):
@@ -322,16 +301,11 @@ class MotorFlow:
                 if code:
                     raise OrbitError(f"the flow diverged at t = {step * h:.4g} s of a period "
                                      f"{T:.4g} s (status {code})")
-                b = F[1:].copy()
+                rb[:] = F
                 for j in range(i):
                     if C_TR[i, j] != 0.0:
-                        b += (C_TR[i, j] / h) * U[j, 1:]
-                if Q is None:
-                    U[i, 1:] = sla.lu_solve(lu, b.ravel(), check_finite=False).reshape(n, 6)
-                else:
-                    v = np.einsum("kba,kjb->kja", Q, b.reshape(n, 2, 3))
-                    x = sla.lu_solve(lu, v.ravel(), check_finite=False).reshape(n, 2, 3)
-                    U[i, 1:] = np.einsum("kab,kjb->kja", Q, x).reshape(n, 6)
+                        rb += (C_TR[i, j] / h) * U[j]
+                w_solve(lin, Q, rb, U[i], 1)
             ys[:] = 0.0
             for i in range(4):
                 ys += M_TR[i] * U[i]
@@ -395,6 +369,7 @@ class ShootInfo:
     wall_s: float = 0.0
     converged: bool = False
     message: str = ""
+    base_flow: tuple | None = None  # (LU factors, (X_T, D_T)) of the flow at the solution
 
 
 def rms(v) -> float:
@@ -427,11 +402,13 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
     N = z.size
 
     def full_residual(zz):
+        # recorded, so that the accepted iterate's flow serves as the orbit's (trajectory,
+        # factors, end state) without one more flow
         lus = []
-        r, end, _ = cache.residual(zz, keep=lus)
-        return np.concatenate([r, [g @ (zz[:-2] - yg), k @ zz - c]]), r, lus
+        r, end, traj = cache.residual(zz, record=True, keep=lus)
+        return np.concatenate([r, [g @ (zz[:-2] - yg), k @ zz - c]]), r, (lus, end, traj)
 
-    Fz, r, base_lus = full_residual(z)
+    Fz, r, base = full_residual(z)
     info.residuals.append(rms(r))
     scale = np.ones(N)
     scale[-2] = max(abs(z[-2]), 1e-12)
@@ -449,20 +426,21 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
             break
         # J dz (forward differences of the flow about z, in scaled unknowns)
         base_r = Fz[:-2]
+        # the products' factors: the base flow's (reuse_lu rule, see the docstring) or fresh
+        if reuse_lu is None:
+            res = info.residuals
+            fast = all(b <= REUSE_CONTRACTION * a for a, b in zip(res[:-1], res[1:]))
+        else:
+            fast = info.newton < reuse_lu
+        use = base[0] if fast else None
 
-        def matvec(v, z=z, base_r=base_r, base_lus=base_lus):
+        def matvec(v, z=z, base_r=base_r, use=use):
             dz = v * scale
             nrm = np.linalg.norm(dz[:-2]) + abs(dz[-2]) / scale[-2] * 1e-3 + \
                 abs(dz[-1]) / scale[-1] * 1e-3
             if nrm == 0.0:
                 return np.zeros(N)
             eps = FD_REL * (np.linalg.norm(z[:-2]) / math.sqrt(N) + 1e-3) / nrm
-            if reuse_lu is None:
-                res = info.residuals
-                ok = all(b <= REUSE_CONTRACTION * a for a, b in zip(res[:-1], res[1:]))
-                use = base_lus if ok else None
-            else:
-                use = base_lus if info.newton < reuse_lu else None
             rp, _, _ = cache.residual(z + eps * dz, lus=use)
             out = np.empty(N)
             out[:-2] = (rp - base_r) / eps
@@ -500,9 +478,9 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
         old = np.linalg.norm(Fz[:-2])
         for _ in range(6 if damping else 1):
             try:
-                Fn, rn, lus_n = full_residual(z + lam * dz)
+                Fn, rn, base_n = full_residual(z + lam * dz)
             except OrbitError:
-                Fn, rn, lus_n = None, None, None
+                Fn, rn, base_n = None, None, None
             if Fn is not None and (np.linalg.norm(Fn[:-2]) < old or not damping):
                 break
             lam *= 0.5
@@ -514,7 +492,7 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
                             f"{info.newton} iterations (no decrease along the GMRES step)")
             break
         z = z + lam * dz
-        Fz, r, base_lus = Fn, rn, lus_n
+        Fz, r, base = Fn, rn, base_n
         info.residuals.append(rms(r))
     info.flows = cache.flows
     info.wall_s = _time.perf_counter() - t0
@@ -523,31 +501,37 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
             info.message = (f"Newton did not converge in {info.newton} iterations "
                             f"(|r| = {info.residuals[-1]:.3e} > {tol:.1e})")
         raise OrbitError(info.message)
-    _, _, traj = cache.residual(z, record=True)
-    info.flows = cache.flows
-    return z, info, traj
+    info.base_flow = base[:2]
+    return z, info, base[2]
 
 
 # ---- Floquet multipliers -----------------------------------------------------------------
 
-def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6):
+def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6,
+            base_flow=None):
     """The nev largest Floquet multipliers of the orbit through chart point y (about ref).
+
+    base_flow: (factors, (X_T, D_T)) of the flow from y already computed (shoot's
+    ShootInfo.base_flow), else one more flow computes them.
 
     Returns (mu (complex, by decreasing modulus), i_trivial, flows): i_trivial is the index
     of the multiplier whose eigenvector lies closest to the flow direction (the phase
     shift, multiplier 1; searched within NEAR_ONE of 1). When that one comes out as one of a
     complex-conjugate pair (the nearly defective pair near HB), it is set to 1 + |Im| and its
     partner to their sum minus that (the trace on the pair's invariant subspace is well
-    conditioned, |Im| is the uncertainty of the split). Slow stable modes crowd near 1 too (0.997 on the whirling scene), so
-    the pairing is never by distance from 1 alone.
+    conditioned, |Im| is the uncertainty of the split). Slow stable modes crowd near 1 too
+    (0.997 on the whirling scene), so the pairing is never by distance from 1 alone.
     """
     Xr, Dr = ref
-    X, D = mf.state(Xr, Dr, y)
-    lus = []
-    X1, D1, _ = mf.flow(X, D, T, steps, keep=lus)
+    if base_flow is None:
+        lus = []
+        X1, D1, _ = mf.flow(*mf.state(Xr, Dr, y), T, steps, keep=lus)
+        count = [1]
+    else:
+        lus, (X1, D1) = base_flow
+        count = [0]
     base = mf.chart(Xr, Dr, X1, D1)
     N = y.size
-    count = [1]
     yn = np.linalg.norm(y) / math.sqrt(N) + 1e-3
 
     def mv(v):

@@ -197,9 +197,11 @@ def frame_rotations(D, Dr, Q, first, corot):
 
 
 @njit(cache=True)
-def w_solve(lin, Q, rhs, out, v, first):
+def w_solve(lin, Q, rhs, out, first):
     """out <- T W_r^-1 T^T rhs over the free points (T = blockdiag(Q_k, Q_k)); point 0 of a
-    tethered rod gets 0."""
+    tethered rod gets 0. T^T rhs goes straight into the solve buffer of ``lin`` (``lin_of``),
+    which has the factors' precision."""
+    getrs, LU, ipiv1, ibuf, cbuf, v = lin
     M = rhs.shape[0]
     for k in range(first, M):
         base = 6 * (k - first)
@@ -208,12 +210,7 @@ def w_solve(lin, Q, rhs, out, v, first):
             for a in range(3):  # (Q^T r)_a = sum_b Q[b, a] r_b
                 v[base + o + a] = (Q[k, 0, a] * rhs[k, o] + Q[k, 1, a] * rhs[k, o + 1]
                                    + Q[k, 2, a] * rhs[k, o + 2])
-    getrs, LU, ipiv1, ibuf, cbuf, vb = lin
-    for i in range(v.shape[0]):
-        vb[i] = v[i]
-    lu_solve_inplace(getrs, LU, ipiv1, vb, ibuf, cbuf)
-    for i in range(v.shape[0]):
-        v[i] = vb[i]
+    lu_solve_inplace(getrs, LU, ipiv1, v, ibuf, cbuf)
     for d in range(6):
         for k in range(first):
             out[k, d] = 0.0
@@ -224,6 +221,15 @@ def w_solve(lin, Q, rhs, out, v, first):
             for a in range(3):
                 out[k, o + a] = (Q[k, a, 0] * v[base + o] + Q[k, a, 1] * v[base + o + 1]
                                  + Q[k, a, 2] * v[base + o + 2])
+
+
+def lin_of(LU, piv):
+    """The solve tuple of ``w_solve`` for getrf's factors of W^T in the F-ordered LU
+    (float32: sgetrs, float64: dgetrs; solved with trans = 'T'); piv the 1-based pivots
+    (int32, kept by reference) and scratch of the factors' precision."""
+    getrs = SGETRS if LU.dtype == np.float32 else DGETRS
+    return (getrs, LU, piv, np.zeros(4, dtype=np.int32), np.array([ord("T")], dtype=np.uint8),
+            np.zeros(LU.shape[0], dtype=LU.dtype))
 
 
 @njit(cache=True)
@@ -499,7 +505,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
     unchanged. Otherwise as rkc2's kernel: with status 0, (X, D, Y) hold the state at
     t_out (a copy or the dense output); on a failure, the last accepted state.
     """
-    (X0, D0, Xs, Ds, R, F0, Fs, ys, rv, U, Qr, Dr, vbuf, Y0, Ys, UY0, UYs, UYst,
+    (X0, D0, Xs, Ds, R, F0, Fs, ys, rv, U, Qr, Dr, Y0, Ys, UY0, UYs, UYst,
      Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, q, yi) = wk
     ca, cc, cm, ce, cal = coef
     M = X.shape[0]
@@ -567,7 +573,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
                     _marker_stage(Y0, UYst, ca, i, Ys)
                     marker_frame_rates(Ys, Xs, ws, mat[1], mat[2], UYs, Om, c0, c1)
             _stage_rhs(U, ca, cc, i, h, Fs, rv, M, first)
-            w_solve(lin, Qr, rv, U[i], vbuf, first)
+            w_solve(lin, Qr, rv, U[i], first)
             st[S_SOLVES] += 1
             _marker_increment(UYs, UYst, cc, i, h, gam)
         _combine(U, ce.reshape(1, 4), -1, rv, M)   # error estimate
@@ -704,7 +710,7 @@ class _State:
         self.wk = (
             np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
             np.zeros((3, 3)), z6(), z6(), z6(), z6(), np.zeros((4, M, 6)),
-            np.zeros((M, 3, 3)), np.zeros((M, 3, 3)), np.zeros(n),
+            np.zeros((M, 3, 3)), np.zeros((M, 3, 3)),
             z3(), z3(), z3(), z3(), np.zeros((4, NY, 3)),
             # dense output: both ends of the last accepted step, their rates, markers
             np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
@@ -715,13 +721,10 @@ class _State:
         # a solve reads (the solve is bound by reading them): measured on Table I tilted,
         # 10 ms, M = 145: 0.84 -> 0.54 s at rtol 3e-4 (tip error 4.15e-4 L both) and
         # 8.88 -> 5.96 s at rtol 1e-7 (1.63e-7 -> 1.70e-7 L)
-        single = getattr(tm, "lu_precision", "double") == "single"
-        dt_lu = np.float32 if single else np.float64
+        dt_lu = np.float32 if tm.lu_precision == "single" else np.float64
         self.LU = np.zeros((n, n), order="F", dtype=dt_lu)
         self.piv = np.zeros(n, dtype=np.int32)  # 1-based (LAPACK)
-        self.lin = (SGETRS if single else DGETRS, self.LU, self.piv,
-                    np.zeros(4, dtype=np.int32), np.array([ord("T")], dtype=np.uint8),
-                    np.zeros(n, dtype=dt_lu))
+        self.lin = lin_of(self.LU, self.piv)
         a, c, m, e, al = transformed()
         self.coef = (a, c, m, e, al)
         self.ctrl = np.zeros(N_CTRL)
@@ -744,7 +747,7 @@ class _State:
         """Take prob's state at t0 as the integrator's state (new F_n, Jacobian, no step)."""
         self.wk[0][:] = prob.X
         self.wk[1][:] = prob.D
-        self.wk[13][:] = prob.Y
+        self.wk[12][:] = prob.Y
         self.ctrl[C_T] = t0
         self.ctrl[C_HAVEF0] = 0.0
         self.ctrl[C_HAVEP] = 0.0

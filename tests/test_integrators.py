@@ -153,3 +153,26 @@ def test_diverging_case_is_labelled(name):
     for v in r.obs.values():
         assert np.all(np.isfinite(v))
     assert r.t_stop < sc.time.t_end
+
+
+def test_report_tip_errors_sample_the_shared_outputs():
+    """The work-precision report's two tip errors: at t_end, and the largest over the output
+    times that the run shares with the reference (times it does not share are skipped)."""
+    from types import SimpleNamespace
+
+    from pipeline.reports.accuracy import _tip_errors
+
+    t_ref = np.linspace(0.0, 1e-3, 11)
+    tip_ref = np.zeros((11, 3))
+    ref = SimpleNamespace(status="ok", time=t_ref, obs={"tip": tip_ref})
+    t = np.linspace(0.0, 1e-3, 21)  # every other output is not the reference's
+    tip = np.zeros((21, 3))
+    tip[4, 0] = 0.3    # t = 2e-4, shared: the largest shared error
+    tip[5, 1] = 9.0    # t = 2.5e-4, not shared: skipped
+    tip[-1, 2] = -0.1  # t_end
+    run = SimpleNamespace(status="ok", time=t, obs={"tip": tip})
+    e_end, e_max = _tip_errors(run, ref, L=2.0)
+    assert e_end == pytest.approx(0.05)
+    assert e_max == pytest.approx(0.15)
+    failed = SimpleNamespace(status="diverged", time=t, obs={"tip": tip})
+    assert all(math.isnan(x) for x in _tip_errors(failed, ref, L=2.0))

@@ -6,7 +6,10 @@ against the paper's scheme at half its step (euler, dt/2): the table records
 that difference. Every other run (euler at the scene's dt, which is the paper's
 3e-8 s for table1.toml, and rkc2 over a range of tolerances) is measured
 against that reference at t_end: the error of the tip position (divided by the
-rod's length) and of the axis angle, with wall time, RHS evaluations, steps,
+rod's length) and of the axis angle, and the largest tip error over the output
+times the run shares with the reference (``err_tip_max``: the error at t_end
+alone is one sample of an error that oscillates along the run, by up to 6x
+for rkc2 at loose tolerances), with wall time, RHS evaluations, steps,
 rejected steps and the step range. All runs of one resolution run one after the
 other in one process (timings on a shared machine are noisy: compare ratios
 within one report). Output files record the time between outputs used
@@ -60,6 +63,19 @@ def _run(scene):
     return r, time.perf_counter() - t
 
 
+def _tip_errors(r, ref, L):
+    """(|tip - tip_ref| / L at t_end, its largest value over the output times that the run
+    shares with the reference); nan for a failed run."""
+    if r.status != "ok":
+        return math.nan, math.nan
+    e_end = float(np.linalg.norm(r.obs["tip"][-1] - ref.obs["tip"][-1]) / L)
+    idx = np.searchsorted(ref.time, r.time)
+    idx = np.minimum(idx, len(ref.time) - 1)
+    same = np.abs(ref.time[idx] - r.time) <= 1e-9 * max(1e-300, float(ref.time[-1]))
+    e = np.linalg.norm(r.obs["tip"][same] - ref.obs["tip"][idx[same]], axis=1) / L
+    return e_end, float(e.max()) if e.size else e_end
+
+
 def _warm_up(scene):
     """Compile/load every kernel once so that no run's wall time includes it."""
     tiny = _with(scene, t_end=4 * scene.time.dt, output_interval=4 * scene.time.dt)
@@ -82,7 +98,6 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
         ref, ref_wall = _run(_with(sc, integrator="rkc2", rtol=REF_TOL, atol=REF_TOL / 10))
         if ref.status != "ok":
             raise RuntimeError(f"reference run failed at ds = {sc.rod.ds}: {ref.reason}")
-        tip_ref = ref.obs["tip"][-1]
         ang_ref = ref.obs["axis_angle"][-1]
         log(f"ds = {sc.rod.ds:g} um (M = {sc.n_points}): reference rkc2 rtol {REF_TOL:g} "
             f"in {ref_wall:.1f} s, {ref.stats.rhs_evals} RHS")
@@ -105,13 +120,13 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                 r, wall = _run(_with(sc, integrator=name, rtol=tol, atol=tol / 10,
                                      dense_output=dense, **kw))
             ok = r.status == "ok"
-            e_tip = float(np.linalg.norm(r.obs["tip"][-1] - tip_ref) / L) if ok else math.nan
+            e_tip, e_max = _tip_errors(r, ref, L)
             e_ang = float(abs(r.obs["axis_angle"][-1] - ang_ref)) if ok else math.nan
             st = r.stats
             row = dict(
                 ds=sc.rod.ds, n_points=sc.n_points, integrator=name, rtol=tol,
                 dt=dt if name == "euler" else math.nan, status=r.status, reason=r.reason,
-                err_tip=e_tip, err_angle=e_ang, wall_s=wall, rhs_evals=st.rhs_evals,
+                err_tip=e_tip, err_tip_max=e_max, err_angle=e_ang, wall_s=wall, rhs_evals=st.rhs_evals,
                 steps=st.steps, rejected=st.rejected,
                 dt_min=st.dt_min if st.steps else math.nan,
                 dt_max=st.dt_max if st.steps else math.nan,
@@ -124,34 +139,37 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
             rows.append(row)
             extra = "" if oiv is None else f" (outputs every {oiv:g} s, dense {dense})"
             log(f"  {name:6s} {'dt %.3g' % dt if name == 'euler' else 'rtol %.3g' % tol:>12s}{extra}: "
-                f"{r.status}, tip err {e_tip:.3g} L, angle err {e_ang:.3g} deg, "
+                f"{r.status}, tip err {e_tip:.3g} L (max {e_max:.3g} L), angle err {e_ang:.3g} deg, "
                 f"{st.rhs_evals} RHS, {wall:.2f} s")
     return rows, dict(t_end=t_end, output_interval=out_iv)
 
 
-def fastest(rows, ds, name, accept, main_iv):
-    """The fastest run of integrator ``name`` at ds with err_tip <= accept (or None)."""
+METRICS = {"err_tip": "tip error at t_end", "err_tip_max": "largest tip error over the outputs"}
+
+
+def fastest(rows, ds, name, accept, main_iv, metric="err_tip"):
+    """The fastest run of integrator ``name`` at ds with metric <= accept (or None)."""
     good = [r for r in rows if r["ds"] == ds and r["integrator"] == name and not r["reference"]
-            and r["status"] == "ok" and r["err_tip"] <= accept
+            and r["status"] == "ok" and r[metric] <= accept
             and r["output_interval"] == main_iv]
     return min(good, key=lambda r: r["wall_s"]) if good else None
 
 
-def implicit_vs_explicit(rows, levels=(ACCEPT_ERR, ACCEPT_TIGHT)):
+def implicit_vs_explicit(rows, levels=(ACCEPT_ERR, ACCEPT_TIGHT), metric="err_tip"):
     """Per resolution and error level: rosw's fastest run against rkc2's (wall-time ratio)."""
     out = []
     for ds in sorted({r["ds"] for r in rows}):
         main_iv = [r for r in rows if r["ds"] == ds][0]["output_interval"]
         for lev in levels:
-            a = fastest(rows, ds, "rosw", lev, main_iv)
-            b = fastest(rows, ds, "rkc2", lev, main_iv)
+            a = fastest(rows, ds, "rosw", lev, main_iv, metric)
+            b = fastest(rows, ds, "rkc2", lev, main_iv, metric)
             out.append(dict(ds=ds, level=lev, rosw=a, rkc2=b,
                             ratio=(b["wall_s"] / a["wall_s"]) if a and b else math.nan))
     return out
 
 
-def speedups(rows, scene_dt, accept=ACCEPT_ERR):
-    """Per resolution: the fastest run with err_tip <= accept against euler at scene_dt."""
+def speedups(rows, scene_dt, accept=ACCEPT_ERR, metric="err_tip"):
+    """Per resolution: the fastest run with metric <= accept against euler at scene_dt."""
     out = []
     for ds in sorted({r["ds"] for r in rows}):
         rr = [r for r in rows if r["ds"] == ds]
@@ -159,7 +177,7 @@ def speedups(rows, scene_dt, accept=ACCEPT_ERR):
                and r["status"] == "ok"]
         main_iv = rr[0]["output_interval"]
         good = [r for r in rr if r["integrator"] != "euler" and not r["reference"]
-                and r["status"] == "ok" and r["err_tip"] <= accept
+                and r["status"] == "ok" and r[metric] <= accept
                 and r["output_interval"] == main_iv]
         if not eul or not good:
             out.append(dict(ds=ds, best=None))
@@ -188,7 +206,7 @@ def write_outputs(rows, meta, scene, out_dir):
     sp = speedups(rows, scene.time.dt)
     n = len(rows)
     cols = {}
-    units = dict(ds="um", rtol="1", dt="s", err_tip="1", err_angle="degree", wall_s="s",
+    units = dict(ds="um", rtol="1", dt="s", err_tip="1", err_tip_max="1", err_angle="degree", wall_s="s",
                  rhs_evals="1", steps="1", rejected="1", dt_min="s", dt_max="s", n_points="1",
                  output_interval="s", jac_builds="1", lu_factorizations="1", linear_solves="1")
     longs = dict(
@@ -196,6 +214,8 @@ def write_outputs(rows, meta, scene, out_dir):
         rtol="relative tolerance (adaptive runs; atol = rtol/10)", dt="fixed step (euler)",
         status="run status", reason="why a run diverged",
         err_tip="|tip - tip_ref| / rod length at t_end",
+        err_tip_max="largest |tip - tip_ref| / rod length over the outputs shared with the "
+                    "reference",
         err_angle="|axis angle - reference| at t_end", wall_s="wall time of the run",
         rhs_evals="right-hand-side evaluations", steps="accepted steps", rejected="rejected steps",
         dt_min="smallest step", dt_max="largest step", reference="this run is the reference",
@@ -216,36 +236,39 @@ def write_outputs(rows, meta, scene, out_dir):
                      "against euler at dt/2 (see the rows)",
         "acceptance_tip_error": ACCEPT_ERR,
     }
-    for s in sp:
-        if s["best"] is not None:
-            attrs[f"speedup_wall_ds_{s['ds']:g}"] = s["speedup_wall"]
-            attrs[f"speedup_rhs_ds_{s['ds']:g}"] = s["speedup_rhs"]
-    for c in implicit_vs_explicit(rows):
-        if not math.isnan(c["ratio"]):
-            attrs[f"rosw_over_rkc2_speed_ds_{c['ds']:g}_err_{c['level']:g}"] = c["ratio"]
+    for metric in METRICS:
+        tag = "" if metric == "err_tip" else "_max_over_outputs"
+        for s in speedups(rows, scene.time.dt, metric=metric):
+            if s["best"] is not None:
+                attrs[f"speedup_wall_ds_{s['ds']:g}{tag}"] = s["speedup_wall"]
+                attrs[f"speedup_rhs_ds_{s['ds']:g}{tag}"] = s["speedup_rhs"]
+        for c in implicit_vs_explicit(rows, metric=metric):
+            if not math.isnan(c["ratio"]):
+                attrs[f"rosw_over_rkc2_speed_ds_{c['ds']:g}_err_{c['level']:g}{tag}"] = c["ratio"]
     ds_ = xr.Dataset(cols, coords={"run": np.arange(n)}, attrs=attrs)
     write_atomic(ds_, out / "accuracy.nc")
 
     # plot: error vs wall time, one line per integrator and resolution
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.8), sharey=True)
     marks = ["o", "s", "^", "D"]
-    for i, ds in enumerate(sorted({r["ds"] for r in rows})):
-        for name, color in (("euler", "C3"), ("rkc2", "C0"), ("rosw", "C2")):
-            rr = [r for r in rows if r["ds"] == ds and r["integrator"] == name
-                  and not r["reference"] and r["status"] == "ok" and r["err_tip"] > 0
-                  and r["output_interval"] == meta["output_interval"]]
-            if not rr:
-                continue
-            rr.sort(key=lambda r: r["wall_s"])
-            ax.loglog([r["wall_s"] for r in rr], [r["err_tip"] for r in rr], marker=marks[i % 4],
-                      color=color, ls=":" if name == "euler" else "-",
-                      label=f"{name}, ds = {ds:g} um")
-    ax.axhline(ACCEPT_ERR, color="k", lw=0.8, ls="--", label="acceptance 1e-3 L")
-    ax.axhline(ACCEPT_TIGHT, color="k", lw=0.8, ls="-.", label="1e-6 L")
-    ax.set_xlabel("wall time (s)")
-    ax.set_ylabel("tip error at t_end / rod length")
-    ax.set_title(f"{scene.name}: t_end = {meta['t_end'] * 1e3:g} ms")
-    ax.legend(fontsize=8)
+    for ax, (metric, what) in zip(axes, METRICS.items()):
+        for i, ds in enumerate(sorted({r["ds"] for r in rows})):
+            for name, color in (("euler", "C3"), ("rkc2", "C0"), ("rosw", "C2")):
+                rr = [r for r in rows if r["ds"] == ds and r["integrator"] == name
+                      and not r["reference"] and r["status"] == "ok" and r[metric] > 0
+                      and r["output_interval"] == meta["output_interval"]]
+                if not rr:
+                    continue
+                rr.sort(key=lambda r: r["wall_s"])
+                ax.loglog([r["wall_s"] for r in rr], [r[metric] for r in rr],
+                          marker=marks[i % 4], color=color, ls=":" if name == "euler" else "-",
+                          label=f"{name}, ds = {ds:g} um")
+        ax.axhline(ACCEPT_ERR, color="k", lw=0.8, ls="--", label="acceptance 1e-3 L")
+        ax.axhline(ACCEPT_TIGHT, color="k", lw=0.8, ls="-.", label="1e-6 L")
+        ax.set_xlabel("wall time (s)")
+        ax.set_ylabel(f"{what} / rod length")
+        ax.set_title(f"{scene.name}, t_end = {meta['t_end'] * 1e3:g} ms: {what}", fontsize=10)
+    axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "accuracy.png", dpi=120)
     plt.close(fig)
@@ -255,12 +278,15 @@ def write_outputs(rows, meta, scene, out_dir):
         "",
         f"t_end = {meta['t_end']:g} s, outputs every {meta['output_interval']:g} s; reference "
         f"rkc2 rtol {REF_TOL:g} (atol = rtol/10) at each ds; tip error / rod length and "
-        "axis-angle error at t_end. All runs of the table ran one after the other in one "
-        "process on a shared 2-core machine: compare ratios, not absolute times.",
+        "axis-angle error at t_end, and the largest tip error / rod length over the outputs "
+        "(every output time the run shares with the reference). All runs of the table ran "
+        "one after the other in one process on a shared 2-core machine: compare ratios, not "
+        "absolute times.",
         "",
-        "| ds (um) | M | integrator | rtol / dt | status | tip err / L | angle err (deg) | "
-        "wall (s) | RHS | steps | rejected | dt min (s) | dt max (s) | Jacobians / LUs / solves |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| ds (um) | M | integrator | rtol / dt | status | tip err / L | max tip err / L | "
+        "angle err (deg) | wall (s) | RHS | steps | rejected | dt min (s) | dt max (s) | "
+        "Jacobians / LUs / solves |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         setting = f"dt {r['dt']:.3g}" if r["integrator"] == "euler" else f"rtol {r['rtol']:.3g}"
@@ -272,36 +298,13 @@ def write_outputs(rows, meta, scene, out_dir):
         stat = r["status"] + (f" ({r['reason']})" if r["reason"] else "")
         lines.append(
             f"| {r['ds']:g} | {r['n_points']} | {r['integrator']} | {setting} | {stat} | "
-            f"{r['err_tip']:.3g} | {r['err_angle']:.3g} | {r['wall_s']:.2f} | {r['rhs_evals']} | "
+            f"{r['err_tip']:.3g} | {r['err_tip_max']:.3g} | {r['err_angle']:.3g} | "
+            f"{r['wall_s']:.2f} | {r['rhs_evals']} | "
             f"{r['steps']} | {r['rejected']} | {r['dt_min']:.3g} | {r['dt_max']:.3g} | "
             + (f"{r['jac_builds']} / {r['lu_factorizations']} / {r['linear_solves']} |"
                if r["integrator"] == "rosw" else "- |"))
-    lines += ["", "## Speed-up at tip error <= 1e-3 L (against euler at the scene's dt)", ""]
-    for s in sp:
-        if s["best"] is None:
-            lines.append(f"- ds = {s['ds']:g}: no run reached the acceptance error")
-            continue
-        b, e = s["best"], s["euler"]
-        lines.append(
-            f"- ds = {s['ds']:g} um: {b['integrator']} rtol {b['rtol']:g} (tip err {b['err_tip']:.2g} L, "
-            f"{b['wall_s']:.2f} s, {b['rhs_evals']} RHS) vs euler dt {e['dt']:.3g} "
-            f"(tip err {e['err_tip']:.2g} L, {e['wall_s']:.2f} s, {e['rhs_evals']} RHS): "
-            f"**{s['speedup_wall']:.1f}x** in wall time, "
-            f"{s['speedup_rhs']:.1f}x in RHS evaluations")
-    lines += ["", "## rosw against rkc2 (fastest run of each reaching the error level)", ""]
-    for c in implicit_vs_explicit(rows):
-        a, b = c["rosw"], c["rkc2"]
-        if a is None or b is None:
-            who = " and ".join(n for n, x in (("rosw", a), ("rkc2", b)) if x is None)
-            lines.append(f"- ds = {c['ds']:g} um, tip err <= {c['level']:g} L: no {who} run "
-                         "reached this level")
-            continue
-        lines.append(
-            f"- ds = {c['ds']:g} um, tip err <= {c['level']:g} L: rosw rtol {a['rtol']:g} "
-            f"({a['err_tip']:.2g} L, {a['wall_s']:.2f} s, {a['rhs_evals']} RHS, "
-            f"{a['jac_builds']} Jacobians, {a['lu_factorizations']} LUs) vs rkc2 rtol "
-            f"{b['rtol']:g} ({b['err_tip']:.2g} L, {b['wall_s']:.2f} s, {b['rhs_evals']} RHS): "
-            f"**{c['ratio']:.2f}x** in wall time (> 1: rosw faster)")
+    for metric in METRICS:
+        lines += _comparison_lines(rows, scene.time.dt, metric)
     sims = meta["t_end"] * 1e3
     lines += ["", "## Cost per simulated ms", ""]
     for ds in sorted({r["ds"] for r in rows}):
@@ -317,6 +320,40 @@ def write_outputs(rows, meta, scene, out_dir):
     lines += ["", "![work-precision](accuracy.png)", ""]
     (out / "accuracy.md").write_text("\n".join(lines))
     return sp
+
+
+def _comparison_lines(rows, scene_dt, metric):
+    """The md sections 'speed-up against euler' and 'rosw against rkc2' under one metric."""
+    what = METRICS[metric]
+    lines = ["", f"## Speed-up at {what} <= {ACCEPT_ERR:g} L (against euler at the scene's dt)",
+             ""]
+    for s in speedups(rows, scene_dt, metric=metric):
+        if s["best"] is None:
+            lines.append(f"- ds = {s['ds']:g}: no run reached the acceptance error")
+            continue
+        b, e = s["best"], s["euler"]
+        lines.append(
+            f"- ds = {s['ds']:g} um: {b['integrator']} rtol {b['rtol']:g} ({b[metric]:.2g} L, "
+            f"{b['wall_s']:.2f} s, {b['rhs_evals']} RHS) vs euler dt {e['dt']:.3g} "
+            f"({e[metric]:.2g} L, {e['wall_s']:.2f} s, {e['rhs_evals']} RHS): "
+            f"**{s['speedup_wall']:.1f}x** in wall time, "
+            f"{s['speedup_rhs']:.1f}x in RHS evaluations")
+    lines += ["", f"## rosw against rkc2 at {what} (fastest run of each reaching the level)",
+              ""]
+    for c in implicit_vs_explicit(rows, metric=metric):
+        a, b = c["rosw"], c["rkc2"]
+        if a is None or b is None:
+            who = " and ".join(n for n, x in (("rosw", a), ("rkc2", b)) if x is None)
+            lines.append(f"- ds = {c['ds']:g} um, <= {c['level']:g} L: no {who} run "
+                         "reached this level")
+            continue
+        lines.append(
+            f"- ds = {c['ds']:g} um, <= {c['level']:g} L: rosw rtol {a['rtol']:g} "
+            f"({a[metric]:.2g} L, {a['wall_s']:.2f} s, {a['rhs_evals']} RHS, "
+            f"{a['jac_builds']} Jacobians, {a['lu_factorizations']} LUs) vs rkc2 rtol "
+            f"{b['rtol']:g} ({b[metric]:.2g} L, {b['wall_s']:.2f} s, {b['rhs_evals']} RHS): "
+            f"**{c['ratio']:.2f}x** in wall time (> 1: rosw faster)")
+    return lines
 
 
 def s_best_is(r, sp):

@@ -83,6 +83,20 @@ the step's cubic Hermite interpolant in the motor frame of the step's start
 (``hermite_out``), turned by the motor's angle. Cost per step: 4 right-hand
 sides (the end state's rates are the next step's first stage), 4 solves.
 
+What sets the step count (Table I, tilted, M = 145, measured): after the first
+~2 ms the steps grow like the amplitude of one lightly damped pair of the
+motor-frame Jacobian, -345 +- 9252i 1/s at the relaxed state (the tilt, nearly
+fixed in the lab, turning backwards at about Om in this frame; every other
+eigenvalue below 2.5e4 1/s has |Re| >= 1.1 |Im|, against 0.037), so at a
+tip error of 1e-3 L the steps resolve ~9e3 rad/s with h Om ~ 0.15-0.5. A
+lab-frame chart of edge rotations (exact for the material's spin) did not
+lengthen them: 1.3e-4 L against 1.2e-4 L over 0.4 ms at h = 2.5e-5 s, and
+diverged at 5e-5 s. At tight tolerances the frozen Jacobian limits the
+accuracy of the transient: at rtol 3e-7 the tip error peaks at 2.4e-6 L near
+2 ms (4.1e-7 L at 10 ms); a fresh Jacobian at every step gives 5.2e-7 L with
+22 % fewer steps but 7x the wall time, and ages of 1e-5-1e-4 s trade the
+peak for refactorisations at no gain in wall time.
+
 Scale: J and the LU are two (6(M-1))^2 float64 arrays. The integrator
 declares ``dense_jacobian``, so solver.reach refuses a scene whose
 3 (6M)^2 doubles exceed the memory budget (half the physical memory) when it

@@ -88,7 +88,11 @@ What sets the step count (Table I, tilted, M = 145, measured): after the first
 motor-frame Jacobian, -345 +- 9252i 1/s at the relaxed state (the tilt, nearly
 fixed in the lab, turning backwards at about Om in this frame; every other
 eigenvalue below 2.5e4 1/s has |Re| >= 1.1 |Im|, against 0.037), so at a
-tip error of 1e-3 L the steps resolve ~9e3 rad/s with h Om ~ 0.15-0.5. A
+tip error of 1e-3 L the steps resolve ~9e3 rad/s with h Om ~ 0.15-0.5. At
+2 ms the rod is the steady state plus that pair (its component has norm 3.229
+of 3.233 in the chart); with it removed from the state, fixed steps of
+2.5e-4 s over 0.5 ms err by 2.4e-5 L (3.1e-3 L with it): an integrator that
+carries the pair exactly could take ~10x longer steps. A
 lab-frame chart of edge rotations (exact for the material's spin) did not
 lengthen them: 1.3e-4 L against 1.2e-4 L over 0.4 ms at h = 2.5e-5 s, and
 diverged at 5e-5 s. At tight tolerances the frozen Jacobian limits the

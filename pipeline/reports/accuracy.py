@@ -69,11 +69,10 @@ def _tip_errors(r, ref, L):
     if r.status != "ok":
         return math.nan, math.nan
     e_end = float(np.linalg.norm(r.obs["tip"][-1] - ref.obs["tip"][-1]) / L)
-    idx = np.searchsorted(ref.time, r.time)
-    idx = np.minimum(idx, len(ref.time) - 1)
-    same = np.abs(ref.time[idx] - r.time) <= 1e-9 * max(1e-300, float(ref.time[-1]))
+    idx = np.minimum(np.searchsorted(ref.time, r.time), len(ref.time) - 1)
+    same = np.abs(ref.time[idx] - r.time) <= 1e-9 * ref.time[-1]  # t = 0 is always shared
     e = np.linalg.norm(r.obs["tip"][same] - ref.obs["tip"][idx[same]], axis=1) / L
-    return e_end, float(e.max()) if e.size else e_end
+    return e_end, float(e.max())
 
 
 def _warm_up(scene):
@@ -203,7 +202,10 @@ def write_outputs(rows, meta, scene, out_dir):
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    sp = speedups(rows, scene.time.dt)
+    # both comparisons under both metrics, once (attributes, md sections; sp: at t_end)
+    cmp = {m: (speedups(rows, scene.time.dt, metric=m), implicit_vs_explicit(rows, metric=m))
+           for m in METRICS}
+    sp = cmp["err_tip"][0]
     n = len(rows)
     cols = {}
     units = dict(ds="um", rtol="1", dt="s", err_tip="1", err_tip_max="1", err_angle="degree", wall_s="s",
@@ -236,13 +238,13 @@ def write_outputs(rows, meta, scene, out_dir):
                      "against euler at dt/2 (see the rows)",
         "acceptance_tip_error": ACCEPT_ERR,
     }
-    for metric in METRICS:
+    for metric, (sp_m, ive) in cmp.items():
         tag = "" if metric == "err_tip" else "_max_over_outputs"
-        for s in speedups(rows, scene.time.dt, metric=metric):
+        for s in sp_m:
             if s["best"] is not None:
                 attrs[f"speedup_wall_ds_{s['ds']:g}{tag}"] = s["speedup_wall"]
                 attrs[f"speedup_rhs_ds_{s['ds']:g}{tag}"] = s["speedup_rhs"]
-        for c in implicit_vs_explicit(rows, metric=metric):
+        for c in ive:
             if not math.isnan(c["ratio"]):
                 attrs[f"rosw_over_rkc2_speed_ds_{c['ds']:g}_err_{c['level']:g}{tag}"] = c["ratio"]
     ds_ = xr.Dataset(cols, coords={"run": np.arange(n)}, attrs=attrs)
@@ -303,8 +305,8 @@ def write_outputs(rows, meta, scene, out_dir):
             f"{r['steps']} | {r['rejected']} | {r['dt_min']:.3g} | {r['dt_max']:.3g} | "
             + (f"{r['jac_builds']} / {r['lu_factorizations']} / {r['linear_solves']} |"
                if r["integrator"] == "rosw" else "- |"))
-    for metric in METRICS:
-        lines += _comparison_lines(rows, scene.time.dt, metric)
+    for metric, (sp_m, ive) in cmp.items():
+        lines += _comparison_lines(METRICS[metric], metric, sp_m, ive)
     sims = meta["t_end"] * 1e3
     lines += ["", "## Cost per simulated ms", ""]
     for ds in sorted({r["ds"] for r in rows}):
@@ -322,12 +324,12 @@ def write_outputs(rows, meta, scene, out_dir):
     return sp
 
 
-def _comparison_lines(rows, scene_dt, metric):
-    """The md sections 'speed-up against euler' and 'rosw against rkc2' under one metric."""
-    what = METRICS[metric]
+def _comparison_lines(what, metric, sp, ive):
+    """The md sections 'speed-up against euler' (sp, from speedups) and 'rosw against rkc2'
+    (ive, from implicit_vs_explicit) under one metric."""
     lines = ["", f"## Speed-up at {what} <= {ACCEPT_ERR:g} L (against euler at the scene's dt)",
              ""]
-    for s in speedups(rows, scene_dt, metric=metric):
+    for s in sp:
         if s["best"] is None:
             lines.append(f"- ds = {s['ds']:g}: no run reached the acceptance error")
             continue
@@ -340,7 +342,7 @@ def _comparison_lines(rows, scene_dt, metric):
             f"{s['speedup_rhs']:.1f}x in RHS evaluations")
     lines += ["", f"## rosw against rkc2 at {what} (fastest run of each reaching the level)",
               ""]
-    for c in implicit_vs_explicit(rows, metric=metric):
+    for c in ive:
         a, b = c["rosw"], c["rkc2"]
         if a is None or b is None:
             who = " and ".join(n for n, x in (("rosw", a), ("rkc2", b)) if x is None)

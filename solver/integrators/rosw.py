@@ -182,7 +182,6 @@ SGETRS = ctypes.CFUNCTYPE(None, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP)(
     get_cython_function_address("scipy.linalg.cython_lapack", "sgetrs"))
 
 
-
 @njit(cache=True)
 def lu_solve_inplace(getrs, LU, ipiv1, v, ibuf, cbuf):
     """v <- W^-1 v by LAPACK dgetrs from getrf's factors of W^T (P W^T = L U) in the F-ordered

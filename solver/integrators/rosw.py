@@ -92,7 +92,12 @@ tip error of 1e-3 L the steps resolve ~9e3 rad/s with h Om ~ 0.15-0.5. At
 2 ms the rod is the steady state plus that pair (its component has norm 3.229
 of 3.233 in the chart); with it removed from the state, fixed steps of
 2.5e-4 s over 0.5 ms err by 2.4e-5 L (3.1e-3 L with it): an integrator that
-carries the pair exactly could take ~10x longer steps. A
+carries the pair exactly could take ~10x longer steps. time.pair = "exact"
+(solver.integrators.pair) carries its linear motion exactly (``pair_setup``,
+``pair_add`` in the stages, ``pair_dense_coefficient`` in the dense output):
+4x fewer steps at 20x less error where the pair is linear (Table I at tilt
+0.01), but at tilt 0.1 its nonlinear terms set the steps (error ~ amplitude^2),
+so it is off by default. A
 lab-frame chart of edge rotations (exact for the material's spin) did not
 lengthen them: 1.3e-4 L against 1.2e-4 L over 0.4 ms at h = 2.5e-5 s, and
 diverged at 5e-5 s. At tight tolerances the frozen Jacobian limits the
@@ -122,6 +127,17 @@ from ..rhs import divergence_code, rhs
 from ..rotations import relative_quaternion, rodrigues, rotate_triad
 from .base import Integrator
 from .chart import chart_state, jinv_apply, marker_rates
+from .pair import (
+    P_DON,
+    P_LI,
+    P_LR,
+    P_ON,
+    PairTracker,
+    pair_accepted,
+    pair_add,
+    pair_dense_coefficient,
+    pair_setup,
+)
 
 # ROS34PW2 (Rang & Angermann 2005): alpha_ij, gamma_ij (gamma_ii = GAMMA), b, bhat
 GAMMA = 0.435866521508459
@@ -139,6 +155,7 @@ TABLEAU = dict(
 )
 H_KEEP_LO, H_REFAC = 0.9, 1.5  # h / h_r kept at h_r in [0.9, 1.5); refactored outside
 JAC_MAX_AGE_S = math.inf  # simulated time a Jacobian may serve (inf: only the rejection test)
+PAIR_MIN_TURN = 0.05  # rad: h Om from which rosw carries the pair (solver.integrators.pair)
 JAC_REUSE_STEPS = 1  # a refactorisation rebuilds a Jacobian that has served this many steps
 STRAIN_GROWTH, STRAIN_FLOOR = 4.0, 0.02  # a step may not raise the strain deviations beyond
 HCAP_FACTOR, HCAP_GROWTH = 0.8, 1.25  # after a rejection at h: steps <= 0.8 h, cap x1.25 per step
@@ -376,7 +393,7 @@ def jacobian_builder():
 
 @njit(cache=True)
 def hermite_out(Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, tp, hp, t_out, Om, c0, c1,
-                X, D, Y, q, R, yi):
+                X, D, Y, q, R, yi, pf, PAp):
     """X, D, Y <- the state at t_out inside the step [tp, tp + hp] (cubic Hermite, motor frame).
 
     Interpolation in the frame of the step's start turning with the motor (frame_rhs):
@@ -386,6 +403,8 @@ def hermite_out(Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, tp, hp, t_out,
     where Z_n+1, phi_k (the rotation vector of the end triad relative to D_k(t_n)) and the
     end rates F_n+1 are the step's end taken back by Rz(-Om hp); then everything is turned
     by Rz(Om theta hp) about the motor axis. The motor point (rates 0) gets the motor triad.
+    A step that carried the pair (solver.integrators.pair) interpolates y - s instead and
+    adds s back: 2 Re(a kappa) on both Z and psi (``pair_dense_coefficient``).
     """
     th = (t_out - tp) / hp
     th2 = th * th
@@ -394,19 +413,28 @@ def hermite_out(Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, tp, hp, t_out,
     h10 = th3 - 2.0 * th2 + th
     h01 = -2.0 * th3 + 3.0 * th2
     h11 = th3 - th2
+    kr = ki = 0.0
+    if pf[P_DON] > 0.0:
+        kr, ki = pair_dense_coefficient(pf, th, hp, h00, h10, h01, h11)
+        kr *= 2.0
+        ki *= 2.0
     M = X.shape[0]
     for k in range(M):
         for d in range(3):
             X[k, d] = (h00 * Xp[k, d] + h01 * Xp1[k, d]
-                       + hp * (h10 * F0p[k, d] + h11 * F1p[k, d]))
+                       + hp * (h10 * F0p[k, d] + h11 * F1p[k, d])
+                       + PAp[0, k, d] * kr - PAp[1, k, d] * ki)
         relative_quaternion(Dp[k], Dp1[k], q)
         vn = np.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         f = 2.0 * np.arctan2(vn, q[0]) / vn if vn > 0.0 else 2.0
         p0, p1, p2 = f * q[1], f * q[2], f * q[3]
         jinv_apply(p0, p1, p2, F1p[k, 3], F1p[k, 4], F1p[k, 5], yi, k)
-        r0 = h01 * p0 + hp * (h10 * F0p[k, 3] + h11 * yi[k, 3])
-        r1 = h01 * p1 + hp * (h10 * F0p[k, 4] + h11 * yi[k, 4])
-        r2 = h01 * p2 + hp * (h10 * F0p[k, 5] + h11 * yi[k, 5])
+        r0 = (h01 * p0 + hp * (h10 * F0p[k, 3] + h11 * yi[k, 3])
+              + PAp[0, k, 3] * kr - PAp[1, k, 3] * ki)
+        r1 = (h01 * p1 + hp * (h10 * F0p[k, 4] + h11 * yi[k, 4])
+              + PAp[0, k, 4] * kr - PAp[1, k, 4] * ki)
+        r2 = (h01 * p2 + hp * (h10 * F0p[k, 5] + h11 * yi[k, 5])
+              + PAp[0, k, 5] * kr - PAp[1, k, 5] * ki)
         rodrigues(r0, r1, r2, R)
         rotate_triad(Dp[k], R, D[k])
     for m in range(Y.shape[0]):
@@ -514,7 +542,8 @@ def _fresh_rates(X0, D0, Y0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, F0, UY0, Om
 
 
 @njit(cache=True)
-def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, lin, coef, st):
+def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, lin, coef, st,
+               pair):
     """Advance to t_out (steps never pass t1, the last hits it); returns (t, status, need).
 
     need = NEED_LU / NEED_JAC: the caller factors a new LU at ctrl[C_HWANT] (after a new
@@ -525,6 +554,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
     (X0, D0, Xs, Ds, R, F0, Fs, ys, rv, U, Qr, Dr, Y0, Ys, UY0, UYs, UYst,
      Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, q, yi) = wk
     ca, cc, cm, ce, cal = coef
+    pf, PV, PW, PA, PAp = pair
     M = X.shape[0]
     NY = Y.shape[0]
     on = motor[0]
@@ -540,7 +570,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
     t = ctrl[C_T]
     if t_out < t and ctrl[C_HAVEP] > 0.0 and t_out >= ctrl[C_TP]:
         hermite_out(Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, ctrl[C_TP], ctrl[C_HP],
-                    t_out, Om, c0, c1, X, D, Y, q, R, yi)
+                    t_out, Om, c0, c1, X, D, Y, q, R, yi, pf, PAp)
         return t_out, 0, NEED_NONE
     if ctrl[C_HAVEF0] == 0.0:
         worst, bend = _fresh_rates(X0, D0, Y0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, F0, UY0,
@@ -575,15 +605,24 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
             ctrl[C_HWANT] = h
             return t, 0, NEED_JAC if ctrl[C_JAGE] >= ctrl[C_JREUSE] else NEED_LU
         frame_rotations(D0, Dr, Qr, first, ctrl[C_COROT] > 0.0)
+        pon = pf[P_ON] > 0.0
+        if pon:  # the lightly damped pair's linear motion, carried exactly (solver.integrators.pair)
+            pair_setup(pf, PV, PW, PA, Qr, F0, first)
         # ---- the four stages (all rates at t: the motor frame makes them autonomous) ----
         sbad = 0
         for i in range(4):
             if i == 0:
                 Fs[:, :] = F0
                 UYs[:, :] = UY0
+                if pon:
+                    pair_add(pf[P_LR], pf[P_LI], PA, 0.0, Fs, -1.0, True)
             else:
                 _combine(U, ca, i, ys, M)
+                if pon:
+                    pair_add(pf[P_LR], pf[P_LI], PA, cal[i] * h, ys, 1.0, False)
                 sw, sb = frame_rhs(X0, D0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, Fs)
+                if pon:
+                    pair_add(pf[P_LR], pf[P_LI], PA, cal[i] * h, Fs, -1.0, True)
                 st[S_RHS] += 1
                 sbad = max(sbad, divergence_code(True, sw, sb, strain_bound, bend_bound))
                 if NY > 0:
@@ -595,6 +634,8 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
             _marker_increment(UYs, UYst, cc, i, h, gam)
         _combine(U, ce.reshape(1, 4), -1, rv, M)   # error estimate
         _combine(U, cm.reshape(1, 4), -1, ys, M)   # y_{n+1}
+        if pon:
+            pair_add(pf[P_LR], pf[P_LI], PA, h, ys, 1.0, False)
         err = _wrms_err(rv, X0, X0, rtol, atol, first)  # (weights refined below)
         ebad = 0
         if np.isfinite(err) and err <= 1.0:
@@ -672,6 +713,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
         turn_vectors_z(Om * (tn - t), F0, (0, 3))
         UY0[:, :] = UYp1
         turn_vectors_z(Om * (tn - t), UY0, (0,))
+        pair_accepted(pf, PA, PAp, tn - t, pon)
         ctrl[C_TP] = t
         ctrl[C_HP] = tn - t
         ctrl[C_HAVEP] = 1.0
@@ -699,7 +741,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
         _copy_state(X0, D0, Y0, X, D, Y)
     else:
         hermite_out(Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, ctrl[C_TP], ctrl[C_HP],
-                    t_out, Om, c0, c1, X, D, Y, q, R, yi)
+                    t_out, Om, c0, c1, X, D, Y, q, R, yi, pf, PAp)
     return t_out, 0, NEED_NONE
 
 
@@ -759,6 +801,8 @@ class _State:
         self.t_last = math.nan
         self.X_out = np.zeros((M, 3))
         self.D_out = np.zeros((M, 3, 3))
+        self.pair = PairTracker(M, first)
+        self.pair_mode = tm.pair
 
     def restart(self, prob, t0):
         """Take prob's state at t0 as the integrator's state (new F_n, Jacobian, no step)."""
@@ -789,6 +833,23 @@ class _State:
         self.piv[:] = piv + 1
         self.ctrl[C_HR] = h
         self.ctrl[C_HAVELU] = 1.0
+
+    def update_pair(self, motor):
+        """After a new Jacobian and its LU: the pair (solver.integrators.pair) that the steps
+        carry, when time.pair is "exact" and the steps turn it by a noticeable angle
+        (h Om >= PAIR_MIN_TURN: not in the start-up transient's microsecond steps)."""
+        Om = 2.0 * math.pi * float(motor[3]) if motor[0] else 0.0
+        if self.pair_mode == "exact" and abs(Om) * float(self.ctrl[C_HR]) >= PAIR_MIN_TURN:
+            self.pair.update(self.J, self.wk[0], self.wk[1], float(motor[3]), frame_rotations,
+                             self.w_solve)
+        else:
+            self.pair.off()
+
+    def w_solve(self, x, trans=False):
+        """W^-1 x (W^-T x when trans) with the stored factors of W^T, in float64."""
+        y = sla.lu_solve((self.LU, self.piv - 1), x.astype(self.LU.dtype), trans=0 if trans else 1,
+                         check_finite=False)
+        return y.astype(np.float64)
 
     def rebuild(self, prob, motor):
         """J at the integrator's state and time (the frame base D_r = its triads)."""
@@ -836,10 +897,11 @@ class ROSW(Integrator):
         st[S_DTMIN] = np.inf
         motor = prob.motor_args(t0)
         jac_rhs = n_jac = n_lu = 0
+        pair_lu0, pair_solves0 = stt.pair.factorizations, stt.pair.solves
         while True:
             t, status, need = ros_kernel(
                 prob.X, prob.D, prob.Y, t1, hard, stt.ctrl, motor, prob.mat, prob.ws, prob.u,
-                prob.w, prob.uy, prob.bounds, stt.wk, stt.lin, stt.coef, st,
+                prob.w, prob.uy, prob.bounds, stt.wk, stt.lin, stt.coef, st, stt.pair.arrays,
             )
             if need == NEED_NONE:
                 break
@@ -848,9 +910,14 @@ class ROSW(Integrator):
                 n_jac += 1
             stt.factor(float(stt.ctrl[C_HWANT]))
             n_lu += 1
+            if need == NEED_JAC:
+                stt.update_pair(motor)
         stats.add(st[S_STEPS], st[S_RHS] + jac_rhs, st[S_REJ], st[S_DTMIN], st[S_DTMAX],
                   st[S_ERR] if st[S_STEPS] else math.nan)
-        stats.add_linear(jac_builds=n_jac, lu_factorizations=n_lu, linear_solves=int(st[S_SOLVES]))
+        # the pair's complex LUs and solves (solver.integrators.pair) count with rosw's own
+        n_lu += stt.pair.factorizations - pair_lu0
+        solves = int(st[S_SOLVES]) + stt.pair.solves - pair_solves0
+        stats.add_linear(jac_builds=n_jac, lu_factorizations=n_lu, linear_solves=solves)
         stt.t_last = t1 if status == 0 else math.nan
         stt.X_out[:] = prob.X
         stt.D_out[:] = prob.D

@@ -1,0 +1,369 @@
+"""The motor frame's lightly damped pair, carried exactly by rosw's steps (time.pair = "exact").
+
+Why. In the frame turning with the motor, a tilt that stays nearly fixed in the
+lab turns backwards at about Om = 2 pi omega: one complex pair lam, conj(lam)
+of the Jacobian J (Table I: -345 +- 9252i 1/s) whose damping is small against
+its frequency, |Re lam| << |Im lam|. A W-step resolves it (h |lam| <~ 0.5 at a
+tip error of 1e-3 L) although everything else that is slow is strongly damped.
+
+The step (solver.integrators.rosw). With v, w the right and left eigenvectors
+(J v = lam v, w^H J = lam w^H, w^H v = 1) turned into the step's chart by T,
+and F_0 the rates at the step's start, the pair's linear motion from there is
+
+    s(tau) = 2 Re(a (e^(lam tau) - 1)),   a = (T v) (T w)^H F_0 / lam   (um, rad),
+
+exact for the linearisation F_0 + J y: it is the motion of the pair coordinate
+c = w^H y, c' = lam (c - c*), with c - c* = w^H F_0 / lam. The step integrates
+u = y - s instead,
+
+    u' = F(u + s(tau)) - s'(tau),   u(0) = 0,
+
+with the same W-method (its conditions hold for any matrix, and a time column
+of zeros in it: the stages are taken at tau_i = alpha_i h), and ends at
+y_(n+1) = u_(n+1) + s(h). To first order around the step's start
+u' = (I - P) F_0 + J u (P = 2 Re(v w^H), the pair's projector): autonomous,
+with no component along the pair, so only the other modes and the pair's
+nonlinear terms set the step. Measured on Table I from the steady state at
+1500 Hz displaced along the pair (norm 3.2 x amp), fixed steps of 2.5e-4 s over
+0.5 ms: amp 0.01: 6.5e-8 L with the pair carried, 4.8e-4 L without; amp 0.1:
+7.4e-5 against 4.8e-3 L; amp 1 (the tilt 0.1 of Table I): 6.0e-3 against
+3.7e-3 L. The error falls like the square of the amplitude: the pair's own
+nonlinear terms (a tilt is a rotation, not a displacement, in the chart).
+Whole runs (Table I, 10 ms, rtol 1e-3, outputs every 1 ms): at tilt 0.01,
+33 steps, 4.3e-5 L, 0.33 s against 132 steps, 9.9e-4 L, 0.30 s without; at
+tilt 0.1, 164 steps with 9 rejections, 6.8e-4 L, 0.77 s against 274 steps,
+1.3e-3 L, 0.38 s. Hence time.pair = "off" by default.
+
+lam along the run. The Jacobian's lam is taken at its base state; along the
+trajectory the pair's frequency shifts with its amplitude. Each accepted step
+keeps c_n = (T w)^H F_n; the next step uses the secant rate
+log(c_(n+1) / c_n) / h_n (on the branch nearest the Jacobian's lam) when it is
+within ``SECANT_WINDOW`` of the Jacobian's lam, else the Jacobian's.
+
+Finding the pair (``PairTracker``), after each new Jacobian and its LU, once
+the steps turn the pair noticeably (rosw's PAIR_MIN_TURN). The first time: the
+LU of J - sigma I at sigma = i Om (complex64, LAPACK cgetrf via scipy), inverse
+iteration for v and, with the conjugate transpose, for w (to a residual of
+``INVERSE_RESIDUAL``, where the single-precision factors stall), then Olsen's
+correction with float64 residuals (a Jacobi-Davidson step with the LU as its
+preconditioner), delta = -K^-1 r + eps K^-1 v, eps such that w^H delta = 0,
+r = J v - lam v; lam is the two-sided Rayleigh quotient w^H J v / w^H v. Later:
+the last v, w turned into the new base, then Rayleigh-Ritz in the Krylov space
+of the new W-matrix's own factors, span{x, W^-1 x, ..., W^-5 x} (x the real
+and imaginary parts; W^-T for w), ``KRYLOV_CYCLES`` restarts; where that
+leaves a residual |J v - lam v| / |lam| above ``RESIDUAL``, Olsen's correction
+with the stored complex LU, and where that fails, a new LU at sigma = lam. The
+pair is used when it is lightly damped (|Re lam| < ``DAMPING`` |Im lam|) and
+found (residual below ``RESIDUAL``: 1e-2 gives the same steps and errors as
+1e-4 on Table I, tilt 0.01); otherwise the steps are plain W-steps. Its
+complex LUs and solves count in the run's lu_factorizations and linear_solves.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+from numba import njit
+
+KRYLOV_BLOCKS = 6
+KRYLOV_CYCLES = 2
+INVERSE_ITERATIONS = 20
+REFINE_ITERATIONS = 4
+INVERSE_RESIDUAL = 3e-3  # where inverse iteration hands over to the refinement
+RESIDUAL = 1e-2  # |J v - lam v| / |lam| of a pair that is used
+DAMPING = 0.3  # |Re lam| / |Im lam| below which the pair is carried exactly
+SECANT_WINDOW = 0.1  # |lam_secant - lam_J| / |lam_J| within which the secant rate is used
+
+# pf: the pair's scalars, shared by the kernels and the tracker
+(P_ON, P_LR, P_LI, P_CPR, P_CPI, P_HP, P_HAVECP, P_JLR, P_JLI, P_CR, P_CI,
+ P_DON, P_DLR, P_DLI) = range(14)  # P_D*: the pair of the last accepted step (dense output)
+N_PF = 14
+
+
+@njit(cache=True)
+def _secant_rate(pf, cr, ci):
+    """(Re, Im) of the pair's rate along the trajectory: log(c / c_prev) / h_prev on the
+    branch nearest the Jacobian's lam when within SECANT_WINDOW of it, else the Jacobian's."""
+    lr = pf[P_JLR]
+    li = pf[P_JLI]
+    if pf[P_HAVECP] > 0.0:
+        pr = pf[P_CPR]
+        pi_ = pf[P_CPI]
+        hp = pf[P_HP]
+        den = pr * pr + pi_ * pi_
+        if den > 0.0 and cr * cr + ci * ci > 0.0:
+            qr = (cr * pr + ci * pi_) / den
+            qi = (ci * pr - cr * pi_) / den
+            sr = 0.5 * np.log(qr * qr + qi * qi) / hp
+            si = np.arctan2(qi, qr) / hp
+            per = 2.0 * np.pi / hp
+            si += per * np.round((li - si) / per)
+            if np.hypot(sr - lr, si - li) < SECANT_WINDOW * np.hypot(lr, li):
+                return sr, si
+    return lr, li
+
+
+@njit(cache=True)
+def pair_setup(pf, PV, PW, PA, Q, F0, first):
+    """PA <- a = (T v) c / lam for this step (PA[0], PA[1]: real and imaginary parts,
+    (M, 6), in the chart of the step's start; T = blockdiag(Q_k, Q_k)), with
+    c = (T w)^H F0 the pair coordinate's rate (1/s times um or rad) and lam (1/s) the
+    secant or the Jacobian's rate (``_secant_rate``), stored in pf."""
+    M = F0.shape[0]
+    cr = 0.0
+    ci = 0.0
+    for k in range(first, M):
+        base = 6 * (k - first)
+        for blk in range(2):
+            o = 3 * blk
+            for a in range(3):
+                g = Q[k, 0, a] * F0[k, o] + Q[k, 1, a] * F0[k, o + 1] + Q[k, 2, a] * F0[k, o + 2]
+                cr += PW[0, base + o + a] * g
+                ci -= PW[1, base + o + a] * g
+    pf[P_CR] = cr
+    pf[P_CI] = ci
+    lr, li = _secant_rate(pf, cr, ci)
+    pf[P_LR] = lr
+    pf[P_LI] = li
+    den = lr * lr + li * li
+    dr = (cr * lr + ci * li) / den
+    di = (ci * lr - cr * li) / den
+    for d in range(6):
+        for k in range(first):
+            PA[0, k, d] = 0.0
+            PA[1, k, d] = 0.0
+    for k in range(first, M):
+        base = 6 * (k - first)
+        for blk in range(2):
+            o = 3 * blk
+            for a in range(3):
+                vr = (Q[k, a, 0] * PV[0, base + o] + Q[k, a, 1] * PV[0, base + o + 1]
+                      + Q[k, a, 2] * PV[0, base + o + 2])
+                vi = (Q[k, a, 0] * PV[1, base + o] + Q[k, a, 1] * PV[1, base + o + 1]
+                      + Q[k, a, 2] * PV[1, base + o + 2])
+                PA[0, k, o + a] = vr * dr - vi * di
+                PA[1, k, o + a] = vr * di + vi * dr
+
+
+@njit(cache=True)
+def pair_accepted(pf, PA, PAp, h, on):
+    """Keep this step's c for the next step's secant rate and its a, lam for dense output."""
+    pf[P_DON] = 1.0 if on else 0.0
+    if not on:
+        return
+    pf[P_CPR] = pf[P_CR]
+    pf[P_CPI] = pf[P_CI]
+    pf[P_HP] = h
+    pf[P_HAVECP] = 1.0
+    pf[P_DLR] = pf[P_LR]
+    pf[P_DLI] = pf[P_LI]
+    PAp[:, :, :] = PA
+
+
+@njit(cache=True)
+def pair_dense_coefficient(pf, th, hp, h00, h10, h01, h11):
+    """(Re, Im) of kappa: the cubic Hermite interpolant of u = y - s (values 0, y_1 - s(hp),
+    rates F_0 - s'(0), F_1 - s'(hp)) plus s(th hp) is the Hermite interpolant of y plus
+    2 Re(a kappa), kappa = z(th hp) - h01 z(hp) - hp (h10 z'(0) + h11 z'(hp)),
+    z(tau) = e^(lam tau) - 1 (h00 multiplies z(0) = 0)."""
+    lr = pf[P_DLR]
+    li = pf[P_DLI]
+    e1 = np.exp(lr * hp)
+    c1 = e1 * np.cos(li * hp)
+    s1 = e1 * np.sin(li * hp)
+    et = np.exp(lr * th * hp)
+    kr = et * np.cos(li * th * hp) - 1.0 - h01 * (c1 - 1.0) - hp * (h10 * lr + h11 * (lr * c1 - li * s1))
+    ki = et * np.sin(li * th * hp) - h01 * s1 - hp * (h10 * li + h11 * (lr * s1 + li * c1))
+    return kr, ki
+
+
+@njit(cache=True)
+def pair_add(lr, li, PA, tau, Z, sign, rate):
+    """Z += sign s(tau) (rate False) or sign s'(tau) (rate True) over (M, 6), with
+    s(tau) = 2 Re(a (e^(lam tau) - 1)) and s'(tau) = 2 Re(a lam e^(lam tau))."""
+    ex = np.exp(lr * tau)
+    er = ex * np.cos(li * tau)
+    ei = ex * np.sin(li * tau)
+    if rate:
+        zr = lr * er - li * ei
+        zi = lr * ei + li * er
+    else:
+        zr = er - 1.0
+        zi = ei
+    zr *= 2.0 * sign
+    zi *= 2.0 * sign
+    for k in range(Z.shape[0]):
+        for d in range(6):
+            Z[k, d] += PA[0, k, d] * zr - PA[1, k, d] * zi
+
+
+def _turn(Q, x, first, transpose=False):
+    """T x (or T^T x) for a flat vector over the free points, T = blockdiag(Q_k, Q_k)."""
+    Qf = Q[first:]
+    if transpose:
+        Qf = np.swapaxes(Qf, 1, 2)
+    y = x.reshape(-1, 2, 3)
+    return np.einsum("kab,kjb->kja", Qf, y).reshape(-1)
+
+
+class PairTracker:
+    """The pair near i Om of rosw's Jacobians over a run (module docstring) and the arrays
+    that the kernel reads: pf (scalars), PV, PW (2, n: v and w, real and imaginary parts, in
+    the Jacobian's base coordinates), PA (2, M, 6: the step's a)."""
+
+    def __init__(self, M, first):
+        n = 6 * (M - first)
+        self.first = first
+        self.arrays = (np.zeros(N_PF), np.zeros((2, n)), np.zeros((2, n)), np.zeros((2, M, 6)),
+                       np.zeros((2, M, 6)))
+        self.lu = None
+        self.D_lu = np.zeros((M, 3, 3))  # the base triads of the stored LU
+        self.D_base = np.zeros((M, 3, 3))  # the base triads of v, w
+        self.v = self.w = None
+        self.lam = complex(math.nan)
+        self.residual = math.inf
+        self.omega = math.nan
+        self.factorizations = 0
+        self.solves = 0
+
+    @property
+    def on(self) -> bool:
+        return bool(self.arrays[0][P_ON] > 0.0)
+
+    def off(self):
+        self.arrays[0][P_ON] = 0.0
+        self.arrays[0][P_HAVECP] = 0.0
+
+    def _factor(self, J, sigma, D):
+        n = J.shape[0]
+        A = J.astype(np.complex64)  # a preconditioner: the residuals are float64
+        A.flat[:: n + 1] -= sigma
+        self.lu = sla.lu_factor(A, overwrite_a=True, check_finite=False)
+        self.D_lu[:] = D
+        self.factorizations += 1
+
+    def _solve(self, x, Q, trans=0):
+        """K^-1 x (trans 0) or K^-H x (trans 2) with the stored LU, K turned into the current
+        base by Q (the rotations from the LU's base)."""
+        self.solves += 1
+        y = _turn(Q, x, self.first, transpose=True).astype(np.complex64)
+        y = sla.lu_solve(self.lu, y, trans=trans, check_finite=False)
+        return _turn(Q, y.astype(np.complex128), self.first)
+
+    def _inverse_iteration(self, J, Q, v, w):
+        """Inverse iteration with the stored LU until the residual is below INVERSE_RESIDUAL
+        (at most INVERSE_ITERATIONS); returns (v, w, lam, residual)."""
+        for it in range(INVERSE_ITERATIONS):
+            v = self._solve(v, Q)
+            v /= np.linalg.norm(v)
+            w = self._solve(w, Q, trans=2)
+            w /= np.linalg.norm(w)
+            if it % 2 == 1:
+                lam, res = _rayleigh(J, v, w)
+                if res < INVERSE_RESIDUAL:
+                    break
+        return v, w, lam, res
+
+    def _refine(self, J, Q, v, w):
+        """Olsen's correction for v and w with the stored LU; returns (v, w, lam, residual)."""
+        lam, res = _rayleigh(J, v, w)
+        for _ in range(REFINE_ITERATIONS):
+            if res < RESIDUAL:
+                break
+            r = _matvec(J, v) - lam * v
+            Kr, Kv = self._solve(r, Q), self._solve(v, Q)
+            v = v - Kr + (np.vdot(w, Kr) / np.vdot(w, Kv)) * Kv
+            rw = _matvec(J.T, w) - np.conj(lam) * w
+            Kr, Kw = self._solve(rw, Q, trans=2), self._solve(w, Q, trans=2)
+            w = w - Kr + (np.vdot(v, Kr) / np.vdot(v, Kw)) * Kw
+            v /= np.linalg.norm(v)
+            w /= np.linalg.norm(w)
+            lam, res = _rayleigh(J, v, w)
+        return v, w, lam, res
+
+    def _krylov(self, J, wsolve, v0, trans):
+        """Rayleigh-Ritz for the pair in span{x, W^-1 x, ..., W^-k x} (x the real and imaginary
+        parts of v0; W^-T for the left vector when trans): (x, theta, residual), theta the
+        Ritz value nearest the expected lam, with J (J^T when trans)."""
+        Jop = J.T if trans else J
+        blocks = [np.stack([v0.real, v0.imag], axis=1)]
+        for _ in range(KRYLOV_BLOCKS - 1):
+            b = blocks[-1]
+            blocks.append(np.stack([wsolve(b[:, 0], trans), wsolve(b[:, 1], trans)], axis=1))
+            self.solves += 2
+        V, _ = np.linalg.qr(np.concatenate(blocks, axis=1))
+        B = V.T @ (Jop @ V)
+        th, Y = np.linalg.eig(B)
+        target = self.lam if np.isfinite(self.lam) else 1j * self.Om
+        if trans:
+            target = np.conj(target)
+        k = int(np.argmin(np.abs(th - target)))
+        x = V @ Y[:, k]
+        x /= np.linalg.norm(x)
+        res = float(np.linalg.norm(_matvec(Jop, x) - th[k] * x) / abs(th[k]))
+        return x, th[k], res
+
+    def update(self, J, X, D, omega, rotations, wsolve):
+        """The pair of the new Jacobian J (base positions X, triads D) at motor frequency
+        omega (Hz): the last pair turned into this base and refined in a Krylov space of the
+        new W (``_krylov``, KRYLOV_CYCLES); where that leaves a residual above RESIDUAL,
+        Olsen's correction with the stored complex LU, and where that fails too (or at the
+        first Jacobian) a new LU at lam (i Om at first) with inverse iteration. rotations(D_new,
+        D_old, Q, first, on) fills Q_k = D_new,k^T D_old,k; wsolve(x, trans) applies W^-1
+        (W^-T) of the new W-matrix's LU. Returns (used, lam, residual)."""
+        M = D.shape[0]
+        Q = np.empty((M, 3, 3))
+        self.Om = 2.0 * math.pi * omega
+        res = math.inf
+        fresh = self.v is None or omega != self.omega
+        if not fresh:
+            rotations(D, self.D_base, Q, self.first, True)
+            v, w = _turn(Q, self.v, self.first), _turn(Q, self.w, self.first)
+            for _ in range(KRYLOV_CYCLES):  # restarted from the Ritz vectors
+                v, lam, res_v = self._krylov(J, wsolve, v, False)
+                self.lam = lam
+                w, _, res_w = self._krylov(J, wsolve, w, True)
+                res = max(res_v, res_w)
+                if res < RESIDUAL:
+                    break
+            if res >= RESIDUAL and self.lu is not None:
+                rotations(D, self.D_lu, Q, self.first, True)
+                v, w, lam, res = self._refine(J, Q, v, w)
+        if res >= RESIDUAL:
+            if fresh:
+                rng = np.random.default_rng(0)
+                v = rng.standard_normal(J.shape[0]) + 0j
+                w = rng.standard_normal(J.shape[0]) + 0j
+            self._factor(J, 1j * self.Om if fresh else self.lam, D)
+            rotations(D, D, Q, self.first, False)  # identity: the LU is in this base
+            v, w, lam, res = self._inverse_iteration(J, Q, v, w)
+            # the complex64 factors stall inverse iteration near 1e-3: float64 residuals
+            # (Olsen's correction) polish it
+            v, w, lam, res = self._refine(J, Q, v, w)
+        self.omega = omega
+        self.v, self.w, self.lam, self.residual = v, w, lam, res
+        self.D_base[:] = D
+        pf, PV, PW = self.arrays[:3]
+        ok = res < RESIDUAL and abs(lam.real) < DAMPING * abs(lam.imag)
+        wn = w / np.conj(np.vdot(w, v))  # w^H v = 1
+        pf[P_ON] = 1.0 if ok else 0.0
+        pf[P_JLR], pf[P_JLI] = lam.real, lam.imag
+        pf[P_LR], pf[P_LI] = lam.real, lam.imag
+        pf[P_HAVECP] = 0.0  # a new basis: no secant across it
+        PV[0], PV[1] = v.real, v.imag
+        PW[0], PW[1] = wn.real, wn.imag
+        return ok, lam, res
+
+
+def _matvec(J, x):
+    """J x for real J and complex x (two real products: J @ x would copy J to complex)."""
+    return J @ x.real + 1j * (J @ x.imag)
+
+
+def _rayleigh(J, v, w):
+    """(lam = w^H J v / w^H v, |J v - lam v| / (|lam| |v|))."""
+    Jv = _matvec(J, v)
+    lam = np.vdot(w, Jv) / np.vdot(w, v)
+    return lam, float(np.linalg.norm(Jv - lam * v) / (abs(lam) * np.linalg.norm(v)))

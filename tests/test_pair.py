@@ -1,0 +1,142 @@
+"""rosw with time.pair = "exact" (solver.integrators.pair): the tracked pair against a dense
+eigendecomposition, the exact linear pair motion (error quadratic in the pair's amplitude,
+against linear without it), and dense output.
+
+The coarse 49-point tilted scene of tests/scenes.py at 1500 Hz, short runs; the Table I
+figures are in the rosw and pair module docstrings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from solver.bifurcation.frame import MotorFrame, from_lab, to_lab
+from solver.bifurcation.steady import steady_state
+from solver.integrators import REGISTRY, Stats
+from solver.integrators import pair as pr
+from solver.run import Problem, simulate
+from tests.scenes import make_scene
+
+T0 = 4e-4
+
+
+def scene(integrator="rosw", t_end=1e-3, out=1e-4, **time_kw):
+    return make_scene(
+        motor={"frequency": 1500.0}, initial={"tilt_curvature": 0.1},
+        time={"integrator": integrator, "t_end": t_end, "output_interval": out, **time_kw},
+    )
+
+
+@pytest.fixture(scope="module")
+def relaxed():
+    prob = Problem(scene("rkc2", rtol=1e-9, atol=1e-10))
+    assert REGISTRY["rkc2"].advance(prob, 0.0, T0, Stats()) == (T0, 0)
+    return prob.X.copy(), prob.D.copy()
+
+
+@pytest.fixture(scope="module")
+def steady(relaxed):
+    """The steady state at 1500 Hz and the pair's right eigenvector there (dense eig)."""
+    sc = scene()
+    mf = MotorFrame(sc)
+    ss = steady_state(sc, start=from_lab(*relaxed, T0, mf.omega_hz))
+    J = mf.jacobian(ss.X, ss.D)
+    ev, V = sla.eig(J)
+    k = int(np.argmin(np.abs(ev - 2j * np.pi * 1500.0)))
+    return mf, ss, ev[k], V[:, k]
+
+
+def tracked_pair(state, h):
+    """A rosw state at `state` with its Jacobian, LU at h and tracked pair."""
+    prob = Problem(scene(pair="exact"))
+    prob.X[:], prob.D[:] = state
+    prob.sync(T0)
+    stt = REGISTRY["rosw"].state(prob)
+    stt.restart(prob, T0)
+    motor = prob.motor_args(T0)
+    stt.rebuild(prob, motor)
+    stt.factor(h)
+    stt.update_pair(motor)
+    return prob, stt, motor
+
+
+def test_tracked_pair_is_the_dense_eigenpair(relaxed):
+    """The pair found at the first Jacobian (complex LU, inverse iteration, refinement) and at
+    a later one (turned, Krylov refinement) is the eigenvalue of the dense eig nearest i Om,
+    with w^H v = 1 and the residual it reports."""
+    prob, stt, motor = tracked_pair(relaxed, 1e-4)
+    tr = stt.pair
+    ev = np.linalg.eigvals(stt.J)
+    k = np.argmin(np.abs(ev - tr.lam))
+    assert tr.on and tr.factorizations == 1
+    assert abs(ev[k] - tr.lam) < 1e-6 * abs(ev[k])
+    assert abs(tr.lam.real) < pr.DAMPING * tr.lam.imag
+    assert abs(ev[k].imag - 2 * np.pi * 1500.0) < 0.1 * 2 * np.pi * 1500.0  # turning back at ~Om
+    pf, PV, PW = tr.arrays[:3]
+    v, w = PV[0] + 1j * PV[1], PW[0] + 1j * PW[1]
+    assert abs(np.vdot(w, v) - 1.0) < 1e-12
+    res = np.linalg.norm(stt.J @ v - tr.lam * v) / (abs(tr.lam) * np.linalg.norm(v))
+    assert res == pytest.approx(tr.residual, rel=1e-6) and res < pr.RESIDUAL
+    # later: 1e-4 s on, the same tracker from the turned vectors, without a new complex LU
+    assert REGISTRY["rosw"].advance(prob, T0, T0 + 1e-4, Stats())[1] == 0
+    stt.restart(prob, T0 + 1e-4)
+    stt.rebuild(prob, motor)
+    stt.factor(1e-4)
+    stt.update_pair(motor)
+    ev = np.linalg.eigvals(stt.J)
+    k = np.argmin(np.abs(ev - tr.lam))
+    assert tr.on and tr.factorizations == 1 and tr.residual < pr.RESIDUAL
+    assert abs(ev[k] - tr.lam) < 1e-3 * abs(ev[k])
+
+
+def run_from(mf, X, D, integ, t1, **time_kw):
+    prob = Problem(scene(integ, **time_kw))
+    prob.X[:], prob.D[:] = X, D
+    prob.sync(T0)
+    assert REGISTRY[integ].advance(prob, T0, t1, Stats()) == (t1, 0)
+    return prob.X[-1].copy()
+
+
+def test_linear_pair_motion_is_exact(steady):
+    """From the steady state displaced along the pair, fixed steps of 1e-4 s (h Om = 0.94)
+    over 5e-4 s: with the pair carried the error falls like the amplitude squared (its
+    nonlinear terms), without it like the amplitude; at the smaller amplitude it is > 30x
+    smaller with the pair."""
+    mf, ss, lam, v = steady
+    errs = {}
+    for amp in (0.04, 0.01):
+        dy = amp * np.real(v) / np.abs(np.real(v)).max()  # um and rad
+        X, D = to_lab(*mf.displace(ss.X, ss.D, dy), T0, mf.omega_hz)
+        ref = run_from(mf, X, D, "rkc2", T0 + 5e-4, rtol=1e-10, atol=1e-11)
+        for mode in ("off", "exact"):
+            tip = run_from(mf, X, D, "rosw", T0 + 5e-4, dt=1e-4, dt_max=1e-4, rtol=1e6,
+                           atol=1e6, pair=mode)
+            errs[mode, amp] = np.linalg.norm(tip - ref)
+    assert errs["exact", 0.01] < errs["off", 0.01] / 30, errs
+    assert errs["off", 0.04] / errs["off", 0.01] < 6.0, errs  # linear in the amplitude
+    assert errs["exact", 0.04] / errs["exact", 0.01] > 10.0, errs  # quadratic
+
+
+def test_dense_output_with_the_pair():
+    """Outputs every 1e-4 s, most of them inside steps: the interpolant of y - s plus s is
+    within the tolerance of a tight reference and as accurate as cut steps."""
+    kw = dict(t_end=3e-3)
+    ref = simulate(make_scene(motor={"frequency": 1500.0}, initial={"tilt_curvature": 0.01},
+                              time={"integrator": "rkc2", "output_interval": 1e-4, "rtol": 1e-9,
+                                    "atol": 1e-10, "dense_output": False, **kw}))
+    runs = {}
+    for dense in (True, False):
+        runs[dense] = simulate(make_scene(
+            motor={"frequency": 1500.0}, initial={"tilt_curvature": 0.01},
+            time={"integrator": "rosw", "output_interval": 1e-4, "rtol": 1e-3, "atol": 1e-4,
+                  "pair": "exact", "dense_output": dense, **kw}))
+        assert runs[dense].status == "ok"
+    scale = 1e-4 + 1e-3 * np.abs(ref.obs["tip"]).max()
+    e_dense = np.abs(runs[True].obs["tip"] - ref.obs["tip"]).max()
+    e_cut = np.abs(runs[False].obs["tip"] - ref.obs["tip"]).max()
+    # most outputs fall inside steps (fewer steps than outputs, the first ones in the transient)
+    assert runs[True].stats.steps < len(ref.time) - 1
+    assert e_dense <= 3.0 * scale, (e_dense, scale)
+    assert e_dense <= 3.0 * max(e_cut, 0.1 * scale), (e_dense, e_cut)

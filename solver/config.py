@@ -124,8 +124,9 @@ class Time:
                            "order with any matrix)", None, choices=("single", "double"))
     pair: str = _f("off", "1", "rosw: carry the motor frame's lightly damped pair (the tilt, "
                    "|Re lam| < 0.3 |Im lam|, near i 2 pi omega) exactly in each step (exact) or "
-                   "resolve it with the steps (off); exact pays at small tilts, where the pair "
-                   "is linear (solver.integrators.pair)", None, choices=("off", "exact"))
+                   "resolve it with the steps (off); a step carries it while its tilt is below "
+                   "0.05 rad, where it is linear: exact pays at small tilts "
+                   "(solver.integrators.pair)", None, choices=("off", "exact"))
     dense_output: bool = _f(True, "1", "adaptive integrators: step past output times and "
                             "interpolate the state there (cubic Hermite in the step's chart); "
                             "false cuts a step at every output time. Switch times and t_end "

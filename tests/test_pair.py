@@ -1,6 +1,6 @@
 """rosw with time.pair = "exact" (solver.integrators.pair): the tracked pair against a dense
 eigendecomposition, the exact linear pair motion (error quadratic in the pair's amplitude,
-against linear without it), and dense output.
+against linear without it), a pair too large to carry, and dense output.
 
 The coarse 49-point tilted scene of tests/scenes.py at 1500 Hz, short runs; the Table I
 figures are in the rosw and pair module docstrings.
@@ -16,6 +16,7 @@ from solver.bifurcation.frame import MotorFrame, from_lab, to_lab
 from solver.bifurcation.steady import steady_state
 from solver.integrators import REGISTRY, Stats
 from solver.integrators import pair as pr
+from solver.integrators import rosw as rw
 from solver.run import Problem, simulate
 from tests.scenes import make_scene
 
@@ -63,9 +64,10 @@ def tracked_pair(state, h):
 
 
 def test_tracked_pair_is_the_dense_eigenpair(relaxed):
-    """The pair found at the first Jacobian (complex LU, inverse iteration, refinement) and at
-    a later one (turned, Krylov refinement) is the eigenvalue of the dense eig nearest i Om,
-    with w^H v = 1 and the residual it reports."""
+    """The pair found at the first Jacobian (complex LU, inverse iteration, refinement) is the
+    eigenvalue of the dense eig nearest i Om to 1e-6, with w^H v = 1 and the residual it
+    reports; at a later one (turned, Krylov refinement, no new complex LU) within the
+    perturbation bound of the residual it reports."""
     prob, stt, motor = tracked_pair(relaxed, 1e-4)
     tr = stt.pair
     ev = np.linalg.eigvals(stt.J)
@@ -88,7 +90,12 @@ def test_tracked_pair_is_the_dense_eigenpair(relaxed):
     ev = np.linalg.eigvals(stt.J)
     k = np.argmin(np.abs(ev - tr.lam))
     assert tr.on and tr.factorizations == 1 and tr.residual < pr.RESIDUAL
-    assert abs(ev[k] - tr.lam) < 1e-3 * abs(ev[k])
+    # first-order perturbation bound of a simple eigenvalue: |d lam| <= kappa |r|, with
+    # kappa = |v| |w| / |w^H v| its condition number (w^H v = 1 in the kernel's arrays)
+    pf, PV, PW = tr.arrays[:3]
+    kappa = np.linalg.norm(PV) * np.linalg.norm(PW)
+    assert abs(ev[k] - tr.lam) <= 2.0 * kappa * tr.residual * abs(tr.lam), (ev[k], tr.lam)
+    assert abs(ev[k] - tr.lam) < 0.01 * abs(ev[k])
 
 
 def run_from(mf, X, D, integ, t1, **time_kw):
@@ -101,7 +108,7 @@ def run_from(mf, X, D, integ, t1, **time_kw):
 
 def test_linear_pair_motion_is_exact(steady):
     """From the steady state displaced along the pair, fixed steps of 1e-4 s (h Om = 0.94)
-    over 5e-4 s: with the pair carried the error falls like the amplitude squared (its
+    over 5e-4 s: with the pair carried the error falls at least like the amplitude squared (its
     nonlinear terms), without it like the amplitude; at the smaller amplitude it is > 30x
     smaller with the pair."""
     mf, ss, lam, v = steady
@@ -140,3 +147,16 @@ def test_dense_output_with_the_pair():
     assert runs[True].stats.steps < len(ref.time) - 1
     assert e_dense <= 3.0 * scale, (e_dense, scale)
     assert e_dense <= 3.0 * max(e_cut, 0.1 * scale), (e_dense, e_cut)
+
+
+def test_a_large_pair_is_measured_not_carried():
+    """At tilt 0.1 the pair's tilt stays above PAIR_MAX_TILT over the first 0.8 ms: the steps
+    measure it but do not carry it, so the run is the run with time.pair = "off" (same steps,
+    same state), and the new Jacobians' pairs are only turned along (one complex LU)."""
+    runs = {m: simulate(scene(t_end=8e-4, rtol=1e-3, atol=1e-4, pair=m)) for m in ("off", "exact")}
+    prob = Problem(scene(t_end=8e-4, rtol=1e-3, atol=1e-4, pair="exact"))
+    assert REGISTRY["rosw"].advance(prob, 0.0, 8e-4, Stats()) == (8e-4, 0)
+    tr = REGISTRY["rosw"].state(prob).pair
+    assert tr.tilt > rw.PAIR_REFRESH_TILT and tr.factorizations == 1, (tr.tilt, tr.factorizations)
+    assert runs["off"].stats.steps == runs["exact"].stats.steps
+    np.testing.assert_array_equal(runs["off"].obs["tip"], runs["exact"].obs["tip"])

@@ -27,12 +27,38 @@ nonlinear terms set the step. Measured on Table I from the steady state at
 1500 Hz displaced along the pair (norm 3.2 x amp), fixed steps of 2.5e-4 s over
 0.5 ms: amp 0.01: 6.5e-8 L with the pair carried, 4.8e-4 L without; amp 0.1:
 7.4e-5 against 4.8e-3 L; amp 1 (the tilt 0.1 of Table I): 6.0e-3 against
-3.7e-3 L. The error falls like the square of the amplitude: the pair's own
+3.7e-3 L. With the pair carried the error grows at least like the square of
+the amplitude (x1100 from amp 0.01 to 0.1, x81 from 0.1 to 1), without it
+about linearly (x10, then saturated): what is left are the pair's own
 nonlinear terms (a tilt is a rotation, not a displacement, in the chart).
-Whole runs (Table I, 10 ms, rtol 1e-3, outputs every 1 ms): at tilt 0.01,
-33 steps, 4.3e-5 L, 0.33 s against 132 steps, 9.9e-4 L, 0.30 s without; at
-tilt 0.1, 164 steps with 9 rejections, 6.8e-4 L, 0.77 s against 274 steps,
-1.3e-3 L, 0.38 s. Hence time.pair = "off" by default.
+
+When a step carries it (rosw's PAIR_MAX_TILT). The error ratio with/without
+the pair is 1.4e-4 at amp 0.01, 0.015 at amp 0.1 (a tilt of ~0.015 rad; amp 1
+is the relaxed state at 2 ms, 0.15 rad) and 1.6 at amp 1: it reaches 1 near
+0.12 rad. Each step measures the pair's tilt, the largest |2 a_X| over the points
+divided by their largest distance from the motor point
+(``pair_setup``, pf[P_TILT], rad), and carries the pair only below 0.05 rad;
+above it the step is a plain W-step (Table I at tilt 0.1 starts at 0.32 rad
+and falls below 0.05 rad after ~5.5 ms). A new Jacobian while the tilt is
+above 1.5 x that only turns v, w along (``PairTracker.carry``, no refinement:
+the steps keep measuring with them but do not carry them).
+Whole runs (Table I, 10 ms, outputs every 1 ms, in one process):
+
+    tilt  rtol   pair   steps  rej  wall    err t_end  max over outputs
+    0.01  1e-3   off     132    0   0.26 s  9.9e-4 L   1.2e-3 L
+    0.01  1e-3   exact    33    0   0.33 s  4.3e-5 L   4.8e-4 L
+    0.01  3e-4   exact    49    0   0.38 s  2.2e-5 L   1.7e-4 L
+    0.01  1e-5   off     816    0   0.92 s  1.3e-5 L   1.3e-5 L
+    0.03  1e-3   exact    91    0   0.49 s  1.4e-4 L   7.5e-4 L
+    0.03  3e-4   off     285    0   0.47 s  3.5e-4 L   3.9e-4 L
+    0.1   1e-3   exact   215    4   0.61 s  3.9e-4 L   1.1e-3 L
+    0.1   3e-4   off     408    3   0.64 s  4.2e-4 L   4.3e-4 L
+
+Where the pair is linear it saves 4x the steps at 20x less error; at tilt 0.1
+the carried phase comes too late to pay for the pair's upkeep (its Krylov
+refinements and extra Jacobians, ~0.1-0.2 s). At the bending sweep's settings
+(a = 0.005, 700 Hz, 80 ms, twirling) rtol 3e-4 takes 5.1 s with the pair and
+4.9 s without. Hence time.pair = "off" by default.
 
 lam along the run. The Jacobian's lam is taken at its base state; along the
 trajectory the pair's frequency shifts with its amplitude. Each accepted step
@@ -49,7 +75,7 @@ correction with float64 residuals (a Jacobi-Davidson step with the LU as its
 preconditioner), delta = -K^-1 r + eps K^-1 v, eps such that w^H delta = 0,
 r = J v - lam v; lam is the two-sided Rayleigh quotient w^H J v / w^H v. Later:
 the last v, w turned into the new base, then Rayleigh-Ritz in the Krylov space
-of the new W-matrix's own factors, span{x, W^-1 x, ..., W^-5 x} (x the real
+of the new W-matrix's own factors, span{x, W^-1 x, ..., W^-3 x} (x the real
 and imaginary parts; W^-T for w), ``KRYLOV_CYCLES`` restarts; where that
 leaves a residual |J v - lam v| / |lam| above ``RESIDUAL``, Olsen's correction
 with the stored complex LU, and where that fails, a new LU at sigma = lam. The
@@ -67,7 +93,7 @@ import numpy as np
 import scipy.linalg as sla
 from numba import njit
 
-KRYLOV_BLOCKS = 6
+KRYLOV_BLOCKS = 4
 KRYLOV_CYCLES = 2
 INVERSE_ITERATIONS = 20
 REFINE_ITERATIONS = 4
@@ -78,8 +104,10 @@ SECANT_WINDOW = 0.1  # |lam_secant - lam_J| / |lam_J| within which the secant ra
 
 # pf: the pair's scalars, shared by the kernels and the tracker
 (P_ON, P_LR, P_LI, P_CPR, P_CPI, P_HP, P_HAVECP, P_JLR, P_JLI, P_CR, P_CI,
- P_DON, P_DLR, P_DLI) = range(14)  # P_D*: the pair of the last accepted step (dense output)
-N_PF = 14
+ P_DON, P_DLR, P_DLI, P_TILT, P_STALE) = range(16)
+N_PF = 16
+# P_D*: the pair of the last accepted step (dense output); P_TILT: the pair's amplitude as an
+# angle (rad); P_STALE: v, w only turned into this Jacobian's base, not refined (measure only)
 
 
 @njit(cache=True)
@@ -106,7 +134,7 @@ def _secant_rate(pf, cr, ci):
 
 
 @njit(cache=True)
-def pair_setup(pf, PV, PW, PA, Q, F0, first):
+def pair_setup(pf, PV, PW, PA, Q, F0, X0, first):
     """PA <- a = (T v) c / lam for this step (PA[0], PA[1]: real and imaginary parts,
     (M, 6), in the chart of the step's start; T = blockdiag(Q_k, Q_k)), with
     c = (T w)^H F0 the pair coordinate's rate (1/s times um or rad) and lam (1/s) the
@@ -134,6 +162,8 @@ def pair_setup(pf, PV, PW, PA, Q, F0, first):
         for k in range(first):
             PA[0, k, d] = 0.0
             PA[1, k, d] = 0.0
+    amp = 0.0
+    reach = 0.0
     for k in range(first, M):
         base = 6 * (k - first)
         for blk in range(2):
@@ -145,6 +175,15 @@ def pair_setup(pf, PV, PW, PA, Q, F0, first):
                       + Q[k, a, 2] * PV[1, base + o + 2])
                 PA[0, k, o + a] = vr * dr - vi * di
                 PA[1, k, o + a] = vr * di + vi * dr
+        # the pair's tilt: its largest displacement over the rod's reach from the motor point
+        ax = 0.0
+        rx = 0.0
+        for a in range(3):
+            ax += PA[0, k, a] ** 2 + PA[1, k, a] ** 2
+            rx += (X0[k, a] - X0[0, a]) ** 2
+        amp = max(amp, 2.0 * np.sqrt(ax))
+        reach = max(reach, np.sqrt(rx))
+    pf[P_TILT] = amp / reach if reach > 0.0 else 0.0
 
 
 @njit(cache=True)
@@ -235,6 +274,29 @@ class PairTracker:
     def off(self):
         self.arrays[0][P_ON] = 0.0
         self.arrays[0][P_HAVECP] = 0.0
+
+    @property
+    def tilt(self) -> float:
+        """The pair's amplitude as an angle (rad) at the last step that measured it."""
+        return float(self.arrays[0][P_TILT])
+
+    def carry(self, D, rotations):
+        """Turn the last v, w into the new base D without refining them: the steps measure the
+        pair's amplitude with them but do not carry it (P_STALE); False when there is no pair
+        to turn."""
+        if self.v is None or not self.on:
+            return False
+        Q = np.empty((D.shape[0], 3, 3))
+        rotations(D, self.D_base, Q, self.first, True)
+        self.v, self.w = _turn(Q, self.v, self.first), _turn(Q, self.w, self.first)
+        self.D_base[:] = D
+        pf, PV, PW = self.arrays[:3]
+        wn = self.w / np.conj(np.vdot(self.w, self.v))
+        PV[0], PV[1] = self.v.real, self.v.imag
+        PW[0], PW[1] = wn.real, wn.imag
+        pf[P_HAVECP] = 0.0
+        pf[P_STALE] = 1.0
+        return True
 
     def _factor(self, J, sigma, D):
         n = J.shape[0]
@@ -352,6 +414,7 @@ class PairTracker:
         pf[P_JLR], pf[P_JLI] = lam.real, lam.imag
         pf[P_LR], pf[P_LI] = lam.real, lam.imag
         pf[P_HAVECP] = 0.0  # a new basis: no secant across it
+        pf[P_STALE] = 0.0
         PV[0], PV[1] = v.real, v.imag
         PW[0], PW[1] = wn.real, wn.imag
         return ok, lam, res

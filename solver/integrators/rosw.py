@@ -96,8 +96,9 @@ carries the pair exactly could take ~10x longer steps. time.pair = "exact"
 (solver.integrators.pair) carries its linear motion exactly (``pair_setup``,
 ``pair_add`` in the stages, ``pair_dense_coefficient`` in the dense output):
 4x fewer steps at 20x less error where the pair is linear (Table I at tilt
-0.01), but at tilt 0.1 its nonlinear terms set the steps (error ~ amplitude^2),
-so it is off by default. A
+0.01); a step carries it only while its tilt is below PAIR_MAX_TILT (its own
+nonlinear terms make the error grow at least like the amplitude squared), and at Table
+I's tilt 0.1 that comes too late to pay, so it is off by default. A
 lab-frame chart of edge rotations (exact for the material's spin) did not
 lengthen them: 1.3e-4 L against 1.2e-4 L over 0.4 ms at h = 2.5e-5 s, and
 diverged at 5e-5 s. At tight tolerances the frozen Jacobian limits the
@@ -132,6 +133,8 @@ from .pair import (
     P_LI,
     P_LR,
     P_ON,
+    P_STALE,
+    P_TILT,
     PairTracker,
     pair_accepted,
     pair_add,
@@ -155,6 +158,8 @@ TABLEAU = dict(
 )
 H_KEEP_LO, H_REFAC = 0.9, 1.5  # h / h_r kept at h_r in [0.9, 1.5); refactored outside
 JAC_MAX_AGE_S = math.inf  # simulated time a Jacobian may serve (inf: only the rejection test)
+PAIR_MAX_TILT = 0.05  # rad: the pair's tilt below which rosw carries it (solver.integrators.pair)
+PAIR_REFRESH_TILT = 1.5 * PAIR_MAX_TILT  # rad: above it a new Jacobian's pair is only turned
 PAIR_MIN_TURN = 0.05  # rad: h Om from which rosw carries the pair (solver.integrators.pair)
 JAC_REUSE_STEPS = 1  # a refactorisation rebuilds a Jacobian that has served this many steps
 STRAIN_GROWTH, STRAIN_FLOOR = 4.0, 0.02  # a step may not raise the strain deviations beyond
@@ -607,7 +612,9 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
         frame_rotations(D0, Dr, Qr, first, ctrl[C_COROT] > 0.0)
         pon = pf[P_ON] > 0.0
         if pon:  # the lightly damped pair's linear motion, carried exactly (solver.integrators.pair)
-            pair_setup(pf, PV, PW, PA, Qr, F0, first)
+            pair_setup(pf, PV, PW, PA, Qr, F0, X0, first)
+            # a large pair is not linear (its error ~ tilt^2): resolve it with the steps then
+            pon = pf[P_TILT] < PAIR_MAX_TILT and pf[P_STALE] == 0.0
         # ---- the four stages (all rates at t: the motor frame makes them autonomous) ----
         sbad = 0
         for i in range(4):
@@ -839,11 +846,14 @@ class _State:
         carry, when time.pair is "exact" and the steps turn it by a noticeable angle
         (h Om >= PAIR_MIN_TURN: not in the start-up transient's microsecond steps)."""
         Om = 2.0 * math.pi * float(motor[3]) if motor[0] else 0.0
-        if self.pair_mode == "exact" and abs(Om) * float(self.ctrl[C_HR]) >= PAIR_MIN_TURN:
+        if self.pair_mode != "exact" or abs(Om) * float(self.ctrl[C_HR]) < PAIR_MIN_TURN:
+            self.pair.off()
+        elif not (self.pair.tilt > PAIR_REFRESH_TILT and self.pair.omega == float(motor[3])
+                  and self.pair.carry(self.wk[1], frame_rotations)):
+            # refined only where the steps may carry it: a pair too large to carry is turned
+            # along (carry) so that the steps keep measuring its amplitude
             self.pair.update(self.J, self.wk[0], self.wk[1], float(motor[3]), frame_rotations,
                              self.w_solve)
-        else:
-            self.pair.off()
 
     def w_solve(self, x, trans=False):
         """W^-1 x (W^-T x when trans) with the stored factors of W^T, in float64."""

@@ -54,11 +54,30 @@ Whole runs (Table I, 10 ms, outputs every 1 ms, in one process):
     0.1   1e-3   exact   215    4   0.61 s  3.9e-4 L   1.1e-3 L
     0.1   3e-4   off     408    3   0.64 s  4.2e-4 L   4.3e-4 L
 
+    0     3e-2   off      16    0   0.22 s  2.9e-4 L   7.4e-3 L
+    0     1e-3   off      75    0   0.32 s  2.9e-4 L   1.0e-3 L
+    0     3e-2   exact    12    0   0.35 s  3.4e-5 L   1.1e-3 L
+    0     1e-3   exact    19    0   0.43 s  1.4e-6 L   1.3e-4 L
+
+(untilted, off errs by 2.9e-4 L at rtol 3e-2 and 1e-3 alike: its L-stable steps
+damp the small pair, which the error estimate does not see.)
 Where the pair is linear it saves 4x the steps at 20x less error; at tilt 0.1
 the carried phase comes too late to pay for the pair's upkeep (its Krylov
 refinements and extra Jacobians, ~0.1-0.2 s). At the bending sweep's settings
 (a = 0.005, 700 Hz, 80 ms, twirling) rtol 3e-4 takes 5.1 s with the pair and
-4.9 s without. Hence time.pair = "off" by default.
+4.9 s without. The stiff cases of `make stiff-cases` (2 ms, rtol 0.03) all
+complete, with the same steps where the pair is too large to carry (all but
+a x 10: 24 steps against 25), at up to
++1.2 s for the searches' complex LUs at M = 289 (0.03 s at M = 145, ~8x at
+twice the points). Order: at fixed steps from the coarse tilt-0.01 scene of
+tests/test_pair.py (1 ms), the pair carried errs by 8.2e-6, 2.4e-7, 1.4e-7,
+5.0e-8 um at h = 5e-5, 2.5e-5, 1.25e-5, 6.25e-6 s, 24-320x less than without
+it (5.9e-4 ... 1.2e-6 um, order 3), but below ~1e-6 um it converges at order
+~1-1.5; neither a residual of 1e-8, nor the Jacobian's lam instead of the
+secant, nor float64 factors change that, and with A = 0.9 J or 1.2 J the plain
+W-steps keep order 3, so it is not the W-method's order: not found (an order
+reduction of the stiff components under the fast forcing F(u + s(tau)) is
+the suspect). Hence time.pair = "off" by default.
 
 lam along the run. The Jacobian's lam is taken at its base state; along the
 trajectory the pair's frequency shifts with its amplitude. Each accepted step
@@ -100,6 +119,7 @@ REFINE_ITERATIONS = 4
 INVERSE_RESIDUAL = 3e-3  # where inverse iteration hands over to the refinement
 RESIDUAL = 1e-2  # |J v - lam v| / |lam| of a pair that is used
 DAMPING = 0.3  # |Re lam| / |Im lam| below which the pair is carried exactly
+RETRY_S = 1e-3  # s: simulated time before a search that found no pair is repeated
 SECANT_WINDOW = 0.1  # |lam_secant - lam_J| / |lam_J| within which the secant rate is used
 
 # pf: the pair's scalars, shared by the kernels and the tracker
@@ -263,6 +283,8 @@ class PairTracker:
         self.v = self.w = None
         self.lam = complex(math.nan)
         self.residual = math.inf
+        self.found = False
+        self.retry_t = -math.inf
         self.omega = math.nan
         self.factorizations = 0
         self.solves = 0
@@ -367,19 +389,24 @@ class PairTracker:
         res = float(np.linalg.norm(_matvec(Jop, x) - th[k] * x) / abs(th[k]))
         return x, th[k], res
 
-    def update(self, J, X, D, omega, rotations, wsolve):
+    def update(self, J, X, D, omega, rotations, wsolve, t):
         """The pair of the new Jacobian J (base positions X, triads D) at motor frequency
-        omega (Hz): the last pair turned into this base and refined in a Krylov space of the
-        new W (``_krylov``, KRYLOV_CYCLES); where that leaves a residual above RESIDUAL,
-        Olsen's correction with the stored complex LU, and where that fails too (or at the
-        first Jacobian) a new LU at lam (i Om at first) with inverse iteration. rotations(D_new,
-        D_old, Q, first, on) fills Q_k = D_new,k^T D_old,k; wsolve(x, trans) applies W^-1
-        (W^-T) of the new W-matrix's LU. Returns (used, lam, residual)."""
+        omega (Hz) and time t (s): the last pair turned into this base and refined in a
+        Krylov space of the new W (``_krylov``, KRYLOV_CYCLES); where that leaves a residual
+        above RESIDUAL, Olsen's correction with the stored complex LU, and where that fails
+        too a new LU at lam. A fresh search (the first, after a change of omega, or after a
+        search that found no lightly damped pair) takes a new LU at i Om; one that finds none
+        is not repeated for RETRY_S of simulated time (the steps are plain W-steps).
+        rotations(D_new, D_old, Q, first, on) fills Q_k = D_new,k^T D_old,k; wsolve(x, trans)
+        applies W^-1 (W^-T) of the new W-matrix's LU. Returns (used, lam, residual)."""
+        fresh = self.v is None or omega != self.omega or not self.found
+        if fresh and omega == self.omega and t < self.retry_t:
+            self.off()
+            return False, self.lam, self.residual
         M = D.shape[0]
         Q = np.empty((M, 3, 3))
         self.Om = 2.0 * math.pi * omega
         res = math.inf
-        fresh = self.v is None or omega != self.omega
         if not fresh:
             rotations(D, self.D_base, Q, self.first, True)
             v, w = _turn(Q, self.v, self.first), _turn(Q, self.w, self.first)
@@ -409,6 +436,9 @@ class PairTracker:
         self.D_base[:] = D
         pf, PV, PW = self.arrays[:3]
         ok = res < RESIDUAL and abs(lam.real) < DAMPING * abs(lam.imag)
+        self.found = ok
+        if not ok:
+            self.retry_t = t + RETRY_S
         wn = w / np.conj(np.vdot(w, v))  # w^H v = 1
         pf[P_ON] = 1.0 if ok else 0.0
         pf[P_JLR], pf[P_JLI] = lam.real, lam.imag

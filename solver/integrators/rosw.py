@@ -853,7 +853,7 @@ class _State:
             # refined only where the steps may carry it: a pair too large to carry is turned
             # along (carry) so that the steps keep measuring its amplitude
             self.pair.update(self.J, self.wk[0], self.wk[1], float(motor[3]), frame_rotations,
-                             self.w_solve)
+                             self.w_solve, float(self.ctrl[C_JT]))
 
     def w_solve(self, x, trans=False):
         """W^-1 x (W^-T x when trans) with the stored factors of W^T, in float64."""

@@ -160,3 +160,34 @@ def test_a_large_pair_is_measured_not_carried():
     assert tr.tilt > rw.PAIR_REFRESH_TILT and tr.factorizations == 1, (tr.tilt, tr.factorizations)
     assert runs["off"].stats.steps == runs["exact"].stats.steps
     np.testing.assert_array_equal(runs["off"].obs["tip"], runs["exact"].obs["tip"])
+
+
+def test_carried_pair_converges_at_nominal_order():
+    """Fixed steps h, h/2, h/4 over 1 ms from the relaxed coarse rod at tilt 0.01 (the pair
+    carried at every step): the error falls at least like h^3. Without the u-system's time
+    derivative (gamma_i h G_tau) the stiff components, forced through s(tau), fell to order
+    ~1-1.5 below 1e-7 um."""
+    sc = lambda integ, **kw: make_scene(  # noqa: E731
+        motor={"frequency": 1500.0}, initial={"tilt_curvature": 0.01},
+        time={"integrator": integ, "t_end": 1e-3, "output_interval": 1e-4, **kw})
+    prob = Problem(sc("rkc2", rtol=1e-9, atol=1e-10))
+    assert REGISTRY["rkc2"].advance(prob, 0.0, T0, Stats()) == (T0, 0)
+    state = prob.X.copy(), prob.D.copy()
+
+    def run(integ, t1, **kw):
+        p = Problem(sc(integ, **kw))
+        p.X[:], p.D[:] = state
+        p.sync(T0)
+        assert REGISTRY[integ].advance(p, T0, t1, Stats()) == (t1, 0)
+        return p
+
+    t1 = T0 + 1e-3
+    ref = run("rkc2", t1, rtol=1e-11, atol=1e-12)
+    errs = []
+    for h in (2.5e-5, 1.25e-5, 6.25e-6):
+        p = run("rosw", t1, dt=h, dt_max=h, rtol=1e6, atol=1e6, pair="exact")
+        tr = REGISTRY["rosw"].state(p).pair
+        assert tr.on and tr.tilt < rw.PAIR_MAX_TILT  # carried
+        errs.append(max(np.abs(p.X - ref.X).max(), np.abs(p.D - ref.D).max()))
+    rates = [np.log2(errs[i] / errs[i + 1]) for i in range(2)]
+    assert all(2.6 < r < 4.2 for r in rates), (errs, rates)

@@ -18,9 +18,18 @@ u = y - s instead,
 
     u' = F(u + s(tau)) - s'(tau),   u(0) = 0,
 
-with the same W-method (its conditions hold for any matrix, and a time column
-of zeros in it: the stages are taken at tau_i = alpha_i h), and ends at
-y_(n+1) = u_(n+1) + s(h). To first order around the step's start
+with the same W-method, its stages taken at tau_i = alpha_i h, and ends at
+y_(n+1) = u_(n+1) + s(h). The u-system depends on tau explicitly, so stage i
+gets the Rosenbrock time term gamma_i h G_tau (Hairer & Wanner IV.7.25;
+gamma_i the row sums of Gamma), G_tau = F'(0) s'(0) - s''(0) from one forward
+difference of F per step (``_pair_time_derivative`` in rosw). Without it the
+W-method's freedom in the matrix covers the slow, differential part but not
+the stiff components, which follow the forcing through s(tau) quasi-statically
+like an index-1 algebraic part: fixed steps then fell to order ~1-1.5 below
+~1e-7 um (coarse scene, 2.4e-7, 1.4e-7, 5.0e-8 um at h = 2.5e-5, 1.25e-5,
+6.25e-6 s; unchanged by a 1e-8 eigenvector residual, by the Jacobian's lam in
+place of the secant and by float64 factors, while plain W-steps keep order 3
+with A = 0.9 J or 1.2 J). To first order around the step's start
 u' = (I - P) F_0 + J u (P = 2 Re(v w^H), the pair's projector): autonomous,
 with no component along the pair, so only the other modes and the pair's
 nonlinear terms set the step. Measured on Table I from the steady state at
@@ -45,39 +54,43 @@ the steps keep measuring with them but do not carry them).
 Whole runs (Table I, 10 ms, outputs every 1 ms, in one process):
 
     tilt  rtol   pair   steps  rej  wall    err t_end  max over outputs
-    0.01  1e-3   off     132    0   0.26 s  9.9e-4 L   1.2e-3 L
-    0.01  1e-3   exact    33    0   0.33 s  4.3e-5 L   4.8e-4 L
-    0.01  3e-4   exact    49    0   0.38 s  2.2e-5 L   1.7e-4 L
-    0.01  1e-5   off     816    0   0.92 s  1.3e-5 L   1.3e-5 L
-    0.03  1e-3   exact    91    0   0.49 s  1.4e-4 L   7.5e-4 L
-    0.03  3e-4   off     285    0   0.47 s  3.5e-4 L   3.9e-4 L
-    0.1   1e-3   exact   215    4   0.61 s  3.9e-4 L   1.1e-3 L
-    0.1   3e-4   off     408    3   0.64 s  4.2e-4 L   4.3e-4 L
+    0.01  1e-3   off     132    0   0.36 s  9.9e-4 L   1.2e-3 L
+    0.01  1e-3   exact    37    2   0.46 s  3.7e-5 L   4.8e-4 L
+    0.01  3e-4   exact    50    1   0.43 s  2.2e-5 L   1.6e-4 L
+    0.01  1e-5   off     816    0   1.10 s  1.3e-5 L   1.3e-5 L
+    0.01  1e-5   exact   139    2   0.65 s  5.7e-6 L   1.3e-5 L
+    0.03  1e-3   exact   100    2   0.45 s  9.8e-5 L   6.6e-4 L
+    0.03  3e-4   off     285    0   0.39 s  3.5e-4 L   3.9e-4 L
+    0.03  1e-5   off    1226    0   1.23 s  1.2e-5 L   1.2e-5 L
+    0.03  1e-5   exact   900    1   1.16 s  7.1e-6 L   1.0e-5 L
+    0.1   1e-3   exact   215    3   0.48 s  3.9e-4 L   1.1e-3 L
+    0.1   3e-4   off     408    3   0.53 s  4.2e-4 L   4.3e-4 L
+    0.1   1e-5   off    1281    2   1.38 s  1.3e-5 L   1.9e-5 L
+    0.1   1e-5   exact   949    5   1.40 s  1.3e-5 L   1.9e-5 L
+    0     3e-2   off      16    0   0.15 s  2.9e-4 L   7.4e-3 L
+    0     1e-3   off      75    0   0.24 s  2.9e-4 L   1.0e-3 L
+    0     1e-5   off     460    0   0.56 s  1.3e-5 L   1.4e-5 L
+    0     3e-2   exact    18    3   0.31 s  3.4e-5 L   7.8e-4 L
+    0     1e-3   exact    23    2   0.38 s  1.5e-6 L   4.8e-4 L
+    0     1e-5   exact    80    0   0.44 s  1.1e-6 L   5.1e-6 L
 
-    0     3e-2   off      16    0   0.22 s  2.9e-4 L   7.4e-3 L
-    0     1e-3   off      75    0   0.32 s  2.9e-4 L   1.0e-3 L
-    0     3e-2   exact    12    0   0.35 s  3.4e-5 L   1.1e-3 L
-    0     1e-3   exact    19    0   0.43 s  1.4e-6 L   1.3e-4 L
-
-(untilted, off errs by 2.9e-4 L at rtol 3e-2 and 1e-3 alike: its L-stable steps
-damp the small pair, which the error estimate does not see.)
-Where the pair is linear it saves 4x the steps at 20x less error; at tilt 0.1
-the carried phase comes too late to pay for the pair's upkeep (its Krylov
-refinements and extra Jacobians, ~0.1-0.2 s). At the bending sweep's settings
+(one process per tilt; untilted, off errs by 2.9e-4 L at rtol 3e-2 and 1e-3
+alike: its L-stable steps damp the small pair, which the error estimate does
+not see). Where the pair is linear it saves 4-6x the steps and 10-200x the
+error at the step ends (the dense output stays at the tolerance's level); at
+tilt 0.1 the carried phase (after ~5.5 ms) about pays for the pair's upkeep
+(its Krylov refinements and extra Jacobians, ~0.1-0.2 s). At the bending sweep's settings
 (a = 0.005, 700 Hz, 80 ms, twirling) rtol 3e-4 takes 5.1 s with the pair and
 4.9 s without. The stiff cases of `make stiff-cases` (2 ms, rtol 0.03) all
 complete, with the same steps where the pair is too large to carry (all but
 a x 10: 24 steps against 25), at up to
 +1.2 s for the searches' complex LUs at M = 289 (0.03 s at M = 145, ~8x at
 twice the points). Order: at fixed steps from the coarse tilt-0.01 scene of
-tests/test_pair.py (1 ms), the pair carried errs by 8.2e-6, 2.4e-7, 1.4e-7,
-5.0e-8 um at h = 5e-5, 2.5e-5, 1.25e-5, 6.25e-6 s, 24-320x less than without
-it (5.9e-4 ... 1.2e-6 um, order 3), but below ~1e-6 um it converges at order
-~1-1.5; neither a residual of 1e-8, nor the Jacobian's lam instead of the
-secant, nor float64 factors change that, and with A = 0.9 J or 1.2 J the plain
-W-steps keep order 3, so it is not the W-method's order: not found (an order
-reduction of the stiff components under the fast forcing F(u + s(tau)) is
-the suspect). Hence time.pair = "off" by default.
+tests/test_pair.py (1 ms), the pair carried errs by 1.2e-5, 1.3e-6, 1.2e-7,
+1.0e-8 um at h = 5e-5, 2.5e-5, 1.25e-5, 6.25e-6 s (rates 3.2, 3.4, 3.6),
+50-120x less than without it (5.9e-4, 7.7e-5, 9.8e-6, 1.2e-6 um, order 3).
+Default "off": the searches and the upkeep (~0.1-0.2 s per 10-ms run at
+M = 145) pay only where the pair is linear and carried.
 
 lam along the run. The Jacobian's lam is taken at its base state; along the
 trajectory the pair's frequency shifts with its amplitude. Each accepted step
@@ -275,8 +288,11 @@ class PairTracker:
     def __init__(self, M, first):
         n = 6 * (M - first)
         self.first = first
+        from .rosw import GAMMA, TABLEAU  # noqa: PLC0415 (rosw imports this module)
+
+        gsum = np.array([sum(TABLEAU["gamma"][i][:i]) + GAMMA for i in range(4)])
         self.arrays = (np.zeros(N_PF), np.zeros((2, n)), np.zeros((2, n)), np.zeros((2, M, 6)),
-                       np.zeros((2, M, 6)))
+                       np.zeros((2, M, 6)), np.zeros((M, 6)), gsum)
         self.lu = None
         self.D_lu = np.zeros((M, 3, 3))  # the base triads of the stored LU
         self.D_base = np.zeros((M, 3, 3))  # the base triads of v, w

@@ -95,10 +95,12 @@ of 3.233 in the chart); with it removed from the state, fixed steps of
 carries the pair exactly could take ~10x longer steps. time.pair = "exact"
 (solver.integrators.pair) carries its linear motion exactly (``pair_setup``,
 ``pair_add`` in the stages, ``pair_dense_coefficient`` in the dense output):
-4x fewer steps at 20x less error where the pair is linear (Table I at tilt
-0.01); a step carries it only while its tilt is below PAIR_MAX_TILT (its own
-nonlinear terms make the error grow at least like the amplitude squared), and at Table
-I's tilt 0.1 that comes too late to pay, so it is off by default. A
+4-6x fewer steps at 10-200x less error where the pair is linear (Table I at
+tilt 0.01, untilted); a step carries it only while its tilt is below
+PAIR_MAX_TILT (its own nonlinear terms make the error grow at least like the
+amplitude squared) and adds the u-system's time term (PAIR_FT); at Table I's
+tilt 0.1 that comes after ~5.5 ms and about pays for the pair's upkeep, so
+it is off by default. A
 lab-frame chart of edge rotations (exact for the material's spin) did not
 lengthen them: 1.3e-4 L against 1.2e-4 L over 0.4 ms at h = 2.5e-5 s, and
 diverged at 5e-5 s. At tight tolerances the frozen Jacobian limits the
@@ -158,6 +160,7 @@ TABLEAU = dict(
 )
 H_KEEP_LO, H_REFAC = 0.9, 1.5  # h / h_r kept at h_r in [0.9, 1.5); refactored outside
 JAC_MAX_AGE_S = math.inf  # simulated time a Jacobian may serve (inf: only the rejection test)
+PAIR_FT = True  # the carried pair's Rosenbrock time term (solver.integrators.pair)
 PAIR_MAX_TILT = 0.05  # rad: the pair's tilt below which rosw carries it (solver.integrators.pair)
 PAIR_REFRESH_TILT = 1.5 * PAIR_MAX_TILT  # rad: above it a new Jacobian's pair is only turned
 PAIR_MIN_TURN = 0.05  # rad: h Om from which rosw carries the pair (solver.integrators.pair)
@@ -547,6 +550,39 @@ def _fresh_rates(X0, D0, Y0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, F0, UY0, Om
 
 
 @njit(cache=True)
+def _pair_time_derivative(pf, PA, GT, X0, D0, F0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, Fs):
+    """GT <- G_tau(0, 0) of the u-system G(tau, u) = F(u + s(tau)) - s'(tau): F'(0) s'(0) -
+    s''(0), F' s' by a forward difference of frame_rhs (one right-hand side, returned)."""
+    M = F0.shape[0]
+    for k in range(M):
+        for d in range(6):
+            ys[k, d] = 0.0
+    pair_add(pf[P_LR], pf[P_LI], PA, 0.0, ys, 1.0, True)  # s'(0)
+    big = 0.0
+    for k in range(M):
+        for d in range(6):
+            big = max(big, abs(ys[k, d]))
+    if big == 0.0:
+        GT[:, :] = 0.0
+        return 0
+    eps = 1e-7 / big
+    for k in range(M):
+        for d in range(6):
+            ys[k, d] *= eps
+    frame_rhs(X0, D0, ys, t, motor, mat, ws, Xs, Ds, R, u, w, Fs)
+    lr = pf[P_LR]
+    li = pf[P_LI]
+    l2r = lr * lr - li * li
+    l2i = 2.0 * lr * li
+    for k in range(M):
+        for d in range(6):
+            # s''(0) = 2 Re(a lam^2)
+            GT[k, d] = ((Fs[k, d] - F0[k, d]) / eps
+                        - 2.0 * (PA[0, k, d] * l2r - PA[1, k, d] * l2i))
+    return 1
+
+
+@njit(cache=True)
 def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, lin, coef, st,
                pair):
     """Advance to t_out (steps never pass t1, the last hits it); returns (t, status, need).
@@ -559,7 +595,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
     (X0, D0, Xs, Ds, R, F0, Fs, ys, rv, U, Qr, Dr, Y0, Ys, UY0, UYs, UYst,
      Xp, Dp, Xp1, Dp1, F0p, F1p, Yp0, Yp1, UYp0, UYp1, q, yi) = wk
     ca, cc, cm, ce, cal = coef
-    pf, PV, PW, PA, PAp = pair
+    pf, PV, PW, PA, PAp, GT, GS = pair
     M = X.shape[0]
     NY = Y.shape[0]
     on = motor[0]
@@ -615,6 +651,9 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
             pair_setup(pf, PV, PW, PA, Qr, F0, X0, first)
             # a large pair is not linear (its error ~ tilt^2): resolve it with the steps then
             pon = pf[P_TILT] < PAIR_MAX_TILT and pf[P_STALE] == 0.0
+            if pon and PAIR_FT:
+                st[S_RHS] += _pair_time_derivative(pf, PA, GT, X0, D0, F0, ys, t, motor, mat, ws,
+                                                   Xs, Ds, R, u, w, Fs)
         # ---- the four stages (all rates at t: the motor frame makes them autonomous) ----
         sbad = 0
         for i in range(4):
@@ -636,6 +675,10 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
                     _marker_stage(Y0, UYst, ca, i, Ys)
                     marker_frame_rates(Ys, Xs, ws, mat[1], mat[2], UYs, Om, c0, c1)
             _stage_rhs(U, ca, cc, i, h, Fs, rv, M, first)
+            if pon and PAIR_FT:  # the u-system's explicit time dependence: + gamma_i h G_tau
+                for k in range(M):
+                    for d in range(6):
+                        rv[k, d] += GS[i] * h * GT[k, d]
             w_solve(lin, Qr, rv, U[i], first)
             st[S_SOLVES] += 1
             _marker_increment(UYs, UYst, cc, i, h, gam)

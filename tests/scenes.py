@@ -23,6 +23,17 @@ def make_scene(**sections):
     return scene_from_dict(d)
 
 
+def relaxed_state(sc, t0):
+    """(X, D) of scene sc advanced by its own tight rkc2 from 0 to t0 (the coarse tilted rod's
+    fast transients have decayed by 4e-4 s)."""
+    from solver.integrators import REGISTRY, Stats
+    from solver.run import Problem
+
+    prob = Problem(sc)
+    assert REGISTRY["rkc2"].advance(prob, 0.0, t0, Stats()) == (t0, 0)
+    return prob.X.copy(), prob.D.copy()
+
+
 def check_switch_and_end_times(sc, name):
     """Run sc with integrator ``name``, recording every advance call, and check the stops:
     with a motor switch at 3.337e-4 s and outputs at 5e-4 and 1e-3 s, every advance ends

@@ -16,7 +16,7 @@ import pytest
 from solver.integrators import REGISTRY, Stats, describe
 from solver.integrators import rosw as rw
 from solver.run import Problem, simulate
-from tests.scenes import check_switch_and_end_times, make_scene
+from tests.scenes import check_switch_and_end_times, make_scene, relaxed_state
 
 T0, T1 = 4e-4, 1.4e-3
 
@@ -31,9 +31,7 @@ def scene(integrator="rosw", t_end=1e-3, out=1e-4, **time_kw):
 @pytest.fixture(scope="module")
 def relaxed():
     """The coarse tilted rod after 4e-4 s (tight rkc2): its fast transients have decayed."""
-    prob = Problem(scene("rkc2", rtol=1e-9, atol=1e-10))
-    assert REGISTRY["rkc2"].advance(prob, 0.0, T0, Stats()) == (T0, 0)
-    return prob.X.copy(), prob.D.copy()
+    return relaxed_state(scene("rkc2", rtol=1e-9, atol=1e-10), T0)
 
 
 @pytest.fixture(scope="module")

@@ -18,23 +18,14 @@ from solver.integrators import REGISTRY, Stats
 from solver.integrators import pair as pr
 from solver.integrators import rosw as rw
 from solver.run import Problem, simulate
-from tests.scenes import make_scene
-
-T0 = 4e-4
-
-
-def scene(integrator="rosw", t_end=1e-3, out=1e-4, **time_kw):
-    return make_scene(
-        motor={"frequency": 1500.0}, initial={"tilt_curvature": 0.1},
-        time={"integrator": integrator, "t_end": t_end, "output_interval": out, **time_kw},
-    )
+from tests.scenes import make_scene, relaxed_state
+from tests.test_implicit import T0, scene
 
 
 @pytest.fixture(scope="module")
 def relaxed():
-    prob = Problem(scene("rkc2", rtol=1e-9, atol=1e-10))
-    assert REGISTRY["rkc2"].advance(prob, 0.0, T0, Stats()) == (T0, 0)
-    return prob.X.copy(), prob.D.copy()
+    """The coarse tilted rod after 4e-4 s (as in tests/test_implicit.py)."""
+    return relaxed_state(scene("rkc2", rtol=1e-9, atol=1e-10), T0)
 
 
 @pytest.fixture(scope="module")

@@ -171,7 +171,9 @@ def pair_setup(pf, PV, PW, PA, Q, F0, X0, first):
     """PA <- a = (T v) c / lam for this step (PA[0], PA[1]: real and imaginary parts,
     (M, 6), in the chart of the step's start; T = blockdiag(Q_k, Q_k)), with
     c = (T w)^H F0 the pair coordinate's rate (1/s times um or rad) and lam (1/s) the
-    secant or the Jacobian's rate (``_secant_rate``), stored in pf."""
+    secant or the Jacobian's rate (``_secant_rate``), stored in pf; pf[P_TILT] <- the pair's
+    tilt, max_k |2 a_X,k| / max_k |X0_k - X0_0| (rad), which decides whether the step carries
+    it."""
     M = F0.shape[0]
     cr = 0.0
     ci = 0.0
@@ -283,16 +285,15 @@ def _turn(Q, x, first, transpose=False):
 class PairTracker:
     """The pair near i Om of rosw's Jacobians over a run (module docstring) and the arrays
     that the kernel reads: pf (scalars), PV, PW (2, n: v and w, real and imaginary parts, in
-    the Jacobian's base coordinates), PA (2, M, 6: the step's a)."""
+    the Jacobian's base coordinates), PA (2, M, 6: the step's a), PAp (the last accepted
+    step's a, for dense output), GT (M, 6: the step's G_tau) and gsum (gamma_i, the rows of
+    the method's Gamma summed, 4)."""
 
-    def __init__(self, M, first):
+    def __init__(self, M, first, gsum):
         n = 6 * (M - first)
         self.first = first
-        from .rosw import GAMMA, TABLEAU  # noqa: PLC0415 (rosw imports this module)
-
-        gsum = np.array([sum(TABLEAU["gamma"][i][:i]) + GAMMA for i in range(4)])
         self.arrays = (np.zeros(N_PF), np.zeros((2, n)), np.zeros((2, n)), np.zeros((2, M, 6)),
-                       np.zeros((2, M, 6)), np.zeros((M, 6)), gsum)
+                       np.zeros((2, M, 6)), np.zeros((M, 6)), np.asarray(gsum, dtype=float))
         self.lu = None
         self.D_lu = np.zeros((M, 3, 3))  # the base triads of the stored LU
         self.D_base = np.zeros((M, 3, 3))  # the base triads of v, w
@@ -302,6 +303,7 @@ class PairTracker:
         self.found = False
         self.retry_t = -math.inf
         self.omega = math.nan
+        self.Om = math.nan
         self.factorizations = 0
         self.solves = 0
 

@@ -851,7 +851,9 @@ class _State:
         self.t_last = math.nan
         self.X_out = np.zeros((M, 3))
         self.D_out = np.zeros((M, 3, 3))
-        self.pair = PairTracker(M, first)
+        # the carried pair's arrays; gamma_i (rows of Gamma summed) for its time term
+        gsum = [sum(TABLEAU["gamma"][i][:i]) + GAMMA for i in range(4)]
+        self.pair = PairTracker(M, first, gsum)
         self.pair_mode = tm.pair
 
     def restart(self, prob, t0):

@@ -66,6 +66,19 @@ RESOLUTION_CHECK = [
         math.nan,
     ),
 ]
+# Tolerance check of the hook-length study (measured 2026-12-15, issue 11; /tmp scripts of that
+# session: one `simulate` per entry of sweeps/hook-length.toml's scene at the given setting).
+# Kept as data: it is why that study runs at rtol 1e-5. (L_h/ds, setting, status, max angle deg)
+TOLERANCE_CHECK = [
+    (8, "rkc2 rtol 0.03", "ok", 2.45), (8, "rkc2 rtol 1e-4", "ok", 2.46),
+    (9, "rkc2 rtol 0.03", "ok", 8.99), (9, "rkc2 rtol 1e-4", "ok", 17.02),
+    (9, "rkc2 rtol 1e-6", "ok", 16.63), (9, "rosw rtol 3e-5", "ok", 13.61),
+    (9, "rosw rtol 1e-6", "ok", 13.73),
+    (10, "rkc2 rtol 0.03", "ok", 7.65), (10, "rkc2 rtol 1e-4", "ok", 5.94),
+    (10, "rosw rtol 3e-5", "ok", 6.02),
+    (11, "rkc2 rtol 0.03", "diverged (fold) at 19.9 ms", 3.66), (11, "rkc2 rtol 1e-4", "ok", 9.15),
+    (11, "rosw rtol 3e-5", "ok", 8.03),
+]
 TWIST_MOMENT = 4.9e-3  # g um^2/s^2, relaxed 3 ds hook at 570 Hz (measured, full resolution)
 
 
@@ -101,11 +114,33 @@ def _late(d) -> str:
             f"m = {m:.3f} [{lo:.3f}, {hi:.3f}]")
 
 
+def _length_summary(d) -> str:
+    """The hook-length study in words, from its cube: onset (first max angle above 2 degree),
+    the angles beyond it, and the runs that folded past the bend bound."""
+    n = [round(float(x) / DS) for x in d.L_h.values]
+    m = [float(x) for x in d.bk_max_angle.values]
+    ok = [str(x) == "ok" for x in d.status.values]
+    on = next((i for i in range(len(n)) if m[i] > 2.0), None)
+    if on is None:
+        return f"no buckling up to {n[-1]} ds"
+    txt = f"no buckling up to {n[on - 1]} ds, onset at {n[on]} ds ({m[on]:.1f} degree)" if on else (
+        f"buckling from {n[0]} ds")
+    later = [i for i in range(on + 1, len(n)) if ok[i]]
+    if later:
+        txt += (f", {min(m[i] for i in later):.0f}-{max(m[i] for i in later):.0f} degree at "
+                + ", ".join(str(n[i]) for i in later) + " ds")
+    folded = [n[i] for i in range(len(n)) if not ok[i]]
+    if folded:
+        txt += ", and a fold beyond the bend bound at " + ", ".join(map(str, folded)) + " ds"
+    return txt
+
+
 def section(results: str | Path = "results") -> str:
     results = Path(results)
     L = ["## Hook buckling (paper section III.B, Figs. 6-8)", ""]
     L.append(
-        "Full resolution (ds = 0.03125 um, eps = 5 ds, 148 points at L_h = 3 ds), rkc2 at rtol 0.03, "
+        "Full resolution (ds = 0.03125 um, eps = 5 ds, 148 points at L_h = 3 ds), rkc2 at rtol 0.03 "
+        "(the hook-length study at 1e-5: tolerance check below), "
         "CCW 570 Hz, hook relaxed 0-30 ms and loaded 30-60 ms (Fig. 6: CW loaded 0-60 ms first). "
         "Buckling angle = angle between z and the principal direction of the helical axis "
         "(moving average over one pitch); returned = mean angle over the last 5 ms below 1 degree "
@@ -174,6 +209,7 @@ def section(results: str | Path = "results") -> str:
             f"| 8b: L_h 2..13 ds | 18-25 deg for 3-6 ds (largest at 5), ~0 at 2 ds, towards 0 for 7-13 ds "
             f"| max angle by L_h/ds: {per} (* diverged: hook fold beyond limits.bend_bound) | {_cost(d)} |"
         )
+    hl = _open(results, "hook-length")
     L.append("")
     L.append("### Why the model does not reproduce the paper's angles")
     L.append("")
@@ -184,8 +220,9 @@ def section(results: str | Path = "results") -> str:
         f"moment of ~{TWIST_MOMENT:g} g um^2/s^2 at 570 Hz, and a rod of bending modulus a_h and length L_h "
         "buckles under a moment above ~2 pi a_h / L_h. At a_h = 2e-4 that is 0.013 for 3 ds, and the "
         f"critical length 2 pi a_h / M = {2 * math.pi * 2e-4 / TWIST_MOMENT:.3f} um = "
-        f"{2 * math.pi * 2e-4 / TWIST_MOMENT / DS:.1f} ds. The hook-length study agrees: no buckling up to "
-        "7 ds, onset at 8 ds, 7-9 degree at 9-10 ds, and a fold beyond the bend bound from 11 ds. The model's "  # noqa: E501
+        f"{2 * math.pi * 2e-4 / TWIST_MOMENT / DS:.1f} ds. The hook-length study agrees: "
+        + (_length_summary(hl) if hl is not None else "(not run)")
+        + ". The model's "
         "trend with L_h is therefore the opposite of the paper's (Fig. 8b: large at 3-6 ds, small for longer "
         "hooks), and the a_relax (7b) and twist-modulus (8a) studies sit below the threshold, where neither "
         "matters. For the paper's 18-25 degree at 3 ds the hook would need a moment ~3x larger or a bending "
@@ -217,6 +254,25 @@ def section(results: str | Path = "results") -> str:
         "divergence) at ds/2. A folded hook of 3-6 segments is not resolved, so raising `bend_bound` "
         "for hook studies is not justified; the studies keep the default 1 rad, and runs that fold are "
         "reported as diverged."
+    )
+    L.append("")
+    L.append(
+        "**Tolerance check (hook length).** From 9 ds the hook buckles and the run amplifies what the "
+        "steps leave behind, so the study runs rkc2 at rtol 1e-5 instead of 0.03 (rkc2's steps there are "
+        "set by its stability, not by the tolerance: 1121 steps at 1e-4, 1157 at 1e-6). Measured on "
+        "single runs at the study's points:"
+    )
+    L.append("")
+    L.append("| L_h | integrator | status | max angle (deg) |")
+    L.append("|---|---|---|---|")
+    for c in TOLERANCE_CHECK:
+        L.append(f"| {c[0]} ds | {c[1]} | {c[2]} | {c[3]:.2f} |")
+    L.append("")
+    L.append(
+        "At rtol 0.03 the 9 ds peak was half the converged one and the 11 ds run folded; at 8 ds and "
+        "below the tolerance does not matter (0.01 degree). Between the integrators the 9 ds peak "
+        "differs by ~20 % (rkc2 16.6-17.0, rosw 13.6-13.7 degree, each steady to 1 % in its own "
+        "tolerance): a buckling hook is too sensitive to call that number better than 20 %."
     )
     return "\n".join(L) + "\n"
 

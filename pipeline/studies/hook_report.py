@@ -114,6 +114,16 @@ def _late(d) -> str:
             f"m = {m:.3f} [{lo:.3f}, {hi:.3f}]")
 
 
+def _integration(d, attrs=False) -> str:
+    """The integrator and tolerance a study ran with, read from its stored configuration."""
+    import tomllib
+
+    text = d.attrs.get("config_toml", "") if attrs else str(d.config_toml.values.ravel()[0])
+    tm = tomllib.loads(str(text)).get("time", {})
+    name = tm.get("integrator", "?")
+    return name if name == "euler" else f"{name} rtol {tm.get('rtol', float('nan')):g}"
+
+
 def _length_summary(d) -> str:
     """The hook-length study in words, from its cube: onset (first max angle above 2 degree),
     the angles beyond it, and the runs that folded past the bend bound."""
@@ -138,9 +148,16 @@ def _length_summary(d) -> str:
 def section(results: str | Path = "results") -> str:
     results = Path(results)
     L = ["## Hook buckling (paper section III.B, Figs. 6-8)", ""]
+    runs = []
+    for label, name in (("Fig. 6", "fig6"), ("7a", "hook-bending-load"), ("7b", "hook-bending-relax"),
+                        ("7c", "hook-bending-grid"), ("8a", "hook-twist"), ("8b", "hook-length")):
+        d = _open(results, name)
+        if d is not None:
+            runs.append(f"{label}: {_integration(d, attrs=name == 'fig6')}")
     L.append(
-        "Full resolution (ds = 0.03125 um, eps = 5 ds, 148 points at L_h = 3 ds), rkc2 at rtol 0.03 "
-        "(the hook-length study at 1e-5: tolerance check below), "
+        "Full resolution (ds = 0.03125 um, eps = 5 ds, 148 points at L_h = 3 ds), integrated with "
+        + "; ".join(runs)
+        + " (the sweep files give the measurements behind each choice; 8b: tolerance check below), "
         "CCW 570 Hz, hook relaxed 0-30 ms and loaded 30-60 ms (Fig. 6: CW loaded 0-60 ms first). "
         "Buckling angle = angle between z and the principal direction of the helical axis "
         "(moving average over one pitch); returned = mean angle over the last 5 ms below 1 degree "

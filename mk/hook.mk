@@ -1,8 +1,8 @@
 # Hook buckling studies (issue 6, paper section III.B, Figs. 6-8). Each target runs its
 # sweep(s) (stored runs are reused: a rerun resumes), adds the buckling series, metrics,
 # fit and threshold to results/<study>.nc, and draws results/figures/fig{6,7,8}.{png,pdf}.
-# Full resolution (ds = 0.03125 um); each sweep file says its integrator and why (rosw at
-# rtol 3e-5 for Figs. 7 and 8a, 2-3 s of CPU per 60 ms run; rkc2 at rtol 1e-5 for 8b, ~10 s).
+# Full resolution (ds = 0.03125 um) with rosw at rtol 3e-5 (each sweep file says why): 2-5 s of
+# CPU per 60 ms run, ~35 s where the hook buckles.
 HOOK := $(VENV)/bin/whirl
 HOOK_SWEEP = $(VENV)/bin/whirl sweep --no-figure $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 

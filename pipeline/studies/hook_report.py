@@ -66,14 +66,15 @@ RESOLUTION_CHECK = [
         math.nan,
     ),
 ]
-# Tolerance check of the hook-length study (measured 2026-12-15, issue 11; /tmp scripts of that
-# session: one `simulate` per entry of sweeps/hook-length.toml's scene at the given setting).
-# Kept as data: it is why that study runs at rtol 1e-5. (L_h/ds, setting, status, max angle deg)
+# Integrator check of the hook-length study (measured 2026-12-15, issue 11; /tmp scripts of that
+# session: one `simulate` per entry at sweeps/hook-length.toml's points). Kept as data: it is why
+# the hook studies run rosw. (L_h/ds, setting, status, max angle deg)
 TOLERANCE_CHECK = [
     (8, "rkc2 rtol 0.03", "ok", 2.45), (8, "rkc2 rtol 1e-4", "ok", 2.46),
     (9, "rkc2 rtol 0.03", "ok", 8.99), (9, "rkc2 rtol 1e-4", "ok", 17.02),
-    (9, "rkc2 rtol 1e-6", "ok", 16.63), (9, "rosw rtol 3e-5", "ok", 13.61),
-    (9, "rosw rtol 1e-6", "ok", 13.73),
+    (9, "rkc2 rtol 1e-6", "ok", 16.63), (9, "rkc2 rtol 1e-6, dt_max 2e-6 s", "ok", 13.74),
+    (9, "rkc2 rtol 1e-6, dt_max 1e-6 s", "ok", 13.74),
+    (9, "rosw rtol 3e-5", "ok", 13.61), (9, "rosw rtol 1e-6", "ok", 13.73),
     (10, "rkc2 rtol 0.03", "ok", 7.65), (10, "rkc2 rtol 1e-4", "ok", 5.94),
     (10, "rosw rtol 3e-5", "ok", 6.02),
     (11, "rkc2 rtol 0.03", "diverged (fold) at 19.9 ms", 3.66), (11, "rkc2 rtol 1e-4", "ok", 9.15),
@@ -157,7 +158,7 @@ def section(results: str | Path = "results") -> str:
     L.append(
         "Full resolution (ds = 0.03125 um, eps = 5 ds, 148 points at L_h = 3 ds), integrated with "
         + "; ".join(runs)
-        + " (the sweep files give the measurements behind each choice; 8b: tolerance check below), "
+        + " (the sweep files give the measurements behind each choice; integrator check below), "
         "CCW 570 Hz, hook relaxed 0-30 ms and loaded 30-60 ms (Fig. 6: CW loaded 0-60 ms first). "
         "Buckling angle = angle between z and the principal direction of the helical axis "
         "(moving average over one pitch); returned = mean angle over the last 5 ms below 1 degree "
@@ -274,10 +275,13 @@ def section(results: str | Path = "results") -> str:
     )
     L.append("")
     L.append(
-        "**Tolerance check (hook length).** From 9 ds the hook buckles and the run amplifies what the "
-        "steps leave behind, so the study runs rkc2 at rtol 1e-5 instead of 0.03 (rkc2's steps there are "
-        "set by its stability, not by the tolerance: 1121 steps at 1e-4, 1157 at 1e-6). Measured on "
-        "single runs at the study's points:"
+        "**Integrator check (hook length).** From 9 ds the hook buckles, and there rkc2's error "
+        "control fails: with free steps its result depends on the tolerance and is wrong at every one "
+        "(at 9 ds, over the first 10 ms at rtol 1e-8, 183 steps of ~55 us that its estimate accepts "
+        "put the axis angle at 2.2991 degree, against 2.3631 / 2.3632 degree for forward Euler at dt "
+        "3e-8 / 1.5e-8 s and 2.3631 for rkc2 with dt_max 2e-6 s). With dt_max 2e-6 or 1e-6 s rkc2 "
+        "converges, and rosw agrees with it, so the hook studies (and Fig. 6) run rosw at rtol 3e-5. "
+        "Single runs at the study's points:"
     )
     L.append("")
     L.append("| L_h | integrator | status | max angle (deg) |")
@@ -286,10 +290,9 @@ def section(results: str | Path = "results") -> str:
         L.append(f"| {c[0]} ds | {c[1]} | {c[2]} | {c[3]:.2f} |")
     L.append("")
     L.append(
-        "At rtol 0.03 the 9 ds peak was half the converged one and the 11 ds run folded; at 8 ds and "
-        "below the tolerance does not matter (0.01 degree). Between the integrators the 9 ds peak "
-        "differs by ~20 % (rkc2 16.6-17.0, rosw 13.6-13.7 degree, each steady to 1 % in its own "
-        "tolerance): a buckling hook is too sensitive to call that number better than 20 %."
+        "rosw at rtol 3e-5 is within 1 % of the converged 9 ds peak (13.61 against 13.74 degree); "
+        "at 8 ds and below every setting agrees to 0.01 degree. The rkc2 cubes of Figs. 7, 8a and 6 "
+        "(rtol 0.03) agreed with the rosw re-runs to 0.01 degree: the failure shows where the hook buckles."
     )
     return "\n".join(L) + "\n"
 

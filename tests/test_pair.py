@@ -19,7 +19,7 @@ from solver.integrators import pair as pr
 from solver.integrators import rosw as rw
 from solver.run import Problem, simulate
 from tests.scenes import make_scene, relaxed_state
-from tests.test_implicit import T0, scene
+from tests.test_implicit import T0, advance_from, scene
 
 
 @pytest.fixture(scope="module")
@@ -89,11 +89,16 @@ def test_tracked_pair_is_the_dense_eigenpair(relaxed):
     assert abs(ev[k] - tr.lam) < 0.01 * abs(ev[k])
 
 
-def run_from(mf, X, D, integ, t1, **time_kw):
-    prob = Problem(scene(integ, **time_kw))
-    prob.X[:], prob.D[:] = X, D
-    prob.sync(T0)
-    assert REGISTRY[integ].advance(prob, T0, t1, Stats()) == (t1, 0)
+def small_tilt(integrator="rosw", t_end=1e-3, **time_kw):
+    """The coarse scene at tilt 0.01, where the pair is small enough to be carried."""
+    return make_scene(motor={"frequency": 1500.0}, initial={"tilt_curvature": 0.01},
+                      time={"integrator": integrator, "t_end": t_end, "output_interval": 1e-4,
+                            **time_kw})
+
+
+def tip_at(state, sc, t1):
+    prob, _ = advance_from(state, sc, T0, t1)
+    assert prob is not None
     return prob.X[-1].copy()
 
 
@@ -107,10 +112,10 @@ def test_linear_pair_motion_is_exact(steady):
     for amp in (0.04, 0.01):
         dy = amp * np.real(v) / np.abs(np.real(v)).max()  # um and rad
         X, D = to_lab(*mf.displace(ss.X, ss.D, dy), T0, mf.omega_hz)
-        ref = run_from(mf, X, D, "rkc2", T0 + 5e-4, rtol=1e-10, atol=1e-11)
+        ref = tip_at((X, D), scene("rkc2", rtol=1e-10, atol=1e-11), T0 + 5e-4)
         for mode in ("off", "exact"):
-            tip = run_from(mf, X, D, "rosw", T0 + 5e-4, dt=1e-4, dt_max=1e-4, rtol=1e6,
-                           atol=1e6, pair=mode)
+            tip = tip_at((X, D), scene(dt=1e-4, dt_max=1e-4, rtol=1e6, atol=1e6, pair=mode),
+                         T0 + 5e-4)
             errs[mode, amp] = np.linalg.norm(tip - ref)
     assert errs["exact", 0.01] < errs["off", 0.01] / 30, errs
     assert errs["off", 0.04] / errs["off", 0.01] < 6.0, errs  # linear in the amplitude
@@ -120,16 +125,11 @@ def test_linear_pair_motion_is_exact(steady):
 def test_dense_output_with_the_pair():
     """Outputs every 1e-4 s, most of them inside steps: the interpolant of y - s plus s is
     within the tolerance of a tight reference and as accurate as cut steps."""
-    kw = dict(t_end=3e-3)
-    ref = simulate(make_scene(motor={"frequency": 1500.0}, initial={"tilt_curvature": 0.01},
-                              time={"integrator": "rkc2", "output_interval": 1e-4, "rtol": 1e-9,
-                                    "atol": 1e-10, "dense_output": False, **kw}))
+    ref = simulate(small_tilt("rkc2", t_end=3e-3, rtol=1e-9, atol=1e-10, dense_output=False))
     runs = {}
     for dense in (True, False):
-        runs[dense] = simulate(make_scene(
-            motor={"frequency": 1500.0}, initial={"tilt_curvature": 0.01},
-            time={"integrator": "rosw", "output_interval": 1e-4, "rtol": 1e-3, "atol": 1e-4,
-                  "pair": "exact", "dense_output": dense, **kw}))
+        runs[dense] = simulate(small_tilt(t_end=3e-3, rtol=1e-3, atol=1e-4, pair="exact",
+                                          dense_output=dense))
         assert runs[dense].status == "ok"
     scale = 1e-4 + 1e-3 * np.abs(ref.obs["tip"]).max()
     e_dense = np.abs(runs[True].obs["tip"] - ref.obs["tip"]).max()
@@ -158,25 +158,13 @@ def test_carried_pair_converges_at_nominal_order():
     carried at every step): the error falls at least like h^3. Without the u-system's time
     derivative (gamma_i h G_tau) the stiff components, forced through s(tau), fell to order
     ~1-1.5 below 1e-7 um."""
-    sc = lambda integ, **kw: make_scene(  # noqa: E731
-        motor={"frequency": 1500.0}, initial={"tilt_curvature": 0.01},
-        time={"integrator": integ, "t_end": 1e-3, "output_interval": 1e-4, **kw})
-    prob = Problem(sc("rkc2", rtol=1e-9, atol=1e-10))
-    assert REGISTRY["rkc2"].advance(prob, 0.0, T0, Stats()) == (T0, 0)
-    state = prob.X.copy(), prob.D.copy()
-
-    def run(integ, t1, **kw):
-        p = Problem(sc(integ, **kw))
-        p.X[:], p.D[:] = state
-        p.sync(T0)
-        assert REGISTRY[integ].advance(p, T0, t1, Stats()) == (t1, 0)
-        return p
-
+    state = relaxed_state(small_tilt("rkc2", rtol=1e-9, atol=1e-10), T0)
     t1 = T0 + 1e-3
-    ref = run("rkc2", t1, rtol=1e-11, atol=1e-12)
+    ref, _ = advance_from(state, small_tilt("rkc2", rtol=1e-11, atol=1e-12), T0, t1)
     errs = []
     for h in (2.5e-5, 1.25e-5, 6.25e-6):
-        p = run("rosw", t1, dt=h, dt_max=h, rtol=1e6, atol=1e6, pair="exact")
+        p, _ = advance_from(state, small_tilt(dt=h, dt_max=h, rtol=1e6, atol=1e6, pair="exact"),
+                            T0, t1)
         tr = REGISTRY["rosw"].state(p).pair
         assert tr.on and tr.tilt < rw.PAIR_MAX_TILT  # carried
         errs.append(max(np.abs(p.X - ref.X).max(), np.abs(p.D - ref.D).max()))

@@ -8,6 +8,7 @@ each study, and the explanation of the disagreement (with the resolution check).
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,7 @@ RESOLUTION_CHECK = [
 # Integrator check of the hook-length study (measured 2026-12-15, issue 11; /tmp scripts of that
 # session: one `simulate` per entry at sweeps/hook-length.toml's points). Kept as data: it is why
 # the hook studies run rosw. (L_h/ds, setting, status, max angle deg)
-TOLERANCE_CHECK = [
+INTEGRATOR_CHECK = [
     (8, "rkc2 rtol 0.03", "ok", 2.45), (8, "rkc2 rtol 1e-4", "ok", 2.46),
     (9, "rkc2 rtol 0.03", "ok", 8.99), (9, "rkc2 rtol 1e-4", "ok", 17.02),
     (9, "rkc2 rtol 1e-6", "ok", 16.63), (9, "rkc2 rtol 1e-6, dt_max 2e-6 s", "ok", 13.74),
@@ -117,8 +118,6 @@ def _late(d) -> str:
 
 def _integration(d, attrs=False) -> str:
     """The integrator and tolerance a study ran with, read from its stored configuration."""
-    import tomllib
-
     text = d.attrs.get("config_toml", "") if attrs else str(d.config_toml.values.ravel()[0])
     tm = tomllib.loads(str(text)).get("time", {})
     name = tm.get("integrator", "?")
@@ -286,7 +285,7 @@ def section(results: str | Path = "results") -> str:
     L.append("")
     L.append("| L_h | integrator | status | max angle (deg) |")
     L.append("|---|---|---|---|")
-    for c in TOLERANCE_CHECK:
+    for c in INTEGRATOR_CHECK:
         L.append(f"| {c[0]} ds | {c[1]} | {c[2]} | {c[3]:.2f} |")
     L.append("")
     L.append(

@@ -303,7 +303,6 @@ class PairTracker:
         self.found = False
         self.retry_t = -math.inf
         self.omega = math.nan
-        self.Om = math.nan
         self.factorizations = 0
         self.solves = 0
 
@@ -326,17 +325,26 @@ class PairTracker:
         to turn."""
         if self.v is None or not self.on:
             return False
+        self._publish(*self._turned(D, rotations), D, stale=True)
+        return True
+
+    def _turned(self, D, rotations):
+        """The last v, w in the base D (T v, T w, T from the last base's triads to D's)."""
         Q = np.empty((D.shape[0], 3, 3))
         rotations(D, self.D_base, Q, self.first, True)
-        self.v, self.w = _turn(Q, self.v, self.first), _turn(Q, self.w, self.first)
+        return _turn(Q, self.v, self.first), _turn(Q, self.w, self.first)
+
+    def _publish(self, v, w, D, stale):
+        """Keep v, w (base D) and hand them to the kernel: PV = v, PW = w / conj(w^H v) (so
+        that w^H v = 1); a new basis starts no secant across it."""
+        self.v, self.w = v, w
         self.D_base[:] = D
         pf, PV, PW = self.arrays[:3]
-        wn = self.w / np.conj(np.vdot(self.w, self.v))
-        PV[0], PV[1] = self.v.real, self.v.imag
+        wn = w / np.conj(np.vdot(w, v))
+        PV[0], PV[1] = v.real, v.imag
         PW[0], PW[1] = wn.real, wn.imag
         pf[P_HAVECP] = 0.0
-        pf[P_STALE] = 1.0
-        return True
+        pf[P_STALE] = 1.0 if stale else 0.0
 
     def _factor(self, J, sigma, D):
         n = J.shape[0]
@@ -398,7 +406,7 @@ class PairTracker:
         V, _ = np.linalg.qr(np.concatenate(blocks, axis=1))
         B = V.T @ (Jop @ V)
         th, Y = np.linalg.eig(B)
-        target = self.lam if np.isfinite(self.lam) else 1j * self.Om
+        target = self.lam  # _krylov refines a pair that was found
         if trans:
             target = np.conj(target)
         k = int(np.argmin(np.abs(th - target)))
@@ -407,8 +415,8 @@ class PairTracker:
         res = float(np.linalg.norm(_matvec(Jop, x) - th[k] * x) / abs(th[k]))
         return x, th[k], res
 
-    def update(self, J, X, D, omega, rotations, wsolve, t):
-        """The pair of the new Jacobian J (base positions X, triads D) at motor frequency
+    def update(self, J, D, omega, rotations, wsolve, t):
+        """The pair of the new Jacobian J (base triads D) at motor frequency
         omega (Hz) and time t (s): the last pair turned into this base and refined in a
         Krylov space of the new W (``_krylov``, KRYLOV_CYCLES); where that leaves a residual
         above RESIDUAL, Olsen's correction with the stored complex LU, and where that fails
@@ -421,13 +429,10 @@ class PairTracker:
         if fresh and omega == self.omega and t < self.retry_t:
             self.off()
             return False, self.lam, self.residual
-        M = D.shape[0]
-        Q = np.empty((M, 3, 3))
-        self.Om = 2.0 * math.pi * omega
+        Q = np.empty((D.shape[0], 3, 3))
         res = math.inf
         if not fresh:
-            rotations(D, self.D_base, Q, self.first, True)
-            v, w = _turn(Q, self.v, self.first), _turn(Q, self.w, self.first)
+            v, w = self._turned(D, rotations)
             for _ in range(KRYLOV_CYCLES):  # restarted from the Ritz vectors
                 v, lam, res_v = self._krylov(J, wsolve, v, False)
                 self.lam = lam
@@ -443,28 +448,21 @@ class PairTracker:
                 rng = np.random.default_rng(0)
                 v = rng.standard_normal(J.shape[0]) + 0j
                 w = rng.standard_normal(J.shape[0]) + 0j
-            self._factor(J, 1j * self.Om if fresh else self.lam, D)
+            self._factor(J, 2j * math.pi * omega if fresh else self.lam, D)
             rotations(D, D, Q, self.first, False)  # identity: the LU is in this base
             v, w, lam, res = self._inverse_iteration(J, Q, v, w)
             # the complex64 factors stall inverse iteration near 1e-3: float64 residuals
             # (Olsen's correction) polish it
             v, w, lam, res = self._refine(J, Q, v, w)
-        self.omega = omega
-        self.v, self.w, self.lam, self.residual = v, w, lam, res
-        self.D_base[:] = D
-        pf, PV, PW = self.arrays[:3]
+        self.omega, self.lam, self.residual = omega, lam, res
+        self._publish(v, w, D, stale=False)
         ok = res < RESIDUAL and abs(lam.real) < DAMPING * abs(lam.imag)
         self.found = ok
         if not ok:
             self.retry_t = t + RETRY_S
-        wn = w / np.conj(np.vdot(w, v))  # w^H v = 1
+        pf = self.arrays[0]
         pf[P_ON] = 1.0 if ok else 0.0
-        pf[P_JLR], pf[P_JLI] = lam.real, lam.imag
-        pf[P_LR], pf[P_LI] = lam.real, lam.imag
-        pf[P_HAVECP] = 0.0  # a new basis: no secant across it
-        pf[P_STALE] = 0.0
-        PV[0], PV[1] = v.real, v.imag
-        PW[0], PW[1] = wn.real, wn.imag
+        pf[P_JLR], pf[P_JLI] = lam.real, lam.imag  # each step's lam starts from it (pair_setup)
         return ok, lam, res
 
 

@@ -98,9 +98,9 @@ carries the pair exactly could take ~10x longer steps. time.pair = "exact"
 4-6x fewer steps at 10-200x less error where the pair is linear (Table I at
 tilt 0.01, untilted); a step carries it only while its tilt is below
 PAIR_MAX_TILT (its own nonlinear terms make the error grow at least like the
-amplitude squared) and adds the u-system's time term (PAIR_FT); at Table I's
-tilt 0.1 that comes after ~5.5 ms and about pays for the pair's upkeep, so
-it is off by default. A
+amplitude squared) and adds the u-system's time term (``_pair_time_derivative``);
+at Table I's tilt 0.1 that comes after ~5.5 ms and about pays for the pair's
+upkeep, so it is off by default. A
 lab-frame chart of edge rotations (exact for the material's spin) did not
 lengthen them: 1.3e-4 L against 1.2e-4 L over 0.4 ms at h = 2.5e-5 s, and
 diverged at 5e-5 s. At tight tolerances the frozen Jacobian limits the
@@ -160,7 +160,6 @@ TABLEAU = dict(
 )
 H_KEEP_LO, H_REFAC = 0.9, 1.5  # h / h_r kept at h_r in [0.9, 1.5); refactored outside
 JAC_MAX_AGE_S = math.inf  # simulated time a Jacobian may serve (inf: only the rejection test)
-PAIR_FT = True  # the carried pair's Rosenbrock time term (solver.integrators.pair)
 PAIR_MAX_TILT = 0.05  # rad: the pair's tilt below which rosw carries it (solver.integrators.pair)
 PAIR_REFRESH_TILT = 1.5 * PAIR_MAX_TILT  # rad: above it a new Jacobian's pair is only turned
 PAIR_MIN_TURN = 0.05  # rad: h Om from which rosw carries the pair (solver.integrators.pair)
@@ -651,7 +650,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
             pair_setup(pf, PV, PW, PA, Qr, F0, X0, first)
             # a large pair is not linear (its error ~ tilt^2): resolve it with the steps then
             pon = pf[P_TILT] < PAIR_MAX_TILT and pf[P_STALE] == 0.0
-            if pon and PAIR_FT:
+            if pon:  # the u-system's time term (solver.integrators.pair)
                 st[S_RHS] += _pair_time_derivative(pf, PA, GT, X0, D0, F0, ys, t, motor, mat, ws,
                                                    Xs, Ds, R, u, w, Fs)
         # ---- the four stages (all rates at t: the motor frame makes them autonomous) ----
@@ -675,7 +674,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
                     _marker_stage(Y0, UYst, ca, i, Ys)
                     marker_frame_rates(Ys, Xs, ws, mat[1], mat[2], UYs, Om, c0, c1)
             _stage_rhs(U, ca, cc, i, h, Fs, rv, M, first)
-            if pon and PAIR_FT:  # the u-system's explicit time dependence: + gamma_i h G_tau
+            if pon:  # the u-system's explicit time dependence: + gamma_i h G_tau
                 for k in range(M):
                     for d in range(6):
                         rv[k, d] += GS[i] * h * GT[k, d]
@@ -897,8 +896,8 @@ class _State:
                   and self.pair.carry(self.wk[1], frame_rotations)):
             # refined only where the steps may carry it: a pair too large to carry is turned
             # along (carry) so that the steps keep measuring its amplitude
-            self.pair.update(self.J, self.wk[0], self.wk[1], float(motor[3]), frame_rotations,
-                             self.w_solve, float(self.ctrl[C_JT]))
+            self.pair.update(self.J, self.wk[1], float(motor[3]), frame_rotations, self.w_solve,
+                             float(self.ctrl[C_JT]))
 
     def w_solve(self, x, trans=False):
         """W^-1 x (W^-T x when trans) with the stored factors of W^T, in float64."""

@@ -207,6 +207,29 @@ def test_dense_output_against_cut_steps(tol):
     assert np.all(dense.obs["ortho_error"] < 1e-13)
 
 
+def test_refactorisation_pays_before_the_horizon(monkeypatch):
+    """A refactorisation that lengthens the steps is taken only where the steps it saves
+    before the run's next hard stop outweigh its cost (rosw.REFAC_DOF_PER_STEP, made 8x
+    dearer here so that the rule bites at M = 49): fewer LUs, more (shorter) steps, no less
+    accurate. Outputs that are step boundaries (dense_output off) do not shorten that
+    horizon: the steps still grow there."""
+    ref = simulate(scene("rkc2", t_end=2e-3, rtol=1e-9, atol=1e-10))
+
+    def run(cost, **kw):
+        monkeypatch.setattr(rw, "REFAC_DOF_PER_STEP", cost)
+        r = simulate(scene(t_end=2e-3, rtol=1e-2, atol=1e-3, **kw))
+        assert r.status == "ok"
+        return r, np.abs(r.obs["tip"] - ref.obs["tip"]).max()
+
+    ruled, e_ruled = run(10.0)
+    free, e_free = run(math.inf)  # every refactorisation the controller asks for
+    assert ruled.stats.lu_factorizations < free.stats.lu_factorizations
+    assert ruled.stats.steps > free.stats.steps
+    assert e_ruled <= 1.1 * e_free
+    cut, _ = run(10.0, dense_output=False)  # outputs every 1e-4 s are hard stops
+    assert cut.stats.steps <= 1.5 * ruled.stats.steps
+
+
 def test_stiff_case_completes():
     """The stiffest case of `make stiff-cases` on the coarse rod (b3 x 100): rosw completes
     with steps far beyond the forward-Euler limit and few Jacobians."""

@@ -75,11 +75,11 @@ INTEGRATOR_CHECK = [
     (9, "rkc2 rtol 0.03", "ok", 8.99), (9, "rkc2 rtol 1e-4", "ok", 17.02),
     (9, "rkc2 rtol 1e-6", "ok", 16.63), (9, "rkc2 rtol 1e-6, dt_max 2e-6 s", "ok", 13.74),
     (9, "rkc2 rtol 1e-6, dt_max 1e-6 s", "ok", 13.74),
-    (9, "rosw rtol 3e-5", "ok", 13.61), (9, "rosw rtol 1e-6", "ok", 13.73),
+    (9, "rosw rtol 3e-5", "ok", 13.59), (9, "rosw rtol 1e-6", "ok", 13.73),
     (10, "rkc2 rtol 0.03", "ok", 7.65), (10, "rkc2 rtol 1e-4", "ok", 5.94),
     (10, "rosw rtol 3e-5", "ok", 6.02),
     (11, "rkc2 rtol 0.03", "diverged (fold) at 19.9 ms", 3.66), (11, "rkc2 rtol 1e-4", "ok", 9.15),
-    (11, "rosw rtol 3e-5", "ok", 8.03),
+    (11, "rosw rtol 3e-5", "ok", 8.04),
 ]
 TWIST_MOMENT = 4.9e-3  # g um^2/s^2, relaxed 3 ds hook at 570 Hz (measured, full resolution)
 
@@ -289,7 +289,7 @@ def section(results: str | Path = "results") -> str:
         L.append(f"| {c[0]} ds | {c[1]} | {c[2]} | {c[3]:.2f} |")
     L.append("")
     L.append(
-        "rosw at rtol 3e-5 is within 1 % of the converged 9 ds peak (13.61 against 13.74 degree); "
+        "rosw at rtol 3e-5 is within 1.1 % of the converged 9 ds peak (13.59 against 13.74 degree); "
         "at 8 ds and below every setting agrees to 0.01 degree. The rkc2 cubes of Figs. 7, 8a and 6 "
         "(rtol 0.03) agreed with the rosw re-runs to 0.01 degree: the failure shows where the hook buckles."
     )

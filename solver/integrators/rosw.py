@@ -56,7 +56,12 @@ Step sizes and the LU. Using h != h_r amounts to A = J + (1/(gamma h) -
 1/(gamma h_r)) I, harmless for the order but it inflated the error estimate
 4x at h = 1.2 h_r; so a step that the controller wants in [0.9 h_r, 1.5 h_r)
 is taken at h_r itself, and outside that band the LU is refactored at the new
-h (a last step cut to hit t1 within [0.9, 1/0.9] h_r keeps the LU).
+h (a last step cut to hit t1 within [0.9, 1/0.9] h_r keeps the LU). A refactorisation that
+lengthens the steps is taken only where it pays before the run's next hard stop t_s (a motor
+switch or t_end): (t_s - t)(1/h_r - 1/h) steps saved against its cost, n / REFAC_DOF_PER_STEP
+steps (a Jacobian and an LU ~11 steps at n = 864); else the steps stay at h_r. Measured on
+Table I tilted (10 ms): rtol 1e-3 13 -> 11 Jacobians, 15 -> 13 LUs, 274 -> 283 steps, 0.40 ->
+0.37 s; with time.pair = "exact" at rtol 3e-3 18 -> 14 Jacobians, 0.49 -> 0.40 s.
 
 Rebuild policy (counted in Stats.jac_builds, lu_factorizations): the
 Jacobian is rebuilt (and refactored) at the current state when a step is
@@ -163,6 +168,10 @@ JAC_MAX_AGE_S = math.inf  # simulated time a Jacobian may serve (inf: only the r
 PAIR_MAX_TILT = 0.05  # rad: the pair's tilt below which rosw carries it (solver.integrators.pair)
 PAIR_REFRESH_TILT = 1.5 * PAIR_MAX_TILT  # rad: above it a new Jacobian's pair is only turned
 PAIR_MIN_TURN = 0.05  # rad: h Om from which rosw carries the pair (solver.integrators.pair)
+# a refactorisation's cost in steps, n / REFAC_DOF_PER_STEP: measured at n = 864 (M = 145) a
+# Jacobian (2.6 ms) and an LU (6.5 ms) cost ~11 steps of 0.85 ms; an LU grows like n^3, a step
+# like n^2
+REFAC_DOF_PER_STEP = 80.0
 JAC_REUSE_STEPS = 1  # a refactorisation rebuilds a Jacobian that has served this many steps
 STRAIN_GROWTH, STRAIN_FLOOR = 4.0, 0.02  # a step may not raise the strain deviations beyond
 HCAP_FACTOR, HCAP_GROWTH = 0.8, 1.25  # after a rejection at h: steps <= 0.8 h, cap x1.25 per step
@@ -189,8 +198,8 @@ def transformed(tab=TABLEAU, gamma=GAMMA):
 # ctrl (float64 array, persists across advance calls)
 (C_H, C_RTOL, C_ATOL, C_HMAX, C_T, C_HAVEF0, C_TP, C_HP, C_HAVEP, C_HR, C_HAVELU, C_JAGE,
  C_ERROLD, C_HOLD, C_NSTEP, C_LASTREJ, C_HWANT, C_COROT, C_JT, C_JMAXAGE, C_JREUSE,
- C_STRAIN, C_BEND, C_HCAP) = range(24)
-N_CTRL = 24
+ C_STRAIN, C_BEND, C_HCAP, C_REFAC, C_HORIZON) = range(26)
+N_CTRL = 26
 # st (float64 array of per-call accounting)
 S_STEPS, S_RHS, S_REJ, S_DTMIN, S_DTMAX, S_ERR, S_SOLVES = range(7)
 NEED_NONE, NEED_LU, NEED_JAC = 0, 1, 2
@@ -629,6 +638,12 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
     while t < t_out:
         h = min(ctrl[C_H], hmax)
         hprop = h
+        # a refactorisation that lengthens the steps must save more steps before the run's
+        # next hard stop (ctrl[C_HORIZON]) than it costs (ctrl[C_REFAC], in steps); else the
+        # steps stay at h_r
+        if (ctrl[C_HAVELU] > 0.0 and h >= H_REFAC * ctrl[C_HR]
+                and (ctrl[C_HORIZON] - t) * (1.0 / ctrl[C_HR] - 1.0 / h) < ctrl[C_REFAC]):
+            h = ctrl[C_HR]
         last = False
         if t + 1.1 * h >= t1:
             h = t1 - t
@@ -843,6 +858,7 @@ class _State:
         self.ctrl[C_COROT] = 1.0
         self.ctrl[C_JMAXAGE] = JAC_MAX_AGE_S
         self.ctrl[C_JREUSE] = JAC_REUSE_STEPS
+        self.ctrl[C_REFAC] = n / REFAC_DOF_PER_STEP
         self.st = np.zeros(7)
         self.hook_state = prob.hook_state
         self.jac, self.jac_name = jacobian_builder()
@@ -917,6 +933,13 @@ class _State:
         return int(evals) if isinstance(evals, int) else 1
 
 
+def _next_hard_stop(prob, t0) -> float:
+    """The run's next hard stop after t0 (s): its scene's next motor switch or t_end (the
+    horizon over which a refactorisation must pay, ``ros_kernel``)."""
+    t_end = float(prob.scene.time.t_end)
+    return min(prob.schedule.switch_times(t0, t_end) + [t_end])
+
+
 class ROSW(Integrator):
     name = "rosw"
     order = 3
@@ -950,6 +973,7 @@ class ROSW(Integrator):
         st[:] = 0.0
         st[S_DTMIN] = np.inf
         motor = prob.motor_args(t0)
+        stt.ctrl[C_HORIZON] = max(hard, _next_hard_stop(prob, t0))
         jac_rhs = n_jac = n_lu = 0
         pair_lu0, pair_solves0 = stt.pair.factorizations, stt.pair.solves
         while True:

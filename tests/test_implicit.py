@@ -145,6 +145,7 @@ def test_controller_meets_tolerance(relaxed, reference):
         assert st.error_estimate <= 1.0
         assert st.linear_solves == 4 * (st.steps + st.rejected)
         assert st.lu_factorizations >= st.jac_builds >= 1
+        assert st.linear_setup_s > 0.0  # their wall time is accounted
         errs.append(e)
     assert errs[0] > errs[1] > errs[2]
 

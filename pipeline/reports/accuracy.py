@@ -133,7 +133,7 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                 output_interval=out_iv if oiv is None else oiv,
                 dense_output=bool(dense and name != "euler"),
                 jac_builds=st.jac_builds, lu_factorizations=st.lu_factorizations,
-                linear_solves=st.linear_solves,
+                linear_solves=st.linear_solves, linear_setup_s=st.linear_setup_s,
             )
             rows.append(row)
             extra = "" if oiv is None else f" (outputs every {oiv:g} s, dense {dense})"
@@ -210,7 +210,8 @@ def write_outputs(rows, meta, scene, out_dir):
     cols = {}
     units = dict(ds="um", rtol="1", dt="s", err_tip="1", err_tip_max="1", err_angle="degree", wall_s="s",
                  rhs_evals="1", steps="1", rejected="1", dt_min="s", dt_max="s", n_points="1",
-                 output_interval="s", jac_builds="1", lu_factorizations="1", linear_solves="1")
+                 output_interval="s", jac_builds="1", lu_factorizations="1", linear_solves="1",
+                 linear_setup_s="s")
     longs = dict(
         ds="point spacing", n_points="number of points", integrator="time integrator",
         rtol="relative tolerance (adaptive runs; atol = rtol/10)", dt="fixed step (euler)",
@@ -224,7 +225,8 @@ def write_outputs(rows, meta, scene, out_dir):
         output_interval="time between outputs",
         dense_output="steps pass output times (interpolated outputs); false: outputs cut steps",
         jac_builds="dense Jacobians built (rosw)", lu_factorizations="LU factorisations (rosw)",
-        linear_solves="solves with stored LU factors (rosw)")
+        linear_solves="solves with stored LU factors (rosw)",
+        linear_setup_s="wall time of the Jacobians, LUs and pair searches within wall_s (rosw)")
     for k in rows[0]:
         v = np.array([r[k] for r in rows])
         if v.dtype.kind in "US":
@@ -287,8 +289,8 @@ def write_outputs(rows, meta, scene, out_dir):
         "",
         "| ds (um) | M | integrator | rtol / dt | status | tip err / L | max tip err / L | "
         "angle err (deg) | wall (s) | RHS | steps | rejected | dt min (s) | dt max (s) | "
-        "Jacobians / LUs / solves |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "Jacobians / LUs / solves | of which Jacobians + LUs (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         setting = f"dt {r['dt']:.3g}" if r["integrator"] == "euler" else f"rtol {r['rtol']:.3g}"
@@ -303,8 +305,8 @@ def write_outputs(rows, meta, scene, out_dir):
             f"{r['err_tip']:.3g} | {r['err_tip_max']:.3g} | {r['err_angle']:.3g} | "
             f"{r['wall_s']:.2f} | {r['rhs_evals']} | "
             f"{r['steps']} | {r['rejected']} | {r['dt_min']:.3g} | {r['dt_max']:.3g} | "
-            + (f"{r['jac_builds']} / {r['lu_factorizations']} / {r['linear_solves']} |"
-               if r["integrator"] == "rosw" else "- |"))
+            + (f"{r['jac_builds']} / {r['lu_factorizations']} / {r['linear_solves']} | "
+               f"{r['linear_setup_s']:.2f} |" if r["integrator"] == "rosw" else "- | - |"))
     for metric, (sp_m, ive) in cmp.items():
         lines += _comparison_lines(METRICS[metric], metric, sp_m, ive)
     sims = meta["t_end"] * 1e3
@@ -352,7 +354,8 @@ def _comparison_lines(what, metric, sp, ive):
         lines.append(
             f"- ds = {c['ds']:g} um, <= {c['level']:g} L: rosw rtol {a['rtol']:g} "
             f"({a[metric]:.2g} L, {a['wall_s']:.2f} s, {a['rhs_evals']} RHS, "
-            f"{a['jac_builds']} Jacobians, {a['lu_factorizations']} LUs) vs rkc2 rtol "
+            f"{a['jac_builds']} Jacobians and {a['lu_factorizations']} LUs in "
+            f"{a['linear_setup_s']:.2f} s) vs rkc2 rtol "
             f"{b['rtol']:g} ({b[metric]:.2g} L, {b['wall_s']:.2f} s, {b['rhs_evals']} RHS): "
             f"**{c['ratio']:.2f}x** in wall time (> 1: rosw faster)")
     return lines

@@ -55,6 +55,7 @@ def run_attrs(result) -> dict:
         "dt_max_s": float(st.dt_max) if st.steps else np.nan,
         "error_estimate": float(st.error_estimate),
         "wall_time_s": float(result.wall_time_s),
+        "linear_setup_s": float(st.linear_setup_s),
         "n_points": int(result.scene.n_points),
         "eps_um": float(result.scene.eps),
     }

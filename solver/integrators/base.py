@@ -32,6 +32,9 @@ class Stats:
     lu_factorizations: int = 0
     linear_solves: int = 0
     krylov_iters: int = 0
+    # wall time (s) of the Jacobians, LU factorisations and (rosw's time.pair) pair searches:
+    # the run's fixed linear-algebra cost, against wall_time_s for the steps themselves
+    linear_setup_s: float = 0.0
 
     def add(self, steps, rhs_evals, rejected, dt_min, dt_max, err=math.nan):
         self.steps += int(steps)
@@ -43,11 +46,13 @@ class Stats:
         if not math.isnan(err):
             self.error_estimate = float(err)
 
-    def add_linear(self, jac_builds=0, lu_factorizations=0, linear_solves=0, krylov_iters=0):
+    def add_linear(self, jac_builds=0, lu_factorizations=0, linear_solves=0, krylov_iters=0,
+                   setup_s=0.0):
         self.jac_builds += int(jac_builds)
         self.lu_factorizations += int(lu_factorizations)
         self.linear_solves += int(linear_solves)
         self.krylov_iters += int(krylov_iters)
+        self.linear_setup_s += float(setup_s)
 
 
 class Integrator:

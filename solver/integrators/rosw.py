@@ -125,6 +125,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import time
 
 import numpy as np
 import scipy.linalg as sla
@@ -975,6 +976,7 @@ class ROSW(Integrator):
         motor = prob.motor_args(t0)
         stt.ctrl[C_HORIZON] = max(hard, _next_hard_stop(prob, t0))
         jac_rhs = n_jac = n_lu = 0
+        setup_s = 0.0
         pair_lu0, pair_solves0 = stt.pair.factorizations, stt.pair.solves
         while True:
             t, status, need = ros_kernel(
@@ -983,6 +985,7 @@ class ROSW(Integrator):
             )
             if need == NEED_NONE:
                 break
+            t_setup = time.perf_counter()
             if need == NEED_JAC:
                 jac_rhs += stt.rebuild(prob, motor)
                 n_jac += 1
@@ -990,12 +993,14 @@ class ROSW(Integrator):
             n_lu += 1
             if need == NEED_JAC:
                 stt.update_pair(motor)
+            setup_s += time.perf_counter() - t_setup
         stats.add(st[S_STEPS], st[S_RHS] + jac_rhs, st[S_REJ], st[S_DTMIN], st[S_DTMAX],
                   st[S_ERR] if st[S_STEPS] else math.nan)
         # the pair's complex LUs and solves (solver.integrators.pair) count with rosw's own
         n_lu += stt.pair.factorizations - pair_lu0
         solves = int(st[S_SOLVES]) + stt.pair.solves - pair_solves0
-        stats.add_linear(jac_builds=n_jac, lu_factorizations=n_lu, linear_solves=solves)
+        stats.add_linear(jac_builds=n_jac, lu_factorizations=n_lu, linear_solves=solves,
+                         setup_s=setup_s)
         stt.t_last = t1 if status == 0 else math.nan
         stt.X_out[:] = prob.X
         stt.D_out[:] = prob.D

@@ -42,6 +42,7 @@ class Problem:
         self.bounds = (scene.limits.strain_bound, scene.limits.bend_bound)
         # Per-run scratch of the integrator (arrays allocated once, reused by every advance).
         self.integrator_state = None
+        self.t_end = float(scene.time.t_end)  # the run's end (simulate: its stop time)
         self.set_hook_state("loaded")
 
     # ---- material and motor arguments --------------------------------------------
@@ -56,6 +57,12 @@ class Problem:
         """(on, theta_c, t_c, omega, Dm0) for the schedule entry in force at t."""
         sc = self.schedule
         return (sc.enabled, sc.angle(t), float(t), sc.frequency(t), self.Dm0)
+
+    def next_hard_stop(self, t: float) -> float:
+        """The first hard stop at or after t (s): a motor switch or the run's end, t_end.
+        Steps end there (simulate's driver; rosw's horizon for a refactorisation)."""
+        stops = [s for s in self.schedule.switch_times(0.0, self.t_end) if s >= t]
+        return min(stops + [self.t_end])
 
     def sync(self, t: float) -> None:
         """Put the motor triad and the hook state at time t."""
@@ -122,6 +129,7 @@ def simulate(scene: Scene, callback=None, progress=None, stop_time: float | None
                              window, scene.initial.shape == "helix")
     seg0 = np.linalg.norm(np.diff(body.X0, axis=0), axis=1)
     t_end = scene.time.t_end if stop_time is None else min(stop_time, scene.time.t_end)
+    prob.t_end = float(t_end)
     touts = output_times(t_end, scene.time.output_interval)
     full = scene.output.full
     rec = {k: [] for k in OBSERVABLES}
@@ -148,14 +156,13 @@ def simulate(scene: Scene, callback=None, progress=None, stop_time: float | None
     # dense output may step past an output time (never past the next hard stop) and
     # interpolate the state there (solver.integrators.base.Integrator.advance).
     dense = bool(getattr(integ, "dense", False)) and scene.time.dense_output
-    hard_stops = sorted(set(prob.schedule.switch_times(0.0, t_end) + [float(t_end)]))
     for t_out in touts[1:]:
         cuts = prob.schedule.switch_times(t, t_out) + [float(t_out)]
         code = STATUS_OK
         for t_next in cuts:
             prob.sync(t)
             if dense and t_next == t_out:
-                t_hard = next((s for s in hard_stops if s >= t_out), t_out)
+                t_hard = prob.next_hard_stop(t_out)
                 t_reached, code = integ.advance(prob, t, t_next, stats, t_hard=t_hard)
             else:
                 t_reached, code = integ.advance(prob, t, t_next, stats)

@@ -30,14 +30,15 @@ def relaxed():
 
 @pytest.fixture(scope="module")
 def steady(relaxed):
-    """The steady state at 1500 Hz and the pair's right eigenvector there (dense eig)."""
+    """The motor frame, the steady state at 1500 Hz and the pair's right eigenvector there
+    (dense eig)."""
     sc = scene()
     mf = MotorFrame(sc)
     ss = steady_state(sc, start=from_lab(*relaxed, T0, mf.omega_hz))
     J = mf.jacobian(ss.X, ss.D)
     ev, V = sla.eig(J)
     k = int(np.argmin(np.abs(ev - 2j * np.pi * 1500.0)))
-    return mf, ss, ev[k], V[:, k]
+    return mf, ss, V[:, k]
 
 
 def tracked_pair(state, h):
@@ -107,7 +108,7 @@ def test_linear_pair_motion_is_exact(steady):
     over 5e-4 s: with the pair carried the error falls at least like the amplitude squared (its
     nonlinear terms), without it like the amplitude; at the smaller amplitude it is > 30x
     smaller with the pair."""
-    mf, ss, lam, v = steady
+    mf, ss, v = steady
     errs = {}
     for amp in (0.04, 0.01):
         dy = amp * np.real(v) / np.abs(np.real(v)).max()  # um and rad

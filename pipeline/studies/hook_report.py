@@ -69,18 +69,18 @@ RESOLUTION_CHECK = [
 ]
 # Integrator check of the hook-length study (measured 2026-12-15, issue 11; /tmp scripts of that
 # session: one `simulate` per entry at sweeps/hook-length.toml's points). Kept as data: it is why
-# the hook studies run rosw. (L_h/ds, setting, status, max angle deg)
+# the hook studies run rosw. (L_h/ds, setting, status, max angle deg); the study's own setting
+# (rosw rtol 3e-5) is read from its cube at CHECK_POINTS (``_integrator_check``)
 INTEGRATOR_CHECK = [
     (8, "rkc2 rtol 0.03", "ok", 2.45), (8, "rkc2 rtol 1e-4", "ok", 2.46),
     (9, "rkc2 rtol 0.03", "ok", 8.99), (9, "rkc2 rtol 1e-4", "ok", 17.02),
     (9, "rkc2 rtol 1e-6", "ok", 16.63), (9, "rkc2 rtol 1e-6, dt_max 2e-6 s", "ok", 13.74),
-    (9, "rkc2 rtol 1e-6, dt_max 1e-6 s", "ok", 13.74),
-    (9, "rosw rtol 3e-5", "ok", 13.59), (9, "rosw rtol 1e-6", "ok", 13.73),
+    (9, "rkc2 rtol 1e-6, dt_max 1e-6 s", "ok", 13.74), (9, "rosw rtol 1e-6", "ok", 13.73),
     (10, "rkc2 rtol 0.03", "ok", 7.65), (10, "rkc2 rtol 1e-4", "ok", 5.94),
-    (10, "rosw rtol 3e-5", "ok", 6.02),
     (11, "rkc2 rtol 0.03", "diverged (fold) at 19.9 ms", 3.66), (11, "rkc2 rtol 1e-4", "ok", 9.15),
-    (11, "rosw rtol 3e-5", "ok", 8.04),
 ]
+CHECK_POINTS = (9, 10, 11)  # L_h / ds of the cube's rows in the integrator check
+CONVERGED_9DS = 13.74  # degree: the 9 ds peak with rkc2 at dt_max 2e-6 and 1e-6 s (above)
 TWIST_MOMENT = 4.9e-3  # g um^2/s^2, relaxed 3 ds hook at 570 Hz (measured, full resolution)
 
 
@@ -143,6 +143,21 @@ def _length_summary(d) -> str:
     if folded:
         txt += ", and a fold beyond the bend bound at " + ", ".join(map(str, folded)) + " ds"
     return txt
+
+
+def _integrator_check(hl):
+    """(INTEGRATOR_CHECK with the hook-length cube's own runs after each point's measured
+    entries, {L_h / ds: the cube's row}): its setting, status and max angle at CHECK_POINTS."""
+    cube = {}
+    if hl is not None:
+        setting = _integration(hl)
+        n = [round(float(x) / DS) for x in hl.L_h.values]
+        for p in CHECK_POINTS:
+            if p in n:
+                i = n.index(p)
+                cube[p] = (p, setting, str(hl.status.values[i]), float(hl.bk_max_angle.values[i]))
+    rows = sorted(list(INTEGRATOR_CHECK) + list(cube.values()), key=lambda c: c[0])  # stable
+    return rows, cube
 
 
 def section(results: str | Path = "results") -> str:
@@ -285,12 +300,16 @@ def section(results: str | Path = "results") -> str:
     L.append("")
     L.append("| L_h | integrator | status | max angle (deg) |")
     L.append("|---|---|---|---|")
-    for c in INTEGRATOR_CHECK:
+    rows, cube = _integrator_check(hl)
+    for c in rows:
         L.append(f"| {c[0]} ds | {c[1]} | {c[2]} | {c[3]:.2f} |")
     L.append("")
+    peak = cube.get(9)
     L.append(
-        "rosw at rtol 3e-5 is within 1.1 % of the converged 9 ds peak (13.59 against 13.74 degree); "
-        "at 8 ds and below every setting agrees to 0.01 degree. The rkc2 cubes of Figs. 7, 8a and 6 "
+        (f"{peak[1]} is within {100 * abs(1 - peak[3] / CONVERGED_9DS):.1f} % of the "
+         f"converged 9 ds peak ({peak[3]:.2f} against {CONVERGED_9DS:.2f} degree); "
+         if peak is not None else "")
+        + "at 8 ds and below every setting agrees to 0.01 degree. The rkc2 cubes of Figs. 7, 8a and 6 "
         "(rtol 0.03) agreed with the rosw re-runs to 0.01 degree: the failure shows where the hook buckles."
     )
     return "\n".join(L) + "\n"

@@ -87,6 +87,36 @@ def marker_rates(Ym, Xs, ws, eps, mu, uy):
         target_sum(Ym, ws[7], eps, mu, uy, uy, False)
 
 
+@njit(cache=True)
+def to_base(Q, r, v, first):
+    """v <- T^T r over the free points, T = blockdiag(Q_k, Q_k) (Q_k turns point k's base
+    triad into its current one): r (M, 6) in the current triads, v flat (6 (M - first)) in the
+    base's, v[6 (k - first) + o + a] = (Q_k^T r_k[o:o+3])_a."""
+    for k in range(first, r.shape[0]):
+        base = 6 * (k - first)
+        for blk in range(2):
+            o = 3 * blk
+            for a in range(3):
+                v[base + o + a] = (Q[k, 0, a] * r[k, o] + Q[k, 1, a] * r[k, o + 1]
+                                   + Q[k, 2, a] * r[k, o + 2])
+
+
+@njit(cache=True)
+def from_base(Q, v, out, first):
+    """out (M, 6) <- T v, the inverse of ``to_base``: v flat in the base's triads, out in the
+    current ones; the points before ``first`` (the tethered point) get 0."""
+    for k in range(first):
+        for d in range(6):
+            out[k, d] = 0.0
+    for k in range(first, out.shape[0]):
+        base = 6 * (k - first)
+        for blk in range(2):
+            o = 3 * blk
+            for a in range(3):
+                out[k, o + a] = (Q[k, a, 0] * v[base + o] + Q[k, a, 1] * v[base + o + 1]
+                                 + Q[k, a, 2] * v[base + o + 2])
+
+
 def flat_free(M: int, motor_on: bool) -> np.ndarray:
     """Indices into y.ravel() of the free degrees of freedom (point 0 excluded when tethered)."""
     idx = np.arange(6 * M)

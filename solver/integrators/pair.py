@@ -125,6 +125,8 @@ import numpy as np
 import scipy.linalg as sla
 from numba import njit
 
+from .chart import from_base, to_base
+
 KRYLOV_BLOCKS = 4
 KRYLOV_CYCLES = 2
 INVERSE_ITERATIONS = 20
@@ -175,16 +177,13 @@ def pair_setup(pf, PV, PW, PA, Q, F0, X0, first):
     tilt, max_k |2 a_X,k| / max_k |X0_k - X0_0| (rad), which decides whether the step carries
     it."""
     M = F0.shape[0]
+    g = PA[1].reshape(6 * M)  # scratch for T^T F0 (PA is written below)
+    to_base(Q, F0, g, first)
     cr = 0.0
     ci = 0.0
-    for k in range(first, M):
-        base = 6 * (k - first)
-        for blk in range(2):
-            o = 3 * blk
-            for a in range(3):
-                g = Q[k, 0, a] * F0[k, o] + Q[k, 1, a] * F0[k, o + 1] + Q[k, 2, a] * F0[k, o + 2]
-                cr += PW[0, base + o + a] * g
-                ci -= PW[1, base + o + a] * g
+    for j in range(6 * (M - first)):
+        cr += PW[0, j] * g[j]
+        ci -= PW[1, j] * g[j]
     pf[P_CR] = cr
     pf[P_CI] = ci
     lr, li = _secant_rate(pf, cr, ci)
@@ -193,23 +192,16 @@ def pair_setup(pf, PV, PW, PA, Q, F0, X0, first):
     den = lr * lr + li * li
     dr = (cr * lr + ci * li) / den
     di = (ci * lr - cr * li) / den
-    for d in range(6):
-        for k in range(first):
-            PA[0, k, d] = 0.0
-            PA[1, k, d] = 0.0
+    from_base(Q, PV[0], PA[0], first)  # T v (0 at the tethered point)
+    from_base(Q, PV[1], PA[1], first)
     amp = 0.0
     reach = 0.0
     for k in range(first, M):
-        base = 6 * (k - first)
-        for blk in range(2):
-            o = 3 * blk
-            for a in range(3):
-                vr = (Q[k, a, 0] * PV[0, base + o] + Q[k, a, 1] * PV[0, base + o + 1]
-                      + Q[k, a, 2] * PV[0, base + o + 2])
-                vi = (Q[k, a, 0] * PV[1, base + o] + Q[k, a, 1] * PV[1, base + o + 1]
-                      + Q[k, a, 2] * PV[1, base + o + 2])
-                PA[0, k, o + a] = vr * dr - vi * di
-                PA[1, k, o + a] = vr * di + vi * dr
+        for d in range(6):
+            vr = PA[0, k, d]
+            vi = PA[1, k, d]
+            PA[0, k, d] = vr * dr - vi * di
+            PA[1, k, d] = vr * di + vi * dr
         # the pair's tilt: its largest displacement over the rod's reach from the motor point
         ax = 0.0
         rx = 0.0

@@ -135,7 +135,7 @@ from numba.extending import get_cython_function_address
 from ..rhs import divergence_code, rhs
 from ..rotations import relative_quaternion, rodrigues, rotate_triad
 from .base import Integrator
-from .chart import chart_state, jinv_apply, marker_rates
+from .chart import chart_state, from_base, jinv_apply, marker_rates, to_base
 from .pair import (
     P_DON,
     P_LI,
@@ -253,25 +253,9 @@ def w_solve(lin, Q, rhs, out, first):
     tethered rod gets 0. T^T rhs goes straight into the solve buffer of ``lin`` (``lin_of``),
     which has the factors' precision."""
     getrs, LU, ipiv1, ibuf, cbuf, v = lin
-    M = rhs.shape[0]
-    for k in range(first, M):
-        base = 6 * (k - first)
-        for blk in range(2):
-            o = 3 * blk
-            for a in range(3):  # (Q^T r)_a = sum_b Q[b, a] r_b
-                v[base + o + a] = (Q[k, 0, a] * rhs[k, o] + Q[k, 1, a] * rhs[k, o + 1]
-                                   + Q[k, 2, a] * rhs[k, o + 2])
+    to_base(Q, rhs, v, first)
     lu_solve_inplace(getrs, LU, ipiv1, v, ibuf, cbuf)
-    for d in range(6):
-        for k in range(first):
-            out[k, d] = 0.0
-    for k in range(first, M):
-        base = 6 * (k - first)
-        for blk in range(2):
-            o = 3 * blk
-            for a in range(3):
-                out[k, o + a] = (Q[k, a, 0] * v[base + o] + Q[k, a, 1] * v[base + o + 1]
-                                 + Q[k, a, 2] * v[base + o + 2])
+    from_base(Q, v, out, first)
 
 
 def lin_of(LU, piv):
@@ -934,13 +918,6 @@ class _State:
         return int(evals) if isinstance(evals, int) else 1
 
 
-def _next_hard_stop(prob, t0) -> float:
-    """The run's next hard stop after t0 (s): its scene's next motor switch or t_end (the
-    horizon over which a refactorisation must pay, ``ros_kernel``)."""
-    t_end = float(prob.scene.time.t_end)
-    return min(prob.schedule.switch_times(t0, t_end) + [t_end])
-
-
 class ROSW(Integrator):
     name = "rosw"
     order = 3
@@ -974,7 +951,8 @@ class ROSW(Integrator):
         st[:] = 0.0
         st[S_DTMIN] = np.inf
         motor = prob.motor_args(t0)
-        stt.ctrl[C_HORIZON] = max(hard, _next_hard_stop(prob, t0))
+        # the horizon over which a refactorisation must pay (ros_kernel)
+        stt.ctrl[C_HORIZON] = max(hard, prob.next_hard_stop(t1))
         jac_rhs = n_jac = n_lu = 0
         setup_s = 0.0
         pair_lu0, pair_solves0 = stt.pair.factorizations, stt.pair.solves

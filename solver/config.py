@@ -122,6 +122,10 @@ class Time:
     lu_precision: str = _f("single", "1", "rosw: precision of the frozen Jacobian's LU factors "
                            "(single halves the memory a solve reads; a W-method keeps its "
                            "order with any matrix)", None, choices=("single", "double"))
+    tableau: str = _f("ros34pw2", "1", "rosw: its Rosenbrock-W coefficients: ros34pw2 (order 3, "
+                      "L-stable; the fastest to tip errors of ~1e-5 L) or ros34pw3 (order 4 with "
+                      "the exact Jacobian, 3 as a W-method, A-stable: the fastest below ~1e-5 L, "
+                      "rtol <= ~3e-5)", None, choices=("ros34pw2", "ros34pw3"))
     pair: str = _f("off", "1", "rosw: carry the motor frame's lightly damped pair (the tilt, "
                    "|Re lam| < 0.3 |Im lam|, near i 2 pi omega) exactly in each step (exact) or "
                    "resolve it with the steps (off); a step carries it while its tilt is below "

@@ -67,6 +67,67 @@ def test_listed_and_coefficients():
                                atol=1e-14)
 
 
+def _vdp(y):
+    """Van der Pol (mu = 1) and its Jacobian: a smooth test for the tableaus."""
+    f = np.array([y[1], (1.0 - y[0] ** 2) * y[1] - y[0]])
+    J = np.array([[0.0, 1.0], [-2.0 * y[0] * y[1] - 1.0, 1.0 - y[0] ** 2]])
+    return f, J
+
+
+def _row_solve(tab, h, n, perturb):
+    """NumPy twin of the kernel's transformed form, (I/(gamma h) - A) u_i = f(y + sum a_ij
+    u_j) + sum (c_ij / h) u_j, y_{n+1} = y + sum m_i u_i, yhat = y_{n+1} - sum e_i u_i, over
+    n steps of Van der Pol from (2, 0); A = f_y + perturb (a W-method's arbitrary matrix)."""
+    a, c, m, e, _ = rw.transformed(tab)
+    y = np.array([2.0, 0.0])
+    for _ in range(n):
+        f, J = _vdp(y)
+        W = np.eye(2) / (tab["gamma"] * h) - (J + perturb)
+        U = np.zeros((4, 2))
+        for i in range(4):
+            fi = f if i == 0 else _vdp(y + a[i, :i] @ U[:i])[0]
+            U[i] = np.linalg.solve(W, fi + (c[i, :i] / h) @ U[:i])
+        yh = y + m @ U - e @ U
+        y = y + m @ U
+    return y, yh
+
+
+def _stability(tab, z):
+    """R(z) and the embedded Rhat(z) for y' = lam y, z = h lam (Hairer & Wanner IV.7)."""
+    G = np.diag([tab["gamma"]] * 4) + np.tril(np.array(
+        [list(r) + [0.0] * (4 - len(r)) for r in tab["gamma_ij"]]), -1)
+    Al = np.tril(np.array([list(r) + [0.0] * (4 - len(r)) for r in tab["alpha"]]), -1)
+    x = np.linalg.solve(np.eye(4) - z * (Al + G), np.ones(4))
+    return 1.0 + z * np.asarray(tab["b"]) @ x, 1.0 + z * np.asarray(tab["bhat"]) @ x
+
+
+@pytest.mark.parametrize("name, order, w_order, r_inf", [
+    ("ros34pw2", 3, 3, 0.0), ("ros34pw3", 4, 3, -0.6304149)])
+def test_tableau_orders_and_stability(name, order, w_order, r_inf):
+    """Each tableau on Van der Pol over t in [0, 1] (steps 1/32 .. 1/256, reference 1/4096):
+    global error falling like h^order with the exact Jacobian, like h^w_order with a fixed
+    perturbation of it (the W-method's order), the step's error estimate like h^err_order; and
+    the stability function at infinity (L-stable ros34pw2, A-stable ros34pw3)."""
+    tab = rw.TABLEAUS[name]
+    dA = np.array([[0.3, 0.1], [-0.2, 0.4]])
+    for pert, p in ((np.zeros((2, 2)), order), (dA, w_order)):
+        ref, _ = _row_solve(tab, 1.0 / 4096, 4096, pert)
+        errs = [np.linalg.norm(_row_solve(tab, 1.0 / n, n, pert)[0] - ref)
+                for n in (32, 64, 128, 256)]
+        rates = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+        assert np.all(np.abs(rates - p) < 0.2), (name, p, rates)
+    # the error estimate of one step (y_{n+1} - yhat) falls like h^err_order, the embedded
+    # order + 1: the controller's exponent is 1 / err_order
+    est = [np.linalg.norm(np.subtract(*_row_solve(tab, h, 1, np.zeros((2, 2)))))
+           for h in (1 / 32, 1 / 64, 1 / 128, 1 / 256)]
+    rates = np.log2(np.array(est[:-1]) / np.array(est[1:]))
+    assert np.all(np.abs(rates - tab["err_order"]) < 0.25), (name, rates)
+    R_inf, _ = _stability(tab, -1e9)
+    assert R_inf == pytest.approx(r_inf, abs=1e-6)
+    zs = -np.logspace(-2, 8, 60)
+    assert all(abs(_stability(tab, z)[0]) < 1.0 for z in zs)  # damps every decaying mode
+
+
 def test_jacobian_is_the_frame_rates_derivative(relaxed):
     """The matrix the steps use (motor_frame_jacobian) is the derivative of frame_rhs,
     checked against its forward differences at the relaxed state."""
@@ -84,19 +145,23 @@ def test_jacobian_is_the_frame_rates_derivative(relaxed):
     assert np.abs(J - Jfd).max() < 1e-4 * np.abs(J).max(), name
 
 
-def test_convergence_at_nominal_order(relaxed, reference):
+@pytest.mark.parametrize("tableau, lo, hi", [("ros34pw2", 2.6, 3.5), ("ros34pw3", 3.0, 4.5)])
+def test_convergence_at_nominal_order(relaxed, reference, tableau, lo, hi):
     """Fixed steps h, h/2, h/4 over 1 ms (no error control, one Jacobian turned with the
-    triads): the error falls like h^3."""
+    triads): the error falls like h^3 (ros34pw2) and at least like h^3, the W-order, for
+    ros34pw3 (measured: 3.5, 3.7; 1.9 from 1e-5 to 5e-6 s, where its error levels off at
+    4e-6 um, near ros34pw2's)."""
     errs = []
     for h in (4e-5, 2e-5, 1e-5):
-        prob, st = advance_from(relaxed, scene(dt=h, dt_max=h, rtol=1e6, atol=1e6), T0, T1)
+        prob, st = advance_from(relaxed, scene(dt=h, dt_max=h, rtol=1e6, atol=1e6,
+                                               tableau=tableau), T0, T1)
         assert prob is not None
         assert st.dt_max == pytest.approx(h, rel=1e-9) and st.dt_min == pytest.approx(h, rel=1e-9)
         assert st.jac_builds == 1 and st.lu_factorizations == 1  # frozen for the whole run
         errs.append(max(np.abs(prob.X - reference.X).max(), np.abs(prob.D - reference.D).max()))
     rates = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
     for r in rates:
-        assert 2.6 < r < 3.5, (errs, rates)
+        assert lo < r < hi, (errs, rates)
 
 
 def test_single_precision_factors(relaxed, reference):
@@ -132,17 +197,22 @@ def test_corotation_is_needed(relaxed, reference):
     assert e_off > 10 * e_on, (e_on, e_off)
 
 
-def test_controller_meets_tolerance(relaxed, reference):
+@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3"])
+def test_controller_meets_tolerance(relaxed, reference, tableau):
     """Global error after 1 ms within a small factor of the tolerance, falling with it; no
-    rejected step on this smooth stretch (the Jacobian policy holds)."""
+    rejected step on this smooth stretch (the Jacobian policy holds). ros34pw3 advances its
+    order-4 solution under an order-2 embedded estimate: measured 0.07, 0.05, 0.12 of the
+    tolerance at rtol 1e-3, 1e-4, 1e-5 (ros34pw2 0.4-0.5)."""
     errs = []
     for tol in (1e-3, 1e-4, 1e-5):
-        prob, st = advance_from(relaxed, scene(rtol=tol, atol=tol / 10), T0, T1)
+        prob, st = advance_from(relaxed, scene(rtol=tol, atol=tol / 10, tableau=tableau),
+                                T0, T1)
         assert prob is not None
         scale = tol / 10 + tol * np.abs(reference.X).max()
         e = np.abs(prob.X - reference.X).max()
         assert e <= 3.0 * scale, (tol, e, scale)
         assert st.error_estimate <= 1.0
+        assert st.rejected == 0
         assert st.linear_solves == 4 * (st.steps + st.rejected)
         assert st.lu_factorizations >= st.jac_builds >= 1
         assert st.linear_setup_s > 0.0  # their wall time is accounted
@@ -192,11 +262,16 @@ def test_switch_and_end_times_hit_exactly():
     assert np.abs(r.obs["tip"][-1] - e.obs["tip"][-1]).max() < 2e-3
 
 
+@pytest.fixture(scope="module")
+def dense_reference():
+    return simulate(scene("rkc2", t_end=2e-3, rtol=1e-9, atol=1e-10, dense_output=False))
+
+
 @pytest.mark.parametrize("tol", [1e-2, 1e-3])
-def test_dense_output_against_cut_steps(tol):
+def test_dense_output_against_cut_steps(dense_reference, tol):
     """Outputs every 1e-4 s, most of them inside steps: within the tolerance of a tight
     reference and as accurate as cutting every step at the outputs."""
-    ref = simulate(scene("rkc2", t_end=2e-3, rtol=1e-9, atol=1e-10, dense_output=False))
+    ref = dense_reference
     dense = simulate(scene(t_end=2e-3, rtol=tol, atol=tol / 10))
     cut = simulate(scene(t_end=2e-3, rtol=tol, atol=tol / 10, dense_output=False))
     assert ref.status == dense.status == cut.status == "ok"
@@ -206,6 +281,26 @@ def test_dense_output_against_cut_steps(tol):
     assert e_dense <= 3.0 * scale, (e_dense, scale)
     assert e_dense <= 1.5 * e_cut, (e_dense, e_cut)
     assert np.all(dense.obs["ortho_error"] < 1e-13)
+
+
+def test_dense_output_ros34pw3(dense_reference):
+    """ros34pw3's outputs inside steps (the same cubic Hermite in the step's chart, order 3)
+    at rtol 1e-4: within the tolerance and more accurate than ros34pw2's at the same rtol
+    (measured 0.20 and 0.61 of the tolerance); its order-4 step ends are better still (0.07:
+    time.dense_output = false gives that accuracy, at a cost of steps only where the steps
+    are not much shorter than the output interval)."""
+    ref = dense_reference
+    tol = 1e-4
+    scale = tol / 10 + tol * np.abs(ref.obs["tip"]).max()
+    e = {}
+    for tab, dense in (("ros34pw3", True), ("ros34pw2", True), ("ros34pw3", False)):
+        r = simulate(scene(t_end=2e-3, rtol=tol, atol=tol / 10, tableau=tab,
+                           dense_output=dense))
+        assert r.status == "ok"
+        e[tab, dense] = np.abs(r.obs["tip"] - ref.obs["tip"]).max() / scale
+    assert e["ros34pw3", True] <= 0.5, e
+    assert e["ros34pw3", True] < e["ros34pw2", True], e
+    assert e["ros34pw3", False] < e["ros34pw3", True], e
 
 
 def test_refactorisation_pays_before_the_horizon(monkeypatch):
@@ -231,15 +326,17 @@ def test_refactorisation_pays_before_the_horizon(monkeypatch):
     assert cut.stats.steps <= 1.5 * ruled.stats.steps
 
 
-def test_stiff_case_completes():
+@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3"])
+def test_stiff_case_completes(tableau):
     """The stiffest case of `make stiff-cases` on the coarse rod (b3 x 100): rosw completes
-    with steps far beyond the forward-Euler limit and few Jacobians."""
+    with steps far beyond the forward-Euler limit and few Jacobians, with either tableau
+    (ros34pw3 is A-stable, not L-stable)."""
     from solver.integrators.step_limit import estimate
 
     sc = make_scene(moduli={"b3": 200.0}, motor={"frequency": 1500.0},
                     initial={"tilt_curvature": 0.1},
                     time={"integrator": "rosw", "t_end": 1e-3, "output_interval": 2.5e-4,
-                          "rtol": 0.03, "atol": 3e-3})
+                          "rtol": 0.03, "atol": 3e-3, "tableau": tableau})
     dt_lim = estimate(sc).dt_euler
     r = simulate(sc)
     assert r.status == "ok", r.reason

@@ -31,10 +31,13 @@ from dataclasses import replace
 
 import numpy as np
 
-TOLS = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3, 1e-5)
+TOLS = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3, 1e-4, 3e-5, 1e-5)
 # rosw (solver.integrators.rosw, issue 11): its error estimate is ~4x pessimistic and its
-# loose end (rtol >= 0.03) damps the tilted helix's wobble, so its useful range is tighter
+# loose end (rtol >= 0.03) damps the tilted helix's wobble, so its useful range is tighter;
+# its second tableau, ros34pw3 (time.tableau), is meant for tight tolerances
 IMPLICIT_TOLS = (1e-2, 1e-3, 3e-4, 1e-4, 1e-5, 1e-6, 3e-7, 1e-7)
+TIGHT_TABLEAU = "ros34pw3"
+TIGHT_TABLEAU_TOLS = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6)
 ACCEPT_TIGHT = 1e-6  # the second error level at which the integrators are compared
 REF_TOL = 1e-7
 ACCEPT_ERR = 1e-3
@@ -84,7 +87,7 @@ def _warm_up(scene):
 
 def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                     output_interval=None, crosscheck=True, frequent=True, log=print,
-                    implicit_tolerances=IMPLICIT_TOLS):
+                    implicit_tolerances=IMPLICIT_TOLS, tight_tolerances=TIGHT_TABLEAU_TOLS):
     """Run the study; returns a list of row dicts (one per run)."""
     t_end = scene.time.t_end if t_end is None else t_end
     out_iv = t_end / 10 if output_interval is None else output_interval
@@ -100,22 +103,26 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
         ang_ref = ref.obs["axis_angle"][-1]
         log(f"ds = {sc.rod.ds:g} um (M = {sc.n_points}): reference rkc2 rtol {REF_TOL:g} "
             f"in {ref_wall:.1f} s, {ref.stats.rhs_evals} RHS")
-        runs = [("euler", math.nan, sc.time.dt, None, False)]
+        # (integrator, rtol, dt, output interval or None, dense output, rosw's tableau)
+        runs = [("euler", math.nan, sc.time.dt, None, False, "")]
         if crosscheck:
-            runs.append(("euler", math.nan, sc.time.dt / 2, None, False))
-        runs += [("rkc2", tol, math.nan, None, True) for tol in tolerances]
-        runs.append(("rkc2", REF_TOL, math.nan, None, True))
-        runs += [("rosw", tol, math.nan, None, True) for tol in implicit_tolerances]
+            runs.append(("euler", math.nan, sc.time.dt / 2, None, False, ""))
+        runs += [("rkc2", tol, math.nan, None, True, "") for tol in tolerances]
+        runs.append(("rkc2", REF_TOL, math.nan, None, True, ""))
+        runs += [("rosw", tol, math.nan, None, True, "ros34pw2") for tol in implicit_tolerances]
+        runs += [("rosw", tol, math.nan, None, True, TIGHT_TABLEAU) for tol in tight_tolerances]
         if frequent and FREQUENT_OUT < out_iv:
-            runs += [("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, True),
-                     ("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, False)]
-        for name, tol, dt, oiv, dense in runs:
+            runs += [("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, True, ""),
+                     ("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, False, "")]
+        for name, tol, dt, oiv, dense, tab in runs:
             if name == "euler":
                 r, wall = _run(_with(sc, integrator="euler", dt=dt))
             elif name == "rkc2" and tol == REF_TOL and oiv is None:
                 r, wall = ref, ref_wall
             else:
                 kw = {} if oiv is None else dict(output_interval=oiv)
+                if tab:
+                    kw["tableau"] = tab
                 r, wall = _run(_with(sc, integrator=name, rtol=tol, atol=tol / 10,
                                      dense_output=dense, **kw))
             ok = r.status == "ok"
@@ -123,7 +130,7 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
             e_ang = float(abs(r.obs["axis_angle"][-1] - ang_ref)) if ok else math.nan
             st = r.stats
             row = dict(
-                ds=sc.rod.ds, n_points=sc.n_points, integrator=name, rtol=tol,
+                ds=sc.rod.ds, n_points=sc.n_points, integrator=name, tableau=tab, rtol=tol,
                 dt=dt if name == "euler" else math.nan, status=r.status, reason=r.reason,
                 err_tip=e_tip, err_tip_max=e_max, err_angle=e_ang, wall_s=wall, rhs_evals=st.rhs_evals,
                 steps=st.steps, rejected=st.rejected,
@@ -137,10 +144,19 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
             )
             rows.append(row)
             extra = "" if oiv is None else f" (outputs every {oiv:g} s, dense {dense})"
-            log(f"  {name:6s} {'dt %.3g' % dt if name == 'euler' else 'rtol %.3g' % tol:>12s}{extra}: "
+            log(f"  {name:6s} {_how(row):>21s}{extra}: "
                 f"{r.status}, tip err {e_tip:.3g} L (max {e_max:.3g} L), angle err {e_ang:.3g} deg, "
                 f"{st.rhs_evals} RHS, {wall:.2f} s")
     return rows, dict(t_end=t_end, output_interval=out_iv)
+
+
+def _how(r):
+    """A run's setting in words: 'dt 3e-08', 'rtol 0.001', 'rtol 1e-05 ros34pw3' (a rosw
+    tableau other than the default)."""
+    if r["integrator"] == "euler":
+        return f"dt {r['dt']:.3g}"
+    tab = r.get("tableau", "")
+    return f"rtol {r['rtol']:.3g}" + (f" {tab}" if tab and tab != "ros34pw2" else "")
 
 
 METRICS = {"err_tip": "tip error at t_end", "err_tip_max": "largest tip error over the outputs"}
@@ -214,6 +230,7 @@ def write_outputs(rows, meta, scene, out_dir):
                  linear_setup_s="s")
     longs = dict(
         ds="point spacing", n_points="number of points", integrator="time integrator",
+        tableau="rosw's Rosenbrock-W tableau (time.tableau; empty for the others)",
         rtol="relative tolerance (adaptive runs; atol = rtol/10)", dt="fixed step (euler)",
         status="run status", reason="why a run diverged",
         err_tip="|tip - tip_ref| / rod length at t_end",
@@ -257,8 +274,10 @@ def write_outputs(rows, meta, scene, out_dir):
     marks = ["o", "s", "^", "D"]
     for ax, (metric, what) in zip(axes, METRICS.items()):
         for i, ds in enumerate(sorted({r["ds"] for r in rows})):
-            for name, color in (("euler", "C3"), ("rkc2", "C0"), ("rosw", "C2")):
+            for name, tab, color in (("euler", "", "C3"), ("rkc2", "", "C0"),
+                                     ("rosw", "ros34pw2", "C2"), ("rosw", TIGHT_TABLEAU, "C1")):
                 rr = [r for r in rows if r["ds"] == ds and r["integrator"] == name
+                      and r.get("tableau", "") == tab
                       and not r["reference"] and r["status"] == "ok" and r[metric] > 0
                       and r["output_interval"] == meta["output_interval"]]
                 if not rr:
@@ -266,7 +285,7 @@ def write_outputs(rows, meta, scene, out_dir):
                 rr.sort(key=lambda r: r["wall_s"])
                 ax.loglog([r["wall_s"] for r in rr], [r[metric] for r in rr],
                           marker=marks[i % 4], color=color, ls=":" if name == "euler" else "-",
-                          label=f"{name}, ds = {ds:g} um")
+                          label=f"{name}{' ' + tab if tab else ''}, ds = {ds:g} um")
         ax.axhline(ACCEPT_ERR, color="k", lw=0.8, ls="--", label="acceptance 1e-3 L")
         ax.axhline(ACCEPT_TIGHT, color="k", lw=0.8, ls="-.", label="1e-6 L")
         ax.set_xlabel("wall time (s)")
@@ -293,7 +312,7 @@ def write_outputs(rows, meta, scene, out_dir):
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        setting = f"dt {r['dt']:.3g}" if r["integrator"] == "euler" else f"rtol {r['rtol']:.3g}"
+        setting = _how(r)
         if r["reference"]:
             setting += " (reference)"
         if r["output_interval"] != meta["output_interval"]:
@@ -316,9 +335,7 @@ def write_outputs(rows, meta, scene, out_dir):
             if r["ds"] == ds and r["status"] == "ok" and (
                     r["integrator"] == "euler" and r["dt"] == scene.time.dt
                     or (s_best_is(r, sp))):
-                how = (f"dt {r['dt']:.3g}" if r["integrator"] == "euler"
-                       else f"rtol {r['rtol']:g}")
-                lines.append(f"- ds = {ds:g}, {r['integrator']} {how}: "
+                lines.append(f"- ds = {ds:g}, {r['integrator']} {_how(r)}: "
                              f"{r['rhs_evals'] / sims:.0f} RHS and "
                              f"{r['wall_s'] / sims:.3f} s wall per ms")
     lines += ["", "![work-precision](accuracy.png)", ""]
@@ -337,7 +354,7 @@ def _comparison_lines(what, metric, sp, ive):
             continue
         b, e = s["best"], s["euler"]
         lines.append(
-            f"- ds = {s['ds']:g} um: {b['integrator']} rtol {b['rtol']:g} ({b[metric]:.2g} L, "
+            f"- ds = {s['ds']:g} um: {b['integrator']} {_how(b)} ({b[metric]:.2g} L, "
             f"{b['wall_s']:.2f} s, {b['rhs_evals']} RHS) vs euler dt {e['dt']:.3g} "
             f"({e[metric]:.2g} L, {e['wall_s']:.2f} s, {e['rhs_evals']} RHS): "
             f"**{s['speedup_wall']:.1f}x** in wall time, "
@@ -352,7 +369,7 @@ def _comparison_lines(what, metric, sp, ive):
                          "reached this level")
             continue
         lines.append(
-            f"- ds = {c['ds']:g} um, <= {c['level']:g} L: rosw rtol {a['rtol']:g} "
+            f"- ds = {c['ds']:g} um, <= {c['level']:g} L: rosw {_how(a)} "
             f"({a[metric]:.2g} L, {a['wall_s']:.2f} s, {a['rhs_evals']} RHS, "
             f"{a['jac_builds']} Jacobians and {a['lu_factorizations']} LUs in "
             f"{a['linear_setup_s']:.2f} s) vs rkc2 rtol "

@@ -1,7 +1,7 @@
 """Stiff and extreme cases (issue 3): `whirl stiff-cases`, `make stiff-cases`.
 
 Each case modifies the Table I scene and runs it with the paper's scheme at
-its default dt (3e-8 s), with rkc2 and with rosw; the table gives the estimated
+its default dt (3e-8 s), with rkc2 and with rosw (both tableaus); the table gives the estimated
 |lambda|max and forward-Euler limit, then per run: status (with the reason
 and time of a divergence), steps, RHS evaluations, smallest and largest dt and
 wall time. A diverging run ends as a labelled `diverged` run (the driver stops
@@ -48,21 +48,25 @@ def stability_table(scene, t_end=2e-3, rtol=0.03, log=print):
         sc = case_scene(scene, changes)
         sc = replace(sc, time=replace(sc.time, t_end=t_end, output_interval=t_end / 4))
         est = estimate(sc)
-        for name in ("euler", "rkc2", "rosw"):
-            run_sc = replace(sc, time=replace(sc.time, integrator=name, rtol=rtol, atol=rtol / 10))
+        # rosw with both tableaus (time.tableau): ros34pw3 is A-stable, not L-stable
+        for name, tab in (("euler", ""), ("rkc2", ""), ("rosw", "ros34pw2"), ("rosw", "ros34pw3")):
+            tkw = {"tableau": tab} if tab else {}
+            run_sc = replace(sc, time=replace(sc.time, integrator=name, rtol=rtol, atol=rtol / 10,
+                                              **tkw))
             t0 = time.perf_counter()
             r = simulate(run_sc)
             wall = time.perf_counter() - t0
             st = r.stats
             row = dict(case=label, M=sc.n_points, rho=est.rho, dt_euler=est.dt_euler,
                        integrator=name, setting=(f"dt {sc.time.dt:.3g}" if name == "euler"
-                                                 else f"rtol {rtol:g}"),
+                                                 else f"rtol {rtol:g}"
+                                                 + (" ros34pw3" if tab == "ros34pw3" else "")),
                        status=r.status, reason=r.reason, t_stop=r.t_stop, steps=st.steps,
                        rhs=st.rhs_evals, rejected=st.rejected,
                        dt_min=st.dt_min if st.steps else float("nan"),
                        dt_max=st.dt_max if st.steps else float("nan"), wall=wall)
             rows.append(row)
-            log(f"{label:16s} {name:6s}: {r.status} {r.reason} steps {st.steps} RHS "
+            log(f"{label:16s} {name:6s} {tab:8s}: {r.status} {r.reason} steps {st.steps} RHS "
                 f"{st.rhs_evals} wall {wall:.1f} s")
     return rows
 
@@ -72,7 +76,8 @@ def to_markdown(rows, scene, t_end, rtol):
         f"# Stiff and extreme cases ({scene.name}, t_end = {t_end:g} s)",
         "",
         f"Each case changes one thing in the {scene.name} scene; euler runs at the scene's dt, "
-        f"rkc2 and rosw at rtol {rtol:g} (atol = rtol/10). |lambda|max and the forward-Euler limit are the "
+        f"rkc2 and rosw (ros34pw2, and ros34pw3 with time.tableau) at rtol {rtol:g} "
+        "(atol = rtol/10). |lambda|max and the forward-Euler limit are the "
         "Arnoldi estimate at t = 0 (solver.integrators.step_limit). Wall times from one run on a shared "
         "2-core machine.",
         "",

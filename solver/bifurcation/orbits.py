@@ -76,7 +76,7 @@ from numba import njit
 
 from ..config import ConfigError, Scene
 from ..integrators.chart import chart_state, jinv_apply
-from ..integrators.rosw import GAMMA, frame_rotations, lin_of, transformed, w_solve
+from ..integrators.rosw import TABLEAU, frame_rotations, lin_of, transformed, w_solve
 from ..jacobian import motor_frame_jacobian
 from ..observables import axis_curvature, axis_direction, axis_first_point, axis_window, helical_axis
 from ..rhs import divergence_code, rhs
@@ -92,6 +92,7 @@ COROT = True  # turn the frozen Jacobian with each point's triad (rosw's T J_r T
 
 # ROS34PW2 in the transformed form (Hairer & Wanner IV.7), the tableau of rosw
 A_TR, C_TR, M_TR, _, _ = transformed()
+GAMMA = TABLEAU["gamma"]
 
 
 def refresh_steps(steps: int) -> int:

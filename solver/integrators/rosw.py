@@ -1,4 +1,4 @@
-"""ROSW: a Rosenbrock-W method (ROS34PW2) in the motor's frame, frozen co-rotated Jacobian.
+"""ROSW: a Rosenbrock-W method (ROS34PW2 or ROS34PW3) in the motor's frame, frozen co-rotated Jacobian.
 
 Method. ROS34PW2 of Rang & Angermann, "New Rosenbrock W-methods of order 3
 for partial differential algebraic equations of index 1", BIT 45 (2005)
@@ -6,7 +6,21 @@ for partial differential algebraic equations of index 1", BIT 45 (2005)
 and a W-method: its order conditions hold for any matrix A in place of the
 Jacobian f_y, so a Jacobian that is frozen and turned along with the triads
 keeps order 3 without Newton iterations; each stage is one right-hand side
-and one solve with a stored LU. In the transformed form of Hairer & Wanner
+and one solve with a stored LU. time.tableau = "ros34pw3" takes the same
+paper's ROS34PW3 instead (``TABLEAUS``): order 4 with the exact Jacobian and
+3 as a W-method, gamma = 1.0686, A-stable with R(inf) = -0.630. Its embedded
+solution, as published, is of order 2 (the estimate falls like h^3; tests),
+so the controller keeps the exponent 1/3 and the order-4 solution lands at
+0.05-0.1 of the tolerance. On Table I tilted (10 ms, tip error at t_end) its
+error falls like ~h^4 with the frozen Jacobian: rtol 1e-4, 3e-5, 1e-5 gave
+1.6e-5, 3.0e-6, 8.0e-7 L in 1086, 1614, 2369 steps (1.3, 1.6, 2.2 s), so
+below ~1e-5 L it is the faster of the two (ros34pw2: 4.4e-7 L at rtol 3e-7,
+4255 steps, 4.1 s) and above it the slower (its stiff modes decay only by
+0.63 per step: rtol 3e-3, 1.6e-3 L in 0.51 s against ros34pw2's 9.1e-4 L in
+0.38 s). Neither a fresher Jacobian (rebuilt every 3e-4 s: 2.5x the
+Jacobians, 1.3e-6 L in 2.25 s at rtol 1e-5 with the exponent 1/4) nor a
+filtered estimate (W^-1 err, Shampine's: 2727 instead of 2790 steps) helped.
+In the transformed form of Hairer & Wanner
 (Solving ODEs II, IV.7, eq. 7.25), with u_i the stage increments (units of y),
 
     (I/(gamma h) - A) u_i = f(y_n + sum_{j<i} a_ij u_j) + sum_{j<i} (c_ij / h) u_j,
@@ -150,20 +164,46 @@ from .pair import (
     pair_setup,
 )
 
-# ROS34PW2 (Rang & Angermann 2005): alpha_ij, gamma_ij (gamma_ii = GAMMA), b, bhat
-GAMMA = 0.435866521508459
-TABLEAU = dict(
-    alpha=((0.0, 0.0, 0.0),
-           (0.87173304301691801, 0.0, 0.0),
-           (0.84457060015369423, -0.11299064236484185, 0.0),
-           (0.0, 0.0, 1.0)),
-    gamma=((0.0, 0.0, 0.0),
-           (-0.87173304301691801, 0.0, 0.0),
-           (-0.90338057013044082, 0.054180672388095326, 0.0),
-           (0.24212380706095346, -1.2232505839045147, 0.54526025533510214)),
-    b=(0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.435866521508459),
-    bhat=(0.37810903145819369, -0.096042292212423178, 0.5, 0.2179332607542295),
+# Rang & Angermann (2005), Table 4.1 style data: gamma_ii = gamma, the strictly lower alpha_ij and
+# gamma_ij, the weights b and the embedded bhat; err_order: err ~ h^err_order per step (the
+# embedded method's order + 1), which sets the controller's exponent 1 / err_order.
+# ros34pw2: order 3 (also as a W-method), embedded order 2, stiffly accurate, L-stable.
+# ros34pw3: order 4 with the exact Jacobian and order 3 as a W-method, A-stable with R(inf) =
+# -0.630 (not L-stable). Its embedded method, as published (bhat_4 = 0; the same numbers in
+# every implementation we found), is of order 2, not 3: the estimate falls like h^3 (tests/
+# test_implicit.py), so the controller's exponent is 1/3 as for ros34pw2.
+TABLEAUS = dict(
+    ros34pw2=dict(
+        gamma=0.435866521508459,
+        alpha=((0.0, 0.0, 0.0),
+               (0.87173304301691801, 0.0, 0.0),
+               (0.84457060015369423, -0.11299064236484185, 0.0),
+               (0.0, 0.0, 1.0)),
+        gamma_ij=((0.0, 0.0, 0.0),
+                  (-0.87173304301691801, 0.0, 0.0),
+                  (-0.90338057013044082, 0.054180672388095326, 0.0),
+                  (0.24212380706095346, -1.2232505839045147, 0.54526025533510214)),
+        b=(0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.435866521508459),
+        bhat=(0.37810903145819369, -0.096042292212423178, 0.5, 0.2179332607542295),
+        err_order=3,
+    ),
+    ros34pw3=dict(
+        gamma=1.0685790213016289,
+        alpha=((0.0, 0.0, 0.0),
+               (2.5155456020628817, 0.0, 0.0),
+               (0.50777280103144085, 0.75, 0.0),
+               (0.13959081404277204, -0.33111001065419338, 0.82040559712714178)),
+        gamma_ij=((0.0, 0.0, 0.0),
+                  (-2.5155456020628817, 0.0, 0.0),
+                  (-0.87991339217106512, -0.96014187766190695, 0.0),
+                  (-0.41731389379448741, 0.41091047035857703, -1.3558873204765276)),
+        b=(0.22047681286931747, 0.0027828278331185935, 0.0071844787635140066,
+           0.76955588053404989),
+        bhat=(0.31300297285209688, -0.28946895245112692, 0.97646597959903003, 0.0),
+        err_order=3,
+    ),
 )
+TABLEAU = TABLEAUS["ros34pw2"]  # the default (time.tableau)
 H_KEEP_LO, H_REFAC = 0.9, 1.5  # h / h_r kept at h_r in [0.9, 1.5); refactored outside
 JAC_MAX_AGE_S = math.inf  # simulated time a Jacobian may serve (inf: only the rejection test)
 PAIR_MAX_TILT = 0.05  # rad: the pair's tilt below which rosw carries it (solver.integrators.pair)
@@ -178,15 +218,15 @@ STRAIN_GROWTH, STRAIN_FLOOR = 4.0, 0.02  # a step may not raise the strain devia
 HCAP_FACTOR, HCAP_GROWTH = 0.8, 1.25  # after a rejection at h: steps <= 0.8 h, cap x1.25 per step
 
 
-def transformed(tab=TABLEAU, gamma=GAMMA):
+def transformed(tab=TABLEAU):
     """(a, c, m, e, alpha_i) of the transformed form; e = m - mhat."""
     s = 4
     G = np.zeros((s, s))
     Al = np.zeros((s, s))
     for i in range(s):
-        G[i, i] = gamma
+        G[i, i] = tab["gamma"]
         for j in range(i):
-            G[i, j] = tab["gamma"][i][j]
+            G[i, j] = tab["gamma_ij"][i][j]
             Al[i, j] = tab["alpha"][i][j]
     Gi = np.linalg.inv(G)
     a = np.tril(Al @ Gi, -1)
@@ -199,8 +239,8 @@ def transformed(tab=TABLEAU, gamma=GAMMA):
 # ctrl (float64 array, persists across advance calls)
 (C_H, C_RTOL, C_ATOL, C_HMAX, C_T, C_HAVEF0, C_TP, C_HP, C_HAVEP, C_HR, C_HAVELU, C_JAGE,
  C_ERROLD, C_HOLD, C_NSTEP, C_LASTREJ, C_HWANT, C_COROT, C_JT, C_JMAXAGE, C_JREUSE,
- C_STRAIN, C_BEND, C_HCAP, C_REFAC, C_HORIZON) = range(26)
-N_CTRL = 26
+ C_STRAIN, C_BEND, C_HCAP, C_REFAC, C_HORIZON, C_GAMMA, C_EXPO) = range(28)
+N_CTRL = 28
 # st (float64 array of per-call accounting)
 S_STEPS, S_RHS, S_REJ, S_DTMIN, S_DTMAX, S_ERR, S_SOLVES = range(7)
 NEED_NONE, NEED_LU, NEED_JAC = 0, 1, 2
@@ -488,10 +528,12 @@ def _combine(U, coef, i, out, M):
 
 @njit(cache=True)
 def _propose(h, err, ctrl, rejected):
-    """Next step from err (order-3 step, embedded order 2: err ~ h^3), Gustafsson-predictive."""
-    quot = min(5.0, max(0.2, err ** (1.0 / 3.0) / 0.9))
+    """Next step from err ~ h^p (p = 1 / ctrl[C_EXPO], the embedded order + 1: 3 for ros34pw2),
+    Gustafsson-predictive."""
+    ex = ctrl[C_EXPO]
+    quot = min(5.0, max(0.2, err ** ex / 0.9))
     if ctrl[C_NSTEP] > 0.0 and ctrl[C_ERROLD] > 0.0 and not rejected:
-        qg = (ctrl[C_HOLD] / h) * (err * err / ctrl[C_ERROLD]) ** (1.0 / 3.0) / 0.9
+        qg = (ctrl[C_HOLD] / h) * (err * err / ctrl[C_ERROLD]) ** ex / 0.9
         qg = min(5.0, max(0.2, qg))
         quot = max(quot, qg)
     if rejected:
@@ -597,7 +639,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
     rtol = ctrl[C_RTOL]
     atol = ctrl[C_ATOL]
     hmax = ctrl[C_HMAX]
-    gam = GAMMA
+    gam = ctrl[C_GAMMA]
     Om = 2.0 * np.pi * motor[3] if on else 0.0
     c0 = X0[0, 0] if on else 0.0
     c1 = X0[0, 1] if on else 0.0
@@ -833,7 +875,8 @@ class _State:
         self.LU = np.zeros((n, n), order="F", dtype=dt_lu)
         self.piv = np.zeros(n, dtype=np.int32)  # 1-based (LAPACK)
         self.lin = lin_of(self.LU, self.piv)
-        a, c, m, e, al = transformed()
+        self.tableau = TABLEAUS[tm.tableau]
+        a, c, m, e, al = transformed(self.tableau)
         self.coef = (a, c, m, e, al)
         self.ctrl = np.zeros(N_CTRL)
         self.ctrl[C_H] = tm.dt
@@ -844,6 +887,8 @@ class _State:
         self.ctrl[C_JMAXAGE] = JAC_MAX_AGE_S
         self.ctrl[C_JREUSE] = JAC_REUSE_STEPS
         self.ctrl[C_REFAC] = n / REFAC_DOF_PER_STEP
+        self.ctrl[C_GAMMA] = self.tableau["gamma"]
+        self.ctrl[C_EXPO] = 1.0 / self.tableau["err_order"]
         self.st = np.zeros(7)
         self.hook_state = prob.hook_state
         self.jac, self.jac_name = jacobian_builder()
@@ -852,7 +897,8 @@ class _State:
         self.X_out = np.zeros((M, 3))
         self.D_out = np.zeros((M, 3, 3))
         # the carried pair's arrays; gamma_i (rows of Gamma summed) for its time term
-        gsum = [sum(TABLEAU["gamma"][i][:i]) + GAMMA for i in range(4)]
+        tab = self.tableau
+        gsum = [sum(tab["gamma_ij"][i][:i]) + tab["gamma"] for i in range(4)]
         self.pair = PairTracker(M, first, gsum)
         self.pair_mode = tm.pair
 
@@ -876,7 +922,8 @@ class _State:
         which holds J^T as a contiguous copy of the C-ordered J); the solves use trans = 'T'."""
         n = self.J.shape[0]
         np.negative(self.J, out=self.LU.T)
-        self.LU.flat[:: n + 1] += 1.0 / (GAMMA * h)
+        # a Python float (NumPy's weak scalar): the shift is added in the factors' precision
+        self.LU.flat[:: n + 1] += 1.0 / (float(self.ctrl[C_GAMMA]) * h)
         # BLAS threads: solver/__init__.py sets one for the whole package (13 ms
         # single-threaded against 35-200 ms threaded at n = 864 on this 2-core machine)
         lu, piv = sla.lu_factor(self.LU, overwrite_a=True, check_finite=False)
@@ -925,8 +972,9 @@ class ROSW(Integrator):
     adaptive = True
     dense = True
     dense_jacobian = True  # solver.reach refuses scenes whose (6M)^2 arrays do not fit
-    summary = ("Rosenbrock-W ROS34PW2 (L-stable) in the motor's frame, frozen co-rotated "
-               "dense Jacobian + LU, time.rtol/atol, dense output")
+    summary = ("Rosenbrock-W ROS34PW2 (L-stable; time.tableau = ros34pw3 for tight "
+               "tolerances) in the motor's frame, frozen co-rotated dense Jacobian + LU, "
+               "time.rtol/atol, dense output")
 
     def state(self, prob) -> _State:
         stt = prob.integrator_state

@@ -232,11 +232,12 @@ def test_rejected_steps_and_rebuilds():
     assert np.abs(r.obs["tip"][-1] - ref.obs["tip"][-1]).max() <= 3.0 * scale
 
 
-def test_orthonormal_and_markers():
+@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3"])
+def test_orthonormal_and_markers(tableau):
     """Triads stay orthonormal to round-off; passive markers ride along like euler's."""
     d = dict(markers={"positions": [[0.3, 0.0, 0.5], [0.0, 0.4, 1.0]]})
     r = simulate(make_scene(time={"integrator": "rosw", "t_end": 1e-3, "output_interval": 5e-4,
-                                  "rtol": 1e-4, "atol": 1e-5}, **d))
+                                  "rtol": 1e-4, "atol": 1e-5, "tableau": tableau}, **d))
     e = simulate(make_scene(time={"integrator": "euler", "t_end": 1e-3, "output_interval": 5e-4},
                             **d))
     assert r.status == e.status == "ok"
@@ -247,14 +248,15 @@ def test_orthonormal_and_markers():
     assert np.abs(r.obs["tip"][-1] - e.obs["tip"][-1]).max() < 2e-3
 
 
-def test_switch_and_end_times_hit_exactly():
+@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3"])
+def test_switch_and_end_times_hit_exactly(tableau):
     """CW -> CCW switch off the output grid: every advance ends on its t1; the switch and
     t_end are step boundaries, an output in between may be passed (dense output)."""
     sc = make_scene(
         motor={"schedule": [{"start": 0.0, "frequency": -1000.0},
                             {"start": 3.337e-4, "frequency": 1000.0}]},
         time={"t_end": 1e-3, "output_interval": 5e-4, "integrator": "rosw", "rtol": 1e-4,
-              "atol": 1e-5},
+              "atol": 1e-5, "tableau": tableau},
     )
     r = check_switch_and_end_times(sc, "rosw")
     e = simulate(make_scene(motor=sc.to_dict()["motor"],

@@ -39,8 +39,11 @@ def cmd_accuracy(args) -> int:
         raise ConfigError("--t-end: must be positive")
     factors = [float(x) for x in args.ds_factors.split(",")]
     tols = [float(x) for x in args.tolerances.split(",")] if args.tolerances else list(TOLS)
+    if args.repeat is not None and args.repeat < 1:
+        raise ConfigError("--repeat: must be at least 1")
+    kw = {} if args.repeat is None else {"repeat": args.repeat}
     rows, meta = accuracy_report(scene, ds_factors=factors, tolerances=tols, t_end=args.t_end,
-                                 crosscheck=not args.no_crosscheck)
+                                 crosscheck=not args.no_crosscheck, **kw)
     sp = write_outputs(rows, meta, scene, args.out_dir)
     for s in sp:
         if s["best"] is not None:
@@ -79,6 +82,8 @@ def register(sub) -> None:
     a.add_argument("--ds-factors", default="1,2", help="resolutions as multiples of rod.ds")
     a.add_argument("--tolerances", default=None, help="rkc2 rtol values, comma separated")
     a.add_argument("--no-crosscheck", action="store_true", help="skip euler at dt/2")
+    a.add_argument("--repeat", type=int, default=None,
+                   help="runs per point, the least wall time kept (default 2; runs over 10 s once)")
     a.add_argument("--out-dir", default="results", help="folder of accuracy.{nc,md,png}")
     a.set_defaults(func=cmd_accuracy)
 

@@ -5,14 +5,16 @@ computes a reference solution, rkc2 at rtol = 1e-7, atol = 1e-8, and checks it
 against the paper's scheme at half its step (euler, dt/2): the table records
 that difference. Every other run (euler at the scene's dt, which is the paper's
 3e-8 s for table1.toml, and rkc2 over a range of tolerances) is measured
-against that reference at t_end: the error of the tip position (divided by the
+against that reference at t_end (rosw with both tableaus, time.tableau: ros34pw2 over
+IMPLICIT_TOLS, ros34pw3 over TIGHT_TABLEAU_TOLS): the error of the tip position (divided by the
 rod's length) and of the axis angle, and the largest tip error over the output
 times the run shares with the reference (``err_tip_max``: the error at t_end
 alone is one sample of an error that oscillates along the run, by up to 6x
 for rkc2 at loose tolerances), with wall time, RHS evaluations, steps,
 rejected steps and the step range. All runs of one resolution run one after the
 other in one process (timings on a shared machine are noisy: compare ratios
-within one report). Output files record the time between outputs used
+within one report); each wall time is the least of REPEAT runs (one run over
+REPEAT_BELOW_S is timed once; the reference once). Output files record the time between outputs used
 (`output_interval`, default t_end/10); rkc2 steps past output times and
 interpolates there (time.dense_output, solver.integrators.rkc). Two extra rows
 per resolution run the best-by-default tolerance (DENSE_TOL) with outputs every
@@ -43,6 +45,8 @@ REF_TOL = 1e-7
 ACCEPT_ERR = 1e-3
 DENSE_TOL = 0.3
 FREQUENT_OUT = 1e-4
+REPEAT = 2  # runs per point: the report takes the least wall time (shared-machine noise ~10 %)
+REPEAT_BELOW_S = 10.0  # s: a longer run is timed once
 
 
 def _with(scene, **time_kw):
@@ -58,12 +62,19 @@ def _resolution(scene, ds):
     return scene_from_dict(d, name=scene.name)
 
 
-def _run(scene):
+def _run(scene, repeat=1):
+    """(result, wall time): the least wall time of up to ``repeat`` runs (runs are
+    deterministic; one over REPEAT_BELOW_S is not repeated, its relative noise is small)."""
     from solver.run import simulate
 
-    t = time.perf_counter()
-    r = simulate(scene)
-    return r, time.perf_counter() - t
+    best = math.inf
+    for _ in range(max(1, int(repeat))):
+        t = time.perf_counter()
+        r = simulate(scene)
+        best = min(best, time.perf_counter() - t)
+        if best > REPEAT_BELOW_S:
+            break
+    return r, best
 
 
 def _tip_errors(r, ref, L):
@@ -87,7 +98,8 @@ def _warm_up(scene):
 
 def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                     output_interval=None, crosscheck=True, frequent=True, log=print,
-                    implicit_tolerances=IMPLICIT_TOLS, tight_tolerances=TIGHT_TABLEAU_TOLS):
+                    implicit_tolerances=IMPLICIT_TOLS, tight_tolerances=TIGHT_TABLEAU_TOLS,
+                    repeat=REPEAT):
     """Run the study; returns a list of row dicts (one per run)."""
     t_end = scene.time.t_end if t_end is None else t_end
     out_iv = t_end / 10 if output_interval is None else output_interval
@@ -116,7 +128,7 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                      ("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, False, "")]
         for name, tol, dt, oiv, dense, tab in runs:
             if name == "euler":
-                r, wall = _run(_with(sc, integrator="euler", dt=dt))
+                r, wall = _run(_with(sc, integrator="euler", dt=dt), repeat)
             elif name == "rkc2" and tol == REF_TOL and oiv is None:
                 r, wall = ref, ref_wall
             else:
@@ -124,7 +136,7 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                 if tab:
                     kw["tableau"] = tab
                 r, wall = _run(_with(sc, integrator=name, rtol=tol, atol=tol / 10,
-                                     dense_output=dense, **kw))
+                                     dense_output=dense, **kw), repeat)
             ok = r.status == "ok"
             e_tip, e_max = _tip_errors(r, ref, L)
             e_ang = float(abs(r.obs["axis_angle"][-1] - ang_ref)) if ok else math.nan
@@ -147,7 +159,7 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
             log(f"  {name:6s} {_how(row):>21s}{extra}: "
                 f"{r.status}, tip err {e_tip:.3g} L (max {e_max:.3g} L), angle err {e_ang:.3g} deg, "
                 f"{st.rhs_evals} RHS, {wall:.2f} s")
-    return rows, dict(t_end=t_end, output_interval=out_iv)
+    return rows, dict(t_end=t_end, output_interval=out_iv, repeat=repeat)
 
 
 def _how(r):
@@ -256,6 +268,8 @@ def write_outputs(rows, meta, scene, out_dir):
         "reference": f"rkc2 rtol {REF_TOL:g}, atol {REF_TOL / 10:g} at each ds; cross-checked "
                      "against euler at dt/2 (see the rows)",
         "acceptance_tip_error": ACCEPT_ERR,
+        "wall_time_repeats": int(meta.get("repeat", 1)),
+        "wall_time_repeat_below_s": REPEAT_BELOW_S,
     }
     for metric, (sp_m, ive) in cmp.items():
         tag = "" if metric == "err_tip" else "_max_over_outputs"
@@ -304,7 +318,8 @@ def write_outputs(rows, meta, scene, out_dir):
         "axis-angle error at t_end, and the largest tip error / rod length over the outputs "
         "(every output time the run shares with the reference). All runs of the table ran "
         "one after the other in one process on a shared 2-core machine: compare ratios, not "
-        "absolute times.",
+        f"absolute times. Wall times: the least of {meta.get('repeat', 1)} runs (a run over "
+        f"{REPEAT_BELOW_S:g} s once; the reference once).",
         "",
         "| ds (um) | M | integrator | rtol / dt | status | tip err / L | max tip err / L | "
         "angle err (deg) | wall (s) | RHS | steps | rejected | dt min (s) | dt max (s) | "

@@ -126,6 +126,11 @@ class Time:
                       "L-stable; the fastest to tip errors of ~1e-5 L) or ros34pw3 (order 4 with "
                       "the exact Jacobian, 3 as a W-method, A-stable: the fastest below ~1e-5 L, "
                       "rtol <= ~3e-5)", None, choices=("ros34pw2", "ros34pw3"))
+    jacobian_max_age: float | None = _f(None, "s", "rosw: longest simulated time one Jacobian "
+                                        "serves (default: until a rejection or a refactorisation "
+                                        "rebuilds it); its error estimate does not see a drifting "
+                                        "Jacobian: cap it (e.g. 2e-5 s) where steps are forced "
+                                        "short on a buckling hook", POS)
     pair: str = _f("off", "1", "rosw: carry the motor frame's lightly damped pair (the tilt, "
                    "|Re lam| < 0.3 |Im lam|, near i 2 pi omega) exactly in each step (exact) or "
                    "resolve it with the steps (off); a step carries it while its tilt is below "

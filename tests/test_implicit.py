@@ -220,6 +220,28 @@ def test_controller_meets_tolerance(relaxed, reference, tableau):
     assert errs[0] > errs[1] > errs[2]
 
 
+def test_jacobian_max_age(relaxed, reference):
+    """time.jacobian_max_age rebuilds the Jacobian after that much simulated time: fixed
+    steps of 1e-5 s over 1 ms with a cap of 1e-4 s take 10 Jacobians (one without it), at the
+    method's level of error either way (a W-method's error constant depends on its matrix:
+    measured 2.8e-5 um with the cap against 2.5e-5 without, on this slowly drifting rod); a
+    cap that is not positive is refused in one line."""
+    from solver.config import ConfigError
+
+    h = 1e-5
+    runs = {}
+    for age in (None, 1e-4):
+        prob, st = advance_from(relaxed, scene(dt=h, dt_max=h, rtol=1e6, atol=1e6,
+                                               jacobian_max_age=age), T0, T1)
+        assert prob is not None
+        runs[age] = (np.abs(prob.X - reference.X).max(), st.jac_builds)
+    assert runs[None][1] == 1
+    assert 10 <= runs[1e-4][1] <= 11, runs
+    assert 1 / 1.5 < runs[1e-4][0] / runs[None][0] < 1.5, runs
+    with pytest.raises(ConfigError, match="jacobian_max_age"):
+        scene(jacobian_max_age=0.0)
+
+
 def test_rejected_steps_and_rebuilds():
     """A first step of 5e-4 s from the pre-stressed start is rejected (the error estimate
     says so) and retried smaller; the run ends within tolerance of a tight reference."""

@@ -82,8 +82,14 @@ Jacobian is rebuilt (and refactored) at the current state when a step is
 rejected and the Jacobian has served at least one accepted step since it
 was built (a rejection with a fresh Jacobian only shrinks h), whenever the LU
 must be refactored and the Jacobian has served ``JAC_REUSE_STEPS`` steps,
-when the hook state changes, on a restart, and after ``JAC_MAX_AGE_S`` of
-simulated time (default: never).
+when the hook state changes, on a restart, and after time.jacobian_max_age of
+simulated time (default ``JAC_MAX_AGE_S``: never). The error estimate does not
+see a Jacobian that drifts: where the relaxed hook buckles (9 ds, first 10 ms)
+J changes by ~500 1/s (relative Frobenius norm; Table I ~2.5 1/s); free steps
+rebuild it every ~2 steps and converge, but steps forced to dt_max = 2e-6 s
+keep one for ~100 steps and end at 2.03 degree against the converged 2.363,
+with 10 rejections; ages capped at 2e-5 / 5e-5 / 1e-4 s give 2.3625 / 2.3584 /
+2.3239 (Table I's forced steps converge without a cap).
 
 Error control as rkc2: weights atol + rtol max(|X_n|, |X_{n+1}|) for position
 components (um) and atol + rtol for rotation components (rad), RMS over the
@@ -884,7 +890,8 @@ class _State:
         self.ctrl[C_ATOL] = tm.atol
         self.ctrl[C_HMAX] = tm.dt_max if tm.dt_max is not None else math.inf
         self.ctrl[C_COROT] = 1.0
-        self.ctrl[C_JMAXAGE] = JAC_MAX_AGE_S
+        self.ctrl[C_JMAXAGE] = (JAC_MAX_AGE_S if tm.jacobian_max_age is None
+                                else float(tm.jacobian_max_age))
         self.ctrl[C_JREUSE] = JAC_REUSE_STEPS
         self.ctrl[C_REFAC] = n / REFAC_DOF_PER_STEP
         self.ctrl[C_GAMMA] = self.tableau["gamma"]

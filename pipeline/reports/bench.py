@@ -93,20 +93,23 @@ def main(argv=None) -> int:
         r = simulate(sc)
         rk.append((r.stats.rhs_evals / r.wall_time_s, r.stats.steps / r.wall_time_s,
                    r.wall_time_s / (t_end * 1e3)))
-    # rosw: the same over two run lengths (Jacobians and LUs included)
-    ro = []
-    for t_end in (2e-3, 1e-2):
-        sc = scene_from_dict({
-            "rod": {"ds": ds, "filament_length": (args.points - 1) * ds},
-            "initial": {"tilt_curvature": 0.1}, "motor": {"frequency": 1500.0},
-            "time": {"integrator": "rosw", "rtol": 1e-3, "t_end": t_end,
-                     "output_interval": 1e-3},
-        })
-        simulate(sc, stop_time=1e-3)  # warm
-        r = simulate(sc)
-        st = r.stats
-        ro.append((st.steps / r.wall_time_s, st.rhs_evals / r.wall_time_s,
-                   r.wall_time_s / (t_end * 1e3), st.jac_builds, st.lu_factorizations))
+    # rosw: the same over two run lengths (Jacobians and LUs included), with each tableau at
+    # the tolerance it is meant for
+    ro = {}
+    for tab, rtol in (("ros34pw2", 1e-3), ("ros34pw3", 1e-5)):
+        for t_end in (2e-3, 1e-2):
+            sc = scene_from_dict({
+                "rod": {"ds": ds, "filament_length": (args.points - 1) * ds},
+                "initial": {"tilt_curvature": 0.1}, "motor": {"frequency": 1500.0},
+                "time": {"integrator": "rosw", "rtol": rtol, "atol": rtol / 10, "tableau": tab,
+                         "t_end": t_end, "output_interval": 1e-3},
+            })
+            simulate(sc, stop_time=1e-3)  # warm
+            r = simulate(sc)
+            st = r.stats
+            ro.setdefault(tab, []).append(
+                (st.steps / r.wall_time_s, st.rhs_evals / r.wall_time_s,
+                 r.wall_time_s / (t_end * 1e3), st.jac_builds, st.lu_factorizations))
     rows = [
         ("points M", f"{M}"),
         ("pair sum (u, w at all points)", f"{t_pair * 1e3:.4f} ms (min {t_pair_min * 1e3:.4f})"),
@@ -121,12 +124,16 @@ def main(argv=None) -> int:
         ("rkc2 (rtol 0.3, 1500 Hz) RHS/s, 2 ms run", f"{rk[0][0]:.0f} ({rk[0][1]:.0f} steps/s)"),
         ("rkc2 (rtol 0.3, 1500 Hz) RHS/s, 10 ms run", f"{rk[1][0]:.0f} ({rk[1][1]:.0f} steps/s)"),
         ("rkc2 wall time per simulated ms", f"{rk[1][2]:.3f} s"),
-        ("rosw (rtol 1e-3, 1500 Hz) steps/s, 2 ms run",
-         f"{ro[0][0]:.0f} ({ro[0][1]:.0f} RHS/s; {ro[0][3]} Jacobians, {ro[0][4]} LUs)"),
-        ("rosw (rtol 1e-3, 1500 Hz) steps/s, 10 ms run",
-         f"{ro[1][0]:.0f} ({ro[1][1]:.0f} RHS/s; {ro[1][3]} Jacobians, {ro[1][4]} LUs)"),
-        ("rosw wall time per simulated ms", f"{ro[1][2]:.3f} s"),
     ]
+    for tab, rtol in (("ros34pw2", 1e-3), ("ros34pw3", 1e-5)):
+        a, b = ro[tab]
+        rows += [
+            (f"rosw {tab} (rtol {rtol:g}, 1500 Hz) steps/s, 2 ms run",
+             f"{a[0]:.0f} ({a[1]:.0f} RHS/s; {a[3]} Jacobians, {a[4]} LUs)"),
+            (f"rosw {tab} (rtol {rtol:g}, 1500 Hz) steps/s, 10 ms run",
+             f"{b[0]:.0f} ({b[1]:.0f} RHS/s; {b[3]} Jacobians, {b[4]} LUs)"),
+            (f"rosw {tab} wall time per simulated ms", f"{b[2]:.3f} s"),
+        ]
     rows += _bifurcation_rows(ds)
     width = max(len(r[0]) for r in rows)
     print(f"| {'quantity':<{width}} | value |")

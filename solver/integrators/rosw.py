@@ -89,7 +89,12 @@ J changes by ~500 1/s (relative Frobenius norm; Table I ~2.5 1/s); free steps
 rebuild it every ~2 steps and converge, but steps forced to dt_max = 2e-6 s
 keep one for ~100 steps and end at 2.03 degree against the converged 2.363,
 with 10 rejections; ages capped at 2e-5 / 5e-5 / 1e-4 s give 2.3625 / 2.3584 /
-2.3239 (Table I's forced steps converge without a cap).
+2.3239 (Table I's forced steps converge without a cap). A drift test (every 16
+steps |J v - A v| / |J v| for a random v, J v by a forward difference, rebuild
+above a threshold) was tried and not kept: it does not tell harm from no harm
+(the hook at 2-3 % drift ended 0.0065-0.033 degree off, but the coarse tilted
+rod of the tests drifts 1.5-3 % within 1 ms at no loss of order, Table I up to
+1.4 %).
 
 Error control as rkc2: weights atol + rtol max(|X_n|, |X_{n+1}|) for position
 components (um) and atol + rtol for rotation components (rad), RMS over the

@@ -223,9 +223,11 @@ def test_controller_meets_tolerance(relaxed, reference, tableau):
 def test_jacobian_max_age(relaxed, reference):
     """time.jacobian_max_age rebuilds the Jacobian after that much simulated time: fixed
     steps of 1e-5 s over 1 ms with a cap of 1e-4 s take 10 Jacobians (one without it), at the
-    method's level of error either way (a W-method's error constant depends on its matrix:
-    measured 2.8e-5 um with the cap against 2.5e-5 without, on this slowly drifting rod); a
-    cap that is not positive is refused in one line."""
+    method's level of error either way: a W-method's error constant depends on its matrix, so
+    where the Jacobians are taken moves the error, not monotonically in the cap (measured, in
+    um: 2.46e-5 with one Jacobian, 2.52e-5 / 3.17e-5 / 2.81e-5 / 2.51e-5 / 2.32e-5 / 2.25e-5
+    with caps of 5e-4 / 2e-4 / 1e-4 / 5e-5 / 2e-5 / 1e-5 s, the same pattern at h = 5e-6 s);
+    a cap that is not positive is refused in one line."""
     from solver.config import ConfigError
 
     h = 1e-5

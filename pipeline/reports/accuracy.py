@@ -38,7 +38,7 @@ TOLS = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3, 1e-4, 3e-5, 1e-5)
 # loose end (rtol >= 0.03) damps the tilted helix's wobble, so its useful range is tighter;
 # its second tableau, ros34pw3 (time.tableau), is meant for tight tolerances
 IMPLICIT_TOLS = (1e-2, 1e-3, 3e-4, 1e-4, 1e-5, 1e-6, 3e-7, 1e-7)
-TIGHT_TABLEAU = "ros34pw3"
+TIGHT_TABLEAU = "ros34pw3"  # rosw's default tableau is solver.config.Time.tableau
 TIGHT_TABLEAU_TOLS = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6)
 ACCEPT_TIGHT = 1e-6  # the second error level at which the integrators are compared
 REF_TOL = 1e-7
@@ -121,7 +121,8 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
             runs.append(("euler", math.nan, sc.time.dt / 2, None, False, ""))
         runs += [("rkc2", tol, math.nan, None, True, "") for tol in tolerances]
         runs.append(("rkc2", REF_TOL, math.nan, None, True, ""))
-        runs += [("rosw", tol, math.nan, None, True, "ros34pw2") for tol in implicit_tolerances]
+        runs += [("rosw", tol, math.nan, None, True, _default_tableau())
+                 for tol in implicit_tolerances]
         runs += [("rosw", tol, math.nan, None, True, TIGHT_TABLEAU) for tol in tight_tolerances]
         if frequent and FREQUENT_OUT < out_iv:
             runs += [("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, True, ""),
@@ -162,13 +163,23 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
     return rows, dict(t_end=t_end, output_interval=out_iv, repeat=repeat)
 
 
-def _how(r):
+def _default_tableau() -> str:
+    from solver.config import Time
+
+    return Time.tableau
+
+
+def setting_label(integrator, rtol, dt, tableau="") -> str:
     """A run's setting in words: 'dt 3e-08', 'rtol 0.001', 'rtol 1e-05 ros34pw3' (a rosw
-    tableau other than the default)."""
-    if r["integrator"] == "euler":
-        return f"dt {r['dt']:.3g}"
-    tab = r.get("tableau", "")
-    return f"rtol {r['rtol']:.3g}" + (f" {tab}" if tab and tab != "ros34pw2" else "")
+    tableau other than the default); also the stiff-cases table's."""
+    if integrator == "euler":
+        return f"dt {dt:.3g}"
+    return f"rtol {rtol:.3g}" + (f" {tableau}" if tableau and tableau != _default_tableau() else "")
+
+
+def _how(r):
+    """``setting_label`` of a report row."""
+    return setting_label(r["integrator"], r["rtol"], r["dt"], r["tableau"])
 
 
 METRICS = {"err_tip": "tip error at t_end", "err_tip_max": "largest tip error over the outputs"}
@@ -289,9 +300,10 @@ def write_outputs(rows, meta, scene, out_dir):
     for ax, (metric, what) in zip(axes, METRICS.items()):
         for i, ds in enumerate(sorted({r["ds"] for r in rows})):
             for name, tab, color in (("euler", "", "C3"), ("rkc2", "", "C0"),
-                                     ("rosw", "ros34pw2", "C2"), ("rosw", TIGHT_TABLEAU, "C1")):
+                                     ("rosw", _default_tableau(), "C2"),
+                                     ("rosw", TIGHT_TABLEAU, "C1")):
                 rr = [r for r in rows if r["ds"] == ds and r["integrator"] == name
-                      and r.get("tableau", "") == tab
+                      and r["tableau"] == tab
                       and not r["reference"] and r["status"] == "ok" and r[metric] > 0
                       and r["output_interval"] == meta["output_interval"]]
                 if not rr:

@@ -18,6 +18,9 @@ import time
 
 import numpy as np
 
+# rosw's tableaus, each at the tolerance it is meant for (solver.integrators.rosw)
+ROSW_SETTINGS = (("ros34pw2", 1e-3), ("ros34pw3", 1e-5))
+
 
 def _median_time(fn, repeat=7, number=50):
     fn()  # warm (compiles on first call)
@@ -93,10 +96,9 @@ def main(argv=None) -> int:
         r = simulate(sc)
         rk.append((r.stats.rhs_evals / r.wall_time_s, r.stats.steps / r.wall_time_s,
                    r.wall_time_s / (t_end * 1e3)))
-    # rosw: the same over two run lengths (Jacobians and LUs included), with each tableau at
-    # the tolerance it is meant for
+    # rosw: the same over two run lengths (Jacobians and LUs included), ROSW_SETTINGS
     ro = {}
-    for tab, rtol in (("ros34pw2", 1e-3), ("ros34pw3", 1e-5)):
+    for tab, rtol in ROSW_SETTINGS:
         for t_end in (2e-3, 1e-2):
             sc = scene_from_dict({
                 "rod": {"ds": ds, "filament_length": (args.points - 1) * ds},
@@ -125,7 +127,7 @@ def main(argv=None) -> int:
         ("rkc2 (rtol 0.3, 1500 Hz) RHS/s, 10 ms run", f"{rk[1][0]:.0f} ({rk[1][1]:.0f} steps/s)"),
         ("rkc2 wall time per simulated ms", f"{rk[1][2]:.3f} s"),
     ]
-    for tab, rtol in (("ros34pw2", 1e-3), ("ros34pw3", 1e-5)):
+    for tab, rtol in ROSW_SETTINGS:
         a, b = ro[tab]
         rows += [
             (f"rosw {tab} (rtol {rtol:g}, 1500 Hz) steps/s, 2 ms run",

@@ -38,7 +38,7 @@ def case_scene(scene, changes):
 
 
 def stability_table(scene, t_end=2e-3, rtol=0.03, log=print):
-    from pipeline.reports.accuracy import _warm_up
+    from pipeline.reports.accuracy import TIGHT_TABLEAU, _default_tableau, _warm_up, setting_label
     from solver.integrators.step_limit import estimate
     from solver.run import simulate
 
@@ -49,7 +49,8 @@ def stability_table(scene, t_end=2e-3, rtol=0.03, log=print):
         sc = replace(sc, time=replace(sc.time, t_end=t_end, output_interval=t_end / 4))
         est = estimate(sc)
         # rosw with both tableaus (time.tableau): ros34pw3 is A-stable, not L-stable
-        for name, tab in (("euler", ""), ("rkc2", ""), ("rosw", "ros34pw2"), ("rosw", "ros34pw3")):
+        for name, tab in (("euler", ""), ("rkc2", ""), ("rosw", _default_tableau()),
+                          ("rosw", TIGHT_TABLEAU)):
             tkw = {"tableau": tab} if tab else {}
             run_sc = replace(sc, time=replace(sc.time, integrator=name, rtol=rtol, atol=rtol / 10,
                                               **tkw))
@@ -58,9 +59,7 @@ def stability_table(scene, t_end=2e-3, rtol=0.03, log=print):
             wall = time.perf_counter() - t0
             st = r.stats
             row = dict(case=label, M=sc.n_points, rho=est.rho, dt_euler=est.dt_euler,
-                       integrator=name, setting=(f"dt {sc.time.dt:.3g}" if name == "euler"
-                                                 else f"rtol {rtol:g}"
-                                                 + (" ros34pw3" if tab == "ros34pw3" else "")),
+                       integrator=name, setting=setting_label(name, rtol, sc.time.dt, tab),
                        status=r.status, reason=r.reason, t_stop=r.t_stop, steps=st.steps,
                        rhs=st.rhs_evals, rejected=st.rejected,
                        dt_min=st.dt_min if st.steps else float("nan"),

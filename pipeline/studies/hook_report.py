@@ -8,7 +8,6 @@ each study, and the explanation of the disagreement (with the resolution check).
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -118,10 +117,11 @@ def _late(d) -> str:
 
 def _integration(d, attrs=False) -> str:
     """The integrator and tolerance a study ran with, read from its stored configuration."""
-    text = d.attrs.get("config_toml", "") if attrs else str(d.config_toml.values.ravel()[0])
-    tm = tomllib.loads(str(text)).get("time", {})
-    name = tm.get("integrator", "?")
-    return name if name == "euler" else f"{name} rtol {tm.get('rtol', float('nan')):g}"
+    from solver.config import scene_from_toml
+
+    text = d.attrs["config_toml"] if attrs else str(d.config_toml.values.ravel()[0])
+    tm = scene_from_toml(text).time
+    return tm.integrator if tm.integrator == "euler" else f"{tm.integrator} rtol {tm.rtol:g}"
 
 
 def _length_summary(d) -> str:

@@ -157,6 +157,7 @@ import scipy.linalg as sla
 from numba import njit
 from numba.extending import get_cython_function_address
 
+from ..config import Time
 from ..rhs import divergence_code, rhs
 from ..rotations import relative_quaternion, rodrigues, rotate_triad
 from .base import Integrator
@@ -214,7 +215,7 @@ TABLEAUS = dict(
         err_order=3,
     ),
 )
-TABLEAU = TABLEAUS["ros34pw2"]  # the default (time.tableau)
+TABLEAU = TABLEAUS[Time.tableau]  # the default of time.tableau
 H_KEEP_LO, H_REFAC = 0.9, 1.5  # h / h_r kept at h_r in [0.9, 1.5); refactored outside
 JAC_MAX_AGE_S = math.inf  # simulated time a Jacobian may serve (inf: only the rejection test)
 PAIR_MAX_TILT = 0.05  # rad: the pair's tilt below which rosw carries it (solver.integrators.pair)
@@ -934,8 +935,9 @@ class _State:
         which holds J^T as a contiguous copy of the C-ordered J); the solves use trans = 'T'."""
         n = self.J.shape[0]
         np.negative(self.J, out=self.LU.T)
-        # a Python float (NumPy's weak scalar): the shift is added in the factors' precision
-        self.LU.flat[:: n + 1] += 1.0 / (float(self.ctrl[C_GAMMA]) * h)
+        # gamma and h are Python floats (NumPy's weak scalars): the shift is added in the
+        # factors' precision
+        self.LU.flat[:: n + 1] += 1.0 / (self.tableau["gamma"] * h)
         # BLAS threads: solver/__init__.py sets one for the whole package (13 ms
         # single-threaded against 35-200 ms threaded at n = 864 on this 2-core machine)
         lu, piv = sla.lu_factor(self.LU, overwrite_a=True, check_finite=False)

@@ -5,7 +5,8 @@ the point count matches the paper's 149): the O(M^2) pair sum, the elastic
 part, the whole right-hand side, pair interactions per second, and steps per
 second of `euler` over two run lengths (a rate that does not fall with run
 length shows that the stepping loop allocates nothing per step), and the same
-for rkc2 and rosw (Table I, tilted, 1500 Hz); then the motor-frame machinery (dense
+for rkc2 and rosw (Table I, tilted, 1500 Hz), rosw's unit costs (a W solve, a Jacobian, an
+LU: with the RHS, the terms of its cost per step); then the motor-frame machinery (dense
 Jacobian, eigenvalues, Newton, one omega_HB) at M = 145 and 289 (eps = 5 ds).
 Timings are medians of repeated runs on a shared machine: compare ratios.
 """
@@ -112,6 +113,7 @@ def main(argv=None) -> int:
             ro.setdefault(tab, []).append(
                 (st.steps / r.wall_time_s, st.rhs_evals / r.wall_time_s,
                  r.wall_time_s / (t_end * 1e3), st.jac_builds, st.lu_factorizations))
+    lin = _rosw_unit_costs(scene_from_dict, Problem, ds, args.points)
     rows = [
         ("points M", f"{M}"),
         ("pair sum (u, w at all points)", f"{t_pair * 1e3:.4f} ms (min {t_pair_min * 1e3:.4f})"),
@@ -136,6 +138,12 @@ def main(argv=None) -> int:
              f"{b[0]:.0f} ({b[1]:.0f} RHS/s; {b[3]} Jacobians, {b[4]} LUs)"),
             (f"rosw {tab} wall time per simulated ms", f"{b[2]:.3f} s"),
         ]
+    rows += [
+        ("rosw: one W solve (float32 LU, sgetrs)", f"{lin['solve'] * 1e3:.4f} ms"),
+        ("rosw: one Jacobian / one LU (sgetrf)", f"{lin['jac'] * 1e3:.2f} ms / {lin['lu'] * 1e3:.2f} ms"),
+        ("rosw: 4 RHS + 4 solves (one step's floor)",
+         f"{(4 * t_rhs + 4 * lin['solve']) * 1e3:.3f} ms"),
+    ]
     rows += _bifurcation_rows(ds)
     width = max(len(r[0]) for r in rows)
     print(f"| {'quantity':<{width}} | value |")
@@ -143,6 +151,35 @@ def main(argv=None) -> int:
     for k, v in rows:
         print(f"| {k:<{width}} | {v} |")
     return 0
+
+
+def _rosw_unit_costs(scene_from_dict, Problem, ds: float, points: int) -> dict:
+    """rosw's linear algebra at Table I's spacing (tilted, 1500 Hz): one Jacobian, one LU of
+    W^T (float32, the default) and one W solve with the frame turning (``w_solve``), each a
+    median (s). With the right-hand side they are the whole of a step's cost: wall time ~
+    steps (4 RHS + 4 solves) + Jacobians + LUs (the README's cost anatomy)."""
+    from solver.integrators import REGISTRY
+    from solver.integrators.rosw import frame_rotations, w_solve
+
+    sc = scene_from_dict({
+        "rod": {"ds": ds, "filament_length": (points - 1) * ds},
+        "initial": {"tilt_curvature": 0.1}, "motor": {"frequency": 1500.0},
+        "time": {"integrator": "rosw", "rtol": 1e-3, "atol": 1e-4, "t_end": 1e-3},
+    })
+    prob = Problem(sc)
+    stt = REGISTRY["rosw"].state(prob)
+    stt.restart(prob, 0.0)
+    motor = prob.motor_args(0.0)
+    t_jac, _ = _median_time(lambda: stt.rebuild(prob, motor), repeat=5, number=10)
+    t_lu, _ = _median_time(lambda: stt.factor(3e-5), repeat=5, number=10)
+    M = prob.X.shape[0]
+    first = 1 if prob.schedule.enabled else 0
+    Q = np.zeros((M, 3, 3))
+    frame_rotations(stt.wk[1], stt.wk[11], Q, first, True)
+    rng = np.random.default_rng(0)
+    rhs_v, out = rng.standard_normal((M, 6)), np.zeros((M, 6))
+    t_solve, _ = _median_time(lambda: w_solve(stt.lin, Q, rhs_v, out, first), number=200)
+    return {"jac": t_jac, "lu": t_lu, "solve": t_solve}
 
 
 def _bifurcation_rows(ds: float) -> list[tuple[str, str]]:

@@ -20,6 +20,28 @@ below ~1e-5 L it is the faster of the two (ros34pw2: 4.4e-7 L at rtol 3e-7,
 0.38 s). Neither a fresher Jacobian (rebuilt every 3e-4 s: 2.5x the
 Jacobians, 1.3e-6 L in 2.25 s at rtol 1e-5 with the exponent 1/4) nor a
 filtered estimate (W^-1 err, Shampine's: 2727 instead of 2790 steps) helped.
+Tried on Table I tilted (10 ms) and not kept: ROS34PRw (Rang, JCAM 286 (2015)
+128-144; L-stable of order 3 with ROS34PW2's gamma, so the same stability
+function and the same error on the pair) ended at 2.2e-3 L with 7 rejections and
+17 Jacobians at rtol 1e-3 (ros34pw2: 9.1e-4 L, 2, 11) and at 4.1e-5 L in 2.05 s
+at rtol 1e-5 (1.3e-5 L in 1.27 s); a 2-stage W-method (ROS2, gamma = 1 + 1/sqrt 2)
+needs 5.6-8x ros34pw2's cost per simulated time on the pair at h Om = 0.2-0.45
+(|e^z - R(z)| / h from the stability functions). A symmetric solve was
+emulated and not built: J = M B + (kernel gradients, 1/2 [w]x, the frame term
+F), M the grand mobility over the free points (symmetric positive definite:
+eigenvalues 0.9 to 1.9e8 on Table I) and K = -(B + B^T)/2 positive definite
+(1.4e-5 to 256). A = -M K + F serves as the W-matrix (rtol 1e-3: 1.05e-3 L in
+273 steps; ros34pw3 at rtol 1e-5: 3.7e-7 L in 2412 steps), A = -M K alone does
+not (2.75e-3 L; 4369 steps and 1.4e-5 L). I/(gamma h) + M K = S K with
+S = K^-1/(gamma h) + M (SPD; Jacobi-scaled, float32 Cholesky: 8.5e-4 L in 293
+steps, F by two Neumann terms): its solve, two strsv over a 1.5 MB triangle
+that stays in the L2 cache, takes 0.060 ms against sgetrs' 0.12 ms (LAPACK's
+spotrs 0.33 ms), but the frame term needs two of them per W solve. With one
+(F as (I - gamma h F)^-1 on the left / right) the steps stay (rtol 1e-3: 304 /
+272 steps, 1.03e-3 / 1.27e-3 L; ros34pw3 rtol 1e-5: 2447 / 2453 steps, 8.7e-7 /
+4.7e-7 L at t_end, peaks 4.8e-6 / 3.1e-6 L): with ~0.07 ms per solve the cost
+model (4 RHS + 4 solves a step, plus Jacobians and factorisations) gives ~1.9 s
+there, not the 1.38 s of 3x rkc2.
 In the transformed form of Hairer & Wanner
 (Solving ODEs II, IV.7, eq. 7.25), with u_i the stage increments (units of y),
 
@@ -272,8 +294,12 @@ SGETRS = ctypes.CFUNCTYPE(None, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP)(
 def lu_solve_inplace(getrs, LU, ipiv1, v, ibuf, cbuf):
     """v <- W^-1 v by LAPACK dgetrs from getrf's factors of W^T (P W^T = L U) in the F-ordered
     LU, ipiv1 the 1-based pivots; ibuf (4 int32) and cbuf (b'T': solve with the transpose)
-    are scratch. O(n^2), bound by reading the factors once (0.4 ms at n = 864 here, 4x a
-    hand-written substitution)."""
+    are scratch. O(n^2), bound by reading the factors once (0.12 ms at n = 864 in float32 here;
+    a Numba substitution along the factors' contiguous rows, fastmath, took 2.2x as long;
+    an explicit inverse of W (sgetri) applied by sgemv takes 0.09 ms on one BLAS thread and
+    0.036 ms on two, but the inverse costs 17-25 ms against the LU's 6 ms: with two threads,
+    Table I tilted over 10 ms took 0.67 s against 0.40 s at rtol 1e-3 and 2.28 s against
+    2.25 s with ros34pw3 at rtol 1e-5)."""
     ibuf[0] = LU.shape[0]
     ibuf[1] = 1
     ibuf[2] = LU.shape[0]

@@ -88,11 +88,8 @@ def main(argv=None) -> int:
 
     rk = []
     for t_end in (2e-3, 1e-2):
-        sc = scene_from_dict({
-            "rod": {"ds": ds, "filament_length": (args.points - 1) * ds},
-            "initial": {"tilt_curvature": 0.1}, "motor": {"frequency": 1500.0},
-            "time": {"integrator": "rkc2", "rtol": 0.3, "t_end": t_end, "output_interval": 1e-3},
-        })
+        sc = _tilted_scene(ds, args.points, integrator="rkc2", rtol=0.3, t_end=t_end,
+                           output_interval=1e-3)
         simulate(sc, stop_time=1e-3)  # warm
         r = simulate(sc)
         rk.append((r.stats.rhs_evals / r.wall_time_s, r.stats.steps / r.wall_time_s,
@@ -101,19 +98,15 @@ def main(argv=None) -> int:
     ro = {}
     for tab, rtol in ROSW_SETTINGS:
         for t_end in (2e-3, 1e-2):
-            sc = scene_from_dict({
-                "rod": {"ds": ds, "filament_length": (args.points - 1) * ds},
-                "initial": {"tilt_curvature": 0.1}, "motor": {"frequency": 1500.0},
-                "time": {"integrator": "rosw", "rtol": rtol, "atol": rtol / 10, "tableau": tab,
-                         "t_end": t_end, "output_interval": 1e-3},
-            })
+            sc = _tilted_scene(ds, args.points, integrator="rosw", rtol=rtol, atol=rtol / 10,
+                               tableau=tab, t_end=t_end, output_interval=1e-3)
             simulate(sc, stop_time=1e-3)  # warm
             r = simulate(sc)
             st = r.stats
             ro.setdefault(tab, []).append(
                 (st.steps / r.wall_time_s, st.rhs_evals / r.wall_time_s,
                  r.wall_time_s / (t_end * 1e3), st.jac_builds, st.lu_factorizations))
-    lin = _rosw_unit_costs(scene_from_dict, Problem, ds, args.points)
+    lin = _rosw_unit_costs(ds, args.points)
     rows = [
         ("points M", f"{M}"),
         ("pair sum (u, w at all points)", f"{t_pair * 1e3:.4f} ms (min {t_pair_min * 1e3:.4f})"),
@@ -153,19 +146,28 @@ def main(argv=None) -> int:
     return 0
 
 
-def _rosw_unit_costs(scene_from_dict, Problem, ds: float, points: int) -> dict:
-    """rosw's linear algebra at Table I's spacing (tilted, 1500 Hz): one Jacobian, one LU of
-    W^T (float32, the default) and one W solve with the frame turning (``w_solve``), each a
-    median (s). With the right-hand side they are the whole of a step's cost: wall time ~
-    steps (4 RHS + 4 solves) + Jacobians + LUs (the README's cost anatomy)."""
-    from solver.integrators import REGISTRY
-    from solver.integrators.rosw import frame_rotations, w_solve
+def _tilted_scene(ds: float, points: int, **time_keys):
+    """Table I's spacing with the bench's M, tilted (tilt_curvature 0.1), motor at 1500 Hz, and
+    these [time] keys: the scene of the rkc2 and rosw rows."""
+    from solver.config import scene_from_dict
 
-    sc = scene_from_dict({
+    return scene_from_dict({
         "rod": {"ds": ds, "filament_length": (points - 1) * ds},
         "initial": {"tilt_curvature": 0.1}, "motor": {"frequency": 1500.0},
-        "time": {"integrator": "rosw", "rtol": 1e-3, "atol": 1e-4, "t_end": 1e-3},
+        "time": time_keys,
     })
+
+
+def _rosw_unit_costs(ds: float, points: int) -> dict:
+    """rosw's linear algebra on ``_tilted_scene``: one Jacobian, one LU of W^T (float32, the
+    default) and one W solve with the frame turning (``w_solve``), each a median (s). With the
+    right-hand side they are the whole of a step's cost: wall time ~ steps (4 RHS + 4 solves)
+    + Jacobians + LUs (the README's cost anatomy)."""
+    from solver.integrators import REGISTRY
+    from solver.integrators.rosw import frame_rotations, w_solve
+    from solver.run import Problem
+
+    sc = _tilted_scene(ds, points, integrator="rosw", rtol=1e-3, atol=1e-4, t_end=1e-3)
     prob = Problem(sc)
     stt = REGISTRY["rosw"].state(prob)
     stt.restart(prob, 0.0)

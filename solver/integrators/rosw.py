@@ -41,7 +41,27 @@ spotrs 0.33 ms), but the frame term needs two of them per W solve. With one
 272 steps, 1.03e-3 / 1.27e-3 L; ros34pw3 rtol 1e-5: 2447 / 2453 steps, 8.7e-7 /
 4.7e-7 L at t_end, peaks 4.8e-6 / 3.1e-6 L): with ~0.07 ms per solve the cost
 model (4 RHS + 4 solves a step, plus Jacobians and factorisations) gives ~1.9 s
-there, not the 1.38 s of 3x rkc2.
+there, not the 1.38 s of 3x rkc2. Nor is a cheaper W-matrix at hand: with A
+the Jacobian's band (+-4, 8 or 16 points) plus a rank-r SVD of the rest, or J
+with the mobility's far part (beyond +-b points, whose eigenvalues fall only
+to ~0.1 of the largest at r = 200) truncated to rank r <= 150, the spectral
+radius of W_A^-1 (J - A) stays >= 12 at h = 2e-5-1e-4 s, but for the +-16
+band at h = 2e-5 s (0.46-0.75; >= 3 at 5e-5 s); dropping only the kernel
+gradients (A = M B + F) gives 0.08 / 0.37 at 2e-5 / 1e-4 s. The start-up
+transient holds most of the factorisations (rtol 1e-3: 9 of 11 Jacobians and
+11 of 13 LUs, 0.09 of 0.11 s, in the first 0.1 ms; ros34pw3 at rtol 1e-5: 14 /
+15 of 27 / 29, 0.13 of 0.26 s), but a Jacobian kept through them (a
+refactorisation keeping one younger than 10 steps) took 7 rejections and 22
+LUs (1.32e-3 L, 0.40 s), a first step of 3e-7-1e-5 s instead of 3e-8 s moved
+the end error within 9.4e-4-1.4e-3 L at 0.34-0.42 s, and an rkc2 start
+(0.020 s over the first 25 us against rosw's 0.071 s) would save ~0.05 s of
+0.36 s: even a free start-up leaves 0.27 s. With time.pair = "exact"
+ros34pw3 errs more (rtol 1e-5: 2.3e-6 L in 2.03 s; 3e-5: 8.5e-6 L in
+1.49 s). A chart turning with the rod's own fitted angular velocity instead of
+the motor's lowers the fourth tau-derivative of the chart trajectory only
+3-4x (RMS over points; 7-10x at the tip) over 0.5-10 ms, ~1.3x longer
+order-3 steps, and makes the chart rates depend on tau (the motor turns in
+it): not built.
 In the transformed form of Hairer & Wanner
 (Solving ODEs II, IV.7, eq. 7.25), with u_i the stage increments (units of y),
 

@@ -47,7 +47,16 @@ with the mobility's far part (beyond +-b points, whose eigenvalues fall only
 to ~0.1 of the largest at r = 200) truncated to rank r <= 150, the spectral
 radius of W_A^-1 (J - A) stays >= 12 at h = 2e-5-1e-4 s, but for the +-16
 band at h = 2e-5 s (0.46-0.75; >= 3 at 5e-5 s); dropping only the kernel
-gradients (A = M B + F) gives 0.08 / 0.37 at 2e-5 / 1e-4 s. The start-up
+gradients (A = M B + F) gives 0.08 / 0.37 at 2e-5 / 1e-4 s. Hierarchically
+(HODLR: halves split down to 54-row leaves, each off-diagonal block of rank
+<= 38) it is: J compressed once per Jacobian at 1e-5 |J| keeps 0.37 of the
+entries at a radius <= 0.014 for every h in 2e-5-1e-4 s, and W^-1 compressed
+so (0.9 MB in float32, which fits the L2) served as every step's solve
+(emulated) gave the same steps (rtol 1e-3: 283, 9.1e-4 L; ros34pw3 at 1e-5:
+2399, 9.2e-7 L) and applies in 0.032 ms against sgetrs' 0.12 ms (a BLAS gemv
+per block from Numba). Not built: it needs an L2-sized factorisation of
+I/(gamma h) - J_H in ~2-3 ms per h (the recursive Woodbury factors take
+~2.4 MB), and the cost model still gives ~0.24 s and ~1.45 s. The start-up
 transient holds most of the factorisations (rtol 1e-3: 9 of 11 Jacobians and
 11 of 13 LUs, 0.09 of 0.11 s, in the first 0.1 ms; ros34pw3 at rtol 1e-5: 14 /
 15 of 27 / 29, 0.13 of 0.26 s), but a Jacobian kept through them (a

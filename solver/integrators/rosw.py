@@ -54,9 +54,11 @@ entries at a radius <= 0.014 for every h in 2e-5-1e-4 s, and W^-1 compressed
 so (0.9 MB in float32, which fits the L2) served as every step's solve
 (emulated) gave the same steps (rtol 1e-3: 283, 9.1e-4 L; ros34pw3 at 1e-5:
 2399, 9.2e-7 L) and applies in 0.032 ms against sgetrs' 0.12 ms (a BLAS gemv
-per block from Numba). Not built: it needs an L2-sized factorisation of
-I/(gamma h) - J_H in ~2-3 ms per h (the recursive Woodbury factors take
-~2.4 MB), and the cost model still gives ~0.24 s and ~1.45 s. The start-up
+per block from Numba). Not built: the cost model (69 us per frame_rhs,
+0.037 ms per such solve) meets the issue's targets only if compressing a
+Jacobian and factoring I/(gamma h) - J_H into an L2-sized form take <= ~2 ms
+each (rtol 1e-3: 0.169 s + 11 c_J + 13 c_f; ros34pw3 at 1e-5: 1.14-1.25 s +
+27 c_J + 28 c_f), and the recursive Woodbury factors take ~2.4 MB. The start-up
 transient holds most of the factorisations (rtol 1e-3: 9 of 11 Jacobians and
 11 of 13 LUs, 0.09 of 0.11 s, in the first 0.1 ms; ros34pw3 at rtol 1e-5: 14 /
 15 of 27 / 29, 0.13 of 0.26 s), but a Jacobian kept through them (a

@@ -60,7 +60,11 @@ Jacobian and factoring I/(gamma h) - J_H into an L2-sized form take <= ~2 ms
 each (rtol 1e-3: 0.169 s + 11 c_J + 13 c_f; ros34pw3 at 1e-5: 1.14-1.25 s +
 27 c_J + 28 c_f); a randomised compression of J (48 columns a block, as
 accurate as exact SVDs) took 21 ms in NumPy, 12 of them in the blocks' SVDs,
-and the recursive Woodbury factors would take ~2.4 MB (counted at these ranks). The start-up
+the recursive Woodbury factors would take ~2.4 MB (counted at these ranks),
+and an H-LU's solve, forward and back over the same blocks, took 0.079 ms (its
+call pattern from Numba): with that the targets are missed even with free
+factorisations (rtol 1e-3: 0.222 s + 24 c; ros34pw3 at 1e-5: 1.59-1.70 s), so
+it takes W^-1 itself in HODLR form, rebuilt per h. The start-up
 transient holds most of the factorisations (rtol 1e-3: 9 of 11 Jacobians and
 11 of 13 LUs, 0.09 of 0.11 s, in the first 0.1 ms; ros34pw3 at rtol 1e-5: 14 /
 15 of 27 / 29, 0.13 of 0.26 s), but a Jacobian kept through them (a

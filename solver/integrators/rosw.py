@@ -20,13 +20,16 @@ below ~1e-5 L it is the faster of the two (ros34pw2: 4.4e-7 L at rtol 3e-7,
 0.38 s). Neither a fresher Jacobian (rebuilt every 3e-4 s: 2.5x the
 Jacobians, 1.3e-6 L in 2.25 s at rtol 1e-5 with the exponent 1/4) nor a
 filtered estimate (W^-1 err, Shampine's: 2727 instead of 2790 steps) helped.
+
 Tried on Table I tilted (10 ms) and not kept: ROS34PRw (Rang, JCAM 286 (2015)
 128-144; L-stable of order 3 with ROS34PW2's gamma, so the same stability
 function and the same error on the pair) ended at 2.2e-3 L with 7 rejections and
 17 Jacobians at rtol 1e-3 (ros34pw2: 9.1e-4 L, 2, 11) and at 4.1e-5 L in 2.05 s
 at rtol 1e-5 (1.3e-5 L in 1.27 s); a 2-stage W-method (ROS2, gamma = 1 + 1/sqrt 2)
 needs 5.6-8x ros34pw2's cost per simulated time on the pair at h Om = 0.2-0.45
-(|e^z - R(z)| / h from the stability functions). A symmetric solve was
+(|e^z - R(z)| / h from the stability functions).
+
+Cheaper solves. A symmetric solve was
 emulated and not built: J = M B + (kernel gradients, 1/2 [w]x, the frame term
 F), M the grand mobility over the free points (symmetric positive definite:
 eigenvalues 0.9 to 1.9e8 on Table I) and K = -(B + B^T)/2 positive definite
@@ -47,7 +50,8 @@ with the mobility's far part (beyond +-b points, whose eigenvalues fall only
 to ~0.1 of the largest at r = 200) truncated to rank r <= 150, the spectral
 radius of W_A^-1 (J - A) stays >= 12 at h = 2e-5-1e-4 s, but for the +-16
 band at h = 2e-5 s (0.46-0.75; >= 3 at 5e-5 s); dropping only the kernel
-gradients (A = M B + F) gives 0.08 / 0.37 at 2e-5 / 1e-4 s. Hierarchically
+gradients (A = M B + F) gives 0.08 / 0.37 at 2e-5 / 1e-4 s.
+Hierarchically
 (HODLR: halves split down to 54-row leaves, each off-diagonal block of rank
 <= 38) it is: J compressed once per Jacobian at 1e-5 |J| keeps 0.37 of the
 entries at a radius <= 0.014 for every h in 2e-5-1e-4 s, and W^-1 compressed
@@ -64,7 +68,9 @@ the recursive Woodbury factors would take ~2.4 MB (counted at these ranks),
 and an H-LU's solve, forward and back over the same blocks, took 0.079 ms (its
 call pattern from Numba): with that the targets are missed even with free
 factorisations (rtol 1e-3: 0.222 s + 24 c; ros34pw3 at 1e-5: 1.59-1.70 s), so
-it takes W^-1 itself in HODLR form, rebuilt per h. The start-up
+it takes W^-1 itself in HODLR form, rebuilt per h.
+
+The start-up and the pair. The start-up
 transient holds most of the factorisations (rtol 1e-3: 9 of 11 Jacobians and
 11 of 13 LUs, 0.09 of 0.11 s, in the first 0.1 ms; ros34pw3 at rtol 1e-5: 14 /
 15 of 27 / 29, 0.13 of 0.26 s), but a Jacobian kept through them (a
@@ -79,6 +85,7 @@ the motor's lowers the fourth tau-derivative of the chart trajectory only
 3-4x (RMS over points; 7-10x at the tip) over 0.5-10 ms, ~1.3x longer
 order-3 steps, and makes the chart rates depend on tau (the motor turns in
 it): not built.
+
 In the transformed form of Hairer & Wanner
 (Solving ODEs II, IV.7, eq. 7.25), with u_i the stage increments (units of y),
 

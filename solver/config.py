@@ -122,6 +122,17 @@ class Time:
     lu_precision: str = _f("single", "1", "rosw: precision of the frozen Jacobian's LU factors "
                            "(single halves the memory a solve reads; a W-method keeps its "
                            "order with any matrix)", None, choices=("single", "double"))
+    w_matrix: str = _f("auto", "1", "rosw: the form of W = I/(gamma h) - J that the steps solve "
+                       "with: dense (J's LU), hodlr (J's off-diagonal blocks compressed to low "
+                       "rank, W^-1 exact in that form: its solve reads ~1.5 instead of 3 MB at "
+                       "M = 145; solver.integrators.hodlr) or auto (hodlr above 4 x 108 free "
+                       "rows, M >= 74; dense below, where it is as fast)", None,
+                       choices=("auto", "dense", "hodlr"))
+    hodlr_tolerance: float = _f(0.01, "1", "rosw with the HODLR W-matrix: its compression "
+                                "tolerance as a fraction of 1/(gamma h) (the steps see ~0.05 of "
+                                "it as the spectral radius of W_H^-1 W - I); the error estimate "
+                                "does not see it where it does not see a drifting Jacobian "
+                                "either: 1e-3 on a buckling hook", POS)
     tableau: str = _f("ros34pw2", "1", "rosw: its Rosenbrock-W coefficients: ros34pw2 (order 3, "
                       "L-stable; the fastest to tip errors of ~1e-5 L) or ros34pw3 (order 4 with "
                       "the exact Jacobian, 3 as a W-method, A-stable: the fastest below ~1e-5 L, "

@@ -182,6 +182,86 @@ def test_single_precision_factors(relaxed, reference):
     assert e_single < 0.05 * e_method, (e_single, e_method)
 
 
+@pytest.mark.parametrize("tableau, lo, hi", [("ros34pw2", 2.6, 3.5), ("ros34pw3", 3.0, 4.5)])
+def test_hodlr_w_matrix_keeps_the_order(relaxed, reference, tableau, lo, hi):
+    """time.w_matrix = "hodlr" (solver.integrators.hodlr: J's off-diagonal blocks compressed,
+    W_H^-1 exact in that form) on the fixed steps of the convergence test: a W-method keeps
+    its order with any matrix, so the error falls like h^3 as with the dense LU and stays
+    within 1.5x of the dense LU's at each h, one Jacobian and one factorisation serving the
+    whole run; every solve went through the HODLR form (the coarse rod's 288 rows compress:
+    4 leaves, ranks ~10-25)."""
+    errs = []
+    for h in (4e-5, 2e-5, 1e-5):
+        out = {}
+        for wm in ("dense", "hodlr"):
+            prob, st = advance_from(relaxed, scene(dt=h, dt_max=h, rtol=1e6, atol=1e6,
+                                                   tableau=tableau, w_matrix=wm), T0, T1)
+            assert prob is not None and st.rejected == 0
+            assert st.jac_builds == 1 and st.lu_factorizations == 1
+            stt = REGISTRY["rosw"].state(prob)
+            assert (stt.hd is not None and stt.lin[0][0] == 1) == (wm == "hodlr")
+            out[wm] = max(np.abs(prob.X - reference.X).max(), np.abs(prob.D - reference.D).max())
+        assert out["hodlr"] < 1.5 * out["dense"], (h, out)
+        errs.append(out["hodlr"])
+    rates = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
+    for r in rates:
+        assert lo < r < hi, (errs, rates)
+
+
+def test_hodlr_radius_follows_the_tolerance(relaxed):
+    """On the coarse rod's motor-frame Jacobian (h = 2e-5 s) the HODLR W-matrix's error as
+    the steps see it, the spectral radius of W_H^-1 W - I, is a few hundredths of tol /
+    sigma (the relation behind tol = SIGMA_TOL sigma in solver.integrators.hodlr, measured
+    there on Table I) and shrinks with the tolerance; time.w_matrix "auto" keeps the dense
+    LU at these 288 rows and takes HODLR at Table I's 864."""
+    from solver.integrators import hodlr as hd
+
+    sc = scene()
+    prob = Problem(sc)
+    prob.X[:], prob.D[:] = relaxed
+    prob.sync(T0)
+    jac, _ = rw.jacobian_builder()
+    n = 6 * (prob.X.shape[0] - 1)
+    J = np.zeros((n, n))
+    jac(prob.X, prob.D, T0, prob.motor_args(T0), prob.mat, prob.ws, J)
+    sigma = 1.0 / (rw.TABLEAU["gamma"] * 2e-5)
+    W = sigma * np.eye(n) - J
+    rhos = []
+    for st in (1e-2, 1e-3):
+        h = hd.HodlrW(n, sigma_tol=st)
+        assert h.factor(J, sigma) and h.tol == pytest.approx(st * sigma)
+        rho = np.abs(np.linalg.eigvals(h.solve(np.eye(n)) @ W - np.eye(n))).max()
+        assert 0.01 < rho / st < 0.15, (st, rho)  # measured 0.082, 0.052
+        rhos.append(rho)
+    assert rhos[1] < 0.2 * rhos[0], rhos
+    assert not rw.uses_hodlr("auto", n) and rw.uses_hodlr("hodlr", n)
+    assert rw.uses_hodlr("auto", 864) and not rw.uses_hodlr("dense", 864)
+
+
+def test_strain_rejection_tightens_the_hodlr_compression(monkeypatch):
+    """From the pre-stressed start at rtol 0.03 the coarse rod has steps rejected for their
+    strains; with the HODLR W-matrix each such return tightens its compression
+    (hodlr.HodlrW.tighten, called by ROSW.advance), so the run ends at a tolerance below
+    the starting time.hodlr_tolerance, and completes as the dense LU does."""
+    from solver.integrators import hodlr as hd
+
+    calls = []
+    orig = hd.HodlrW.tighten
+    monkeypatch.setattr(hd.HodlrW, "tighten", lambda self: (calls.append(1), orig(self)))
+    sc = scene(rtol=0.03, atol=0.003, w_matrix="hodlr")
+    prob = Problem(sc)
+    prob.sync(0.0)
+    stats = Stats()
+    t, status = REGISTRY["rosw"].advance(prob, 0.0, 1e-3, stats)
+    assert status == 0 and t == 1e-3
+    stt = REGISTRY["rosw"].state(prob)
+    assert 1 <= len(calls) <= stats.rejected
+    assert stt.hd.sigma_tol == pytest.approx(
+        max(0.01 / hd.TIGHTEN ** len(calls), hd.TIGHTEST))
+    dense = simulate(scene(rtol=0.03, atol=0.003, w_matrix="dense"))
+    assert dense.status == "ok"
+
+
 def test_corotation_is_needed(relaxed, reference):
     """The same fixed steps of 2e-5 s with the frozen Jacobian not turned with the triads:
     stage states beyond the strain limits force rejections and new Jacobians, and the

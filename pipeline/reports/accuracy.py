@@ -264,9 +264,11 @@ def write_outputs(rows, meta, scene, out_dir):
         dt_min="smallest step", dt_max="largest step", reference="this run is the reference",
         output_interval="time between outputs",
         dense_output="steps pass output times (interpolated outputs); false: outputs cut steps",
-        jac_builds="dense Jacobians built (rosw)", lu_factorizations="LU factorisations (rosw)",
+        jac_builds="dense Jacobians built (rosw)",
+        lu_factorizations="factorisations of W: LUs, or HODLR inverses (time.w_matrix; rosw)",
         linear_solves="solves with stored LU factors (rosw)",
-        linear_setup_s="wall time of the Jacobians, LUs and pair searches within wall_s (rosw)")
+        linear_setup_s="wall time of the Jacobians, factorisations (HODLR compressions included) "
+                       "and pair searches within wall_s (rosw)")
     for k in rows[0]:
         v = np.array([r[k] for r in rows])
         if v.dtype.kind in "US":
@@ -335,7 +337,7 @@ def write_outputs(rows, meta, scene, out_dir):
         "",
         "| ds (um) | M | integrator | rtol / dt | status | tip err / L | max tip err / L | "
         "angle err (deg) | wall (s) | RHS | steps | rejected | dt min (s) | dt max (s) | "
-        "Jacobians / LUs / solves | of which Jacobians + LUs (s) |",
+        "Jacobians / factorisations / solves | of which Jacobians + factorisations (s) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -398,7 +400,7 @@ def _comparison_lines(what, metric, sp, ive):
         lines.append(
             f"- ds = {c['ds']:g} um, <= {c['level']:g} L: rosw {_how(a)} "
             f"({a[metric]:.2g} L, {a['wall_s']:.2f} s, {a['rhs_evals']} RHS, "
-            f"{a['jac_builds']} Jacobians and {a['lu_factorizations']} LUs in "
+            f"{a['jac_builds']} Jacobians and {a['lu_factorizations']} factorisations in "
             f"{a['linear_setup_s']:.2f} s) vs rkc2 rtol "
             f"{b['rtol']:g} ({b[metric]:.2g} L, {b['wall_s']:.2f} s, {b['rhs_evals']} RHS): "
             f"**{c['ratio']:.2f}x** in wall time (> 1: rosw faster)")

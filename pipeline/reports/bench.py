@@ -5,8 +5,9 @@ the point count matches the paper's 149): the O(M^2) pair sum, the elastic
 part, the whole right-hand side, pair interactions per second, and steps per
 second of `euler` over two run lengths (a rate that does not fall with run
 length shows that the stepping loop allocates nothing per step), and the same
-for rkc2 and rosw (Table I, tilted, 1500 Hz), rosw's unit costs (a W solve, a Jacobian, an
-LU: with the RHS, the terms of its cost per step); then the motor-frame machinery (dense
+for rkc2 and rosw (Table I, tilted, 1500 Hz), rosw's unit costs (a Jacobian; with the dense
+W-matrix a W solve and an LU, with the HODLR one a W solve, a compression and an inverse: with
+the RHS, the terms of its cost per step); then the motor-frame machinery (dense
 Jacobian, eigenvalues, Newton, one omega_HB) at M = 145 and 289 (eps = 5 ds).
 Timings are medians of repeated runs on a shared machine: compare ratios.
 """
@@ -14,6 +15,7 @@ Timings are medians of repeated runs on a shared machine: compare ratios.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import time
 
@@ -106,7 +108,8 @@ def main(argv=None) -> int:
             ro.setdefault(tab, []).append(
                 (st.steps / r.wall_time_s, st.rhs_evals / r.wall_time_s,
                  r.wall_time_s / (t_end * 1e3), st.jac_builds, st.lu_factorizations))
-    lin = _rosw_unit_costs(ds, args.points)
+    lin = _rosw_unit_costs(ds, args.points, "dense")
+    hod = _rosw_unit_costs(ds, args.points, "hodlr")
     rows = [
         ("points M", f"{M}"),
         ("pair sum (u, w at all points)", f"{t_pair * 1e3:.4f} ms (min {t_pair_min * 1e3:.4f})"),
@@ -132,10 +135,16 @@ def main(argv=None) -> int:
             (f"rosw {tab} wall time per simulated ms", f"{b[2]:.3f} s"),
         ]
     rows += [
-        ("rosw: one W solve (float32 LU, sgetrs)", f"{lin['solve'] * 1e3:.4f} ms"),
-        ("rosw: one Jacobian / one LU (sgetrf)", f"{lin['jac'] * 1e3:.2f} ms / {lin['lu'] * 1e3:.2f} ms"),
-        ("rosw: 4 RHS + 4 solves (one step's floor)",
+        ("rosw: one Jacobian", f"{lin['jac'] * 1e3:.2f} ms"),
+        ("rosw dense W: one W solve (float32 LU, sgetrs)", f"{lin['solve'] * 1e3:.4f} ms"),
+        ("rosw dense W: one LU (sgetrf)", f"{lin['lu'] * 1e3:.2f} ms"),
+        ("rosw dense W: 4 RHS + 4 solves (one step's floor)",
          f"{(4 * t_rhs + 4 * lin['solve']) * 1e3:.3f} ms"),
+        ("rosw HODLR W: one W solve (float32, sgemv per block)", f"{hod['solve'] * 1e3:.4f} ms"),
+        ("rosw HODLR W: compressing a Jacobian / one inverse",
+         f"{hod['compress'] * 1e3:.2f} ms / {hod['lu'] * 1e3:.2f} ms"),
+        ("rosw HODLR W: 4 RHS + 4 solves (one step's floor)",
+         f"{(4 * t_rhs + 4 * hod['solve']) * 1e3:.3f} ms"),
     ]
     rows += _bifurcation_rows(ds)
     width = max(len(r[0]) for r in rows)
@@ -158,22 +167,34 @@ def _tilted_scene(ds: float, points: int, **time_keys):
     })
 
 
-def _rosw_unit_costs(ds: float, points: int) -> dict:
-    """rosw's linear algebra on ``_tilted_scene``: one Jacobian, one LU of W^T (float32, the
-    default) and one W solve with the frame turning (``w_solve``), each a median (s). With the
-    right-hand side they are the whole of a step's cost: wall time ~ steps (4 RHS + 4 solves)
-    + Jacobians + LUs (the README's cost anatomy)."""
+def _rosw_unit_costs(ds: float, points: int, w_matrix: str) -> dict:
+    """rosw's linear algebra on ``_tilted_scene`` with time.w_matrix (dense or hodlr): one
+    Jacobian, one factorisation of W at h = 3e-5 s (the LU of W^T in float32, or the HODLR
+    inverse, its compression timed apart) and one W solve with the frame turning
+    (``w_solve``), each a median (s). With the right-hand side they are the whole of a step's
+    cost: wall time ~ steps (4 RHS + 4 solves) + Jacobians + factorisations (+ compressions)
+    (the README's cost anatomy)."""
     from solver.integrators import REGISTRY
     from solver.integrators.rosw import frame_rotations, w_solve
     from solver.run import Problem
 
-    sc = _tilted_scene(ds, points, integrator="rosw", rtol=1e-3, atol=1e-4, t_end=1e-3)
+    sc = _tilted_scene(ds, points, integrator="rosw", rtol=1e-3, atol=1e-4, t_end=1e-3,
+                       w_matrix=w_matrix)
     prob = Problem(sc)
     stt = REGISTRY["rosw"].state(prob)
     stt.restart(prob, 0.0)
     motor = prob.motor_args(0.0)
     t_jac, _ = _median_time(lambda: stt.rebuild(prob, motor), repeat=5, number=10)
     t_lu, _ = _median_time(lambda: stt.factor(3e-5), repeat=5, number=10)
+    t_compress = math.nan
+    if stt.hd is not None:
+        def both():
+            stt.hd.invalidate()
+            stt.factor(3e-5)
+        t_both, _ = _median_time(both, repeat=5, number=10)
+        t_compress = t_both - t_lu
+        if stt.lin[0][0] != 1:
+            raise RuntimeError("bench: the HODLR W-matrix was refused on the bench scene")
     M = prob.X.shape[0]
     first = 1 if prob.schedule.enabled else 0
     Q = np.zeros((M, 3, 3))
@@ -181,7 +202,7 @@ def _rosw_unit_costs(ds: float, points: int) -> dict:
     rng = np.random.default_rng(0)
     rhs_v, out = rng.standard_normal((M, 6)), np.zeros((M, 6))
     t_solve, _ = _median_time(lambda: w_solve(stt.lin, Q, rhs_v, out, first), number=200)
-    return {"jac": t_jac, "lu": t_lu, "solve": t_solve}
+    return {"jac": t_jac, "lu": t_lu, "solve": t_solve, "compress": t_compress}
 
 
 def _bifurcation_rows(ds: float) -> list[tuple[str, str]]:

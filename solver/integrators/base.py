@@ -26,13 +26,15 @@ class Stats:
     dt_min: float = math.inf
     dt_max: float = 0.0
     error_estimate: float = math.nan  # last accepted step's estimate (adaptive only)
-    # implicit integrators (rosw): dense Jacobians built, LU factorisations, linear solves
-    # with stored factors, Krylov iterations (0 where no Krylov solver is used)
+    # implicit integrators (rosw): dense Jacobians built, factorisations of W (LUs, or HODLR
+    # inverses with time.w_matrix), linear solves with them, Krylov iterations (0 where no
+    # Krylov solver is used)
     jac_builds: int = 0
     lu_factorizations: int = 0
     linear_solves: int = 0
     krylov_iters: int = 0
-    # wall time (s) of the Jacobians, LU factorisations and (rosw's time.pair) pair searches:
+    # wall time (s) of the Jacobians, factorisations (HODLR compressions included) and (rosw's
+    # time.pair) pair searches:
     # the run's fixed linear-algebra cost, against wall_time_s for the steps themselves
     linear_setup_s: float = 0.0
 

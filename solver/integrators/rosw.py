@@ -51,24 +51,39 @@ to ~0.1 of the largest at r = 200) truncated to rank r <= 150, the spectral
 radius of W_A^-1 (J - A) stays >= 12 at h = 2e-5-1e-4 s, but for the +-16
 band at h = 2e-5 s (0.46-0.75; >= 3 at 5e-5 s); dropping only the kernel
 gradients (A = M B + F) gives 0.08 / 0.37 at 2e-5 / 1e-4 s.
-Hierarchically
-(HODLR: halves split down to 54-row leaves, each off-diagonal block of rank
-<= 38) it is: J compressed once per Jacobian at 1e-5 |J| keeps 0.37 of the
-entries at a radius <= 0.014 for every h in 2e-5-1e-4 s, and W^-1 compressed
-so (0.9 MB in float32, which fits the L2) served as every step's solve
-(emulated) gave the same steps (rtol 1e-3: 283, 9.1e-4 L; ros34pw3 at 1e-5:
-2399, 9.2e-7 L) and applies in 0.032 ms against sgetrs' 0.12 ms (a BLAS gemv
-per block from Numba). Not built: the cost model (69 us per frame_rhs,
-0.037 ms per such solve) meets the issue's targets only if compressing a
-Jacobian and factoring I/(gamma h) - J_H into an L2-sized form take <= ~2 ms
-each (rtol 1e-3: 0.169 s + 11 c_J + 13 c_f; ros34pw3 at 1e-5: 1.14-1.25 s +
-27 c_J + 28 c_f); a randomised compression of J (48 columns a block, as
-accurate as exact SVDs) took 21 ms in NumPy, 12 of them in the blocks' SVDs,
-the recursive Woodbury factors would take ~2.4 MB (counted at these ranks),
-and an H-LU's solve, forward and back over the same blocks, took 0.079 ms (its
-call pattern from Numba): with that the targets are missed even with free
-factorisations (rtol 1e-3: 0.222 s + 24 c; ros34pw3 at 1e-5: 1.59-1.70 s), so
-it takes W^-1 itself in HODLR form, rebuilt per h.
+The HODLR W-matrix (time.w_matrix = "hodlr"; "auto", the default, above
+HODLR_MIN_ROWS; solver.integrators.hodlr). J's off-diagonal blocks (halves split down
+to 108-row leaves) are compressed once per Jacobian to rank ~30-55 at tol =
+time.hodlr_tolerance sigma (0.01; sigma = 1/(gamma h)), each block sampling its last
+rank + 12 columns, and W_H^-1 is built exactly in that form for each h: a solve is
+then a sum of BLAS gemvs over ~1.5 MB of float32 (0.03 ms against sgetrs' 0.12 ms at
+n = 864), a compression takes ~3.3 ms and an inverse ~3 ms in a run (LU: 6.5 ms).
+Measured on Table I tilted (10 ms, one process, least of 3): rtol 1e-3 283 steps,
+9.1e-4 L in 0.25 s against the dense LU's 283 steps, 9.1e-4 L in 0.35 s (setup 0.11
+of the 0.25 s: 12 Jacobians 30 ms, 12 compressions 39 ms, 14 inverses 41 ms);
+ros34pw3 at rtol 1e-5 2291-2403 steps, 7.7-9.9e-7 L in 1.23-1.29 s against 2369 steps,
+8.0e-7 L in 2.18 s; at 1e-6 / 3e-6 1.41e-7 / 3.03e-7 L (largest over the outputs) in
+2.85 / 1.97 s against 1.30e-7 / 2.92e-7 L in 4.91 / 3.59 s. The steps see the
+compression through the spectral radius of W_H^-1 W - I (~0.05 tol / sigma): at 0.03
+sigma (and at 1e-5 of |J|, ~0.035 sigma at h = 2.6e-5 s) rtol 1e-3 took 6-14
+rejections and 17-31 Jacobians, the stiff strains jumping past the step's strain test;
+at M = 289 a tolerance of 3e-6 |J| took 36 rejections where 0.01 sigma took 1. At
+loose tolerances and in the stiff cases (rtol 0.03, 2 ms) 0.01 sigma took 1.3-8x the dense
+LU's strain-rejected steps (b3 x 100: 132 / 267 against 60 / 56 with ros34pw2 / 3; ds
+halved 32 / 33 against 17 / 2), 1e-3 sigma as many as it: so each strain-rejected step
+with the HODLR form tightens its tolerance 3x (hodlr.HodlrW.tighten, down to 1e-3; S_STRAIN
+counts them), after which those cases run as the dense LU does, faster. Where the error
+estimate does not see a drifting Jacobian (the buckling hook, below) it does not see W_H's
+error either: at 9 ds over the first 10 ms a fixed 0.01 sigma ended at 2.288 degree, 3e-3 at
+2.325, 1e-3 at 2.338 (6.2, 6.4, 6.8 s) against the dense LU's 2.341 (7.7 s; converged
+2.363); tightened by the strain rejections at 2.350 in 5.6 s. Before it was built (emulated
+with compressed dense inverses): band plus low rank, and an H-LU whose sequential solve
+took 0.079 ms, would not have reached the targets; a randomised compression in NumPy
+took 21 ms (12 of it in the blocks' SVDs, replaced here by a pivoted Cholesky of the
+samples' Gram matrix). Tried with it and not kept: an rkc2 start (rkc2 until its steps
+grow less than 2x over 4-32 of its steps, rosw after): 0.23-0.40 s at 9.4e-4-1.4e-3 L,
+2-9 rejections after the handover, erratic in the switch; JAC_REUSE_STEPS 2 / 3:
+1.33e-3 L / 7 rejections; leaves of 54 rows (inverse 1 ms cheaper, solve 8 us dearer).
 
 The start-up and the pair. The start-up
 transient holds most of the factorisations (rtol 1e-3: 9 of 11 Jacobians and
@@ -205,7 +220,9 @@ accuracy of the transient: at rtol 3e-7 the tip error peaks at 2.4e-6 L near
 22 % fewer steps but 7x the wall time, and ages of 1e-5-1e-4 s trade the
 peak for refactorisations at no gain in wall time.
 
-Scale: J and the LU are two (6(M-1))^2 float64 arrays. The integrator
+Scale: J and the LU are two (6(M-1))^2 float64 arrays (the LU float32 by default; the
+HODLR form adds a float32 copy of J and O(n k log n) buffers: 14 MB at n = 864, 38 MB at
+n = 1728). The integrator
 declares ``dense_jacobian``, so solver.reach refuses a scene whose
 3 (6M)^2 doubles exceed the memory budget (half the physical memory) when it
 is read, with one line naming rod.ds or rod.filament_length (``max_points``:
@@ -228,6 +245,9 @@ from ..rhs import divergence_code, rhs
 from ..rotations import relative_quaternion, rodrigues, rotate_triad
 from .base import Integrator
 from .chart import chart_state, from_base, jinv_apply, marker_rates, to_base
+from .hodlr import LEAF as HODLR_LEAF
+from .hodlr import HodlrW
+from .hodlr import apply as hodlr_apply
 from .pair import (
     P_DON,
     P_LI,
@@ -291,6 +311,10 @@ PAIR_MIN_TURN = 0.05  # rad: h Om from which rosw carries the pair (solver.integ
 # Jacobian (2.6 ms) and an LU (6.5 ms) cost ~11 steps of 0.85 ms; an LU grows like n^3, a step
 # like n^2
 REFAC_DOF_PER_STEP = 80.0
+# time.w_matrix "auto": the HODLR W-matrix above 4 leaves (n = 432, M = 73: the dense LU took
+# 0.100 s and HODLR 0.106 s over Table I's first 3 ms at rtol 1e-3; M = 145: 0.23 / 0.17 s)
+HODLR_MIN_ROWS = 4 * HODLR_LEAF
+_NO_HODLR = HodlrW(2, leaf=2, k=4)  # lin_of's stand-in: the solve tuple's types, no data
 JAC_REUSE_STEPS = 1  # a refactorisation rebuilds a Jacobian that has served this many steps
 STRAIN_GROWTH, STRAIN_FLOOR = 4.0, 0.02  # a step may not raise the strain deviations beyond
 HCAP_FACTOR, HCAP_GROWTH = 0.8, 1.25  # after a rejection at h: steps <= 0.8 h, cap x1.25 per step
@@ -320,7 +344,7 @@ def transformed(tab=TABLEAU):
  C_STRAIN, C_BEND, C_HCAP, C_REFAC, C_HORIZON, C_GAMMA, C_EXPO) = range(28)
 N_CTRL = 28
 # st (float64 array of per-call accounting)
-S_STEPS, S_RHS, S_REJ, S_DTMIN, S_DTMAX, S_ERR, S_SOLVES = range(7)
+S_STEPS, S_RHS, S_REJ, S_DTMIN, S_DTMAX, S_ERR, S_SOLVES, S_STRAIN = range(8)
 NEED_NONE, NEED_LU, NEED_JAC = 0, 1, 2
 
 
@@ -372,21 +396,32 @@ def frame_rotations(D, Dr, Q, first, corot):
 @njit(cache=True)
 def w_solve(lin, Q, rhs, out, first):
     """out <- T W_r^-1 T^T rhs over the free points (T = blockdiag(Q_k, Q_k)); point 0 of a
-    tethered rod gets 0. T^T rhs goes straight into the solve buffer of ``lin`` (``lin_of``),
-    which has the factors' precision."""
-    getrs, LU, ipiv1, ibuf, cbuf, v = lin
-    to_base(Q, rhs, v, first)
-    lu_solve_inplace(getrs, LU, ipiv1, v, ibuf, cbuf)
-    from_base(Q, v, out, first)
+    tethered rod gets 0. With the dense LU (mode 0) T^T rhs goes straight into the solve
+    buffer of ``lin`` (``lin_of``), which has the factors' precision; with the HODLR inverse
+    (mode 1, time.w_matrix = "hodlr") into its float32 buffer (solver.integrators.hodlr)."""
+    mode, getrs, LU, ipiv1, ibuf, cbuf, v, hl = lin
+    if mode[0] == 0:
+        to_base(Q, rhs, v, first)
+        lu_solve_inplace(getrs, LU, ipiv1, v, ibuf, cbuf)
+        from_base(Q, v, out, first)
+    else:
+        gemv, LF, ND, HO, LO, CO, H32, x32, y32, t32, s32, sc = hl
+        to_base(Q, rhs, x32, first)
+        hodlr_apply(gemv, LF, ND, HO, LO, CO, H32, x32, y32, t32, s32, sc)
+        from_base(Q, y32, out, first)
 
 
-def lin_of(LU, piv):
+def lin_of(LU, piv, hd=None):
     """The solve tuple of ``w_solve`` for getrf's factors of W^T in the F-ordered LU
     (float32: sgetrs, float64: dgetrs; solved with trans = 'T'); piv the 1-based pivots
-    (int32, kept by reference) and scratch of the factors' precision."""
+    (int32, kept by reference) and scratch of the factors' precision; hd a
+    hodlr.HodlrW whose inverse serves instead while the mode (element 0, 1) is set
+    (``_State``), or None (a dummy of the same types)."""
     getrs = SGETRS if LU.dtype == np.float32 else DGETRS
-    return (getrs, LU, piv, np.zeros(4, dtype=np.int32), np.array([ord("T")], dtype=np.uint8),
-            np.zeros(LU.shape[0], dtype=LU.dtype))
+    hd = hd if hd is not None else _NO_HODLR
+    return (np.zeros(1, dtype=np.int64), getrs, LU, piv, np.zeros(4, dtype=np.int32),
+            np.array([ord("T")], dtype=np.uint8), np.zeros(LU.shape[0], dtype=LU.dtype),
+            hd.parts())
 
 
 @njit(cache=True)
@@ -835,6 +870,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
                 ctrl[C_H] = _propose(h, err, ctrl, True)
             else:
                 ctrl[C_H] = 0.25 * h
+                st[S_STRAIN] += 1
             if nrej_row > 30 or ctrl[C_H] < 1e-15 * max(1.0, abs(t)):
                 _copy_state(X0, D0, Y0, X, D, Y)
                 code = ebad if ebad > 0 else (sbad if sbad else 1)
@@ -929,6 +965,12 @@ def max_points() -> int:
     return M
 
 
+def uses_hodlr(w_matrix: str, n: int) -> bool:
+    """Whether time.w_matrix (auto, dense or hodlr) takes the HODLR W-matrix for n free
+    rows: auto above HODLR_MIN_ROWS."""
+    return w_matrix == "hodlr" or (w_matrix == "auto" and n > HODLR_MIN_ROWS)
+
+
 class _State:
     """Arrays and controller memory of one run (kept on the Problem between advance calls)."""
 
@@ -948,7 +990,6 @@ class _State:
             np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
             z6(), z6(), z3(), z3(), z3(), z3(), np.zeros(4), z6(),
         )
-        self.J = np.zeros((n, n))
         # time.lu_precision "single": float32 factors (sgetrf/sgetrs), half the memory that
         # a solve reads (the solve is bound by reading them): measured on Table I tilted,
         # 10 ms, M = 145: 0.84 -> 0.54 s at rtol 3e-4 (tip error 4.15e-4 L both) and
@@ -956,7 +997,16 @@ class _State:
         dt_lu = np.float32 if tm.lu_precision == "single" else np.float64
         self.LU = np.zeros((n, n), order="F", dtype=dt_lu)
         self.piv = np.zeros(n, dtype=np.int32)  # 1-based (LAPACK)
-        self.lin = lin_of(self.LU, self.piv)
+        # time.w_matrix "hodlr": J compressed per Jacobian, W_H^-1 per h (solver.integrators.
+        # hodlr); the dense LU stays as the fallback for a Jacobian whose blocks do not compress
+        self.hd = (HodlrW(n, sigma_tol=tm.hodlr_tolerance) if uses_hodlr(tm.w_matrix, n)
+                   else None)
+        # J itself in float32 where nothing reads it in float64 (the HODLR compression and
+        # the float32 LU do not; the carried pair's eigen-solves do): the builder writes it
+        # once (its sums are float64), 3 MB instead of 6 and no copy (~0.5 ms a Jacobian)
+        j32 = self.hd is not None and tm.pair == "off" and tm.lu_precision == "single"
+        self.J = np.zeros((n, n), dtype=np.float32 if j32 else np.float64)
+        self.lin = lin_of(self.LU, self.piv, self.hd)
         self.tableau = TABLEAUS[tm.tableau]
         a, c, m, e, al = transformed(self.tableau)
         self.coef = (a, c, m, e, al)
@@ -972,7 +1022,7 @@ class _State:
         self.ctrl[C_REFAC] = n / REFAC_DOF_PER_STEP
         self.ctrl[C_GAMMA] = self.tableau["gamma"]
         self.ctrl[C_EXPO] = 1.0 / self.tableau["err_order"]
-        self.st = np.zeros(7)
+        self.st = np.zeros(8)
         self.hook_state = prob.hook_state
         self.jac, self.jac_name = jacobian_builder()
         self.started = False
@@ -1001,21 +1051,28 @@ class _State:
         return float(self.ctrl[C_T])
 
     def factor(self, h):
-        """LU of W_r^T = I/(gamma h) - J^T (LAPACK getrf, in place in the F-ordered buffer,
-        which holds J^T as a contiguous copy of the C-ordered J); the solves use trans = 'T'."""
+        """W_r = I/(gamma h) - J for the solves: W_H^-1 in HODLR form (time.w_matrix "hodlr"
+        and J compressed), else the LU of W_r^T (LAPACK getrf, in place in the F-ordered
+        buffer, which holds J^T as a contiguous copy of the C-ordered J; the solves use
+        trans = 'T')."""
+        self.ctrl[C_HR] = h
+        self.ctrl[C_HAVELU] = 1.0
+        sigma = 1.0 / (self.tableau["gamma"] * h)
+        if self.hd is not None and self.hd.factor(self.J, sigma):
+            self.lin[0][0] = 1
+            return
+        self.lin[0][0] = 0
         n = self.J.shape[0]
         np.negative(self.J, out=self.LU.T)
         # gamma and h are Python floats (NumPy's weak scalars): the shift is added in the
         # factors' precision
-        self.LU.flat[:: n + 1] += 1.0 / (self.tableau["gamma"] * h)
+        self.LU.flat[:: n + 1] += sigma
         # BLAS threads: solver/__init__.py sets one for the whole package (13 ms
         # single-threaded against 35-200 ms threaded at n = 864 on this 2-core machine)
         lu, piv = sla.lu_factor(self.LU, overwrite_a=True, check_finite=False)
         if lu is not self.LU:  # not expected for an F-ordered float64 buffer
             self.LU[:] = lu
         self.piv[:] = piv + 1
-        self.ctrl[C_HR] = h
-        self.ctrl[C_HAVELU] = 1.0
 
     def update_pair(self, motor):
         """After a new Jacobian and its LU: the pair (solver.integrators.pair) that the steps
@@ -1033,6 +1090,8 @@ class _State:
 
     def w_solve(self, x, trans=False):
         """W^-1 x (W^-T x when trans) with the stored factors of W^T, in float64."""
+        if self.lin[0][0] == 1:
+            return self.hd.solve(x, trans)
         y = sla.lu_solve((self.LU, self.piv - 1), x.astype(self.LU.dtype), trans=0 if trans else 1,
                          check_finite=False)
         return y.astype(np.float64)
@@ -1042,6 +1101,8 @@ class _State:
         X0, D0 = self.wk[0], self.wk[1]
         t = float(self.ctrl[C_T])
         evals = self.jac(X0, D0, t, motor, prob.mat, prob.ws, self.J)
+        if self.hd is not None:
+            self.hd.invalidate()
         self.wk[11][:] = D0
         self.ctrl[C_JAGE] = 0.0
         self.ctrl[C_JT] = t
@@ -1088,11 +1149,18 @@ class ROSW(Integrator):
         jac_rhs = n_jac = n_lu = 0
         setup_s = 0.0
         pair_lu0, pair_solves0 = stt.pair.factorizations, stt.pair.solves
+        strain_seen = 0.0
         while True:
             t, status, need = ros_kernel(
                 prob.X, prob.D, prob.Y, t1, hard, stt.ctrl, motor, prob.mat, prob.ws, prob.u,
                 prob.w, prob.uy, prob.bounds, stt.wk, stt.lin, stt.coef, st, stt.pair.arrays,
             )
+            if st[S_STRAIN] > strain_seen:
+                # a step rejected for its strains (or a non-finite state) while the HODLR
+                # W-matrix served: the compression's error shows there first (hodlr.tighten)
+                strain_seen = st[S_STRAIN]
+                if stt.hd is not None and stt.lin[0][0] == 1:
+                    stt.hd.tighten()
             if need == NEED_NONE:
                 break
             t_setup = time.perf_counter()

@@ -257,22 +257,16 @@ def compress(fns, J32, ND, Om32, tol, C, CO, Y32, Y, A, G, piv, sc, sc32, margin
         i0 = ND[q, 0]
         m1 = ND[q, 1]
         m2 = ND[q, 2]
-        k12 = K if margin < 0 else min(K, CO[q, 2] + margin)
-        k21 = K if margin < 0 else min(K, CO[q, 3] + margin)
-        r12 = _block(fns, J32, i0, i0 + m1, m1, m2, Om32, k12, tol, C, o, Y32, Y, A, G, piv,
-                     sc, sc32)
-        if r12 < 0:
-            return -1
-        CO[q, 0] = o
-        CO[q, 2] = r12
-        o += (m1 + m2) * r12
-        r21 = _block(fns, J32, i0 + m1, i0, m2, m1, Om32, k21, tol, C, o, Y32, Y, A, G, piv,
-                     sc, sc32)
-        if r21 < 0:
-            return -1
-        CO[q, 1] = o
-        CO[q, 3] = r21
-        o += (m1 + m2) * r21
+        for side in range(2):  # J_12 (rows of child 1, columns of child 2), then J_21
+            r0, c0, rm, cm = (i0, i0 + m1, m1, m2) if side == 0 else (i0 + m1, i0, m2, m1)
+            kq = K if margin < 0 else min(K, CO[q, 2 + side] + margin)
+            r = _block(fns, J32, r0, c0, rm, cm, Om32, kq, tol, C, o, Y32, Y, A, G, piv, sc,
+                       sc32)
+            if r < 0:
+                return -1
+            CO[q, side] = o
+            CO[q, 2 + side] = r
+            o += (m1 + m2) * r
     return o
 
 
@@ -286,32 +280,23 @@ def _apply_sub(gemm, LF, ND, HO, LO, CO, H, l0, l1, p0, p1, base, X, w, out, T, 
         mm(gemm, trans, False, m, w, m, 1.0, H[LO[q]:], m, X[i * w:], w, 0.0, out[i * w:], w,
            sc)
     for p in range(p0, p1):
-        i1 = ND[p, 0] - base
-        m1 = ND[p, 1]
-        m2 = ND[p, 2]
-        i2 = i1 + m1
-        r12 = CO[p, 2]
-        r21 = CO[p, 3]
-        r = r12 + r21
+        i1, m1, m2, i2, r12, r21 = _node(ND, CO, p)
+        i1 -= base
+        i2 -= base
         oY1, oY2, oZ1, oZ2, oK = HO[p, 0], HO[p, 1], HO[p, 2], HO[p, 3], HO[p, 4]
-        if not trans:
-            # T = (Z_2^T X_2 ; Z_1^T X_1), S = K T, out_1 += Y_1 S_12, out_2 += Y_2 S_21
-            mm(gemm, True, False, r12, w, m2, 1.0, H[oZ2:], r12, X[i2 * w:], w, 0.0, T, w, sc)
-            mm(gemm, True, False, r21, w, m1, 1.0, H[oZ1:], r21, X[i1 * w:], w, 0.0,
-               T[r12 * w:], w, sc)
-            mm(gemm, False, False, r, w, r, 1.0, H[oK:], r, T, w, 0.0, S, w, sc)
-            mm(gemm, False, False, m1, w, r12, 1.0, H[oY1:], r12, S, w, 1.0, out[i1 * w:], w, sc)
-            mm(gemm, False, False, m2, w, r21, 1.0, H[oY2:], r21, S[r12 * w:], w, 1.0,
-               out[i2 * w:], w, sc)
-        else:
-            # (Y K Z^T)^T = Z K^T Y^T
-            mm(gemm, True, False, r12, w, m1, 1.0, H[oY1:], r12, X[i1 * w:], w, 0.0, T, w, sc)
-            mm(gemm, True, False, r21, w, m2, 1.0, H[oY2:], r21, X[i2 * w:], w, 0.0,
-               T[r12 * w:], w, sc)
-            mm(gemm, True, False, r, w, r, 1.0, H[oK:], r, T, w, 0.0, S, w, sc)
-            mm(gemm, False, False, m2, w, r12, 1.0, H[oZ2:], r12, S, w, 1.0, out[i2 * w:], w, sc)
-            mm(gemm, False, False, m1, w, r21, 1.0, H[oZ1:], r21, S[r12 * w:], w, 1.0,
-               out[i1 * w:], w, sc)
+        if not trans:  # out_1 += Y_1 (K (Z_2^T X_2 ; Z_1^T X_1))_12, out_2 += Y_2 (..)_21
+            _term(gemm, H, H, X, out, w, w, r12, r21, oK, False, oZ2, i2, m2, oZ1, i1, m1, oY1,
+                  i1, m1, oY2, i2, m2, T, S, sc)
+        else:  # (Y K Z^T)^T = Z K^T Y^T
+            _term(gemm, H, H, X, out, w, w, r12, r21, oK, True, oY1, i1, m1, oY2, i2, m2, oZ2,
+                  i2, m2, oZ1, i1, m1, T, S, sc)
+
+
+@njit(cache=True, inline="always")
+def _node(ND, CO, p):
+    """Inner node p's first row, its children's rows and first rows, and its two ranks:
+    (i1, m1, m2, i2, r12, r21)."""
+    return ND[p, 0], ND[p, 1], ND[p, 2], ND[p, 0] + ND[p, 1], CO[p, 2], CO[p, 3]
 
 
 @njit(cache=True)
@@ -342,12 +327,7 @@ def gather(ND, C, CO, colP, XA0, XB0, LD):
     (A_12 under child 1, A_21 under child 2), XB0 the B-type (B_21, B_12), each at its
     node's columns colP[p]."""
     for p in range(ND.shape[0]):
-        i1 = ND[p, 0]
-        m1 = ND[p, 1]
-        m2 = ND[p, 2]
-        i2 = i1 + m1
-        r12 = CO[p, 2]
-        r21 = CO[p, 3]
+        i1, m1, m2, i2, r12, r21 = _node(ND, CO, p)
         ca = colP[p, 0]
         cbb = colP[p, 1]
         oA12 = CO[p, 0]
@@ -372,6 +352,24 @@ def _copy_cols(X, LD, i0, m, c0, r, H, o):
     for i in range(m):
         for j in range(r):
             H[o + i * r + j] = X[(i0 + i) * LD + c0 + j]
+
+
+@njit(cache=True)
+def _term(gemm, Pb, H, X, out, ld, w, r12, r21, oK, transK, oP1, ia, ma, oP2, ib, mb, oF1, ic,
+          mc, oF2, idd, md, T, S, sc):
+    """One node's low-rank term on w columns (row stride ld): T = (P_1^T X_a ; P_2^T X_b)
+    with the bases P in Pb (r12 then r21 columns), S = op(K) T, out_c += F_1 S_12, out_d +=
+    F_2 S_21 with K and F in H. out may be X (T is formed first)."""
+    if w == 0:
+        return
+    r = r12 + r21
+    mm(gemm, True, False, r12, w, ma, 1.0, Pb[oP1:], r12, X[ia * ld:], ld, 0.0, T, w, sc)
+    mm(gemm, True, False, r21, w, mb, 1.0, Pb[oP2:], r21, X[ib * ld:], ld, 0.0, T[r12 * w:], w,
+       sc)
+    mm(gemm, transK, False, r, w, r, 1.0, H[oK:], r, T, w, 0.0, S, w, sc)
+    mm(gemm, False, False, mc, w, r12, 1.0, H[oF1:], r12, S, w, 1.0, out[ic * ld:], ld, sc)
+    mm(gemm, False, False, md, w, r21, 1.0, H[oF2:], r21, S[r12 * w:], w, 1.0, out[idd * ld:],
+       ld, sc)
 
 
 @njit(cache=True)
@@ -463,12 +461,7 @@ def factor(fns, J, sigma, LF, ND, C, CO, colL, colP, XA0, XB0, XA, XB, LD, H, HO
             mm(gemm, True, False, m, cbb, m, 1.0, H[LO[q]:], m, XB0[i0 * LD:], LD, 0.0,
                XB[i0 * LD:], LD, sc)
     for p in range(ND.shape[0]):
-        i1 = ND[p, 0]
-        m1 = ND[p, 1]
-        m2 = ND[p, 2]
-        i2 = i1 + m1
-        r12 = CO[p, 2]
-        r21 = CO[p, 3]
+        i1, m1, m2, i2, r12, r21 = _node(ND, CO, p)
         r = r12 + r21
         oA12 = CO[p, 0]
         oB12 = oA12 + m1 * r12
@@ -493,28 +486,12 @@ def factor(fns, J, sigma, LF, ND, C, CO, colL, colP, XA0, XB0, XA, XB, LD, H, HO
         o = oK + r * r
         if r == 0:
             continue
-        # the ancestors' columns: XA <- X^ + Y K (B_12^T X^_2 ; B_21^T X^_1)
-        if ca > 0:
-            mm(gemm, True, False, r12, ca, m2, 1.0, C[oB12:], r12, XA[i2 * LD:], LD, 0.0, T,
-               ca, sc)
-            mm(gemm, True, False, r21, ca, m1, 1.0, C[oB21:], r21, XA[i1 * LD:], LD, 0.0,
-               T[r12 * ca:], ca, sc)
-            mm(gemm, False, False, r, ca, r, 1.0, H[oK:], r, T, ca, 0.0, S, ca, sc)
-            mm(gemm, False, False, m1, ca, r12, 1.0, H[HO[p, 0]:], r12, S, ca, 1.0,
-               XA[i1 * LD:], LD, sc)
-            mm(gemm, False, False, m2, ca, r21, 1.0, H[HO[p, 1]:], r21, S[r12 * ca:], ca, 1.0,
-               XA[i2 * LD:], LD, sc)
+        # the ancestors' columns: XA <- X^ + Y K (B_12^T X^_2 ; B_21^T X^_1) and
         # XB <- X^ + Z K^T (A_12^T X^_1 ; A_21^T X^_2)
-        if cbb > 0:
-            mm(gemm, True, False, r12, cbb, m1, 1.0, C[oA12:], r12, XB[i1 * LD:], LD, 0.0, T,
-               cbb, sc)
-            mm(gemm, True, False, r21, cbb, m2, 1.0, C[oA21:], r21, XB[i2 * LD:], LD, 0.0,
-               T[r12 * cbb:], cbb, sc)
-            mm(gemm, True, False, r, cbb, r, 1.0, H[oK:], r, T, cbb, 0.0, S, cbb, sc)
-            mm(gemm, False, False, m2, cbb, r12, 1.0, H[HO[p, 3]:], r12, S, cbb, 1.0,
-               XB[i2 * LD:], LD, sc)
-            mm(gemm, False, False, m1, cbb, r21, 1.0, H[HO[p, 2]:], r21, S[r12 * cbb:], cbb,
-               1.0, XB[i1 * LD:], LD, sc)
+        _term(gemm, C, H, XA, XA, LD, ca, r12, r21, oK, False, oB12, i2, m2, oB21, i1, m1,
+              HO[p, 0], i1, m1, HO[p, 1], i2, m2, T, S, sc)
+        _term(gemm, C, H, XB, XB, LD, cbb, r12, r21, oK, True, oA12, i1, m1, oA21, i2, m2,
+              HO[p, 3], i2, m2, HO[p, 2], i1, m1, T, S, sc)
     return o
 
 
@@ -527,12 +504,7 @@ def apply(gemv, LF, ND, HO, LO, CO, H32, x, y, t, s, sc):
         m = LF[q, 1]
         mv32(gemv, False, m, m, H32[LO[q]:], x[i:], 0.0, y[i:], sc)
     for p in range(ND.shape[0]):
-        i1 = ND[p, 0]
-        m1 = ND[p, 1]
-        m2 = ND[p, 2]
-        i2 = i1 + m1
-        r12 = CO[p, 2]
-        r21 = CO[p, 3]
+        i1, m1, m2, i2, r12, r21 = _node(ND, CO, p)
         r = r12 + r21
         if r == 0:
             continue

@@ -1118,8 +1118,8 @@ class ROSW(Integrator):
     dense = True
     dense_jacobian = True  # solver.reach refuses scenes whose (6M)^2 arrays do not fit
     summary = ("Rosenbrock-W ROS34PW2 (L-stable; time.tableau = ros34pw3 for tight "
-               "tolerances) in the motor's frame, frozen co-rotated dense Jacobian + LU, "
-               "time.rtol/atol, dense output")
+               "tolerances) in the motor's frame, frozen co-rotated dense Jacobian, W solved "
+               "by its LU or its HODLR inverse (time.w_matrix), time.rtol/atol, dense output")
 
     def state(self, prob) -> _State:
         stt = prob.integrator_state

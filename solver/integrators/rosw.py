@@ -141,7 +141,9 @@ I/(gamma h) - A = T (I/(gamma h_r) - J_r) T^T: the LU of
 W_r = I/(gamma h_r) - J_r (scipy.linalg.lu_factor, LAPACK dgetrf, in place)
 serves every step at h = h_r, and a solve is LAPACK dgetrs (sgetrs on float32 factors
 with time.lu_precision = "single", the default) called from the Numba kernel
-(``lu_solve_inplace``, O(n^2)) plus 2M small rotations. Measured on
+(``lu_solve_inplace``, O(n^2)) plus 2M small rotations; with the HODLR W-matrix
+(above; time.w_matrix "auto" above HODLR_MIN_ROWS) W_r^-1 itself in that form serves
+instead (``w_solve``'s mode 1, ``_State.factor``). Measured on
 the coarse tilted rod (tests/test_implicit.py): with the turning, one
 Jacobian serves 1 ms of fixed steps at 2e-5 s with order 3; without it the
 stage states leave the strain limits, and the run needs rejections, >= 5x the

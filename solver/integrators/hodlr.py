@@ -79,21 +79,20 @@ def _fn(module, name, nargs):
 # BLAS / LAPACK through scipy's Cython tables, every argument a pointer (passed into the
 # Numba kernels so that they stay cacheable)
 SGEMM = _fn("blas", "sgemm", 13)   # transa, transb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc
+DGEMM = _fn("blas", "dgemm", 13)
 SGEMV = _fn("blas", "sgemv", 11)   # trans, m, n, alpha, a, lda, x, incx, beta, y, incy
 DSYRK = _fn("blas", "dsyrk", 10)   # uplo, trans, n, k, alpha, a, lda, beta, c, ldc
-DTRSM = _fn("blas", "dtrsm", 11)   # side, uplo, transa, diag, m, n, alpha, a, lda, b, ldb
 DPSTRF = _fn("lapack", "dpstrf", 9)  # uplo, n, a, lda, piv, rank, tol, work, info
-SGESV = _fn("lapack", "sgesv", 8)  # n, nrhs, a, lda, ipiv, b, ldb, info
+DTRTRI = _fn("lapack", "dtrtri", 6)  # uplo, diag, n, a, lda, info
 SGETRF = _fn("lapack", "sgetrf", 6)  # m, n, a, lda, ipiv, info
 SGETRI = _fn("lapack", "sgetri", 7)  # n, a, lda, ipiv, work, lwork, info
-DTRTRI = _fn("lapack", "dtrtri", 6)  # uplo, diag, n, a, lda, info
-DGEMM = _fn("blas", "dgemm", 13)
+# indices into blas_table() (the kernels take the tuple, so that they stay cacheable)
+F_SGEMM, F_DGEMM, F_SGEMV, F_DSYRK, F_DPSTRF, F_DTRTRI, F_SGETRF, F_SGETRI = range(8)
 
 
 def blas_table():
-    """The function pointers the kernels take, in their order: sgemm, dsyrk, dpstrf, dtrsm,
-    sgesv, sgemv, sgetrf, sgetri, dtrtri, dgemm."""
-    return (SGEMM, DSYRK, DPSTRF, DTRSM, SGESV, SGEMV, SGETRF, SGETRI, DTRTRI, DGEMM)
+    """The function pointers the kernels take, in the order of the F_ indices."""
+    return (SGEMM, DGEMM, SGEMV, DSYRK, DPSTRF, DTRTRI, SGETRF, SGETRI)
 
 
 def scratch(dtype=np.float64):
@@ -180,7 +179,8 @@ def _lowrank(fns, J32, r0, c0, rm, cm, Om32, k, tol, C, oA, Y32, Y, A, G, piv, s
     Om32: their rounding, ~6e-8 |J|, is far below tol), the Gram matrix and its pivoted
     Cholesky float64 (it squares the range's condition). Y32, Y, A hold rm k (Y 2 k more),
     G k^2 entries."""
-    sgemm, syrk, pstrf, trtri, dgemm = fns[0], fns[1], fns[2], fns[8], fns[9]
+    sgemm, syrk, pstrf = fns[F_SGEMM], fns[F_DSYRK], fns[F_DPSTRF]
+    trtri, dgemm = fns[F_DTRTRI], fns[F_DGEMM]
     ib, fb, cb = sc
     n = J32.shape[1]
     # Y = J_blk Omega (rm x k)
@@ -428,7 +428,7 @@ def factor(fns, J, sigma, LF, ND, C, CO, colL, colP, XA0, XB0, XA, XB, LD, H, HO
     columns are its Y_1, Y_2, Z_1, Z_2. LO[q]: the offset of leaf q's inverse (m x m);
     HO[p]: of Y_1 (m1 x r12), Y_2 (m2 x r21), Z_1 (m1 x r21), Z_2 (m2 x r12), K (r x r).
     Returns the entries of H used, or -1 when a leaf or K is singular."""
-    gemm, getrf, getri = fns[0], fns[6], fns[7]
+    gemm, getrf, getri = fns[F_SGEMM], fns[F_SGETRF], fns[F_SGETRI]
     ib = sc[0]
     o = 0
     for q in range(LF.shape[0]):
@@ -631,7 +631,7 @@ class HodlrW:
     def parts(self):
         """The tuple ``apply`` takes after its gemv: (LF, ND, HO, LO, CO, H32, x32, y32,
         t32, s32, sc)."""
-        return (self.fns[5], self.LF, self.ND, self.HO, self.LO, self.CO, self.H32, self.x32,
+        return (self.fns[F_SGEMV], self.LF, self.ND, self.HO, self.LO, self.CO, self.H32, self.x32,
                 self.y32, self.t32, self.s32, self.sc32)
 
     def solve(self, x, trans=False):
@@ -641,7 +641,7 @@ class HodlrW:
         out = np.zeros_like(X)
         T = np.zeros(4 * self.k * max(w, self.k), dtype=np.float32)
         S = np.zeros_like(T)
-        _apply_sub(self.fns[0], self.LF, self.ND, self.HO, self.LO, self.CO, self.H32, 0,
+        _apply_sub(self.fns[F_SGEMM], self.LF, self.ND, self.HO, self.LO, self.CO, self.H32, 0,
                    len(self.LF), 0, len(self.ND), 0, X.ravel(), w, out.ravel(), T, S, trans,
                    self.sc32)
         return out.reshape(np.shape(x)).astype(np.float64)

@@ -188,8 +188,9 @@ def test_hodlr_w_matrix_keeps_the_order(relaxed, reference, tableau, lo, hi):
     W_H^-1 exact in that form) on the fixed steps of the convergence test: a W-method keeps
     its order with any matrix, so the error falls like h^3 as with the dense LU and stays
     within 1.5x of the dense LU's at each h, one Jacobian and one factorisation serving the
-    whole run; every solve went through the HODLR form (the coarse rod's 288 rows compress:
-    4 leaves, ranks ~10-25)."""
+    whole run; every solve went through the HODLR form (the coarse rod's 288 rows: 4 leaves,
+    ranks 29-38 at h = 2e-5 s). Measured: the HODLR error over the dense LU's is 0.98-1.00
+    (ros34pw2) and 0.96-1.00 (ros34pw3) at h = 4e-5, 2e-5, 1e-5 s."""
     errs = []
     for h in (4e-5, 2e-5, 1e-5):
         out = {}

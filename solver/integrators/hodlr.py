@@ -71,21 +71,23 @@ TIGHTEN, TIGHTEST = 3.0, 1e-3  # a strain-rejected step: sigma_tol / TIGHTEN, do
 _VP = ctypes.c_void_p
 
 
-def _fn(module, name, nargs):
+def cython_function(module, name, nargs):
+    """scipy.linalg.cython_<module>'s routine name (blas or lapack) as a ctypes function of
+    nargs pointer arguments, callable from Numba kernels that take it as an argument."""
     return ctypes.CFUNCTYPE(None, *([_VP] * nargs))(
         get_cython_function_address(f"scipy.linalg.cython_{module}", name))
 
 
 # BLAS / LAPACK through scipy's Cython tables, every argument a pointer (passed into the
 # Numba kernels so that they stay cacheable)
-SGEMM = _fn("blas", "sgemm", 13)   # transa, transb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc
-DGEMM = _fn("blas", "dgemm", 13)
-SGEMV = _fn("blas", "sgemv", 11)   # trans, m, n, alpha, a, lda, x, incx, beta, y, incy
-DSYRK = _fn("blas", "dsyrk", 10)   # uplo, trans, n, k, alpha, a, lda, beta, c, ldc
-DPSTRF = _fn("lapack", "dpstrf", 9)  # uplo, n, a, lda, piv, rank, tol, work, info
-DTRTRI = _fn("lapack", "dtrtri", 6)  # uplo, diag, n, a, lda, info
-SGETRF = _fn("lapack", "sgetrf", 6)  # m, n, a, lda, ipiv, info
-SGETRI = _fn("lapack", "sgetri", 7)  # n, a, lda, ipiv, work, lwork, info
+SGEMM = cython_function("blas", "sgemm", 13)   # transa, transb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc
+DGEMM = cython_function("blas", "dgemm", 13)
+SGEMV = cython_function("blas", "sgemv", 11)   # trans, m, n, alpha, a, lda, x, incx, beta, y, incy
+DSYRK = cython_function("blas", "dsyrk", 10)   # uplo, trans, n, k, alpha, a, lda, beta, c, ldc
+DPSTRF = cython_function("lapack", "dpstrf", 9)  # uplo, n, a, lda, piv, rank, tol, work, info
+DTRTRI = cython_function("lapack", "dtrtri", 6)  # uplo, diag, n, a, lda, info
+SGETRF = cython_function("lapack", "sgetrf", 6)  # m, n, a, lda, ipiv, info
+SGETRI = cython_function("lapack", "sgetri", 7)  # n, a, lda, ipiv, work, lwork, info
 # indices into blas_table() (the kernels take the tuple, so that they stay cacheable)
 F_SGEMM, F_DGEMM, F_SGEMV, F_DSYRK, F_DPSTRF, F_DTRTRI, F_SGETRF, F_SGETRI = range(8)
 
@@ -538,7 +540,8 @@ class HodlrW:
         cC, cH = capacities(self.LF, self.ND, k)
         nn, nl = len(self.ND), len(self.LF)
         self.Om32 = np.random.default_rng(seed).standard_normal((n, k)).astype(np.float32)
-        self.J32 = None  # J in float32: J itself when rosw builds it so, else a copy
+        self.J32 = None  # J in float32: J itself when rosw builds it so, else _copy
+        self._copy = None
         self.C32 = np.zeros(cC, dtype=np.float32)
         self.CO = np.zeros((nn, 4), dtype=np.int64)
         self.H32 = np.zeros(cH, dtype=np.float32)
@@ -567,11 +570,10 @@ class HodlrW:
         self.y32 = np.zeros(n, dtype=np.float32)
         self.t32 = np.zeros(2 * k, dtype=np.float32)
         self.s32 = np.zeros(2 * k, dtype=np.float32)
-        self.compressed = self.failed = self.ready = False
+        self.compressed = self.failed = False
         self.tol = 0.0
         self.sampled = False  # CO holds a compression's ranks (the next one's sample counts)
         self.refused_sigma = 0.0  # the largest sigma at which a compression was refused
-        self.entries = 0
 
     def tighten(self):
         """sigma_tol / TIGHTEN, down to TIGHTEST (or the starting value, if tighter): rosw
@@ -583,7 +585,7 @@ class HodlrW:
 
     def invalidate(self):
         """A new Jacobian: the next ``factor`` compresses it first."""
-        self.compressed = self.failed = self.ready = False
+        self.compressed = self.failed = False
 
     def compress(self, J, sigma) -> bool:
         """J_H from J (C-ordered n x n, float32 or float64) at tol = sigma_tol sigma (1/s); False when a
@@ -593,9 +595,10 @@ class HodlrW:
         if J.dtype == np.float32:
             self.J32 = J
         else:
-            if self.J32 is None or self.J32 is J or self.J32.dtype != np.float32:
-                self.J32 = np.zeros(J.shape, dtype=np.float32)
-            self.J32[:] = J
+            if self._copy is None:
+                self._copy = np.zeros(J.shape, dtype=np.float32)
+            self._copy[:] = J
+            self.J32 = self._copy
         # each block samples its last rank + MARGIN columns (all k the first time)
         margin = MARGIN if self.sampled else -1
         used = compress(self.fns, self.J32, self.ND, self.Om32, self.tol, self.C32, self.CO,
@@ -603,7 +606,6 @@ class HodlrW:
         self.sampled = used >= 0
         self.compressed = used >= 0
         self.failed = not self.compressed
-        self.ready = False
         if self.compressed:
             _columns(self.ND, self.CO, self.colL, self.colP)
             gather(self.ND, self.C32, self.CO, self.colP, self.XA0, self.XB0, self.LD)
@@ -624,9 +626,7 @@ class HodlrW:
         used = factor(self.fns, J, float(sigma), self.LF, self.ND, self.C32, self.CO, self.colL,
                       self.colP, self.XA0, self.XB0, self.XA, self.XB, self.LD, self.H32,
                       self.HO, self.LO, self.T, self.S, self.Kb, self.ipiv, self.sc32)
-        self.ready = used >= 0
-        self.entries = max(used, 0)
-        return self.ready
+        return used >= 0
 
     def parts(self):
         """The tuple ``apply`` takes after its gemv: (LF, ND, HO, LO, CO, H32, x32, y32,

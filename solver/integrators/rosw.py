@@ -222,9 +222,9 @@ accuracy of the transient: at rtol 3e-7 the tip error peaks at 2.4e-6 L near
 22 % fewer steps but 7x the wall time, and ages of 1e-5-1e-4 s trade the
 peak for refactorisations at no gain in wall time.
 
-Scale: J and the LU are two (6(M-1))^2 float64 arrays (the LU float32 by default; the
-HODLR form adds a float32 copy of J and O(n k log n) buffers: 14 MB at n = 864, 38 MB at
-n = 1728). The integrator
+Scale: J and the LU are two (6(M-1))^2 arrays (float64, the LU float32 by default; with
+the HODLR form J is float32 too unless time.pair or a float64 LU reads it, and its buffers
+add O(n k log n): 14 MB at n = 864, 38 MB at n = 1728). The integrator
 declares ``dense_jacobian``, so solver.reach refuses a scene whose
 3 (6M)^2 doubles exceed the memory budget (half the physical memory) when it
 is read, with one line naming rod.ds or rod.filament_length (``max_points``:
@@ -233,14 +233,12 @@ the largest M allowed here; use rkc2 beyond).
 
 from __future__ import annotations
 
-import ctypes
 import math
 import time
 
 import numpy as np
 import scipy.linalg as sla
 from numba import njit
-from numba.extending import get_cython_function_address
 
 from ..config import Time
 from ..rhs import divergence_code, rhs
@@ -248,7 +246,7 @@ from ..rotations import relative_quaternion, rodrigues, rotate_triad
 from .base import Integrator
 from .chart import chart_state, from_base, jinv_apply, marker_rates, to_base
 from .hodlr import LEAF as HODLR_LEAF
-from .hodlr import HodlrW
+from .hodlr import HodlrW, cython_function
 from .hodlr import apply as hodlr_apply
 from .pair import (
     P_DON,
@@ -353,11 +351,8 @@ NEED_NONE, NEED_LU, NEED_JAC = 0, 1, 2
 # LAPACK dgetrs through scipy's Cython table, called from the Numba kernels with the function
 # pointer as an argument (so the kernels stay cacheable): dgetrs(trans, n, nrhs, a, lda, ipiv,
 # b, ldb, info), every argument a pointer.
-_VP = ctypes.c_void_p
-DGETRS = ctypes.CFUNCTYPE(None, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP)(
-    get_cython_function_address("scipy.linalg.cython_lapack", "dgetrs"))
-SGETRS = ctypes.CFUNCTYPE(None, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP)(
-    get_cython_function_address("scipy.linalg.cython_lapack", "sgetrs"))
+DGETRS = cython_function("lapack", "dgetrs", 9)
+SGETRS = cython_function("lapack", "sgetrs", 9)
 
 
 @njit(cache=True)

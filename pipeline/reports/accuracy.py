@@ -237,7 +237,7 @@ def write_outputs(rows, meta, scene, out_dir):
     import xarray as xr
 
     from pipeline.sweeps.store import write_atomic
-    from solver.version import code_version
+    from solver.version import code_version, machine
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -277,6 +277,7 @@ def write_outputs(rows, meta, scene, out_dir):
     attrs = {
         "title": "whirl work-precision report (issue 3)",
         "scene_name": scene.name, "config_toml": scene.to_toml(), "code_version": code_version(),
+        "machine": machine(),
         "t_end_s": meta["t_end"], "output_interval_s": meta["output_interval"],
         "reference": f"rkc2 rtol {REF_TOL:g}, atol {REF_TOL / 10:g} at each ds; cross-checked "
                      "against euler at dt/2 (see the rows)",
@@ -334,6 +335,9 @@ def write_outputs(rows, meta, scene, out_dir):
         "one after the other in one process on a shared 2-core machine: compare ratios, not "
         f"absolute times. Wall times: the least of {meta.get('repeat', 1)} runs (a run over "
         f"{REPEAT_BELOW_S:g} s once; the reference once).",
+        "",
+        f"Code {code_version()}. Machine: {machine()} (the ratios depend on it too: see "
+        "solver.version.machine).",
         "",
         "| ds (um) | M | integrator | rtol / dt | status | tip err / L | max tip err / L | "
         "angle err (deg) | wall (s) | RHS | steps | rejected | dt min (s) | dt max (s) | "

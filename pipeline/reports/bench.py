@@ -147,6 +147,9 @@ def main(argv=None) -> int:
          f"{(4 * t_rhs + 4 * hod['solve']) * 1e3:.3f} ms"),
     ]
     rows += _bifurcation_rows(ds)
+    from solver.version import code_version, machine
+
+    rows += [("code", code_version()), ("machine (the timings depend on it)", machine())]
     width = max(len(r[0]) for r in rows)
     print(f"| {'quantity':<{width}} | value |")
     print(f"|{'-' * (width + 2)}|-------|")

@@ -36,7 +36,7 @@ def code_version() -> str:
 
 def _caches(cpu: Path) -> list[str]:
     """'L2 1024K' etc. for CPU 0 from Linux sysfs, with the CPUs that share each level
-    ('L3 32768K shared by 0-1'); [] where sysfs has no cache description."""
+    ('L3 32768K shared by CPUs 0-1'); [] where sysfs has no cache description."""
     out = []
     for index in sorted(cpu.glob("cache/index*")):
         try:

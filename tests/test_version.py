@@ -34,5 +34,19 @@ def test_machine_names_the_cpus_and_the_blas():
     assert apis and all(api in m for api in apis)  # numpy's and scipy's BLAS
 
 
-def test_code_version_names_the_package():
-    assert code_version().split("+")[0]
+def test_code_version_names_the_checkout_commit():
+    """In a git checkout the version carries HEAD's commit (what lets a number be re-run)."""
+    import subprocess
+    from pathlib import Path
+
+    import pytest
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
+                              capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        head = ""
+    if not head:
+        pytest.skip("not a git checkout")
+    assert f"+g{head}" in code_version()

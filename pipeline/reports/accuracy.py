@@ -236,7 +236,7 @@ def write_outputs(rows, meta, scene, out_dir):
     import matplotlib.pyplot as plt
     import xarray as xr
 
-    from pipeline.sweeps.store import write_atomic
+    from pipeline.sweeps.store import provenance, write_atomic
     from solver.version import code_version, machine
 
     out = Path(out_dir)
@@ -276,7 +276,7 @@ def write_outputs(rows, meta, scene, out_dir):
         cols[k] = xr.Variable("run", v, {"units": units.get(k, "1"), "long_name": longs.get(k, k)})
     attrs = {
         "title": "whirl work-precision report (issue 3)",
-        "scene_name": scene.name, "config_toml": scene.to_toml(), "code_version": code_version(),
+        **provenance(scene),  # configuration, code version, host, creation time
         "machine": machine(),
         "t_end_s": meta["t_end"], "output_interval_s": meta["output_interval"],
         "reference": f"rkc2 rtol {REF_TOL:g}, atol {REF_TOL / 10:g} at each ds; cross-checked "

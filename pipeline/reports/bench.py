@@ -47,6 +47,7 @@ def main(argv=None) -> int:
     from solver.integrators import REGISTRY, Stats
     from solver.rhs import rhs
     from solver.run import Problem
+    from solver.version import code_version, machine
 
     ds = 0.03125
     scene = scene_from_dict({
@@ -147,8 +148,6 @@ def main(argv=None) -> int:
          f"{(4 * t_rhs + 4 * hod['solve']) * 1e3:.3f} ms"),
     ]
     rows += _bifurcation_rows(ds)
-    from solver.version import code_version, machine
-
     rows += [("code", code_version()), ("machine (the timings depend on it)", machine())]
     width = max(len(r[0]) for r in rows)
     print(f"| {'quantity':<{width}} | value |")

@@ -23,7 +23,7 @@ import numpy as np
 
 from .config import Scene
 from .elastic import strains_of
-from .rotations import rot_y, rot_z
+from .rotations import rot_z
 
 
 @dataclass
@@ -47,52 +47,58 @@ class Body:
 
 
 def helix_frame(s, rod):
-    """Points and Frenet triads of the untilted helix with hook at parameters s (um)."""
+    """Points and Frenet triads of the untilted helix with hook at parameters s (um).
+
+    Vectorised over the points (a Python loop with NumPy's small-array calls took 8 ms at
+    M = 145, ~3 % of a rosw run of Table I): X' = (r' c - r alpha sn, r' sn + r alpha c, 1),
+    X'' its derivative, D3 = X' / |X'|, D1 the part of X'' normal to D3, normalised,
+    D2 = D3 x D1 (c, sn = cos, sin of alpha s)."""
     alpha = (-1.0 if rod.handedness == "left" else 1.0) * 2.0 * np.pi / rod.pitch
     Lh, r0, q = rod.hook_length, rod.radius, rod.ramp
+    s = np.asarray(s, dtype=np.float64)
     M = s.size
     X = np.zeros((M, 3))
     D = np.zeros((M, 3, 3))
     ph = alpha * Lh
-    d1_hook = np.array([np.cos(ph), np.sin(ph), 0.0])
-    d2_hook = np.array([-np.sin(ph), np.cos(ph), 0.0])
-    for k, sk in enumerate(s):
-        if sk <= Lh or r0 == 0.0:
-            X[k] = (0.0, 0.0, sk)
-            D[k] = (d1_hook, d2_hook, (0.0, 0.0, 1.0))
-            continue
-        sig = sk - Lh
-        ex = np.exp(-q * sig * sig)
-        r = r0 * (1.0 - ex)
-        r1 = 2.0 * q * sig * r0 * ex
-        r2 = 2.0 * q * r0 * ex * (1.0 - 2.0 * q * sig * sig)
-        c, sn = np.cos(alpha * sk), np.sin(alpha * sk)
-        X[k] = (r * c, r * sn, sk)
-        xp = np.array([r1 * c - r * alpha * sn, r1 * sn + r * alpha * c, 1.0])
-        xpp = np.array([
-            (r2 - r * alpha**2) * c - 2.0 * r1 * alpha * sn,
-            (r2 - r * alpha**2) * sn + 2.0 * r1 * alpha * c,
-            0.0,
-        ])
-        t = xp / np.linalg.norm(xp)
-        nvec = xpp - np.dot(xpp, t) * t
-        nvec /= np.linalg.norm(nvec)
-        D[k] = (nvec, np.cross(t, nvec), t)
+    straight = (s <= Lh) | (r0 == 0.0)
+    X[straight, 2] = s[straight]
+    D[straight] = ((np.cos(ph), np.sin(ph), 0.0), (-np.sin(ph), np.cos(ph), 0.0),
+                   (0.0, 0.0, 1.0))
+    h = ~straight
+    sk = s[h]
+    sig = sk - Lh
+    ex = np.exp(-q * sig * sig)
+    r = r0 * (1.0 - ex)
+    r1 = 2.0 * q * sig * r0 * ex
+    r2 = 2.0 * q * r0 * ex * (1.0 - 2.0 * q * sig * sig)
+    c, sn = np.cos(alpha * sk), np.sin(alpha * sk)
+    X[h] = np.stack([r * c, r * sn, sk], axis=1)
+    xp = np.stack([r1 * c - r * alpha * sn, r1 * sn + r * alpha * c, np.ones_like(sk)], axis=1)
+    xpp = np.stack([(r2 - r * alpha**2) * c - 2.0 * r1 * alpha * sn,
+                    (r2 - r * alpha**2) * sn + 2.0 * r1 * alpha * c, np.zeros_like(sk)], axis=1)
+    t = xp / np.sqrt((xp * xp).sum(axis=1))[:, None]
+    nvec = xpp - (xpp * t).sum(axis=1)[:, None] * t
+    nvec /= np.sqrt((nvec * nvec).sum(axis=1))[:, None]
+    D[h] = np.stack([nvec, np.cross(t, nvec), t], axis=1)
     return X, D, alpha
 
 
 def tilt(X, D, c):
-    """Bend the z axis into an arc of curvature c (1/um) in the x-z plane (physics.md)."""
+    """Bend the z axis into an arc of curvature c (1/um) in the x-z plane (physics.md):
+    X -> C(z) + R_y(cz) (x, y, 0), triad rows D_i -> R_y(cz) D_i (vectorised over points)."""
     if c == 0.0:
         return X.copy(), D.copy()
-    Xt = np.empty_like(X)
-    Dt = np.empty_like(D)
-    for k in range(X.shape[0]):
-        z = X[k, 2]
-        R = rot_y(c * z)
-        C = np.array([(1.0 - np.cos(c * z)) / c, 0.0, np.sin(c * z) / c])
-        Xt[k] = C + R @ np.array([X[k, 0], X[k, 1], 0.0])
-        Dt[k] = D[k] @ R.T  # rows rotated: D_i -> R D_i
+    th = c * X[:, 2]
+    R = np.zeros((X.shape[0], 3, 3))  # rot_y(c z) per point
+    R[:, 0, 0] = R[:, 2, 2] = np.cos(th)
+    R[:, 0, 2] = np.sin(th)
+    R[:, 2, 0] = -np.sin(th)
+    R[:, 1, 1] = 1.0
+    C = np.stack([(1.0 - np.cos(th)) / c, np.zeros_like(th), np.sin(th) / c], axis=1)
+    lateral = X.copy()
+    lateral[:, 2] = 0.0
+    Xt = C + np.einsum("kij,kj->ki", R, lateral)
+    Dt = np.einsum("kij,klj->kil", D, R)  # D[k] @ R[k].T
     return Xt, Dt
 
 

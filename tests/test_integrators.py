@@ -176,3 +176,26 @@ def test_report_tip_errors_sample_the_shared_outputs():
     assert e_max == pytest.approx(0.15)
     failed = SimpleNamespace(status="diverged", time=t, obs={"tip": tip})
     assert all(math.isnan(x) for x in _tip_errors(failed, ref, L=2.0))
+
+
+def test_accuracy_report_keeps_first_step_reruns_apart():
+    """The reruns of rosw's chosen runs from other first steps (accuracy.first_step_spread) are
+    counted in their own summary and never chosen as a level's fastest run, however fast."""
+    import math
+
+    from pipeline.reports.accuracy import fastest, spread_summary
+
+    def row(rtol, err, wall, level=math.nan, first=3e-8):
+        return dict(ds=0.03125, integrator="rosw", tableau="ros34pw2", rtol=rtol, dt=math.nan,
+                    first_step=first, reference=False, status="ok", err_tip=err,
+                    output_interval=1e-3, wall_s=wall, spread_level=level)
+
+    chosen = row(1e-3, 9e-4, 0.30)
+    rows = [row(3e-4, 4e-4, 0.40), chosen,
+            row(1e-3, 1.3e-3, 0.10, 1e-3, 2e-8), row(1e-3, 8e-4, 0.05, 1e-3, 4e-8),
+            row(1e-3, 1.1e-3, 0.20, 1e-3, 6e-8)]
+    assert fastest(rows, 0.03125, "rosw", 1e-3, 1e-3) is chosen
+    (g,) = spread_summary(rows)
+    assert (g["n"], g["within"]) == (4, 2)
+    assert g["err_max"] == 1.3e-3 and g["wall_med"] == 0.15
+    assert g["first_steps"] == [2e-8, 3e-8, 4e-8, 6e-8]

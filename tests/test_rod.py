@@ -146,3 +146,43 @@ def test_helix_frame_hook_limit():
     assert alpha < 0
     assert np.allclose(D[0], D[1])
     assert np.allclose(D[1], D[2], atol=1e-5)
+
+
+def test_tilt_matches_its_pointwise_definition():
+    """The vectorised tilt against its definition, point by point (physics.md):
+    X -> C(z) + R_y(cz) (x, y, 0), rows of D -> R_y(cz) D_i."""
+    from solver.config import Rod
+    from solver.geometry import tilt
+    from solver.rotations import rot_y
+
+    s = np.arange(40) * 0.125
+    X, D, _ = helix_frame(s, Rod(hook_length=0.25))
+    c = 0.3
+    Xt, Dt = tilt(X, D, c)
+    for k in range(s.size):
+        z = X[k, 2]
+        R = rot_y(c * z)
+        C = np.array([(1.0 - np.cos(c * z)) / c, 0.0, np.sin(c * z) / c])
+        assert np.allclose(Xt[k], C + R @ np.array([X[k, 0], X[k, 1], 0.0]), atol=1e-14)
+        assert np.allclose(Dt[k], D[k] @ R.T, atol=1e-14)
+
+
+def test_helix_frame_is_the_frenet_frame():
+    """D3 is the unit tangent and D1 the principal normal of the analytic curve (central
+    differences of helix_frame's own points at step 1e-4 um, error O(1e-8))."""
+    from solver.config import Rod
+
+    rod = Rod(hook_length=0.25)
+    s = np.linspace(0.3, 4.0, 25)
+    d = 1e-4
+    X, D, _ = helix_frame(s, rod)
+    Xm, _, _ = helix_frame(s - d, rod)
+    Xp, _, _ = helix_frame(s + d, rod)
+    x1 = (Xp - Xm) / (2 * d)
+    x2 = (Xp - 2 * X + Xm) / d**2
+    t = x1 / np.linalg.norm(x1, axis=1)[:, None]
+    n = x2 - (x2 * t).sum(axis=1)[:, None] * t
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    assert np.abs(D[:, 2] - t).max() < 1e-7
+    assert np.abs(D[:, 0] - n).max() < 1e-5
+    assert np.abs(D[:, 1] - np.cross(t, n)).max() < 1e-5

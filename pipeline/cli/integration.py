@@ -43,7 +43,8 @@ def cmd_accuracy(args) -> int:
         raise ConfigError("--repeat: must be at least 1")
     kw = {} if args.repeat is None else {"repeat": args.repeat}
     rows, meta = accuracy_report(scene, ds_factors=factors, tolerances=tols, t_end=args.t_end,
-                                 crosscheck=not args.no_crosscheck, **kw)
+                                 crosscheck=not args.no_crosscheck, spread=not args.no_spread,
+                                 **kw)
     sp = write_outputs(rows, meta, scene, args.out_dir)
     for s in sp:
         if s["best"] is not None:
@@ -82,6 +83,8 @@ def register(sub) -> None:
     a.add_argument("--ds-factors", default="1,2", help="resolutions as multiples of rod.ds")
     a.add_argument("--tolerances", default=None, help="rkc2 rtol values, comma separated")
     a.add_argument("--no-crosscheck", action="store_true", help="skip euler at dt/2")
+    a.add_argument("--no-spread", action="store_true",
+                   help="skip rerunning rosw's fastest runs from other first steps")
     a.add_argument("--repeat", type=int, default=None,
                    help="runs per point, the least wall time kept (default 2; runs over 10 s once)")
     a.add_argument("--out-dir", default="results", help="folder of accuracy.{nc,md,png}")

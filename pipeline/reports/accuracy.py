@@ -21,6 +21,9 @@ per resolution run the best-by-default tolerance (DENSE_TOL) with outputs every
 FREQUENT_OUT s, as the scenes record them, once with dense output and once with
 every output a step boundary (dense_output = false): the cost of frequent
 outputs with and without dense output, and its effect on the error at t_end.
+Last, the fastest rosw run at each error level runs again from SPREAD_FACTORS other first
+steps (``first_step_spread``; --no-spread skips it): a run is one draw of an end error that
+moves with its steps, and the md says in how many of them that setting stays within.
 
 Writes <out>/accuracy.nc, <out>/accuracy.md and <out>/accuracy.png.
 """
@@ -45,6 +48,11 @@ REF_TOL = 1e-7
 ACCEPT_ERR = 1e-3
 DENSE_TOL = 0.3
 FREQUENT_OUT = 1e-4
+# rosw's runs sit close to the error levels, and any change that moves its steps moves its
+# end error (at rtol 1e-3 between 0.91e-3 and 1.38e-3 L over first steps of 2e-8-8e-8 s): the
+# fastest rosw run at each level runs again from first steps time.dt x SPREAD_FACTORS, and the
+# report says in how many of them that setting stays within the level (``first_step_spread``)
+SPREAD_FACTORS = (2.0 / 3.0, 5.0 / 6.0, 7.0 / 6.0, 4.0 / 3.0, 5.0 / 3.0, 2.0, 8.0 / 3.0)
 REPEAT = 2  # runs per point: the report takes the least wall time (shared-machine noise ~10 %)
 REPEAT_BELOW_S = 10.0  # s: a longer run is timed once
 
@@ -99,8 +107,9 @@ def _warm_up(scene):
 def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                     output_interval=None, crosscheck=True, frequent=True, log=print,
                     implicit_tolerances=IMPLICIT_TOLS, tight_tolerances=TIGHT_TABLEAU_TOLS,
-                    repeat=REPEAT):
-    """Run the study; returns a list of row dicts (one per run)."""
+                    repeat=REPEAT, spread=True):
+    """Run the study; returns a list of row dicts (one per run). spread: rerun rosw's
+    fastest run at each level from other first steps (``first_step_spread``)."""
     t_end = scene.time.t_end if t_end is None else t_end
     out_iv = t_end / 10 if output_interval is None else output_interval
     base = _with(scene, t_end=t_end, output_interval=out_iv)
@@ -112,7 +121,6 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
         ref, ref_wall = _run(_with(sc, integrator="rkc2", rtol=REF_TOL, atol=REF_TOL / 10))
         if ref.status != "ok":
             raise RuntimeError(f"reference run failed at ds = {sc.rod.ds}: {ref.reason}")
-        ang_ref = ref.obs["axis_angle"][-1]
         log(f"ds = {sc.rod.ds:g} um (M = {sc.n_points}): reference rkc2 rtol {REF_TOL:g} "
             f"in {ref_wall:.1f} s, {ref.stats.rhs_evals} RHS")
         # (integrator, rtol, dt, output interval or None, dense output, rosw's tableau)
@@ -138,29 +146,91 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                     kw["tableau"] = tab
                 r, wall = _run(_with(sc, integrator=name, rtol=tol, atol=tol / 10,
                                      dense_output=dense, **kw), repeat)
-            ok = r.status == "ok"
-            e_tip, e_max = _tip_errors(r, ref, L)
-            e_ang = float(abs(r.obs["axis_angle"][-1] - ang_ref)) if ok else math.nan
-            st = r.stats
-            row = dict(
-                ds=sc.rod.ds, n_points=sc.n_points, integrator=name, tableau=tab, rtol=tol,
-                dt=dt if name == "euler" else math.nan, status=r.status, reason=r.reason,
-                err_tip=e_tip, err_tip_max=e_max, err_angle=e_ang, wall_s=wall, rhs_evals=st.rhs_evals,
-                steps=st.steps, rejected=st.rejected,
-                dt_min=st.dt_min if st.steps else math.nan,
-                dt_max=st.dt_max if st.steps else math.nan,
-                reference=bool(name == "rkc2" and tol == REF_TOL),
-                output_interval=out_iv if oiv is None else oiv,
-                dense_output=bool(dense and name != "euler"),
-                jac_builds=st.jac_builds, lu_factorizations=st.lu_factorizations,
-                linear_solves=st.linear_solves, linear_setup_s=st.linear_setup_s,
-            )
+            row = _row(sc, name, tol, dt, tab, r, wall, ref, L, out_iv if oiv is None else oiv,
+                       dense)
             rows.append(row)
             extra = "" if oiv is None else f" (outputs every {oiv:g} s, dense {dense})"
-            log(f"  {name:6s} {_how(row):>21s}{extra}: "
-                f"{r.status}, tip err {e_tip:.3g} L (max {e_max:.3g} L), angle err {e_ang:.3g} deg, "
-                f"{st.rhs_evals} RHS, {wall:.2f} s")
+            _log_row(log, row, extra)
+        if spread:
+            rows += first_step_spread(rows, sc, ref, L, out_iv, repeat, log)
     return rows, dict(t_end=t_end, output_interval=out_iv, repeat=repeat)
+
+
+def _row(sc, name, tol, dt, tab, r, wall, ref, L, out_iv, dense, spread_level=math.nan):
+    """One report row: a run's setting, its errors against ref and its costs."""
+    ok = r.status == "ok"
+    e_tip, e_max = _tip_errors(r, ref, L)
+    e_ang = float(abs(r.obs["axis_angle"][-1] - ref.obs["axis_angle"][-1])) if ok else math.nan
+    st = r.stats
+    return dict(
+        ds=sc.rod.ds, n_points=sc.n_points, integrator=name, tableau=tab, rtol=tol,
+        dt=dt if name == "euler" else math.nan,
+        first_step=sc.time.dt if name != "euler" else math.nan, status=r.status,
+        reason=r.reason, err_tip=e_tip, err_tip_max=e_max, err_angle=e_ang, wall_s=wall,
+        rhs_evals=st.rhs_evals, steps=st.steps, rejected=st.rejected,
+        dt_min=st.dt_min if st.steps else math.nan,
+        dt_max=st.dt_max if st.steps else math.nan,
+        reference=bool(name == "rkc2" and tol == REF_TOL),
+        output_interval=out_iv, dense_output=bool(dense and name != "euler"),
+        jac_builds=st.jac_builds, lu_factorizations=st.lu_factorizations,
+        linear_solves=st.linear_solves, linear_setup_s=st.linear_setup_s,
+        spread_level=spread_level,
+    )
+
+
+def _log_row(log, row, extra=""):
+    log(f"  {row['integrator']:6s} {_how(row):>21s}{extra}: {row['status']}, tip err "
+        f"{row['err_tip']:.3g} L (max {row['err_tip_max']:.3g} L), angle err "
+        f"{row['err_angle']:.3g} deg, {row['rhs_evals']} RHS, {row['wall_s']:.2f} s")
+
+
+def first_step_spread(rows, sc, ref, L, main_iv, repeat, log=print):
+    """Rows of rosw's fastest run at each error level (at sc's ds), run again from the first
+    steps sc.time.dt x SPREAD_FACTORS (s): spread_level is the level the setting was chosen
+    at. Its steps, hence its end error, move with the first step (rosw's controller keeps a
+    factored step or refactors by thresholds); the rows say how often it stays within."""
+    out, seen = [], set()
+    for lev in (ACCEPT_ERR, ACCEPT_TIGHT):
+        a = fastest(rows, sc.rod.ds, "rosw", lev, main_iv)
+        if a is None or (a["rtol"], a["tableau"], lev) in seen:
+            continue
+        seen.add((a["rtol"], a["tableau"], lev))
+        for f in SPREAD_FACTORS:
+            s2 = _with(sc, integrator="rosw", rtol=a["rtol"], atol=a["rtol"] / 10,
+                       tableau=a["tableau"], dt=sc.time.dt * f)
+            r, wall = _run(s2, repeat)
+            row = _row(s2, "rosw", a["rtol"], math.nan, a["tableau"], r, wall, ref, L, main_iv,
+                       True, spread_level=lev)
+            out.append(row)
+            _log_row(log, row, f" (first step {s2.time.dt:.3g} s)")
+    return out
+
+
+def spread_summary(rows, metric="err_tip"):
+    """Per resolution and level with spread rows: the chosen run (first step = the scene's)
+    and its reruns: dict(ds, level, setting, n, within, err_med, err_min, err_max, wall_med,
+    wall_min, wall_max) over all of them."""
+    out = []
+    for ds in sorted({r["ds"] for r in rows}):
+        for lev in sorted({r["spread_level"] for r in rows
+                           if r["ds"] == ds and not math.isnan(r["spread_level"])}, reverse=True):
+            sp = [r for r in rows if r["ds"] == ds and r["spread_level"] == lev]
+            main_iv = sp[0]["output_interval"]
+            chosen = fastest(rows, ds, "rosw", lev, main_iv, metric)
+            group = ([chosen] if chosen else []) + sp
+            ok = [r for r in group if r["status"] == "ok"]
+            e = np.array([r[metric] for r in ok])
+            w = np.array([r["wall_s"] for r in ok])
+            out.append(dict(ds=ds, level=lev, setting=_how(sp[0]), n=len(group),
+                            within=int((e <= lev).sum()),
+                            err_med=float(np.median(e)) if len(e) else math.nan,
+                            err_min=float(e.min()) if len(e) else math.nan,
+                            err_max=float(e.max()) if len(e) else math.nan,
+                            wall_med=float(np.median(w)) if len(w) else math.nan,
+                            wall_min=float(w.min()) if len(w) else math.nan,
+                            wall_max=float(w.max()) if len(w) else math.nan,
+                            first_steps=sorted({r["first_step"] for r in group})))
+    return out
 
 
 def _default_tableau() -> str:
@@ -189,7 +259,7 @@ def fastest(rows, ds, name, accept, main_iv, metric="err_tip"):
     """The fastest run of integrator ``name`` at ds with metric <= accept (or None)."""
     good = [r for r in rows if r["ds"] == ds and r["integrator"] == name and not r["reference"]
             and r["status"] == "ok" and r[metric] <= accept
-            and r["output_interval"] == main_iv]
+            and r["output_interval"] == main_iv and not _is_spread(r)]
     return min(good, key=lambda r: r["wall_s"]) if good else None
 
 
@@ -206,6 +276,11 @@ def implicit_vs_explicit(rows, levels=(ACCEPT_ERR, ACCEPT_TIGHT), metric="err_ti
     return out
 
 
+def _is_spread(r) -> bool:
+    """A first-step rerun (``first_step_spread``), not one of the report's own settings."""
+    return not math.isnan(r.get("spread_level", math.nan))
+
+
 def speedups(rows, scene_dt, accept=ACCEPT_ERR, metric="err_tip"):
     """Per resolution: the fastest run with metric <= accept against euler at scene_dt."""
     out = []
@@ -216,7 +291,7 @@ def speedups(rows, scene_dt, accept=ACCEPT_ERR, metric="err_tip"):
         main_iv = rr[0]["output_interval"]
         good = [r for r in rr if r["integrator"] != "euler" and not r["reference"]
                 and r["status"] == "ok" and r[metric] <= accept
-                and r["output_interval"] == main_iv]
+                and r["output_interval"] == main_iv and not _is_spread(r)]
         if not eul or not good:
             out.append(dict(ds=ds, best=None))
             continue
@@ -249,12 +324,15 @@ def write_outputs(rows, meta, scene, out_dir):
     cols = {}
     units = dict(ds="um", rtol="1", dt="s", err_tip="1", err_tip_max="1", err_angle="degree", wall_s="s",
                  rhs_evals="1", steps="1", rejected="1", dt_min="s", dt_max="s", n_points="1",
-                 output_interval="s", jac_builds="1", lu_factorizations="1", linear_solves="1",
-                 linear_setup_s="s")
+                 output_interval="s", first_step="s", spread_level="1", jac_builds="1",
+                 lu_factorizations="1", linear_solves="1", linear_setup_s="s")
     longs = dict(
         ds="point spacing", n_points="number of points", integrator="time integrator",
         tableau="rosw's Rosenbrock-W tableau (time.tableau; empty for the others)",
         rtol="relative tolerance (adaptive runs; atol = rtol/10)", dt="fixed step (euler)",
+        first_step="first step of an adaptive run (time.dt)",
+        spread_level="a rerun of rosw's fastest run at this tip-error level from another first "
+                     "step (nan: one of the report's own runs)",
         status="run status", reason="why a run diverged",
         err_tip="|tip - tip_ref| / rod length at t_end",
         err_tip_max="largest |tip - tip_ref| / rod length over the outputs shared with the "
@@ -294,6 +372,9 @@ def write_outputs(rows, meta, scene, out_dir):
         for c in ive:
             if not math.isnan(c["ratio"]):
                 attrs[f"rosw_over_rkc2_speed_ds_{c['ds']:g}_err_{c['level']:g}{tag}"] = c["ratio"]
+    for g in spread_summary(rows):
+        attrs[f"rosw_first_steps_within_ds_{g['ds']:g}_err_{g['level']:g}"] = (
+            f"{g['within']} of {g['n']} ({g['setting']})")
     ds_ = xr.Dataset(cols, coords={"run": np.arange(n)}, attrs=attrs)
     write_atomic(ds_, out / "accuracy.nc")
 
@@ -308,7 +389,8 @@ def write_outputs(rows, meta, scene, out_dir):
                 rr = [r for r in rows if r["ds"] == ds and r["integrator"] == name
                       and r["tableau"] == tab
                       and not r["reference"] and r["status"] == "ok" and r[metric] > 0
-                      and r["output_interval"] == meta["output_interval"]]
+                      and r["output_interval"] == meta["output_interval"]
+                      and not _is_spread(r)]
                 if not rr:
                     continue
                 rr.sort(key=lambda r: r["wall_s"])
@@ -348,6 +430,9 @@ def write_outputs(rows, meta, scene, out_dir):
         setting = _how(r)
         if r["reference"]:
             setting += " (reference)"
+        if _is_spread(r):
+            setting += (f", first step {r['first_step']:.3g} s (rerun of the "
+                        f"<= {r['spread_level']:g} L choice)")
         if r["output_interval"] != meta["output_interval"]:
             setting += (f", outputs every {r['output_interval']:g} s, "
                         + ("dense output" if r["dense_output"] else "outputs cut steps"))
@@ -361,6 +446,7 @@ def write_outputs(rows, meta, scene, out_dir):
                f"{r['linear_setup_s']:.2f} |" if r["integrator"] == "rosw" else "- | - |"))
     for metric, (sp_m, ive) in cmp.items():
         lines += _comparison_lines(METRICS[metric], metric, sp_m, ive)
+    lines += _spread_lines(rows, sp, cmp["err_tip"][1])
     sims = meta["t_end"] * 1e3
     lines += ["", "## Cost per simulated ms", ""]
     for ds in sorted({r["ds"] for r in rows}):
@@ -408,6 +494,36 @@ def _comparison_lines(what, metric, sp, ive):
             f"{a['linear_setup_s']:.2f} s) vs rkc2 rtol "
             f"{b['rtol']:g} ({b[metric]:.2g} L, {b['wall_s']:.2f} s, {b['rhs_evals']} RHS): "
             f"**{c['ratio']:.2f}x** in wall time (> 1: rosw faster)")
+    return lines
+
+
+def _spread_lines(rows, sp, ive):
+    """The md section on rosw's fastest runs from other first steps (``spread_summary``),
+    with the ratios against euler (sp) and rkc2 (ive, at t_end) at their median wall time."""
+    groups = spread_summary(rows)
+    if not groups:
+        return []
+    lines = ["", "## rosw's fastest runs from other first steps (tip error at t_end)", "",
+             "Each setting that decided a level above, run again from other first steps "
+             "(time.dt): its steps and so its end error move with them, so one run is one "
+             "draw. Ratios at the median wall time.", ""]
+    for g in groups:
+        eul = next((s["euler"] for s in sp if s["ds"] == g["ds"] and s["best"] is not None),
+                   None)
+        rk = next((c["rkc2"] for c in ive if c["ds"] == g["ds"] and c["level"] == g["level"]),
+                  None)
+        ratios = []
+        if eul is not None:
+            ratios.append(f"{eul['wall_s'] / g['wall_med']:.1f}x euler")
+        if rk is not None:
+            ratios.append(f"{rk['wall_s'] / g['wall_med']:.2f}x rkc2 rtol {rk['rtol']:g}")
+        fs = g["first_steps"]
+        lines.append(
+            f"- ds = {g['ds']:g} um, <= {g['level']:g} L, rosw {g['setting']}: within the level "
+            f"from **{g['within']} of {g['n']}** first steps ({fs[0]:.2g}-{fs[-1]:.2g} s); tip "
+            f"error median {g['err_med']:.3g} L ({g['err_min']:.3g}-{g['err_max']:.3g}); wall "
+            f"median {g['wall_med']:.3f} s ({g['wall_min']:.3f}-{g['wall_max']:.3f})"
+            + (": " + ", ".join(ratios) if ratios else ""))
     return lines
 
 

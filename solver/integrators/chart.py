@@ -32,8 +32,12 @@ from ..rotations import rodrigues, rotate_triad
 def jinv_apply(p0, p1, p2, w0, w1, w2, out, k):
     """out[k, 3:6] = J_l(phi)^{-1} w for phi = (p0, p1, p2)."""
     th2 = p0 * p0 + p1 * p1 + p2 * p2
-    if th2 < 1e-8:
-        c = 1.0 / 12.0 + th2 / 720.0
+    if th2 < 1e-2:
+        # the series c = 1/12 + th^2/720 + th^4/30240 + th^6/1209600 + th^8/47900160 (from
+        # cot x's): truncation < 3e-20 here, where the closed form below cancels two terms of
+        # size 1/th^2 (round-off ~1e-16 / th^2 relative) and costs a cos and a sin per point
+        c = 1.0 / 12.0 + th2 * (1.0 / 720.0 + th2 * (1.0 / 30240.0 + th2 * (
+            1.0 / 1209600.0 + th2 / 47900160.0)))
     else:
         th = np.sqrt(th2)
         c = 1.0 / th2 - (1.0 + np.cos(th)) / (2.0 * th * np.sin(th))

@@ -197,5 +197,5 @@ def test_accuracy_report_keeps_first_step_reruns_apart():
     assert fastest(rows, 0.03125, "rosw", 1e-3, 1e-3) is chosen
     (g,) = spread_summary(rows)
     assert (g["n"], g["within"]) == (4, 2)
-    assert g["err_max"] == 1.3e-3 and g["wall_med"] == 0.15
+    assert g["err_max"] == 1.3e-3 and g["wall_med"] == pytest.approx(0.15)
     assert g["first_steps"] == [2e-8, 3e-8, 4e-8, 6e-8]

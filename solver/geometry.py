@@ -23,7 +23,7 @@ import numpy as np
 
 from .config import Scene
 from .elastic import strains_of
-from .rotations import rot_z
+from .rotations import rot_y, rot_z
 
 
 @dataclass
@@ -88,13 +88,9 @@ def tilt(X, D, c):
     X -> C(z) + R_y(cz) (x, y, 0), triad rows D_i -> R_y(cz) D_i (vectorised over points)."""
     if c == 0.0:
         return X.copy(), D.copy()
-    th = c * X[:, 2]
-    R = np.zeros((X.shape[0], 3, 3))  # rot_y(c z) per point
-    R[:, 0, 0] = R[:, 2, 2] = np.cos(th)
-    R[:, 0, 2] = np.sin(th)
-    R[:, 2, 0] = -np.sin(th)
-    R[:, 1, 1] = 1.0
-    C = np.stack([(1.0 - np.cos(th)) / c, np.zeros_like(th), np.sin(th) / c], axis=1)
+    R = rot_y(c * X[:, 2])  # one per point
+    # C(z) = ((1 - cos cz) / c, 0, sin(cz) / c), from R's own cos and sin
+    C = np.stack([(1.0 - R[:, 0, 0]) / c, np.zeros(X.shape[0]), R[:, 0, 2] / c], axis=1)
     lateral = X.copy()
     lateral[:, 2] = 0.0
     Xt = C + np.einsum("kij,kj->ki", R, lateral)

@@ -150,6 +150,12 @@ def rot_z(theta):
 
 
 def rot_y(theta):
-    """Rotation matrix about +y by theta (rad): takes +z towards +x."""
+    """Rotation matrix about +y by theta (rad): takes +z towards +x; for an array of angles,
+    one matrix per angle (shape theta.shape + (3, 3))."""
     c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    R = np.zeros(np.shape(theta) + (3, 3))
+    R[..., 0, 0] = R[..., 2, 2] = c
+    R[..., 0, 2] = s
+    R[..., 2, 0] = -s
+    R[..., 1, 1] = 1.0
+    return R

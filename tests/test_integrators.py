@@ -199,3 +199,29 @@ def test_accuracy_report_keeps_first_step_reruns_apart():
     assert (g["n"], g["within"]) == (4, 2)
     assert g["err_max"] == 1.3e-3 and g["wall_med"] == pytest.approx(0.15)
     assert g["first_steps"] == [2e-8, 3e-8, 4e-8, 6e-8]
+
+
+def test_first_step_spread_reruns_a_setting_once_when_it_decides_both_levels(monkeypatch):
+    """One rosw run that is the fastest within 1e-3 L and within 1e-6 L is rerun from each
+    first step once; both levels get those reruns."""
+    import math
+    from types import SimpleNamespace
+
+    import pipeline.reports.accuracy as acc
+
+    calls = []
+    monkeypatch.setattr(acc, "_run", lambda s, repeat: (calls.append(s.time.dt) or "r", 0.1))
+    monkeypatch.setattr(acc, "_row", lambda s2, name, rtol, dt, tab, r, wall, ref, L, iv, dense,
+                        spread_level=math.nan: dict(first_step=s2.time.dt,
+                                                    spread_level=spread_level))
+    only = dict(ds=0.03125, integrator="rosw", tableau="ros34pw3", rtol=3e-6, reference=False,
+                status="ok", err_tip=5e-7, output_interval=1e-3, wall_s=1.0,
+                spread_level=math.nan)
+    sc = SimpleNamespace(rod=SimpleNamespace(ds=0.03125), time=SimpleNamespace(dt=3e-8))
+    monkeypatch.setattr(acc, "_log_row", lambda *a: None)
+    monkeypatch.setattr(acc, "_with", lambda s, **kw: SimpleNamespace(
+        time=SimpleNamespace(dt=kw["dt"])))
+    out = acc.first_step_spread([only], sc, None, 4.5, 1e-3, 1, log=lambda *a: None)
+    n = len(acc.SPREAD_FACTORS)
+    assert len(calls) == n
+    assert [r["spread_level"] for r in out] == [acc.ACCEPT_ERR] * n + [acc.ACCEPT_TIGHT] * n

@@ -189,12 +189,16 @@ def first_step_spread(rows, sc, ref, L, main_iv, repeat, log=print):
     steps sc.time.dt x SPREAD_FACTORS (s): spread_level is the level the setting was chosen
     at. Its steps, hence its end error, move with the first step (rosw's controller keeps a
     factored step or refactors by thresholds); the rows say how often it stays within."""
-    out, seen = [], set()
+    out, done = [], {}  # (rtol, tableau) -> its reruns
     for lev in (ACCEPT_ERR, ACCEPT_TIGHT):
         a = fastest(rows, sc.rod.ds, "rosw", lev, main_iv)
-        if a is None or (a["rtol"], a["tableau"], lev) in seen:
+        if a is None:
             continue
-        seen.add((a["rtol"], a["tableau"], lev))
+        key = (a["rtol"], a["tableau"])
+        if key in done:  # the same setting decided both levels: its reruns, not run again
+            out += [dict(r, spread_level=lev) for r in done[key]]
+            continue
+        done[key] = []
         for f in SPREAD_FACTORS:
             s2 = _with(sc, integrator="rosw", rtol=a["rtol"], atol=a["rtol"] / 10,
                        tableau=a["tableau"], dt=sc.time.dt * f)
@@ -202,6 +206,7 @@ def first_step_spread(rows, sc, ref, L, main_iv, repeat, log=print):
             row = _row(s2, "rosw", a["rtol"], math.nan, a["tableau"], r, wall, ref, L, main_iv,
                        True, spread_level=lev)
             out.append(row)
+            done[key].append(row)
             _log_row(log, row, f" (first step {s2.time.dt:.3g} s)")
     return out
 
@@ -278,7 +283,7 @@ def implicit_vs_explicit(rows, levels=(ACCEPT_ERR, ACCEPT_TIGHT), metric="err_ti
 
 def _is_spread(r) -> bool:
     """A first-step rerun (``first_step_spread``), not one of the report's own settings."""
-    return not math.isnan(r.get("spread_level", math.nan))
+    return not math.isnan(r["spread_level"])
 
 
 def speedups(rows, scene_dt, accept=ACCEPT_ERR, metric="err_tip"):

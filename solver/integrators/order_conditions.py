@@ -1,0 +1,180 @@
+"""Order conditions and stability functions of 4-stage Rosenbrock-W tableaus (rosw's TABLEAUS).
+
+A W-method (Hairer & Wanner, Solving ODEs II, IV.7) with stage increments k_i,
+
+    k_i = h f(y_n + sum_{j<i} alpha_ij k_j) + h A sum_{j<=i} G_ij k_j,   G_ii = gamma,
+    y_{n+1} = y_n + sum_i b_i k_i,
+
+has order p for every matrix A when, for each bicoloured rooted tree t of at most p nodes,
+b . Phi(t) equals 1/t! (t of f-nodes only) or 0 (t with an A-node). f-nodes take any
+number of children, each through alpha; A-nodes exactly one, through G (diagonal
+included):
+
+    Phi(f-node; children c_1..c_m) = prod_l (alpha Phi(c_l)),   Phi(A-node; c) = G Phi(c).
+
+With A = J (a Rosenbrock method) the A-nodes merge with the f-nodes of one child, so the
+Rosenbrock condition of an f-tree sums its colourings (``rosenbrock_residuals``). Trees of
+1-4 nodes: 1, 2, 5, 13 bicoloured, 1, 1, 2, 4 f-only.
+
+On y' = lambda y (A = J = lambda, z = h lambda) a step multiplies y by the stability function
+R(z) = 1 + z b^T (I - z B)^-1 e, B = alpha + G; the stage arguments by the internal
+functions R_i(z) = 1 + z alpha_i^T (I - z B)^-1 e (``internal_stability``). rosw uses this
+module to check its tableaus (tests/test_order_conditions.py) and to measure candidates.
+
+A lead measured with it (issue 11; not a tableau of rosw). At a tip error of 1e-3 L Table I's
+error is the lightly damped pair -345 +- 9252i 1/s at h ~ 5e-5 s (z ~ 0.46i), where
+ros34pw2's |e^z - R| is 1.1e-3. A stiffly accurate 4-stage W-method of order 3 has a
+unique R for each gamma; at gamma = 0.225 (A-stable from 0.2236) it is 2.8e-5 there (39x
+less). Designs at gamma = 0.225 (W-order 3, stiffly accurate, order-4 residuals
+minimised) halved the steps of rtol 1e-3 (133-144 against 283) at 1.8-4.5e-4 L at t_end.
+But they did not run faster: 17-25 Jacobians against 11. Two causes:
+- stage 4's |R_4(-inf)| (8.6 unless bounded; ros34pw2 1.9) pushes stage states past the
+  strain bounds;
+- Q (``estimate_stiff_ratio``) is 147 for every such design at gamma = 0.225, against 12
+  for ros34pw2. So an estimate that sees the pair as ros34pw2's does sees stiff modes 12x
+  more.
+
+Dimensionless throughout (z = h lambda).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from functools import lru_cache
+
+import numpy as np
+
+STAGES = 4
+
+
+def _partitions(n, largest=None):
+    """Non-increasing tuples of positive integers summing to n."""
+    largest = n if largest is None else largest
+    if n == 0:
+        yield ()
+        return
+    for k in range(min(n, largest), 0, -1):
+        for rest in _partitions(n - k, k):
+            yield (k,) + rest
+
+
+@lru_cache(maxsize=None)
+def trees(n: int) -> tuple:
+    """The bicoloured rooted trees of n nodes, canonical: ('f', sorted children) or
+    ('A', (child,))."""
+    if n == 1:
+        return (("f", ()),)
+    out = {("A", (c,)) for c in trees(n - 1)}
+    for part in _partitions(n - 1):
+        for combo in itertools.product(*(trees(k) for k in part)):
+            out.add(("f", tuple(sorted(combo))))
+    return tuple(sorted(out))
+
+
+def nodes(t) -> int:
+    return 1 + sum(nodes(c) for c in t[1])
+
+
+def f_only(t) -> bool:
+    return t[0] == "f" and all(f_only(c) for c in t[1])
+
+
+def tree_factorial(t) -> int:
+    """t! = nodes(t) times the product of the children's factorials."""
+    return nodes(t) * math.prod(tree_factorial(c) for c in t[1])
+
+
+def skeleton(t):
+    """The f-tree that A = J makes of t (A-nodes become f-nodes)."""
+    return ("f", tuple(sorted(skeleton(c) for c in t[1])))
+
+
+def matrices(tab):
+    """(alpha, G) of a TABLEAUS entry as 4 x 4 arrays (G with gamma on its diagonal)."""
+    a = np.zeros((STAGES, STAGES))
+    G = np.zeros((STAGES, STAGES))
+    for i in range(STAGES):
+        G[i, i] = tab["gamma"]
+        for j in range(i):
+            a[i, j] = tab["alpha"][i][j]
+            G[i, j] = tab["gamma_ij"][i][j]
+    return a, G
+
+
+def phi(t, a, G) -> np.ndarray:
+    """The stage weights of tree t (module docstring)."""
+    if t[0] == "A":
+        return G @ phi(t[1][0], a, G)
+    v = np.ones(a.shape[0])
+    for c in t[1]:
+        v = v * (a @ phi(c, a, G))
+    return v
+
+
+def w_residuals(b, a, G, order: int) -> np.ndarray:
+    """b . Phi(t) - exact(t) over the bicoloured trees of exactly `order` nodes."""
+    return np.array([b @ phi(t, a, G) - (1.0 / tree_factorial(t) if f_only(t) else 0.0)
+                     for t in trees(order)])
+
+
+def rosenbrock_residuals(b, a, G, order: int) -> np.ndarray:
+    """The conditions with A = J: per f-tree of `order` nodes, the sum of b . Phi over its
+    colourings minus 1/t!."""
+    groups: dict = {}
+    for t in trees(order):
+        groups.setdefault(skeleton(t), []).append(t)
+    return np.array([sum(b @ phi(t, a, G) for t in ts) - 1.0 / tree_factorial(sk)
+                     for sk, ts in sorted(groups.items())])
+
+
+def w_order(b, a, G, tol=1e-10, up_to=4) -> int:
+    """The largest p <= up_to for which every W-condition of order <= p holds within tol."""
+    p = 0
+    while p < up_to and np.all(np.abs(w_residuals(b, a, G, p + 1)) < tol):
+        p += 1
+    return p
+
+
+def rosenbrock_order(b, a, G, tol=1e-10, up_to=4) -> int:
+    """As ``w_order`` for A = J."""
+    p = 0
+    while p < up_to and np.all(np.abs(rosenbrock_residuals(b, a, G, p + 1)) < tol):
+        p += 1
+    return p
+
+
+def stability(tab, z, embedded=False):
+    """R(z) of the method (of its embedded weights bhat when embedded), z complex or real."""
+    a, G = matrices(tab)
+    b = np.asarray(tab["bhat" if embedded else "b"], dtype=float)
+    e = np.ones(STAGES)
+    return 1.0 + b @ np.linalg.solve(np.eye(STAGES) - z * (a + G), z * e)
+
+
+def stability_at_infinity(tab, embedded=False) -> float:
+    """R(-inf) = 1 - b^T B^-1 e (0: L-stable when also A-stable)."""
+    a, G = matrices(tab)
+    b = np.asarray(tab["bhat" if embedded else "b"], dtype=float)
+    return float(1.0 - b @ np.linalg.solve(a + G, np.ones(STAGES)))
+
+
+def internal_stability(tab, z) -> np.ndarray:
+    """R_i(z) for the 4 stage arguments: how a mode z is scaled in the states at which the
+    stages evaluate f (stiff modes, z -> -inf, amplified beyond ~2 push the rod's stage
+    states past the strain bounds: rosw rejects such steps)."""
+    a, G = matrices(tab)
+    e = np.ones(STAGES)
+    return 1.0 + a @ np.linalg.solve(np.eye(STAGES) - z * (a + G), z * e)
+
+
+def estimate_stiff_ratio(tab) -> float:
+    """Q = |v . B^-1 e| / |v . B^2 e| for v = b - bhat: how much the error estimate sees a
+    stiff mode (its limit |R(-inf) - Rhat(-inf)|) per unit of what it sees of a slow one
+    (its leading term |v B^2 e| z^3 for a 4-stage pair with an order-2 embedded method).
+    ros34pw2: 12.1."""
+    a, G = matrices(tab)
+    B = a + G
+    e = np.ones(STAGES)
+    v = np.asarray(tab["b"], dtype=float) - np.asarray(tab["bhat"], dtype=float)
+    return float(abs(v @ np.linalg.solve(B, e)) / abs(v @ B @ B @ e))

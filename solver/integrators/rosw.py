@@ -248,6 +248,7 @@ from .chart import chart_state, from_base, jinv_apply, marker_rates, to_base
 from .hodlr import LEAF as HODLR_LEAF
 from .hodlr import HodlrW, cython_function
 from .hodlr import apply as hodlr_apply
+from .order_conditions import matrices
 from .pair import (
     P_DON,
     P_LI,
@@ -322,14 +323,7 @@ HCAP_FACTOR, HCAP_GROWTH = 0.8, 1.25  # after a rejection at h: steps <= 0.8 h, 
 
 def transformed(tab=TABLEAU):
     """(a, c, m, e, alpha_i) of the transformed form; e = m - mhat."""
-    s = 4
-    G = np.zeros((s, s))
-    Al = np.zeros((s, s))
-    for i in range(s):
-        G[i, i] = tab["gamma"]
-        for j in range(i):
-            G[i, j] = tab["gamma_ij"][i][j]
-            Al[i, j] = tab["alpha"][i][j]
+    Al, G = matrices(tab)
     Gi = np.linalg.inv(G)
     a = np.tril(Al @ Gi, -1)
     c = np.tril(np.diag(1.0 / np.diag(G)) - Gi, -1)

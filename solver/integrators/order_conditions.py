@@ -33,6 +33,10 @@ But they did not run faster: 17-25 Jacobians against 11. Two causes:
 - Q (``estimate_stiff_ratio``) is 147 for every such design at gamma = 0.225, against 12
   for ros34pw2. So an estimate that sees the pair as ros34pw2's does sees stiff modes 12x
   more.
+They also let the stiff strains grow. The worst shear/stretch deviation rose to 0.04-0.12
+at 1-3 ms, against ros34pw2's 0.006-0.011, and one run diverged at the strain bound. At
+gamma = 0.225, abs(R(iy)) damps y = 10-100 only 0.77-0.10 (ros34pw2: 0.28-0.03). So a
+small-gamma tableau must first keep the strains physical.
 
 Dimensionless throughout (z = h lambda).
 """

@@ -36,13 +36,16 @@ from dataclasses import replace
 
 import numpy as np
 
-TOLS = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3, 1e-4, 3e-5, 1e-5)
+# Near the two error levels (ACCEPT_ERR, ACCEPT_TIGHT) every integrator's grid steps by at most
+# 2x (rkc2 0.5-0.1 and 5e-5-1e-5, ros34pw2 2e-3-3e-4, ros34pw3 1e-5-3e-6): the fastest run
+# within a level is then found to within a grid step for each of them, not for one alone
+TOLS = (1.0, 0.5, 0.3, 0.2, 0.1, 0.03, 0.01, 1e-3, 1e-4, 5e-5, 4e-5, 3e-5, 2e-5, 1e-5)
 # rosw (solver.integrators.rosw, issue 11): its error estimate is ~4x pessimistic and its
 # loose end (rtol >= 0.03) damps the tilted helix's wobble, so its useful range is tighter;
 # its second tableau, ros34pw3 (time.tableau), is meant for tight tolerances
-IMPLICIT_TOLS = (1e-2, 1e-3, 3e-4, 1e-4, 1e-5, 1e-6, 3e-7, 1e-7)
+IMPLICIT_TOLS = (1e-2, 2e-3, 1e-3, 7e-4, 5e-4, 3e-4, 1e-4, 1e-5, 1e-6, 3e-7, 1e-7)
 TIGHT_TABLEAU = "ros34pw3"  # rosw's default tableau is solver.config.Time.tableau
-TIGHT_TABLEAU_TOLS = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6)
+TIGHT_TABLEAU_TOLS = (1e-4, 3e-5, 1e-5, 7e-6, 5e-6, 3e-6, 1e-6)
 ACCEPT_TIGHT = 1e-6  # the second error level at which the integrators are compared
 REF_TOL = 1e-7
 ACCEPT_ERR = 1e-3

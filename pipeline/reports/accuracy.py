@@ -217,7 +217,7 @@ def first_step_spread(rows, sc, ref, L, main_iv, repeat, log=print):
 def spread_summary(rows, metric="err_tip"):
     """Per resolution and level with spread rows: the chosen run (first step = the scene's)
     and its reruns: dict(ds, level, setting, n, within, err_med, err_min, err_max, wall_med,
-    wall_min, wall_max) over all of them."""
+    wall_min, wall_max, first_steps) over all of them."""
     out = []
     for ds in sorted({r["ds"] for r in rows}):
         for lev in sorted({r["spread_level"] for r in rows

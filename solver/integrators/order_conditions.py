@@ -132,28 +132,35 @@ def rosenbrock_residuals(b, a, G, order: int) -> np.ndarray:
                      for sk, ts in sorted(groups.items())])
 
 
-def w_order(b, a, G, tol=1e-10, up_to=4) -> int:
-    """The largest p <= up_to for which every W-condition of order <= p holds within tol."""
+def _order(residuals, b, a, G, tol, up_to) -> int:
+    """The largest p <= up_to for which residuals(b, a, G, q) are all below tol, q <= p."""
     p = 0
-    while p < up_to and np.all(np.abs(w_residuals(b, a, G, p + 1)) < tol):
+    while p < up_to and np.all(np.abs(residuals(b, a, G, p + 1)) < tol):
         p += 1
     return p
+
+
+def w_order(b, a, G, tol=1e-10, up_to=4) -> int:
+    """The largest p <= up_to for which every W-condition of order <= p holds within tol."""
+    return _order(w_residuals, b, a, G, tol, up_to)
 
 
 def rosenbrock_order(b, a, G, tol=1e-10, up_to=4) -> int:
     """As ``w_order`` for A = J."""
-    p = 0
-    while p < up_to and np.all(np.abs(rosenbrock_residuals(b, a, G, p + 1)) < tol):
-        p += 1
-    return p
+    return _order(rosenbrock_residuals, b, a, G, tol, up_to)
+
+
+def _increments(tab, z):
+    """(alpha, k): the stage increments k = z (I - z B)^-1 e of one step on y' = lambda y
+    (y_n = 1), from which the step and the stage arguments are weighted sums."""
+    a, G = matrices(tab)
+    return a, np.linalg.solve(np.eye(STAGES) - z * (a + G), z * np.ones(STAGES))
 
 
 def stability(tab, z, embedded=False):
     """R(z) of the method (of its embedded weights bhat when embedded), z complex or real."""
-    a, G = matrices(tab)
     b = np.asarray(tab["bhat" if embedded else "b"], dtype=float)
-    e = np.ones(STAGES)
-    return 1.0 + b @ np.linalg.solve(np.eye(STAGES) - z * (a + G), z * e)
+    return 1.0 + b @ _increments(tab, z)[1]
 
 
 def stability_at_infinity(tab, embedded=False) -> float:
@@ -167,9 +174,8 @@ def internal_stability(tab, z) -> np.ndarray:
     """R_i(z) for the 4 stage arguments: how a mode z is scaled in the states at which the
     stages evaluate f (stiff modes, z -> -inf, amplified beyond ~2 push the rod's stage
     states past the strain bounds: rosw rejects such steps)."""
-    a, G = matrices(tab)
-    e = np.ones(STAGES)
-    return 1.0 + a @ np.linalg.solve(np.eye(STAGES) - z * (a + G), z * e)
+    a, k = _increments(tab, z)
+    return 1.0 + a @ k
 
 
 def estimate_stiff_ratio(tab) -> float:

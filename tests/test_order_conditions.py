@@ -86,3 +86,45 @@ def test_estimate_stiff_ratio_is_its_two_limits(name):
     z = 1e-3
     slow = abs(oc.stability(tab, z) - oc.stability(tab, z, embedded=True)) / z ** 3
     assert oc.estimate_stiff_ratio(tab) == pytest.approx(stiff / slow, rel=1e-2)
+
+
+def _prothero_robinson_twin(tab, lam, h, omega, t_end):
+    """The same fixed steps in rosw's transformed form (its own coefficients, ``transformed``):
+    (I/(gamma h) - J) u_i = f(Y + sum a_ij u_j) + sum (c_ij / h) u_j, Y += sum m_i u_i."""
+    a, c, m, _, _ = transformed(tab)
+    g = tab["gamma"]
+    Y = np.zeros(2)
+    for _ in range(int(round(t_end / h))):
+        t = Y[1]
+        J = np.array([[lam, -lam * omega * np.cos(omega * t) - omega ** 2 * np.sin(omega * t)],
+                      [0.0, 0.0]])
+        U = np.zeros((4, 2))
+        for i in range(4):
+            Z = Y + a[i, :i] @ U[:i]
+            fz = np.array([lam * (Z[0] - np.sin(omega * Z[1])) + omega * np.cos(omega * Z[1]), 1.0])
+            U[i] = np.linalg.solve(np.eye(2) / (g * h) - J, fz + (c[i, :i] / h) @ U[:i])
+        Y = Y + m @ U
+    return abs(Y[0] - np.sin(omega * Y[1]))
+
+
+@pytest.mark.parametrize("name, order", [("ros34pw2", 3), ("ros34pw3", 4)])
+def test_prothero_robinson_error(name, order):
+    """The Prothero-Robinson error (omega = 9252 1/s, Table I's pair, over 1 ms) equals rosw's
+    transformed form's, stiff or not, and converges at the Rosenbrock order where lam = 0."""
+    tab = TABLEAUS[name]
+    for lam, h in ((-1e5, 3e-5), (0.0, 2e-5), (-1e9, 1e-5)):
+        e = oc.prothero_robinson_error(tab, lam, h, 9252.0, 1e-3)
+        assert abs(e - _prothero_robinson_twin(tab, lam, h, 9252.0, 1e-3)) <= 1e-9 * e + 1e-15
+    e = [oc.prothero_robinson_error(tab, 0.0, h, 9252.0, 1e-3) for h in (5e-6, 2.5e-6, 1.25e-6)]
+    assert abs(np.log2(e[1] / e[2]) - order) < 0.15
+
+
+def test_prothero_robinson_stiff_limit():
+    """A mode relaxing within a step and forced by the slow motion (h lam = -3e7): ros34pw2
+    (stiffly accurate, R(-inf) = 0) follows it within 1e-5 of ros34pw3's error (R(-inf) =
+    -0.630 carries each step's stiff error into the next), which converges only like h^3."""
+    pw2, pw3 = TABLEAUS["ros34pw2"], TABLEAUS["ros34pw3"]
+    e2 = oc.prothero_robinson_error(pw2, -1e12, 3e-5, 9252.0, 1e-3)
+    e3 = [oc.prothero_robinson_error(pw3, -1e12, h, 9252.0, 1e-3) for h in (2e-5, 1e-5)]
+    assert e2 < 1e-5 * e3[0]
+    assert abs(np.log2(e3[0] / e3[1]) - 3.0) < 0.15

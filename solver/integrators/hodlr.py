@@ -38,11 +38,16 @@ The inverse. With J_H the compressed J, W_H = sigma I - J_H is inverted exactly
 
 and D^-1 is the children's own such form. Unrolled, W_H^-1 is a sum: the leaves'
 inverses plus one term Y K Z^T per node, each acting on the node's own rows, so a
-solve is a sum of independent products over ~1.5 MB (float32, n = 864), which stays
-in a 2 MB L2 cache where the dense LU's 3 MB of factors do not (``apply``: 0.03 ms
-against sgetrs' 0.12 ms). ``factor`` builds it bottom-up for each sigma as Ambikasaran
-& Darve (J. Sci. Comput. 57 (2013) 477) do: each node applies its inverse to all its
-ancestors' bases at once, O(n r^2 log^2 n).
+solve is a sum of independent products over 1.4 MB (float32, n = 864), half what the
+dense LU's factors take (3 MB): ``apply`` took 0.03 ms against sgetrs' 0.12 ms on a
+host with 2 MB of L2 per core, which held it, and 0.036-0.044 ms against 0.081 ms on
+one with 1 MB (AMD EPYC, the accuracy report's), which holds neither: the solves
+stream from the shared L3, which is one reason why rosw's times vary more with the
+host's state than euler's (Table I at rtol 1e-3: 0.37 s in the last report against
+0.22 s in a later check, euler 29.2 against 21.9 s). ``factor``
+builds it bottom-up for each sigma as Ambikasaran & Darve (J. Sci. Comput. 57 (2013)
+477) do: each node applies its inverse to all its ancestors' bases at once,
+O(n r^2 log^2 n).
 
 A W-method's order conditions hold for any A in place of J (rosw), so J_H serves with
 the order kept (tests/test_implicit.py); tests/test_hodlr.py checks the tree, the

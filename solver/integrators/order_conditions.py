@@ -1,4 +1,5 @@
-"""Order conditions and stability functions of 4-stage Rosenbrock-W tableaus (rosw's TABLEAUS).
+"""Order conditions, stability functions and the Prothero-Robinson error of 4-stage
+Rosenbrock-W tableaus (rosw's TABLEAUS).
 
 A W-method (Hairer & Wanner, Solving ODEs II, IV.7) with stage increments k_i,
 
@@ -37,6 +38,16 @@ They also let the stiff strains grow. The worst shear/stretch deviation rose to 
 at 1-3 ms, against ros34pw2's 0.006-0.011, and one run diverged at the strain bound. At
 gamma = 0.225, abs(R(iy)) damps y = 10-100 only 0.77-0.10 (ros34pw2: 0.28-0.03). So a
 small-gamma tableau must first keep the strains physical.
+
+Designs at gamma = 0.28 and 0.3 kept them physical (stage functions bounded by 1.9) and
+have a 2.2-3x smaller |e^z - R| on the pair, but erred more than ros34pw2 at equal steps
+(rtol 1e-3: 3.0-3.2e-3 L in 140-146 steps against 9.1e-4 L in 283). The Prothero-Robinson
+error (``prothero_robinson_error``: omega = 9252 1/s, h = 3e-5 s, 1 ms) shows where: in a
+stiff mode that the slow motion forces, as it forces the rod's strains. At lam = -1e5 and
+-1e6 1/s (h lam = -3, -30) ros34pw2 errs by 1.8e-4 and 3.4e-5, the designs at gamma =
+0.225 / 0.28 / 0.3 by 3.7 / 3.9 / 2.0e-4 and 1.9 / 0.7 / 1.0e-4; at lam = -1e3 all by
+0.9-1.25e-4. ros34pw2 meets Rang & Angermann's conditions for index-1 PDAEs, which these
+designs were not asked to meet: a design must bound this error too.
 
 Dimensionless throughout (z = h lambda).
 """
@@ -176,6 +187,39 @@ def internal_stability(tab, z) -> np.ndarray:
     states past the strain bounds: rosw rejects such steps)."""
     a, k = _increments(tab, z)
     return 1.0 + a @ k
+
+
+def prothero_robinson_error(tab, lam: float, h: float, omega: float, t_end: float) -> float:
+    """Global error |y_N - g(t_N)| of N = t_end / h fixed steps (A = J, exact) on the
+    Prothero-Robinson problem y' = lam (y - g(t)) + g'(t), g = sin(omega t), y(0) = 0,
+    made autonomous with t as a second component (lam, omega in 1/s, h, t_end in s).
+
+    Its solution is g for every lam, so the error measures how a method follows a slow
+    motion in a stiff component: a mode that relaxes within a step (h lam << -1) and is
+    forced by the slow one, as the rod's strains follow its shape. The non-autonomous
+    stage terms come out of the Jacobian's t-column, J = [[lam, g' (-lam) + g''], [0, 0]].
+    """
+    a, G = matrices(tab)
+    b = np.asarray(tab["b"], dtype=float)
+    g = tab["gamma"]
+
+    def f(Z):
+        y, t = Z
+        return np.array([lam * (y - math.sin(omega * t)) + omega * math.cos(omega * t), 1.0])
+
+    Y = np.zeros(2)
+    for _ in range(int(round(t_end / h))):
+        t = Y[1]
+        J = np.array([[lam, -lam * omega * math.cos(omega * t)
+                       - omega * omega * math.sin(omega * t)], [0.0, 0.0]])
+        W = np.eye(2) - h * g * J
+        K = np.zeros((STAGES, 2))
+        for i in range(STAGES):
+            # k_i = h f(Y + sum_j alpha_ij k_j) + h J sum_{j<i} G_ij k_j + h J gamma k_i
+            rhs = h * f(Y + a[i, :i] @ K[:i]) + h * J @ (G[i, :i] @ K[:i])
+            K[i] = np.linalg.solve(W, rhs)
+        Y = Y + b @ K
+    return abs(Y[0] - math.sin(omega * Y[1]))
 
 
 def estimate_stiff_ratio(tab) -> float:

@@ -27,7 +27,12 @@ function and the same error on the pair) ended at 2.2e-3 L with 7 rejections and
 17 Jacobians at rtol 1e-3 (ros34pw2: 9.1e-4 L, 2, 11) and at 4.1e-5 L in 2.05 s
 at rtol 1e-5 (1.3e-5 L in 1.27 s); a 2-stage W-method (ROS2, gamma = 1 + 1/sqrt 2)
 needs 5.6-8x ros34pw2's cost per simulated time on the pair at h Om = 0.2-0.45
-(|e^z - R(z)| / h from the stability functions).
+(|e^z - R(z)| / h from the stability functions). RODASP (Steinebach 1995; 6 stages,
+L-stable, Rosenbrock order 4 with an order-3 estimate, but W-order 1; run with the kernel
+generalised to 6 stages, not kept): rtol 3e-3 ended at 3.5e-4 L in 213 steps and 0.36 s
+(14 Jacobians, 17 factorisations), no faster than ros34pw2 at that error, and at tight
+tolerances the frozen Jacobian costs it its order (rtol 1e-4 / 3e-5 / 1e-5: 2.8e-5 /
+3.7e-6 / 4.6e-6 L in 1994 / 8474 / 19944 steps, against ros34pw3's 5.3e-7 L in 2646).
 
 Cheaper solves. A symmetric solve was
 emulated and not built: J = M B + (kernel gradients, 1/2 [w]x, the frame term
@@ -177,7 +182,22 @@ steps |J v - A v| / |J v| for a random v, J v by a forward difference, rebuild
 above a threshold) was tried and not kept: it does not tell harm from no harm
 (the hook at 2-3 % drift ended 0.0065-0.033 degree off, but the coarse tilted
 rod of the tests drifts 1.5-3 % within 1 ms at no loss of order, Table I up to
-1.4 %).
+1.4 %). A fresh Jacobian raises the estimate of the same step: from Table I's state at
+1.1 ms (rkc2 at rtol 1e-10), one step of 3.2e-5 s estimates 0.685 (rtol 1e-3's weights)
+with J built there and 0.488 with J from 1.0 ms, turned along, while its true local
+errors in the same norm are 0.315 and 0.279 (2e-5 s: 0.186 / 0.148 against 0.049 /
+0.078). The estimate is 2-4x pessimistic (it measures the embedded order-2 solution)
+and jumps with the Jacobian: part of the rejections right after a lengthening
+refactorisation (which rebuilds J; rtol 7e-4: err 0.14 -> 1.49 at 1.73x the step, 0.21
+-> 1.71 at 1.51x) is that jump. Tried on Table I tilted and not kept, each judged by the
+median wall time over 8-24 first steps (2e-8-1e-7 s), which drifts by +-7 % between two
+passes of the same settings on this host: a refactorisation keeping a Jacobian younger
+than its new step, or one that has served < 4, 8 or 16 steps (also on rejections); the
+kept band's lower edge at 0.95 or 1.0 (at 0.7 the shifted A diverges); lengthening only
+when the last three proposals agree; 10-30x the tolerance over the first 0.05-0.2 ms;
+a controller exponent fitted to the last two steps. None moved the median beyond that
+drift (rtol 1e-3: 0.23-0.30 s; 7e-4: 0.25-0.35 s), and the rejections (2-6 a run, each
+~a Jacobian and two factorisations) stayed.
 
 Error control as rkc2: weights atol + rtol max(|X_n|, |X_{n+1}|) for position
 components (um) and atol + rtol for rotation components (rad), RMS over the

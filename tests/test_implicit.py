@@ -83,8 +83,8 @@ def _row_solve(tab, h, n, perturb):
     for _ in range(n):
         f, J = _vdp(y)
         W = np.eye(2) / (tab["gamma"] * h) - (J + perturb)
-        U = np.zeros((4, 2))
-        for i in range(4):
+        U = np.zeros((len(m), 2))
+        for i in range(len(m)):
             fi = f if i == 0 else _vdp(y + a[i, :i] @ U[:i])[0]
             U[i] = np.linalg.solve(W, fi + (c[i, :i] / h) @ U[:i])
         yh = y + m @ U - e @ U
@@ -94,20 +94,21 @@ def _row_solve(tab, h, n, perturb):
 
 def _stability(tab, z):
     """R(z) and the embedded Rhat(z) for y' = lam y, z = h lam (Hairer & Wanner IV.7)."""
-    G = np.diag([tab["gamma"]] * 4) + np.tril(np.array(
-        [list(r) + [0.0] * (4 - len(r)) for r in tab["gamma_ij"]]), -1)
-    Al = np.tril(np.array([list(r) + [0.0] * (4 - len(r)) for r in tab["alpha"]]), -1)
-    x = np.linalg.solve(np.eye(4) - z * (Al + G), np.ones(4))
+    s = len(tab["b"])
+    G = np.diag([tab["gamma"]] * s) + np.tril(np.array(
+        [list(r) + [0.0] * (s - len(r)) for r in tab["gamma_ij"]]), -1)
+    Al = np.tril(np.array([list(r) + [0.0] * (s - len(r)) for r in tab["alpha"]]), -1)
+    x = np.linalg.solve(np.eye(s) - z * (Al + G), np.ones(s))
     return 1.0 + z * np.asarray(tab["b"]) @ x, 1.0 + z * np.asarray(tab["bhat"]) @ x
 
 
 @pytest.mark.parametrize("name, order, w_order, r_inf", [
-    ("ros34pw2", 3, 3, 0.0), ("ros34pw3", 4, 3, -0.6304149)])
+    ("ros34pw2", 3, 3, 0.0), ("ros34pw3", 4, 3, -0.6304149), ("ros35pr", 3, 3, 0.0)])
 def test_tableau_orders_and_stability(name, order, w_order, r_inf):
     """Each tableau on Van der Pol over t in [0, 1] (steps 1/32 .. 1/256, reference 1/4096):
     global error falling like h^order with the exact Jacobian, like h^w_order with a fixed
     perturbation of it (the W-method's order), the step's error estimate like h^err_order; and
-    the stability function at infinity (L-stable ros34pw2, A-stable ros34pw3)."""
+    the stability function at infinity (L-stable ros34pw2 and ros35pr, A-stable ros34pw3)."""
     tab = rw.TABLEAUS[name]
     dA = np.array([[0.3, 0.1], [-0.2, 0.4]])
     for pert, p in ((np.zeros((2, 2)), order), (dA, w_order)):
@@ -162,6 +163,35 @@ def test_convergence_at_nominal_order(relaxed, reference, tableau, lo, hi):
     rates = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
     for r in rates:
         assert lo < r < hi, (errs, rates)
+
+
+def test_ros35pr_order_wants_a_young_jacobian(relaxed, reference):
+    """ros35pr on the convergence test's fixed steps: with a Jacobian built at every step
+    (time.jacobian_max_age ~ 0) its error falls at least like h^3 (measured 3.8-3.9, 20-25x
+    below ros34pw2's: its order-4 residuals are small); with one Jacobian frozen over the
+    1 ms only like h^1.4-1.7 (the Jacobian's drift enters through its stiff stages, which
+    ros34pw2's PDAE conditions keep out: 2.8 there), though still 6x below ros34pw2 at
+    h = 4e-5 s. So ros35pr serves loose tolerances, where the steps' refactorisations keep
+    the Jacobian young; ros34pw3 the tight ones."""
+    errs = {}
+    for age in (None, 1e-12):
+        for tab in ("ros35pr", "ros34pw2"):
+            for h in (4e-5, 2e-5, 1e-5):
+                kw = dict(dt=h, dt_max=h, rtol=1e6, atol=1e6, tableau=tab)
+                if age is not None:
+                    kw["jacobian_max_age"] = age
+                prob, st = advance_from(relaxed, scene(**kw), T0, T1)
+                assert prob is not None and st.rejected == 0
+                assert st.jac_builds == (1 if age is None else st.steps)
+                errs[tab, age, h] = max(np.abs(prob.X - reference.X).max(),
+                                        np.abs(prob.D - reference.D).max())
+    for h0, h1 in ((4e-5, 2e-5), (2e-5, 1e-5)):
+        fresh = math.log2(errs["ros35pr", 1e-12, h0] / errs["ros35pr", 1e-12, h1])
+        frozen = math.log2(errs["ros35pr", None, h0] / errs["ros35pr", None, h1])
+        assert 3.0 < fresh < 4.6, errs
+        assert frozen < 2.2, errs
+    assert errs["ros35pr", 1e-12, 1e-5] < 0.1 * errs["ros34pw2", 1e-12, 1e-5]
+    assert errs["ros35pr", None, 4e-5] < 0.3 * errs["ros34pw2", None, 4e-5]
 
 
 def test_single_precision_factors(relaxed, reference):
@@ -278,12 +308,14 @@ def test_corotation_is_needed(relaxed, reference):
     assert e_off > 10 * e_on, (e_on, e_off)
 
 
-@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3"])
+@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3", "ros35pr"])
 def test_controller_meets_tolerance(relaxed, reference, tableau):
     """Global error after 1 ms within a small factor of the tolerance, falling with it; no
     rejected step on this smooth stretch (the Jacobian policy holds). ros34pw3 advances its
     order-4 solution under an order-2 embedded estimate: measured 0.07, 0.05, 0.12 of the
-    tolerance at rtol 1e-3, 1e-4, 1e-5 (ros34pw2 0.4-0.5)."""
+    tolerance at rtol 1e-3, 1e-4, 1e-5 (ros34pw2 0.4-0.5). ros35pr: 0.06, 0.15, 0.25; at rtol
+    1e-5 it rejects 2 steps, where its drifting Jacobian enters the estimate and the rejection
+    rebuilds it (test_ros35pr_order_wants_a_young_jacobian)."""
     errs = []
     for tol in (1e-3, 1e-4, 1e-5):
         prob, st = advance_from(relaxed, scene(rtol=tol, atol=tol / 10, tableau=tableau),
@@ -293,8 +325,9 @@ def test_controller_meets_tolerance(relaxed, reference, tableau):
         e = np.abs(prob.X - reference.X).max()
         assert e <= 3.0 * scale, (tol, e, scale)
         assert st.error_estimate <= 1.0
-        assert st.rejected == 0
-        assert st.linear_solves == 4 * (st.steps + st.rejected)
+        assert st.rejected <= (2 if tableau == "ros35pr" and tol < 1e-4 else 0)
+        stages = len(rw.TABLEAUS[tableau]["b"])
+        assert st.linear_solves == stages * (st.steps + st.rejected)
         assert st.lu_factorizations >= st.jac_builds >= 1
         assert st.linear_setup_s > 0.0  # their wall time is accounted
         errs.append(e)
@@ -337,7 +370,7 @@ def test_rejected_steps_and_rebuilds():
     assert np.abs(r.obs["tip"][-1] - ref.obs["tip"][-1]).max() <= 3.0 * scale
 
 
-@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3"])
+@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3", "ros35pr"])
 def test_orthonormal_and_markers(tableau):
     """Triads stay orthonormal to round-off; passive markers ride along like euler's."""
     d = dict(markers={"positions": [[0.3, 0.0, 0.5], [0.0, 0.4, 1.0]]})
@@ -353,7 +386,7 @@ def test_orthonormal_and_markers(tableau):
     assert np.abs(r.obs["tip"][-1] - e.obs["tip"][-1]).max() < 2e-3
 
 
-@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3"])
+@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3", "ros35pr"])
 def test_switch_and_end_times_hit_exactly(tableau):
     """CW -> CCW switch off the output grid: every advance ends on its t1; the switch and
     t_end are step boundaries, an output in between may be passed (dense output)."""

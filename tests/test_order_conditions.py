@@ -23,6 +23,7 @@ def test_tree_counts_and_factorials():
 @pytest.mark.parametrize("name, w, ros, w_hat", [
     ("ros34pw2", 3, 3, 2),   # order 3 also as a W-method, embedded W-order 2
     ("ros34pw3", 3, 4, 2),   # order 4 with the exact Jacobian, 3 as W; embedded order 2
+    ("ros35pr", 3, 3, 2),    # 5 stages, order 3 either way, embedded W-order 2
 ])
 def test_tableau_orders_from_the_conditions(name, w, ros, w_hat):
     """The orders rosw's docstring states, from the order conditions themselves (exactly, not
@@ -40,7 +41,7 @@ def test_tableau_orders_from_the_conditions(name, w, ros, w_hat):
     assert oc.w_order(b, *oc.matrices(bad)) < w
 
 
-@pytest.mark.parametrize("name", ["ros34pw2", "ros34pw3"])
+@pytest.mark.parametrize("name", ["ros34pw2", "ros34pw3", "ros35pr"])
 def test_stability_function_matches_rosw_transformed_step(name):
     """R(z) from (alpha, G, b) equals one step of rosw's transformed form on y' = lambda y:
     (1/(gamma h) - lambda) u_i = lambda (y + sum a_ij u_j) + sum (c_ij / h) u_j,
@@ -49,15 +50,18 @@ def test_stability_function_matches_rosw_transformed_step(name):
     a_t, c_t, m, _, _ = transformed(tab)
     g = tab["gamma"]
     for z in (0.3 + 0.0j, -2.0 + 0.5j, 0.05 + 0.4j, -40.0 + 0.0j):
-        u = np.zeros(4, dtype=complex)
-        for i in range(4):
+        u = np.zeros(len(m), dtype=complex)
+        for i in range(len(m)):
             rhs = z * (1.0 + a_t[i, :i] @ u[:i]) + c_t[i, :i] @ u[:i]
             u[i] = rhs / (1.0 / g - z)
         assert abs((1.0 + m @ u) - oc.stability(tab, z)) < 1e-12
     p = oc.rosenbrock_order(np.array(tab["b"]), *oc.matrices(tab))
     z = 0.02 * np.exp(0.7j)
     ratio = abs(oc.stability(tab, z) - np.exp(z)) / abs(oc.stability(tab, z / 2) - np.exp(z / 2))
-    assert abs(np.log2(ratio) - (p + 1)) < 0.1
+    if name == "ros35pr":  # its R was chosen of order ~4 (the pair's accuracy): 4.9 at z ~ 0.02
+        assert np.log2(ratio) > p + 1.5
+    else:
+        assert abs(np.log2(ratio) - (p + 1)) < 0.1
 
 
 def test_stability_at_infinity_and_a_stability():
@@ -98,8 +102,8 @@ def _prothero_robinson_twin(tab, lam, h, omega, t_end):
         t = Y[1]
         J = np.array([[lam, -lam * omega * np.cos(omega * t) - omega ** 2 * np.sin(omega * t)],
                       [0.0, 0.0]])
-        U = np.zeros((4, 2))
-        for i in range(4):
+        U = np.zeros((len(m), 2))
+        for i in range(len(m)):
             Z = Y + a[i, :i] @ U[:i]
             fz = np.array([lam * (Z[0] - np.sin(omega * Z[1])) + omega * np.cos(omega * Z[1]), 1.0])
             U[i] = np.linalg.solve(np.eye(2) / (g * h) - J, fz + (c[i, :i] / h) @ U[:i])
@@ -107,7 +111,7 @@ def _prothero_robinson_twin(tab, lam, h, omega, t_end):
     return abs(Y[0] - np.sin(omega * Y[1]))
 
 
-@pytest.mark.parametrize("name, order", [("ros34pw2", 3), ("ros34pw3", 4)])
+@pytest.mark.parametrize("name, order", [("ros34pw2", 3), ("ros34pw3", 4), ("ros35pr", 3)])
 def test_prothero_robinson_error(name, order):
     """The Prothero-Robinson error (omega = 9252 1/s, Table I's pair, over 1 ms) equals rosw's
     transformed form's, stiff or not, and converges at the Rosenbrock order where lam = 0."""
@@ -128,3 +132,28 @@ def test_prothero_robinson_stiff_limit():
     e3 = [oc.prothero_robinson_error(pw3, -1e12, h, 9252.0, 1e-3) for h in (2e-5, 1e-5)]
     assert e2 < 1e-5 * e3[0]
     assert abs(np.log2(e3[0] / e3[1]) - 3.0) < 0.15
+
+
+def test_ros35pr_design_claims():
+    """What ros35pr (rosw's 5-stage tableau) was designed for, from its coefficients: L-stable
+    and A-stable (R(-inf) = 0, |R(iy)| <= 1), stiffly accurate (y_{n+1} is its last stage's
+    state plus u_5: m_5 = 1), internal stages bounded (|R_i| <= 2 on both axes); on Table I's
+    pair (h Om ~ 0.46) |e^z - R| below 1/15 of ros34pw2's; ros34pw2's estimate scale (the same
+    z^3 term of R - Rhat and the same stiff ratio Q); and a Prothero-Robinson error no larger
+    than ros34pw2's from lam = 0 to -1e7 1/s (omega = 9252 1/s, h = 3e-5 s, 1 ms)."""
+    pw2, t = TABLEAUS["ros34pw2"], TABLEAUS["ros35pr"]
+    assert abs(oc.stability_at_infinity(t)) < 1e-12
+    ys = np.logspace(-3, 7, 600)
+    assert max(abs(oc.stability(t, 1j * y)) for y in ys) <= 1.0 + 1e-9
+    assert transformed(t)[2][-1] == pytest.approx(1.0, abs=1e-12)
+    for z in list(-ys) + list(1j * ys):
+        assert np.max(np.abs(oc.internal_stability(t, z))) <= 2.0
+    lam = (-345.0 + 9252.0j) / 9252.0 * 0.46
+    assert abs(oc.stability(t, lam) - np.exp(lam)) < abs(oc.stability(pw2, lam) - np.exp(lam)) / 15
+    z = 1e-3
+    c3 = [abs(oc.stability(x, z) - oc.stability(x, z, embedded=True)) / z ** 3 for x in (t, pw2)]
+    assert c3[0] == pytest.approx(c3[1], rel=1e-2)
+    assert oc.estimate_stiff_ratio(t) == pytest.approx(oc.estimate_stiff_ratio(pw2), rel=1e-6)
+    for lam_s in (0.0, -1e3, -1e4, -1e5, -1e6, -1e7):
+        e = [oc.prothero_robinson_error(x, lam_s, 3e-5, 9252.0, 1e-3) for x in (t, pw2)]
+        assert e[0] <= 1.001 * e[1], (lam_s, e)

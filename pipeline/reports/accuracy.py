@@ -5,10 +5,10 @@ computes a reference solution, rkc2 at rtol = 1e-7, atol = 1e-8, and checks it
 against the paper's scheme at half its step (euler, dt/2): the table records
 that difference. Every other run (euler at the scene's dt, which is the paper's
 3e-8 s for table1.toml, and rkc2 over a range of tolerances) is measured
-against that reference at t_end (rosw with both tableaus, time.tableau: ros34pw2 over
-IMPLICIT_TOLS, ros34pw3 over TIGHT_TABLEAU_TOLS): the error of the tip position (divided by the
-rod's length) and of the axis angle, and the largest tip error over the output
-times the run shares with the reference (``err_tip_max``: the error at t_end
+against that reference at t_end (rosw with its three tableaus, time.tableau: ros34pw2 over
+IMPLICIT_TOLS, ros34pw3 over TIGHT_TABLEAU_TOLS, ros35pr over FAST_TABLEAU_TOLS): the error
+of the tip position (divided by the rod's length) and of the axis angle, and the largest
+tip error over the output times the run shares with the reference (``err_tip_max``: the error at t_end
 alone is one sample of an error that oscillates along the run, by up to 6x
 for rkc2 at loose tolerances), with wall time, RHS evaluations, steps,
 rejected steps and the step range. All runs of one resolution run one after the
@@ -46,6 +46,11 @@ TOLS = (1.0, 0.5, 0.3, 0.2, 0.1, 0.03, 0.01, 1e-3, 1e-4, 5e-5, 4e-5, 3e-5, 2e-5,
 IMPLICIT_TOLS = (1e-2, 2e-3, 1e-3, 7e-4, 5e-4, 3e-4, 1e-4, 1e-5, 1e-6, 3e-7, 1e-7)
 TIGHT_TABLEAU = "ros34pw3"  # rosw's default tableau is solver.config.Time.tableau
 TIGHT_TABLEAU_TOLS = (1e-4, 3e-5, 1e-5, 7e-6, 5e-6, 3e-6, 1e-6)
+# its third, ros35pr, for loose ones: its error at a given rtol is 5-50x below ros34pw2's (the
+# same estimate scale, a more accurate step), so its grid starts looser and steps by <= 2x
+# near 1e-3 L (rtol ~5e-3-1e-2)
+FAST_TABLEAU = "ros35pr"
+FAST_TABLEAU_TOLS = (2e-2, 1e-2, 7e-3, 5e-3, 4e-3, 3e-3, 2e-3, 1e-3, 1e-4, 3e-5, 1e-5)
 ACCEPT_TIGHT = 1e-6  # the second error level at which the integrators are compared
 REF_TOL = 1e-7
 ACCEPT_ERR = 1e-3
@@ -110,7 +115,7 @@ def _warm_up(scene):
 def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
                     output_interval=None, crosscheck=True, frequent=True, log=print,
                     implicit_tolerances=IMPLICIT_TOLS, tight_tolerances=TIGHT_TABLEAU_TOLS,
-                    repeat=REPEAT, spread=True):
+                    repeat=REPEAT, spread=True, fast_tolerances=FAST_TABLEAU_TOLS):
     """Run the study; returns a list of row dicts (one per run). spread: rerun rosw's
     fastest run at each level from other first steps (``first_step_spread``)."""
     t_end = scene.time.t_end if t_end is None else t_end
@@ -135,6 +140,7 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
         runs += [("rosw", tol, math.nan, None, True, _default_tableau())
                  for tol in implicit_tolerances]
         runs += [("rosw", tol, math.nan, None, True, TIGHT_TABLEAU) for tol in tight_tolerances]
+        runs += [("rosw", tol, math.nan, None, True, FAST_TABLEAU) for tol in fast_tolerances]
         if frequent and FREQUENT_OUT < out_iv:
             runs += [("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, True, ""),
                      ("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, False, "")]
@@ -393,7 +399,8 @@ def write_outputs(rows, meta, scene, out_dir):
         for i, ds in enumerate(sorted({r["ds"] for r in rows})):
             for name, tab, color in (("euler", "", "C3"), ("rkc2", "", "C0"),
                                      ("rosw", _default_tableau(), "C2"),
-                                     ("rosw", TIGHT_TABLEAU, "C1")):
+                                     ("rosw", TIGHT_TABLEAU, "C1"),
+                                     ("rosw", FAST_TABLEAU, "C4")):
                 rr = [r for r in rows if r["ds"] == ds and r["integrator"] == name
                       and r["tableau"] == tab
                       and not r["reference"] and r["status"] == "ok" and r[metric] > 0

@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 # rosw's tableaus, each at the tolerance it is meant for (solver.integrators.rosw)
-ROSW_SETTINGS = (("ros34pw2", 1e-3), ("ros34pw3", 1e-5))
+ROSW_SETTINGS = (("ros34pw2", 1e-3), ("ros34pw3", 1e-5), ("ros35pr", 5e-3))
 
 
 def _median_time(fn, repeat=7, number=50):

@@ -1,7 +1,7 @@
 """Stiff and extreme cases (issue 3): `whirl stiff-cases`, `make stiff-cases`.
 
 Each case modifies the Table I scene and runs it with the paper's scheme at
-its default dt (3e-8 s), with rkc2 and with rosw (both tableaus); the table gives the estimated
+its default dt (3e-8 s), with rkc2 and with rosw (its three tableaus); the table gives the estimated
 |lambda|max and forward-Euler limit, then per run: status (with the reason
 and time of a divergence), steps, RHS evaluations, smallest and largest dt and
 wall time. A diverging run ends as a labelled `diverged` run (the driver stops
@@ -38,7 +38,13 @@ def case_scene(scene, changes):
 
 
 def stability_table(scene, t_end=2e-3, rtol=0.03, log=print):
-    from pipeline.reports.accuracy import TIGHT_TABLEAU, _default_tableau, _warm_up, setting_label
+    from pipeline.reports.accuracy import (
+        FAST_TABLEAU,
+        TIGHT_TABLEAU,
+        _default_tableau,
+        _warm_up,
+        setting_label,
+    )
     from solver.integrators.step_limit import estimate
     from solver.run import simulate
 
@@ -48,9 +54,9 @@ def stability_table(scene, t_end=2e-3, rtol=0.03, log=print):
         sc = case_scene(scene, changes)
         sc = replace(sc, time=replace(sc.time, t_end=t_end, output_interval=t_end / 4))
         est = estimate(sc)
-        # rosw with both tableaus (time.tableau): ros34pw3 is A-stable, not L-stable
+        # rosw with its three tableaus (time.tableau): ros34pw3 is A-stable, not L-stable
         for name, tab in (("euler", ""), ("rkc2", ""), ("rosw", _default_tableau()),
-                          ("rosw", TIGHT_TABLEAU)):
+                          ("rosw", TIGHT_TABLEAU), ("rosw", FAST_TABLEAU)):
             tkw = {"tableau": tab} if tab else {}
             run_sc = replace(sc, time=replace(sc.time, integrator=name, rtol=rtol, atol=rtol / 10,
                                               **tkw))
@@ -75,7 +81,7 @@ def to_markdown(rows, scene, t_end, rtol):
         f"# Stiff and extreme cases ({scene.name}, t_end = {t_end:g} s)",
         "",
         f"Each case changes one thing in the {scene.name} scene; euler runs at the scene's dt, "
-        f"rkc2 and rosw (ros34pw2, and ros34pw3 with time.tableau) at rtol {rtol:g} "
+        f"rkc2 and rosw (ros34pw2, and ros34pw3 and ros35pr with time.tableau) at rtol {rtol:g} "
         "(atol = rtol/10). |lambda|max and the forward-Euler limit are the "
         "Arnoldi estimate at t = 0 (solver.integrators.step_limit). Wall times from one run on a shared "
         "2-core machine.",

@@ -107,9 +107,10 @@ def skeleton(t):
 
 def matrices(tab):
     """(alpha, G) of a TABLEAUS entry as 4 x 4 arrays (G with gamma on its diagonal)."""
-    a = np.zeros((STAGES, STAGES))
-    G = np.zeros((STAGES, STAGES))
-    for i in range(STAGES):
+    ns = len(tab["b"])
+    a = np.zeros((ns, ns))
+    G = np.zeros((ns, ns))
+    for i in range(ns):
         G[i, i] = tab["gamma"]
         for j in range(i):
             a[i, j] = tab["alpha"][i][j]
@@ -165,7 +166,7 @@ def _increments(tab, z):
     """(alpha, k): the stage increments k = z (I - z B)^-1 e of one step on y' = lambda y
     (y_n = 1), from which the step and the stage arguments are weighted sums."""
     a, G = matrices(tab)
-    return a, np.linalg.solve(np.eye(STAGES) - z * (a + G), z * np.ones(STAGES))
+    return a, np.linalg.solve(np.eye(a.shape[0]) - z * (a + G), z * np.ones(a.shape[0]))
 
 
 def stability(tab, z, embedded=False):
@@ -178,7 +179,7 @@ def stability_at_infinity(tab, embedded=False) -> float:
     """R(-inf) = 1 - b^T B^-1 e (0: L-stable when also A-stable)."""
     a, G = matrices(tab)
     b = np.asarray(tab["bhat" if embedded else "b"], dtype=float)
-    return float(1.0 - b @ np.linalg.solve(a + G, np.ones(STAGES)))
+    return float(1.0 - b @ np.linalg.solve(a + G, np.ones(a.shape[0])))
 
 
 def internal_stability(tab, z) -> np.ndarray:
@@ -213,8 +214,8 @@ def prothero_robinson_error(tab, lam: float, h: float, omega: float, t_end: floa
         J = np.array([[lam, -lam * omega * math.cos(omega * t)
                        - omega * omega * math.sin(omega * t)], [0.0, 0.0]])
         W = np.eye(2) - h * g * J
-        K = np.zeros((STAGES, 2))
-        for i in range(STAGES):
+        K = np.zeros((a.shape[0], 2))
+        for i in range(a.shape[0]):
             # k_i = h f(Y + sum_j alpha_ij k_j) + h J sum_{j<i} G_ij k_j + h J gamma k_i
             rhs = h * f(Y + a[i, :i] @ K[:i]) + h * J @ (G[i, :i] @ K[:i])
             K[i] = np.linalg.solve(W, rhs)
@@ -229,6 +230,6 @@ def estimate_stiff_ratio(tab) -> float:
     ros34pw2: 12.1."""
     a, G = matrices(tab)
     B = a + G
-    e = np.ones(STAGES)
+    e = np.ones(a.shape[0])
     v = np.asarray(tab["b"], dtype=float) - np.asarray(tab["bhat"], dtype=float)
     return float(abs(v @ np.linalg.solve(B, e)) / abs(v @ B @ B @ e))

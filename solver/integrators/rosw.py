@@ -321,6 +321,30 @@ TABLEAUS = dict(
         bhat=(0.31300297285209688, -0.28946895245112692, 0.97646597959903003, 0.0),
         err_order=3,
     ),
+    # ros35pr: 5 stages, order 3 (also as a W-method), embedded W-order 2, stiffly accurate,
+    # L-stable; designed here (solver.integrators.order_conditions, "ros35pr") for Table I's
+    # lightly damped pair (|e^z - R| 17x below ros34pw2's at h Om ~ 0.46) with ros34pw2's
+    # estimate scale and a Prothero-Robinson error no larger than ros34pw2's.
+    ros35pr=dict(
+        gamma=0.33,
+        alpha=((0.0, 0.0, 0.0, 0.0),
+               (0.008873725791733872, 0.0, 0.0, 0.0),
+               (0.4629430233242492, 0.26612813737108576, 0.0, 0.0),
+               (0.18906809331951113, 0.2036742897113433, 0.06551171923060821, 0.0),
+               (1.552670116021145, -1.2896269869163235, 0.05303148268385062,
+                0.6839253882113279)),
+        gamma_ij=((0.0, 0.0, 0.0, 0.0),
+                  (-0.3183448791815546, 0.0, 0.0, 0.0),
+                  (-0.6758847772859691, 0.44726978663976746, 0.0, 0.0),
+                  (-1.0241192961114085, 0.07447616262261286, -0.13246458381845813, 0.0),
+                  (1.22077611446708, -1.4951518013306808, -0.48694830062465394,
+                   0.4313239874882541)),
+        b=(2.773446230488225, -2.7847787882470043, -0.43391681794080333, 1.115249375699582,
+           0.33),
+        bhat=(5.728961985004537, -6.162915495333598, -1.2523978516491845, 2.249350091117684,
+              0.4370012708605596),
+        err_order=3,
+    ),
 )
 TABLEAU = TABLEAUS[Time.tableau]  # the default of time.tableau
 H_KEEP_LO, H_REFAC = 0.9, 1.5  # h / h_r kept at h_r in [0.9, 1.5); refactored outside
@@ -825,7 +849,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
                                                    Xs, Ds, R, u, w, Fs)
         # ---- the four stages (all rates at t: the motor frame makes them autonomous) ----
         sbad = 0
-        for i in range(4):
+        for i in range(U.shape[0]):
             if i == 0:
                 Fs[:, :] = F0
                 UYs[:, :] = UY0
@@ -851,8 +875,8 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
             w_solve(lin, Qr, rv, U[i], first)
             st[S_SOLVES] += 1
             _marker_increment(UYs, UYst, cc, i, h, gam)
-        _combine(U, ce.reshape(1, 4), -1, rv, M)   # error estimate
-        _combine(U, cm.reshape(1, 4), -1, ys, M)   # y_{n+1}
+        _combine(U, ce.reshape(1, -1), -1, rv, M)   # error estimate
+        _combine(U, cm.reshape(1, -1), -1, ys, M)   # y_{n+1}
         if pon:
             pair_add(pf[P_LR], pf[P_LI], PA, h, ys, 1.0, False)
         err = _wrms_err(rv, X0, X0, rtol, atol, first)  # (weights refined below)
@@ -908,7 +932,7 @@ def ros_kernel(X, D, Y, t_out, t1, ctrl, motor, mat, ws, u, w, uy, bounds, wk, l
             s = 0.0
             for d in range(3):
                 s = Y0[m, d]
-                for j in range(4):
+                for j in range(UYst.shape[0]):
                     s += cm[j] * UYst[j, m, d]
                 Yp0[m, d] = Y0[m, d]
                 UYp0[m, d] = UY0[m, d]
@@ -990,13 +1014,14 @@ class _State:
         NY = prob.Y.shape[0]
         first = 1 if prob.schedule.enabled else 0
         n = 6 * (M - first)
+        ns = len(TABLEAUS[tm.tableau]["b"])
         z6 = lambda: np.zeros((M, 6))  # noqa: E731
         z3 = lambda: np.zeros((NY, 3))  # noqa: E731
         self.wk = (
             np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
-            np.zeros((3, 3)), z6(), z6(), z6(), z6(), np.zeros((4, M, 6)),
+            np.zeros((3, 3)), z6(), z6(), z6(), z6(), np.zeros((ns, M, 6)),
             np.zeros((M, 3, 3)), np.zeros((M, 3, 3)),
-            z3(), z3(), z3(), z3(), np.zeros((4, NY, 3)),
+            z3(), z3(), z3(), z3(), np.zeros((ns, NY, 3)),
             # dense output: both ends of the last accepted step, their rates, markers
             np.zeros((M, 3)), np.zeros((M, 3, 3)), np.zeros((M, 3)), np.zeros((M, 3, 3)),
             z6(), z6(), z3(), z3(), z3(), z3(), np.zeros(4), z6(),
@@ -1042,7 +1067,7 @@ class _State:
         self.D_out = np.zeros((M, 3, 3))
         # the carried pair's arrays; gamma_i (rows of Gamma summed) for its time term
         tab = self.tableau
-        gsum = [sum(tab["gamma_ij"][i][:i]) + tab["gamma"] for i in range(4)]
+        gsum = [sum(tab["gamma_ij"][i][:i]) + tab["gamma"] for i in range(len(tab["b"]))]
         self.pair = PairTracker(M, first, gsum)
         self.pair_mode = tm.pair
 

@@ -134,11 +134,12 @@ class Time:
                                 "does not see it where it does not see a drifting Jacobian "
                                 "either: 1e-3 on a buckling hook", POS)
     tableau: str = _f("ros34pw2", "1", "rosw: its Rosenbrock-W coefficients: ros34pw2 (order 3, "
-                      "L-stable; the fastest to tip errors of ~1e-5 L) or ros34pw3 (order 4 with "
-                      "the exact Jacobian, 3 as a W-method, A-stable: the fastest below ~1e-5 L, "
-                      "rtol <= ~3e-5) or ros35pr (5 stages, order 3, L-stable; 17x less error "
-                      "on Table I's pair per step: 1.4x faster than ros34pw2 at 1e-3 L, at rtol "
-                      "~5e-3)", None, choices=("ros34pw2", "ros34pw3", "ros35pr"))
+                      "L-stable, robust to an old Jacobian), ros35pr (5 stages, order 3, L-stable; "
+                      "5-50x less error than ros34pw2 at equal rtol, but wants a young Jacobian: "
+                      "the fastest at loose tolerances, Table I to 1e-3 L at rtol 4e-3, 1.1x-1.4x "
+                      "ros34pw2) or ros34pw3 (order 4 with the exact Jacobian, 3 as a W-method, "
+                      "A-stable: for tip errors of ~1e-6 L and below, rtol <= ~1e-5)", None,
+                      choices=("ros34pw2", "ros34pw3", "ros35pr"))
     jacobian_max_age: float | None = _f(None, "s", "rosw: longest simulated time one Jacobian "
                                         "serves (default: until a rejection or a refactorisation "
                                         "rebuilds it); its error estimate does not see a drifting "

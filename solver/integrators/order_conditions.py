@@ -49,6 +49,24 @@ stiff mode that the slow motion forces, as it forces the rod's strains. At lam =
 0.9-1.25e-4. ros34pw2 meets Rang & Angermann's conditions for index-1 PDAEs, which these
 designs were not asked to meet: a design must bound this error too.
 
+ros35pr, designed with this module (rosw's third tableau). With 5 stages a stiffly
+accurate method keeps R(-inf) = 0 and has one free moment beyond order 3, m3 = b B^3 e,
+so R(z) = P(z) / (1 - gamma z)^5 is fixed by (gamma, m3). A scan of that family for
+A-stability, |R(iy)| <= 0.3 at y = 10 and <= 0.1 at y = 30 (ros34pw2's damping) and the
+least |e^z - R| at z = 0.46 (-345 + 9252i) / 9252 chose gamma = 0.33, m3 from the
+numerator's z^4 coefficient 0.0111 (R then matches e^z to ~z^5): 6.1e-5 against
+ros34pw2's 1.07e-3 (4 stages at their best gamma, 0.275: 3.3e-4; 6 stages, 0.235:
+1.6e-5). The 20 coefficients (alpha, G below the diagonal) then solved, by SLSQP from
+random starts: the 8 W-conditions of order <= 3, c_5 = 1 and m3 as equalities; as
+inequalities |R_i(z)| <= 2 at 15 points on both axes and the diagonal, |coefficients| <=
+5, and the Prothero-Robinson error (omega = 9252 1/s, h = 3e-5 s, 1 ms) at lam = 0, -1e3,
+..., -1e7, -1e12 1/s at most e^tau times ros34pw2's (floored at 1e-7), minimising tau plus
+0.3 |Rosenbrock order-4 residuals|^2 + 0.03 |W order-4 residuals|^2 (1 of 6 starts
+reached tau = 0, then projected onto the equalities by Newton). The embedded weights
+bhat = b - v, v in the null space of the order <= 2 conditions, give ros34pw2's estimate
+scale: the same z^3 term v B^2 e and the same Rhat(-inf), hence the same Q. Its order-4
+residuals are 0.023 (Rosenbrock) and 0.16 (W) against ros34pw2's 0.069 and 0.30.
+
 Dimensionless throughout (z = h lambda).
 """
 

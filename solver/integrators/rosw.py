@@ -1,4 +1,5 @@
-"""ROSW: a Rosenbrock-W method (ROS34PW2 or ROS34PW3) in the motor's frame, frozen co-rotated Jacobian.
+"""ROSW: a Rosenbrock-W method (ROS34PW2, ROS34PW3 or ROS35PR) in the motor's frame, frozen
+co-rotated Jacobian.
 
 Method. ROS34PW2 of Rang & Angermann, "New Rosenbrock W-methods of order 3
 for partial differential algebraic equations of index 1", BIT 45 (2005)
@@ -20,6 +21,28 @@ below ~1e-5 L it is the faster of the two (ros34pw2: 4.4e-7 L at rtol 3e-7,
 0.38 s). Neither a fresher Jacobian (rebuilt every 3e-4 s: 2.5x the
 Jacobians, 1.3e-6 L in 2.25 s at rtol 1e-5 with the exponent 1/4) nor a
 filtered estimate (W^-1 err, Shampine's: 2727 instead of 2790 steps) helped.
+
+time.tableau = "ros35pr" (designed here, solver.integrators.order_conditions): 5 stages,
+order 3 also as a W-method, embedded W-order 2, stiffly accurate, L-stable, gamma = 0.33.
+Its stability function was chosen from the 5-stage L-stable family for Table I's lightly
+damped pair (below): |e^z - R| at h Om ~ 0.46 is 6.1e-5 against ros34pw2's 1.07e-3, while
+|R(iy)| damps y = 10-30 as ros34pw2's does (0.29, 0.095). Its other coefficients keep a
+Prothero-Robinson error no larger than ros34pw2's (a stiff mode forced by the slow motion,
+as the strains are), its stages bounded (|R_i| <= 1.97) and its order-4 residuals small;
+its embedded weights give ros34pw2's estimate (the same z^3 term and stiff ratio Q), so at
+equal rtol it takes about ros34pw2's steps at 5-50x less error. Each step costs 5 RHS and
+5 solves. On Table I tilted (10 ms, one process, 8 first steps 2e-8-8e-8 s): rtol 5e-3
+ended within 1e-3 L from all 8 (4.3-7.4e-4 L, ~150 steps), median 0.207 s, against
+ros34pw2's rtol 1e-3 (3 of 8 within, 0.91-1.38e-3 L, 283 steps) at 0.238 s and rtol 7e-4
+(8 of 8) at ~0.29 s; the worst strain deviation stayed at 0.006-0.010 (ros34pw2 0.013).
+Its limit: it wants a young Jacobian. With one Jacobian frozen for 1 ms on fixed steps its
+error falls only like h^1.4-1.7 (the drift enters through the stiff stages; ros34pw2's
+PDAE conditions keep it out: h^2.8), with one per step like h^3.8 (tests/test_implicit.py);
+so at tight tolerances it rebuilds many (rtol 1e-5: 6.2e-7 L in 1.33 s with 67 Jacobians,
+against ros34pw3's 5.3e-7 L in 1.41 s with 31; its largest error over the outputs is then
+~8x its end error, ros34pw3's 1.3x). Use it at loose tolerances (tip errors of ~1e-5-1e-2
+L): the accuracy report (one run) has it at rtol 4e-3, 3.8e-4 L in 0.20 s, 112.5x euler
+and 3.28x rkc2, within 1e-3 L from 8 of 8 first steps.
 
 Tried on Table I tilted (10 ms) and not kept: ROS34PRw (Rang, JCAM 286 (2015)
 128-144; L-stable of order 3 with ROS34PW2's gamma, so the same stability

@@ -225,3 +225,23 @@ def test_first_step_spread_reruns_a_setting_once_when_it_decides_both_levels(mon
     n = len(acc.SPREAD_FACTORS)
     assert len(calls) == n
     assert [r["spread_level"] for r in out] == [acc.ACCEPT_ERR] * n + [acc.ACCEPT_TIGHT] * n
+
+
+def test_accuracy_report_times_each_setting_once_per_pass():
+    """accuracy.best_over_passes: the passes run every setting in turn (0, 1, 2, then again),
+    each keeps its least wall time over the passes, and a setting marked to run once (a long
+    run, the reference) is not run again."""
+    from pipeline.reports.accuracy import best_over_passes
+
+    walls = {(0, 0): 1.0, (0, 1): 5.0, (0, 2): 20.0, (1, 0): 2.0, (1, 1): 3.0}
+    calls, pas = [], {}
+
+    def run_one(k):
+        p = pas.get(k, 0)
+        pas[k] = p + 1
+        calls.append(k)
+        return f"r{k}", walls[p, k]
+
+    out = best_over_passes(3, run_one, 2, once=lambda rw: rw[1] > 10.0, log=lambda *a: None)
+    assert calls == [0, 1, 2, 0, 1]
+    assert out == [("r0", 1.0), ("r1", 3.0), ("r2", 20.0)]

@@ -13,8 +13,9 @@ alone is one sample of an error that oscillates along the run, by up to 6x
 for rkc2 at loose tolerances), with wall time, RHS evaluations, steps,
 rejected steps and the step range. All runs of one resolution run one after the
 other in one process (timings on a shared machine are noisy: compare ratios
-within one report); each wall time is the least of REPEAT runs (one run over
-REPEAT_BELOW_S is timed once; the reference once). Output files record the time between outputs used
+within one report); each wall time is the least of REPEAT runs, one in each of REPEAT
+passes over the resolution's whole grid (one run over REPEAT_BELOW_S is timed once; the
+reference once). Output files record the time between outputs used
 (`output_interval`, default t_end/10); rkc2 steps past output times and
 interpolates there (time.dense_output, solver.integrators.rkc). Two extra rows
 per resolution run the best-by-default tolerance (DENSE_TOL) with outputs every
@@ -93,6 +94,36 @@ def _run(scene, repeat=1):
     return r, best
 
 
+def best_over_passes(n, run_one, passes, once=lambda rw: False, log=print):
+    """[(result, least wall time)] of settings 0..n-1, each run once per pass and the passes
+    one after the other (0, 1, ..., n-1, then again): a slow phase of a shared host then
+    slows one pass of every setting, not all the runs of a few. A setting for which
+    once((result, wall)) holds after a run is not run again."""
+    best: dict = {}
+    passes = max(1, int(passes))
+    for p in range(passes):
+        for k in range(n):
+            if k in best and once(best[k]):
+                continue
+            r, wall = run_one(k)
+            if k not in best or wall < best[k][1]:
+                best[k] = (r, wall)
+        log(f"  pass {p + 1} of {passes} over {n} settings done")
+    return [best[k] for k in range(n)]
+
+
+def _setting_run(sc, ref, ref_wall, name, tol, dt, oiv, dense, tab):
+    """(result, wall time) of one run of a report setting (the reference is not run again)."""
+    if name == "euler":
+        return _run(_with(sc, integrator="euler", dt=dt))
+    if name == "rkc2" and tol == REF_TOL and oiv is None:
+        return ref, ref_wall
+    kw = {} if oiv is None else dict(output_interval=oiv)
+    if tab:
+        kw["tableau"] = tab
+    return _run(_with(sc, integrator=name, rtol=tol, atol=tol / 10, dense_output=dense, **kw))
+
+
 def _tip_errors(r, ref, L):
     """(|tip - tip_ref| / L at t_end, its largest value over the output times that the run
     shares with the reference); nan for a failed run."""
@@ -144,17 +175,16 @@ def accuracy_report(scene, ds_factors=(1.0, 2.0), tolerances=TOLS, t_end=None,
         if frequent and FREQUENT_OUT < out_iv:
             runs += [("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, True, ""),
                      ("rkc2", DENSE_TOL, math.nan, FREQUENT_OUT, False, "")]
-        for name, tol, dt, oiv, dense, tab in runs:
-            if name == "euler":
-                r, wall = _run(_with(sc, integrator="euler", dt=dt), repeat)
-            elif name == "rkc2" and tol == REF_TOL and oiv is None:
-                r, wall = ref, ref_wall
-            else:
-                kw = {} if oiv is None else dict(output_interval=oiv)
-                if tab:
-                    kw["tableau"] = tab
-                r, wall = _run(_with(sc, integrator=name, rtol=tol, atol=tol / 10,
-                                     dense_output=dense, **kw), repeat)
+        # each setting's least wall time over ``repeat`` passes over the whole grid, not
+        # back to back: a slow phase of the shared host then slows one pass of every setting
+        # instead of all the runs of a few (runs are deterministic; one over REPEAT_BELOW_S,
+        # and the reference, run once)
+        best = best_over_passes(
+            len(runs), lambda k, sc=sc, ref=ref, w=ref_wall, runs=runs: _setting_run(
+                sc, ref, w, *runs[k]), repeat,
+            once=lambda rw, ref=ref: rw[1] > REPEAT_BELOW_S or rw[0] is ref, log=log)
+        for k, (name, tol, dt, oiv, dense, tab) in enumerate(runs):
+            r, wall = best[k]
             row = _row(sc, name, tol, dt, tab, r, wall, ref, L, out_iv if oiv is None else oiv,
                        dense)
             rows.append(row)
@@ -430,8 +460,9 @@ def write_outputs(rows, meta, scene, out_dir):
         "axis-angle error at t_end, and the largest tip error / rod length over the outputs "
         "(every output time the run shares with the reference). All runs of the table ran "
         "one after the other in one process on a shared 2-core machine: compare ratios, not "
-        f"absolute times. Wall times: the least of {meta.get('repeat', 1)} runs (a run over "
-        f"{REPEAT_BELOW_S:g} s once; the reference once).",
+        f"absolute times. Wall times: the least of {meta.get('repeat', 1)} runs, one in each of "
+        f"as many passes over the grid (a run over {REPEAT_BELOW_S:g} s once; the reference "
+        "once; the first-step reruns back to back).",
         "",
         f"Code {code_version()}. Machine: {machine()} (the ratios depend on it too: see "
         "solver.version.machine).",

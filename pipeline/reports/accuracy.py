@@ -48,10 +48,10 @@ IMPLICIT_TOLS = (1e-2, 2e-3, 1e-3, 7e-4, 5e-4, 3e-4, 1e-4, 1e-5, 1e-6, 3e-7, 1e-
 TIGHT_TABLEAU = "ros34pw3"  # rosw's default tableau is solver.config.Time.tableau
 TIGHT_TABLEAU_TOLS = (1e-4, 3e-5, 1e-5, 7e-6, 5e-6, 3e-6, 1e-6)
 # its third, ros35pr, for loose ones: its error at a given rtol is 5-50x below ros34pw2's (the
-# same estimate scale, a more accurate step), so its grid starts looser and steps by <= 2x
-# near 1e-3 L (rtol ~5e-3-1e-2)
+# same estimate scale, a more accurate step), so its grid starts looser; it steps by <= 2x
+# near 1e-3 L (rtol ~4e-3-1e-2) and near 1e-6 L (3e-5-1e-5: 1.8e-6, ~9e-7, 5.9e-7 L)
 FAST_TABLEAU = "ros35pr"
-FAST_TABLEAU_TOLS = (2e-2, 1e-2, 7e-3, 5e-3, 4e-3, 3e-3, 2e-3, 1e-3, 1e-4, 3e-5, 1e-5)
+FAST_TABLEAU_TOLS = (2e-2, 1e-2, 7e-3, 5e-3, 4e-3, 3e-3, 2e-3, 1e-3, 1e-4, 3e-5, 1.5e-5, 1e-5)
 ACCEPT_TIGHT = 1e-6  # the second error level at which the integrators are compared
 REF_TOL = 1e-7
 ACCEPT_ERR = 1e-3

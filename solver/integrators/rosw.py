@@ -41,9 +41,9 @@ PDAE conditions keep it out: h^2.8), with one per step like h^3.8 (tests/test_im
 so at tight tolerances it rebuilds many (rtol 1e-5: 6.2e-7 L in 1.33 s with 67 Jacobians,
 against ros34pw3's 5.3e-7 L in 1.41 s with 31; its largest error over the outputs is then
 ~8x its end error, ros34pw3's 1.3x). Use it at loose tolerances (tip errors of ~1e-5-1e-2
-L): the accuracy report has it at rtol 4e-3, 3.8e-4 L in 0.20 / 0.28 s, 112.5x / 99.1x
-euler and 3.28x / 2.85x rkc2 (a fast / a slow host state), within 1e-3 L from 8 of 8 first
-steps.
+L): the accuracy report has it at rtol 4e-3, 3.8e-4 L in 0.19-0.28 s, 99.1x-125.8x euler
+and 2.85x-3.28x rkc2 over three host states, within 1e-3 L from 8 of 8 first steps, and at
+rtol 1.5e-5, 8.3e-7 L in 1.12 s, 3.70x rkc2 (8 of 8 within 1e-6 L).
 
 Tried on Table I tilted (10 ms) and not kept: ROS34PRw (Rang, JCAM 286 (2015)
 128-144; L-stable of order 3 with ROS34PW2's gamma, so the same stability

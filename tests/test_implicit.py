@@ -443,6 +443,23 @@ def test_dense_output_ros34pw3(dense_reference):
     assert e["ros34pw3", False] < e["ros34pw3", True], e
 
 
+def test_dense_output_ros35pr(dense_reference):
+    """ros35pr's outputs inside steps (the same cubic Hermite, order 3) at rtol 1e-2 .. 1e-4:
+    within the tolerance and near cutting every step at the outputs (measured 0.24 / 0.17 /
+    0.40 of the tolerance, 1.7 / 0.47 / 1.3x the cut steps' error)."""
+    ref = dense_reference
+    for tol in (1e-2, 1e-3, 1e-4):
+        scale = tol / 10 + tol * np.abs(ref.obs["tip"]).max()
+        e = []
+        for dense in (True, False):
+            r = simulate(scene(t_end=2e-3, rtol=tol, atol=tol / 10, tableau="ros35pr",
+                               dense_output=dense))
+            assert r.status == "ok"
+            e.append(np.abs(r.obs["tip"] - ref.obs["tip"]).max() / scale)
+        assert e[0] <= 0.6, (tol, e)
+        assert e[0] <= 2.0 * e[1], (tol, e)
+
+
 def test_refactorisation_pays_before_the_horizon(monkeypatch):
     """A refactorisation that lengthens the steps is taken only where the steps it saves
     before the run's next hard stop outweigh its cost (rosw.REFAC_DOF_PER_STEP, made 8x

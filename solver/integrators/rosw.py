@@ -1177,9 +1177,10 @@ class ROSW(Integrator):
     adaptive = True
     dense = True
     dense_jacobian = True  # solver.reach refuses scenes whose (6M)^2 arrays do not fit
-    summary = ("Rosenbrock-W ROS34PW2 (L-stable; time.tableau = ros34pw3 for tight "
-               "tolerances) in the motor's frame, frozen co-rotated dense Jacobian, W solved "
-               "by its LU or its HODLR inverse (time.w_matrix), time.rtol/atol, dense output")
+    summary = ("Rosenbrock-W ROS34PW2 (L-stable; time.tableau = ros35pr for loose, ros34pw3 "
+               "for tight tolerances) in the motor's frame, frozen co-rotated dense Jacobian, W "
+               "solved by its LU or its HODLR inverse (time.w_matrix), time.rtol/atol, dense "
+               "output")
 
     def state(self, prob) -> _State:
         stt = prob.integrator_state

@@ -308,8 +308,10 @@ def test_corotation_is_needed(relaxed, reference):
     assert e_off > 10 * e_on, (e_on, e_off)
 
 
-@pytest.mark.parametrize("tableau", ["ros34pw2", "ros34pw3", "ros35pr"])
-def test_controller_meets_tolerance(relaxed, reference, tableau):
+# (tableau, rejections allowed at rtol 1e-5: ros35pr's drifting Jacobian, see the docstring)
+@pytest.mark.parametrize("tableau, tight_rejections", [("ros34pw2", 0), ("ros34pw3", 0),
+                                                       ("ros35pr", 2)])
+def test_controller_meets_tolerance(relaxed, reference, tableau, tight_rejections):
     """Global error after 1 ms within a small factor of the tolerance, falling with it; no
     rejected step on this smooth stretch (the Jacobian policy holds). ros34pw3 advances its
     order-4 solution under an order-2 embedded estimate: measured 0.07, 0.05, 0.12 of the
@@ -325,7 +327,7 @@ def test_controller_meets_tolerance(relaxed, reference, tableau):
         e = np.abs(prob.X - reference.X).max()
         assert e <= 3.0 * scale, (tol, e, scale)
         assert st.error_estimate <= 1.0
-        assert st.rejected <= (2 if tableau == "ros35pr" and tol < 1e-4 else 0)
+        assert st.rejected <= (tight_rejections if tol < 1e-4 else 0)
         stages = len(rw.TABLEAUS[tableau]["b"])
         assert st.linear_solves == stages * (st.steps + st.rejected)
         assert st.lu_factorizations >= st.jac_builds >= 1

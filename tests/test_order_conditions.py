@@ -41,11 +41,15 @@ def test_tableau_orders_from_the_conditions(name, w, ros, w_hat):
     assert oc.w_order(b, *oc.matrices(bad)) < w
 
 
-@pytest.mark.parametrize("name", ["ros34pw2", "ros34pw3", "ros35pr"])
-def test_stability_function_matches_rosw_transformed_step(name):
+# (name, lo, hi): log2 of |R - e^z| at z over z / 2 lies in (p + 1 + lo, p + 1 + hi), p the
+# Rosenbrock order; ros35pr's R was chosen of order ~4 (the pair's accuracy): 4.9 at z ~ 0.02
+@pytest.mark.parametrize("name, lo, hi", [("ros34pw2", -0.1, 0.1), ("ros34pw3", -0.1, 0.1),
+                                          ("ros35pr", 0.5, np.inf)])
+def test_stability_function_matches_rosw_transformed_step(name, lo, hi):
     """R(z) from (alpha, G, b) equals one step of rosw's transformed form on y' = lambda y:
     (1/(gamma h) - lambda) u_i = lambda (y + sum a_ij u_j) + sum (c_ij / h) u_j,
-    y_1 = y + sum m_i u_i; and |R(z) - e^z| falls like z^(p+1), p the Rosenbrock order."""
+    y_1 = y + sum m_i u_i; and |R(z) - e^z| falls like z^(p+1), p the Rosenbrock order, or
+    faster where R was chosen so."""
     tab = TABLEAUS[name]
     a_t, c_t, m, _, _ = transformed(tab)
     g = tab["gamma"]
@@ -58,10 +62,7 @@ def test_stability_function_matches_rosw_transformed_step(name):
     p = oc.rosenbrock_order(np.array(tab["b"]), *oc.matrices(tab))
     z = 0.02 * np.exp(0.7j)
     ratio = abs(oc.stability(tab, z) - np.exp(z)) / abs(oc.stability(tab, z / 2) - np.exp(z / 2))
-    if name == "ros35pr":  # its R was chosen of order ~4 (the pair's accuracy): 4.9 at z ~ 0.02
-        assert np.log2(ratio) > p + 1.5
-    else:
-        assert abs(np.log2(ratio) - (p + 1)) < 0.1
+    assert p + 1 + lo < np.log2(ratio) < p + 1 + hi
 
 
 def test_stability_at_infinity_and_a_stability():

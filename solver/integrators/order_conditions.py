@@ -1,5 +1,5 @@
-"""Order conditions, stability functions and the Prothero-Robinson error of 4-stage
-Rosenbrock-W tableaus (rosw's TABLEAUS).
+"""Order conditions, stability functions and the Prothero-Robinson error of Rosenbrock-W
+tableaus of any stage count (rosw's TABLEAUS).
 
 A W-method (Hairer & Wanner, Solving ODEs II, IV.7) with stage increments k_i,
 
@@ -78,8 +78,6 @@ from functools import lru_cache
 
 import numpy as np
 
-STAGES = 4
-
 
 def _partitions(n, largest=None):
     """Non-increasing tuples of positive integers summing to n."""
@@ -124,7 +122,8 @@ def skeleton(t):
 
 
 def matrices(tab):
-    """(alpha, G) of a TABLEAUS entry as 4 x 4 arrays (G with gamma on its diagonal)."""
+    """(alpha, G) of a TABLEAUS entry as s x s arrays, s = len(b) (G with gamma on its
+    diagonal)."""
     ns = len(tab["b"])
     a = np.zeros((ns, ns))
     G = np.zeros((ns, ns))
@@ -201,7 +200,7 @@ def stability_at_infinity(tab, embedded=False) -> float:
 
 
 def internal_stability(tab, z) -> np.ndarray:
-    """R_i(z) for the 4 stage arguments: how a mode z is scaled in the states at which the
+    """R_i(z) for the stage arguments: how a mode z is scaled in the states at which the
     stages evaluate f (stiff modes, z -> -inf, amplified beyond ~2 push the rod's stage
     states past the strain bounds: rosw rejects such steps)."""
     a, k = _increments(tab, z)
@@ -244,7 +243,7 @@ def prothero_robinson_error(tab, lam: float, h: float, omega: float, t_end: floa
 def estimate_stiff_ratio(tab) -> float:
     """Q = |v . B^-1 e| / |v . B^2 e| for v = b - bhat: how much the error estimate sees a
     stiff mode (its limit |R(-inf) - Rhat(-inf)|) per unit of what it sees of a slow one
-    (its leading term |v B^2 e| z^3 for a 4-stage pair with an order-2 embedded method).
+    (its leading term |v B^2 e| z^3 for a pair with an order-2 embedded method).
     ros34pw2: 12.1."""
     a, G = matrices(tab)
     B = a + G

@@ -689,7 +689,7 @@ def _wrms_err(E, X0, Xs, rtol, atol, first):
 
 @njit(cache=True)
 def _combine(U, coef, i, out, M):
-    """out <- sum_{j<i} coef[i, j] U[j]  (coef a (4, 4) table), or sum_j coef[j] U[j] (i < 0)."""
+    """out <- sum_{j<i} coef[i, j] U[j]  (coef an (s, s) table), or sum_j coef[j] U[j] (i < 0)."""
     for k in range(M):
         for d in range(6):
             s = 0.0

@@ -134,3 +134,103 @@ def test_no_convergence_raises_with_the_residual():
         steady_state(_scene(500.0), "helix", max_iter=2)
     assert err.value.residual_u > TOL_U and err.value.iterations == 2
     assert "um/s" in str(err.value)
+
+
+# ---- the starts (issue 29 item 6) ------------------------------------------------------------
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
+# the whirling scene at twice its ds with eps held at its own 5 x 0.03125 um (same physics)
+WHIRL_COARSE = ["rod.ds=0.0625", "fluid.eps=0.15625"]
+
+
+def _whirling(sets, tilt):
+    from solver.bifurcation.frame import with_value
+    from solver.config import load_scene
+
+    sc = load_scene(ROOT / "sweeps/scenes/whirling.toml", sets)
+    return with_value(sc, "initial.tilt_curvature", tilt)
+
+
+def test_tilted_whirling_scene_has_the_untilted_steady_state():
+    """The relative equilibrium does not depend on the initial tilt: the tilted scene's
+    "auto" start, its own tilted helix, and a run that lets the tilt decay physically (rkc2,
+    then Newton) all reach the untilted scene's state; the tilted helix is a different start
+    (the tilt of c = 0.1 1/um moves the tip by ~1 um)."""
+    tilted, flat = _whirling(WHIRL_COARSE, 0.1), _whirling(WHIRL_COARSE, 0.0)
+    assert tilted.initial.tilt_curvature == 0.1
+    ref = steady_state(flat, "helix")
+    X0t = MotorFrame(tilted).initial_state()[0]
+    assert np.abs(X0t - MotorFrame(flat).initial_state()[0]).max() > 0.5  # um
+    auto = steady_state(tilted)
+    assert auto.start == "untilted"
+    for ss in (auto, steady_state(tilted, "helix"), steady_state(tilted, "run", run_time=0.01)):
+        assert ss.residual_u <= TOL_U and ss.residual_w <= TOL_W
+        assert np.abs(ss.X - ref.X).max() < 1e-7  # um, of a state ~4.5 um long
+    assert ref.scene.initial.tilt_curvature == 0.0 and auto.scene is tilted
+
+
+def test_auto_start_converges_where_the_tilted_helix_stalls():
+    """Table I (a = 0.05) tilted at its own resolution, 1500 Hz: from the tilted helix
+    pseudo-time is pinned at tau ~ 3e-6 s (rms 3e3 um/s after 60 iterations, measured); the
+    auto start converges from the untilted helix to the state a run from the tilted helix
+    (rkc2 0.03 s, then Newton) reaches."""
+    from solver.config import load_scene
+
+    sc = load_scene(ROOT / "sweeps/scenes/table1.toml", [])
+    assert sc.initial.tilt_curvature == 0.1 and sc.time.integrator == "euler"
+    auto = steady_state(sc, keep_jacobian=False)
+    assert auto.start == "untilted" and auto.residual_u <= TOL_U
+    run = steady_state(sc, "run", keep_jacobian=False)
+    assert run.start == "run"
+    assert np.abs(run.X - auto.X).max() < 1e-7
+
+
+def test_run_start_replaces_euler_by_rkc2():
+    from solver.bifurcation.steady import RUN_RTOL, fast_run_scene
+
+    sc = _scene(500.0, time={"integrator": "euler"})
+    fast = fast_run_scene(sc, 0.01)
+    assert fast.time.integrator == "rkc2" and fast.time.rtol == RUN_RTOL
+    assert fast.time.t_end == 0.01 and fast.output.full
+    keep = fast_run_scene(_scene(500.0, time={"integrator": "rosw"}), 0.01)
+    assert keep.time.integrator == "rosw"
+
+
+def test_ramp_from_rest_reaches_the_helix_start_state(steady500):
+    from solver.bifurcation.steady import ramp
+
+    tilted = _scene(500.0, initial={"tilt_curvature": 0.1})
+    ss = ramp(tilted)  # from the untilted helix at rest: the tilt plays no part
+    assert ss.residual_u <= TOL_U and ss.residual_w <= TOL_W
+    assert np.abs(ss.X - steady500.X).max() < 1e-7
+    assert ss.iterations > steady500.iterations / 4  # it counts every step of the ramp
+
+
+def test_auto_start_with_a_hook_ramps_first():
+    hooked = _scene(300.0, rod={"hook_length": 0.125},
+                    moduli={"a": 0.005, "hook_a_loaded": 2e-4, "hook_a_relaxed": 2e-4})
+    ss = steady_state(hooked)
+    assert ss.start == "ramp" and ss.residual_u <= TOL_U
+    assert np.abs(ss.X - steady_state(hooked, "untilted").X).max() < 1e-7
+
+
+def test_no_start_converges_is_one_error_naming_each():
+    with pytest.raises(SteadyStateError) as err:
+        # a tolerance below round-off: no start can meet it
+        steady_state(_scene(500.0), max_iter=3, run_time=1e-4, tol_u=1e-30, tol_w=1e-30)
+    msg = str(err.value)
+    assert "\n" not in msg
+    for name in ("untilted", "ramp", "run"):
+        assert f"{name}: " in msg
+
+
+def test_schedule_entry_is_the_phase_in_force():
+    from solver.bifurcation.steady import schedule_entry
+    from solver.config import load_scene
+
+    sc = load_scene(ROOT / "sweeps/scenes/vibrio.toml", [])
+    assert len(sc.motor.schedule) == 2
+    first, later = schedule_entry(sc), schedule_entry(sc, 0.031)
+    assert first.motor.schedule == [{"start": 0.0, "frequency": 570.0, "hook": "relaxed"}]
+    assert later.motor.schedule == [{"start": 0.0, "frequency": 570.0, "hook": "loaded"}]
+    assert schedule_entry(first) is first

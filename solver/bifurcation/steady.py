@@ -19,21 +19,43 @@ components dominate it); if it never does, pseudo-time takes over again (tau = T
 Convergence: rms |u - Omega x X| <= tol_u (um/s) and rms |w - Omega| <= tol_w (rad/s)
 over the free points.
 
-Starting points: the scene's initial helix ("helix", pseudo-time then Newton), a frequency
-ramp from the motor at rest, where the helix is the steady state exactly ("ramp":
-continuation in the motor frequency), the first and then the second ("auto", the
-default), the end of a short run
-(solver.run.simulate, rotated into the motor frame; "run"), a state (X, D), or a
-neighbouring SteadyState. ``continuation`` follows a branch in any scene key with a
-secant predictor.
+Starting points (measured costs: sweeps/scenes/*.toml at their own resolution, one core):
+
+- "helix": the scene's initial state as given, pseudo-time then Newton. A tilted helix
+  (initial.tilt_curvature c > 0) may stall: the tilt is a slow mode of the rod (it decays
+  at the physical rate, ~10..100 1/s), so pseudo-time follows it at the SER step the stiff
+  modes allow (tau ~ 3e-6 s) while the residual stays at the tilt's rate
+  (table1.toml at 1500 Hz, c = 0.1: rms 3e3 um/s after 60 iterations, tau pinned at
+  2.7e-6 s; untilted: 16 iterations, 0.6 s).
+- "untilted": the same helix with c = 0. The relative equilibrium does not depend on the
+  initial state, only Newton's path does; the twirling state is the untilted helix
+  deformed by the motor (whirling.toml: 33 iterations, 0.8 s).
+- "ramp": continuation in the motor frequency from the motor at rest, where the untilted
+  helix is the steady state exactly (``ramp``): 86 to 214 iterations, 2 to 5 s, but it
+  also converges where the stiff compliant hook makes pseudo-time crawl (vibrio.toml at
+  570 Hz, hook relaxed: the helix start reaches 8.6 um/s after 60 iterations, 1.5 s; the
+  ramp converges in 22 iterations, 1.1 s).
+- "run": the end of a short run (run_time s, default RUN_TIME) with a fast integrator
+  (``run_state``: the scene's own unless it is the explicit "euler", then rkc2 at rtol
+  RUN_RTOL), rotated into the motor frame, then pseudo-time and Newton.
+- "auto" (the default): "untilted", then "ramp", then "run", each tried when the one
+  before raised; with a hook (rod.hook_length > 0) the ramp goes first, as the untilted
+  start fails there (vibrio.toml: 2.65 s in this order, 1.1 s ramp first). The
+  SteadyState says which converged (``start``); when none does, the error names each
+  one's residual.
+- a state (X, D) or a neighbouring SteadyState: Newton (tau = inf).
+
+``continuation`` follows a branch in any scene key with a secant predictor.
 
 Public API
 ----------
 steady_state(scene, start="auto", *, tol_u=TOL_U, tol_w=TOL_W, max_iter=60, tau0=None,
-             run_time=0.03, frame=None, keep_jacobian=True) -> SteadyState
+             run_time=RUN_TIME, frame=None, keep_jacobian=True) -> SteadyState
 continuation(scene, key, values, start="auto", **kw) -> list[SteadyState]
 ramp(scene, first=0.25, ...) -> SteadyState     (the "ramp" start)
-SteadyState (dataclass), SteadyStateError (carries the residual reached).
+untilted_state(scene) -> (X, D), run_state(scene, run_time) -> (X, D)
+schedule_entry(scene, t=0.0) -> Scene   (one phase of a scheduled motor)
+STARTS: the start names; SteadyState (dataclass), SteadyStateError (carries the residual).
 """
 
 from __future__ import annotations
@@ -52,6 +74,12 @@ TOL_U = 1e-6  # um/s: rms |u - Omega x X| of a converged steady state
 TOL_W = 1e-4  # rad/s: rms |w - Omega| of a converged steady state
 TAU0 = 1e-2  # s: first pseudo-time step from the helix or a run
 TAU_NEWTON = 1e3  # s: beyond this pseudo-time step, plain Newton
+RUN_TIME = 0.03  # s: the "run" start's simulated time
+RUN_RTOL = 1e-2  # rkc2's relative tolerance when the "run" start replaces the scene's euler
+RAMP_TOL = 100.0  # the ramp's intermediate states: converged to RAMP_TOL times tol_u, tol_w
+STARTS = ("auto", "untilted", "helix", "ramp", "run")  # the named starts (module doc)
+AUTO_CHAIN = ("untilted", "ramp", "run")  # what "auto" tries, in order
+HOOK_CHAIN = ("ramp", "untilted", "run")  # ... for a scene with a hook (rod.hook_length > 0)
 
 
 class SteadyStateError(RuntimeError):
@@ -80,6 +108,7 @@ class SteadyState:
     jacobian: np.ndarray | None = None  # dG/dy at the solution (6n, 6n), 1/s (mixed units)
     rhs_evals: int = 0
     jacobian_builds: int = 0
+    start: str = ""  # the named start that converged ("" for a state or a neighbour)
 
     @property
     def residual(self) -> float:
@@ -100,22 +129,58 @@ def _start_state(frame: MotorFrame, start, run_time: float):
         return np.array(start[0], dtype=float), np.array(start[1], dtype=float)
     if start == "helix":
         return frame.initial_state()
+    if start == "untilted":
+        return untilted_state(frame.scene)
     if start == "run":
         return run_state(frame.scene, run_time)
-    raise ValueError(f"start: 'auto', 'ramp', 'helix', 'run', (X, D) or a SteadyState, got "
+    raise ValueError(f"start: one of {', '.join(STARTS)}, (X, D) or a SteadyState, got "
                      f"{start!r}")
 
 
-def run_state(scene: Scene, run_time: float):
-    """The motor-frame state after a run of run_time seconds from the scene's initial state."""
+def schedule_entry(scene: Scene, t: float = 0.0) -> Scene:
+    """The scene with its motor schedule reduced to the entry in force at time t (s): its
+    frequency (Hz) and hook state, from t = 0 on. The motor's frame needs a constant motor;
+    the linear analysis of a scheduled scene (vibrio.toml: CCW 570 Hz with the hook relaxed
+    until 0.03 s, loaded after) is that of one phase of it. A scene without a motor or with
+    one entry is returned as it is."""
+    if not scene.motor.enabled:
+        return scene
+    d = scene.to_dict()
+    sched = d["motor"].get("schedule") or []
+    if len(sched) <= 1:
+        return scene
+    if not math.isfinite(t) or t < 0.0:
+        raise ValueError(f"schedule time {t}: must be >= 0 s")
+    entry = [e for e in sched if float(e["start"]) <= t][-1]
+    return with_value(scene, "motor.schedule", [dict(entry, start=0.0)])
+
+
+def untilted_state(scene: Scene):
+    """The scene's initial state with initial.tilt_curvature = 0 (its own when untilted)."""
+    if scene.initial.tilt_curvature == 0.0:
+        return MotorFrame(scene).initial_state()
+    return MotorFrame(with_value(scene, "initial.tilt_curvature", 0.0)).initial_state()
+
+
+def fast_run_scene(scene: Scene, run_time: float) -> Scene:
+    """The scene of the "run" start: t_end = run_time (s), full output, and rkc2 at rtol
+    RUN_RTOL in place of the explicit "euler" (whose step, 3e-8 s for the shipped scenes,
+    makes a 0.03 s run cost 1e6 steps); any other integrator is kept."""
     import dataclasses
 
+    tm = dataclasses.replace(scene.time, t_end=run_time, output_interval=run_time)
+    if tm.integrator == "euler":
+        tm = dataclasses.replace(tm, integrator="rkc2", rtol=RUN_RTOL)
+    return dataclasses.replace(scene, time=tm,
+                               output=dataclasses.replace(scene.output, full=True))
+
+
+def run_state(scene: Scene, run_time: float):
+    """The motor-frame state after a run of run_time seconds (s) from the scene's initial
+    state, with a fast integrator (``fast_run_scene``)."""
     from ..run import simulate
 
-    sc = dataclasses.replace(
-        scene, time=dataclasses.replace(scene.time, t_end=run_time, output_interval=run_time),
-        output=dataclasses.replace(scene.output, full=True))
-    res = simulate(sc)
+    res = simulate(fast_run_scene(scene, run_time))
     if res.status != "ok":
         raise SteadyStateError(f"the starting run diverged: {res.reason}", math.nan, math.nan, 0)
     t = float(res.time[-1])
@@ -123,22 +188,19 @@ def run_state(scene: Scene, run_time: float):
 
 
 def steady_state(scene: Scene, start="auto", *, tol_u: float = TOL_U, tol_w: float = TOL_W,
-                 max_iter: int = 60, tau0: float | None = None, run_time: float = 0.03,
+                 max_iter: int = 60, tau0: float | None = None, run_time: float = RUN_TIME,
                  frame: MotorFrame | None = None, keep_jacobian: bool = True) -> SteadyState:
     """The relative equilibrium of a scene at constant motor frequency (module doc).
 
     Raises SteadyStateError (with the residual reached) when max_iter iterations do not
     bring the rms residuals below tol_u (um/s) and tol_w (rad/s).
     """
+    kw = dict(tol_u=tol_u, tol_w=tol_w, keep_jacobian=keep_jacobian)
+    if start == "auto":
+        return _auto(scene, max_iter=max_iter, run_time=run_time, **kw)
+    if start == "ramp":
+        return _named(ramp(scene, **kw), "ramp")
     t_wall = time.perf_counter()
-    if isinstance(start, str) and start in ("ramp", "auto"):
-        if start == "auto":
-            try:
-                return steady_state(scene, "helix", tol_u=tol_u, tol_w=tol_w, max_iter=max_iter,
-                                    tau0=tau0, frame=frame, keep_jacobian=keep_jacobian)
-            except SteadyStateError:
-                pass
-        return ramp(scene, tol_u=tol_u, tol_w=tol_w, keep_jacobian=keep_jacobian)
     frame = frame if frame is not None else MotorFrame(scene)
     X, D = _start_state(frame, start, run_time)
     G = frame.residual(X, D)
@@ -166,43 +228,89 @@ def steady_state(scene: Scene, start="auto", *, tol_u: float = TOL_U, tol_w: flo
     return SteadyState(scene=scene, X=X, D=D, omega_hz=frame.omega_hz, residual_u=ru,
                        residual_w=rw, iterations=it, wall_time_s=time.perf_counter() - t_wall,
                        history=hist, jacobian=Jout, rhs_evals=frame.rhs_evals,
-                       jacobian_builds=n_jac + (1 if keep_jacobian else 0))
+                       jacobian_builds=n_jac + (1 if keep_jacobian else 0),
+                       start=start if isinstance(start, str) else "")
+
+
+def _named(ss: SteadyState, start: str) -> SteadyState:
+    ss.start = start
+    return ss
+
+
+def _auto(scene: Scene, *, max_iter: int, run_time: float, **kw) -> SteadyState:
+    """The "auto" start: each of AUTO_CHAIN in turn until one converges (module doc).
+
+    The result's iterations and wall time count the failed starts too; when every start
+    fails, one SteadyStateError names what each reached (the last one's residual).
+    """
+    t_wall = time.perf_counter()
+    its = 0
+    failures = []
+    for name in HOOK_CHAIN if scene.rod.hook_length > 0.0 else AUTO_CHAIN:
+        try:
+            ss = steady_state(scene, name, max_iter=max_iter, run_time=run_time, **kw)
+        except SteadyStateError as err:
+            its += err.iterations
+            failures.append((name, err))
+            continue
+        ss.iterations += its
+        ss.wall_time_s = time.perf_counter() - t_wall
+        return ss
+    why = "; ".join(f"{n}: {_reached(e)}" for n, e in failures)
+    last = failures[-1][1]
+    raise SteadyStateError(f"steady state: no start converged ({why}; tolerance "
+                           f"{kw['tol_u']:.3g} um/s, {kw['tol_w']:.3g} rad/s)",
+                           last.residual_u, last.residual_w, its)
+
+
+def _reached(err: SteadyStateError) -> str:
+    """What a failed start reached, in a few words (the residual, or the reason)."""
+    if math.isfinite(err.residual_u):
+        return (f"rms {err.residual_u:.3g} um/s, {err.residual_w:.3g} rad/s after "
+                f"{err.iterations} iterations")
+    return str(err).removeprefix("steady state: ")
 
 
 def ramp(scene: Scene, *, first: float = 0.25, min_step: float = 1e-3, max_iter: int = 8,
-         **kw) -> SteadyState:
+         tol_u: float = TOL_U, tol_w: float = TOL_W, keep_jacobian: bool = True) -> SteadyState:
     """The steady state at the scene's motor frequency by continuation from the motor at rest.
 
-    At 0 Hz the stress-free helix is the steady state exactly; the frequency is raised in
-    steps (first: the first one, a fraction of the target), each solved by Newton from the
-    secant prediction; a step whose Newton fails (max_iter) is halved, one that converges in
-    <= 3 iterations lets the next grow by 1.5. The result counts all iterations and time.
+    At 0 Hz the stress-free untilted helix is the steady state exactly; the frequency is
+    raised in steps (first: the first one, a fraction of the target), each solved by Newton
+    from the secant prediction, the intermediate ones only to RAMP_TOL times (tol_u um/s,
+    tol_w rad/s) as they serve as predictions; a step whose Newton fails (max_iter) is
+    halved, one that converges in <= 3 iterations lets the next grow by 1.5. The result
+    counts all iterations and time.
     """
     t_wall = time.perf_counter()
     target = value_of(scene, "motor.frequency")
     if target == 0.0 or not scene.motor.enabled:
-        return steady_state(scene, "helix", **kw)
-    frame0 = MotorFrame(with_value(scene, "motor.frequency", 0.0))
-    X0, D0 = frame0.initial_state()
-    branch = [SteadyState(scene=frame0.scene, X=X0, D=D0, omega_hz=0.0, residual_u=0.0,
+        return steady_state(scene, "untilted", tol_u=tol_u, tol_w=tol_w,
+                            keep_jacobian=keep_jacobian)
+    rest = with_value(scene, "motor.frequency", 0.0)
+    X0, D0 = untilted_state(rest)
+    branch = [SteadyState(scene=rest, X=X0, D=D0, omega_hz=0.0, residual_u=0.0,
                           residual_w=0.0, iterations=0, wall_time_s=0.0)]
     pvals = [0.0]
     step = first * target
     its = evals = jacs = 0
     while pvals[-1] != target:
         f = min(pvals[-1] + step, target) if target > 0 else max(pvals[-1] + step, target)
-        sc = scene if f == target else with_value(scene, "motor.frequency", f)
+        last = f == target
+        sc = scene if last else with_value(scene, "motor.frequency", f)
+        loose = 1.0 if last else RAMP_TOL
         try:
             ss = steady_state(sc, predictor(branch, pvals, f), max_iter=max_iter, tau0=math.inf,
-                              keep_jacobian=(f == target and kw.get("keep_jacobian", True)),
-                              **{k: v for k, v in kw.items() if k != "keep_jacobian"})
+                              keep_jacobian=last and keep_jacobian, tol_u=loose * tol_u,
+                              tol_w=loose * tol_w)
         except SteadyStateError as err:
             its += err.iterations
             step *= 0.5
             if abs(step) < min_step * abs(target):
                 raise SteadyStateError(
                     f"steady state: the frequency ramp stalled at {pvals[-1]:g} Hz on the way "
-                    f"to {target:g} Hz ({err})", err.residual_u, err.residual_w, its) from None
+                    f"to {target:g} Hz ({_reached(err)} at {f:g} Hz)", err.residual_u,
+                    err.residual_w, its) from None
             continue
         its += ss.iterations
         evals += ss.rhs_evals

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -452,8 +453,32 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def apply_overrides(data: dict, overrides: list[str] | None) -> dict:
-    """Apply ``section.key=value`` overrides to a parsed document (in place, returned)."""
+# Keys that set others: an override of the key replaces (removes) these keys of the document,
+# since the two cannot both be given (motor.frequency is a one-entry schedule; eps_over_ds
+# applies only without an explicit eps; helix_angle sets the pitch, tilt_angle the curvature).
+PARTNERS = {
+    ("motor", "frequency"): ("schedule",),
+    ("motor", "schedule"): ("frequency",),
+    ("fluid", "eps_over_ds"): ("eps",),
+    ("rod", "helix_angle"): ("pitch",),
+    ("rod", "pitch"): ("helix_angle",),
+    ("initial", "tilt_angle"): ("tilt_curvature",),
+    ("initial", "tilt_curvature"): ("tilt_angle",),
+}
+
+
+# what an override that replaced its partner leaves (the notice's tail)
+REPLACED_MEANS = {"motor.frequency": " (now one constant entry with the hook loaded; "
+                  "give motor.schedule to keep a protocol)"}
+
+
+def apply_overrides(data: dict, overrides: list[str] | None,
+                    replaced: list | None = None) -> dict:
+    """Apply ``section.key=value`` overrides to a parsed document (in place, returned).
+
+    An override of a key in PARTNERS removes its partner keys; each partner so removed is
+    appended to `replaced` (when given) as ("section.key" overridden, "section.partner",
+    the partner's value)."""
     for item in overrides or []:
         if "=" not in item:
             raise ConfigError(f"--set {item}: must be section.key=value")
@@ -465,18 +490,18 @@ def apply_overrides(data: dict, overrides: list[str] | None) -> dict:
         if sec not in SECTIONS:
             raise ConfigError(f"{sec}: unknown section (known: {', '.join(SECTIONS)})")
         table = data.setdefault(sec, {})
-        if sec == "motor" and key == "frequency":
-            table.pop("schedule", None)
-        if sec == "motor" and key == "schedule":
-            table.pop("frequency", None)
-        if sec == "fluid" and key == "eps_over_ds":
-            table.pop("eps", None)
-        # a key that sets another replaces it (and the other way round)
-        for a_, b_ in (("rod", ("helix_angle", "pitch")), ("initial", ("tilt_angle", "tilt_curvature"))):
-            if sec == a_ and key in b_:
-                table.pop(b_[1 - b_.index(key)], None)
+        for other in PARTNERS.get((sec, key), ()):
+            if other in table:
+                old = table.pop(other)
+                if replaced is not None:
+                    replaced.append((f"{sec}.{key}", f"{sec}.{other}", old))
         table[key] = parse_value(text.strip())
     return data
+
+
+def _short(value, limit: int = 60) -> str:
+    text = _toml_value(value) if not isinstance(value, type(None)) else "none"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def read_toml(path: str | Path) -> dict:
@@ -491,10 +516,24 @@ def read_toml(path: str | Path) -> dict:
         raise ConfigError(f"{path}: not a text file") from None
 
 
-def load_scene(path: str | Path, overrides: list[str] | None = None) -> Scene:
-    """Read, override and validate a scene file."""
-    data = apply_overrides(read_toml(path), overrides)
-    return scene_from_dict(data, name=Path(path).stem)
+def load_scene(path: str | Path, overrides: list[str] | None = None, notice=None) -> Scene:
+    """Read, override and validate a scene file.
+
+    An override that replaces a partner key the file had set (``--set motor.frequency=500``
+    on a scene with a schedule drops the schedule: its hook protocol too) is announced in one
+    line through ``notice(text)`` (default: a ``whirl: notice:`` line on stderr)."""
+    replaced: list = []
+    doc = read_toml(path)
+    in_file = {f"{sec}.{k}": v for sec, t in doc.items() if isinstance(t, dict)
+               for k, v in t.items()}
+    data = apply_overrides(doc, overrides, replaced)
+    scene = scene_from_dict(data, name=Path(path).stem)
+    say = notice or (lambda text: sys.stderr.write(f"whirl: notice: {text}\n"))
+    for key, other, old in replaced:
+        if other in in_file and in_file[other] is old:  # the file's, not an earlier --set's
+            say(f"--set {key} replaces {Path(path).name}'s {other} = {_short(old)}"
+                f"{REPLACED_MEANS.get(key, '')}")
+    return scene
 
 
 def scene_from_toml(text: str, name: str = "scene") -> Scene:

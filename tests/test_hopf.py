@@ -30,18 +30,42 @@ def hp():
     return hopf_point(_scene(700.0), lyapunov_steps=(4e-2, 1e-2, 5e-3))
 
 
+def _rightmost_pair(freq):
+    """The rightmost complex eigenvalue (Im > 0) of the steady state at freq, computed
+    afresh: Newton from the helix and the dense spectrum, not the Hopf search's tracker."""
+    from solver.bifurcation.spectrum import spectrum
+    from solver.bifurcation.steady import steady_state
+
+    ss = steady_state(_scene(float(freq)), start="helix")
+    spec = spectrum(ss.jacobian, ss.omega_hz, k=8, method="dense")
+    i = spec.leading_complex()
+    return spec.eigenvalues[i], spec.precession_frequency[i]
+
+
 def test_hopf_point(hp):
+    """The figures against an independent eigenvalue computation (not the relations the
+    constructor sets): at omega_HB the rightmost pair of a fresh dense spectrum has Re ~ 0,
+    Im = the crossing frequency and the lab frequency omega - Im/(2 pi) = the precession; at
+    0.995 and 1.005 omega_HB its growth rate has the signs and sizes the slope predicts;
+    the criticality is the coarse rod's measured one (l1 > 0 at every difference step; its
+    branch of orbits leaves below HB, tests/test_orbits.py)."""
     assert hp.param == "motor.frequency"
     assert hp.residual <= TOL_U and hp.residual_w <= TOL_W
     assert hp.rightmost  # the tracked pair is the rightmost of the full spectrum there
     assert hp.growth_slope > 0.0  # destabilised by the motor
-    # Re lambda at the crossing is within what the tolerance on omega allows (1e-5 relative)
-    assert abs(hp.eigenvalue.real) <= hp.growth_slope * 1e-5 * hp.omega_hb
-    assert hp.crossing_frequency == pytest.approx(hp.eigenvalue.imag)
-    assert hp.precession_frequency == pytest.approx(
-        hp.omega_hb - hp.crossing_frequency / (2 * math.pi))
+    lam, lab = _rightmost_pair(hp.omega_hb)
+    # Re lambda at the crossing within what the tolerance on omega allows (1e-5 relative)
+    assert abs(lam.real) <= hp.growth_slope * 1e-5 * hp.omega_hb
+    assert hp.crossing_frequency == pytest.approx(lam.imag, rel=1e-6)
+    assert hp.precession_frequency == pytest.approx(lab, rel=1e-6)
     assert 0.0 < hp.precession_frequency < 0.2 * hp.omega_hb
-    assert hp.criticality == ("subcritical" if hp.lyapunov > 0 else "supercritical")
+    for f in (0.995, 1.005):
+        lam_f, _ = _rightmost_pair(f * hp.omega_hb)
+        predicted = hp.growth_slope * (f - 1.0) * hp.omega_hb
+        assert np.sign(lam_f.real) == np.sign(f - 1.0)
+        assert lam_f.real == pytest.approx(predicted, rel=0.05)
+    assert all(v > 0.0 for v in hp.lyapunov_steps.values())
+    assert hp.criticality == "subcritical"
     d = hp.as_dict()
     for k in ("omega_hb", "crossing_frequency", "precession_frequency", "growth_slope",
               "lyapunov", "criticality", "residual", "newton_iterations", "wall_time_s"):
@@ -73,8 +97,12 @@ def test_lyapunov_coefficient_converged_in_the_step(hp):
 
 
 def test_kuznetsov_formula_on_a_planar_system():
-    """l1 of x' = -w y + f, y' = w x + g equals Guckenheimer & Holmes' coefficient a."""
-    w = 2.0
+    """l1 of x' = -w y + f, y' = w x + g against Kuznetsov's closed form for this planar
+    system (Kuznetsov 2004, eq. 3.23): l1 = [fxxx + fxyy + gxxy + gyyy] / (8 w)
+    + [fxy (fxx + fyy) - gxy (gxx + gyy) - fxx gxx + fyy gyy] / (8 w^2), i.e. 2 a / w with
+    Guckenheimer & Holmes' a. w = 3.7, so that 2/w is neither 1 nor a power of 2 (at w = 2
+    l1 = a, and a lost factor 1/w would pass)."""
+    w = 3.7
     rng = np.random.default_rng(0)
     fxx, fxy, fyy, gxx, gxy, gyy, fxxx, fxyy, gxxy, gyyy = rng.standard_normal(10)
 
@@ -86,10 +114,10 @@ def test_kuznetsov_formula_on_a_planar_system():
              + gyyy * y ** 3 / 6)
         return np.array([-w * y + f, w * x + g])
 
-    a = ((fxxx + fxyy + gxxy + gyyy) / 16
-         + (fxy * (fxx + fyy) - gxy * (gxx + gyy) - fxx * gxx + fyy * gyy) / (16 * w))
+    expected = ((fxxx + fxyy + gxxy + gyyy) / (8 * w)
+                + (fxy * (fxx + fyy) - gxy * (gxx + gyy) - fxx * gxx + fyy * gyy) / (8 * w * w))
     l1 = kuznetsov_l1(G, np.array([[0.0, -w], [w, 0.0]]), 1j * w, steps=(1e-2,))
-    assert l1[1e-2] == pytest.approx(a, rel=1e-8)
+    assert l1[1e-2] == pytest.approx(expected, rel=1e-8)
 
 
 def test_critical_eigenvalue_converged_in_the_jacobian_steps(hp):

@@ -5,7 +5,6 @@ twirling state loses stability near 730 Hz (tests/test_hopf.py); each Hopf point
 about a second."""
 
 import json
-import math
 import os
 import subprocess
 import sys
@@ -95,20 +94,67 @@ def test_hopf_sweep_resumes_from_stored_points(files, cube):
 
 
 def test_hopf_command_json(files, tmp_path):
+    """The JSON figures against an independent computation: the dense spectrum of a fresh
+    steady state at the reported omega_hb (Re ~ 0, Im = crossing_frequency, lab frequency =
+    precession_frequency); --lyapunov-steps reports l1 at each step with their spread, and
+    the criticality is this rod's measured one (l1 > 0 at every step: subcritical)."""
+    from solver.bifurcation.spectrum import spectrum
+    from solver.bifurcation.steady import steady_state
+    from solver.config import scene_from_toml
+
     out = tmp_path / "hb.nc"
-    proc = whirl("hopf", files / "coarse49.toml", "--guess", "720", "--json", "--out", out)
+    proc = whirl("hopf", files / "coarse49.toml", "--guess", "720", "--json", "--out", out,
+                 "--lyapunov-steps", "0.005,0.01,0.04")
     assert proc.returncode == 0, proc.stderr
     d = json.loads(proc.stdout.strip().splitlines()[-1])
     for k in ("omega_hb", "crossing_frequency", "precession_frequency", "growth_slope",
               "lyapunov", "criticality", "residual", "newton_iterations", "wall_time_s"):
         assert k in d
-    assert d["criticality"] in ("subcritical", "supercritical")
-    assert d["precession_frequency"] == pytest.approx(
-        d["omega_hb"] - d["crossing_frequency"] / (2 * math.pi))
+    text = SCENE.replace("frequency = 700.0", f"frequency = {d['omega_hb']!r}")
+    ss = steady_state(scene_from_toml(text), start="helix")
+    assert ss.omega_hz == pytest.approx(d["omega_hb"], rel=1e-12)
+    spec = spectrum(ss.jacobian, ss.omega_hz, k=8, method="dense")
+    i = spec.leading_complex()
+    assert abs(spec.eigenvalues[i].real) <= 2e-5 * d["growth_slope"] * d["omega_hb"]
+    assert d["crossing_frequency"] == pytest.approx(spec.eigenvalues[i].imag, rel=1e-6)
+    assert d["precession_frequency"] == pytest.approx(spec.precession_frequency[i], rel=1e-6)
+    steps = json.loads(d["lyapunov_steps_json"])
+    assert set(steps) == {"0.005", "0.01", "0.02", "0.04"}  # the default 0.02 and the three
+    assert d["lyapunov_error"] == pytest.approx(np.ptp(list(steps.values())))
+    assert d["lyapunov_error"] < 0.05 * abs(d["lyapunov"]) and d["lyapunov_sign_decided"]
+    assert all(v > 0 for v in steps.values()) and d["criticality"] == "subcritical"
+    assert "l1 at step 0.005" in proc.stderr
     with xr.open_dataset(out) as ds:
         assert ds.attrs["omega_hb"] == pytest.approx(d["omega_hb"])
         assert ds["X"].attrs["units"] == "um" and ds["growth_rate"].attrs["units"] == "1/s"
         assert abs(float(ds["growth_rate"][0])) < 1e-2  # the critical pair at the crossing
+
+
+def test_rerun_of_a_hopf_cube_recomputes_the_point(files, cube, tmp_path):
+    """`whirl rerun` on a Hopf cube: the point's Hopf search again from the sweep file (its
+    scene and scaled guess), compared with the stored figures; a changed sweep file is
+    refused in one line."""
+    out = tmp_path / "rr.nc"
+    path = files / "res" / "tiny-hopf.nc"
+    r = whirl("rerun", path, "--where", "a=0.0065", "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert "omega_hb agrees" in r.stdout and "criticality agrees" in r.stdout
+    with xr.open_dataset(out) as ds:
+        assert ds.attrs["rerun_of"] == str(path)
+        assert ds.attrs["omega_hb"] == pytest.approx(float(cube[0]["omega_hb"].sel(a=0.0065)),
+                                                     rel=2e-5)
+        assert ds.attrs["omega_hb"] != pytest.approx(float(cube[0]["omega_hb"].sel(a=0.005)),
+                                                     rel=1e-2)  # the point asked for
+    r = whirl("rerun", path)
+    assert r.returncode == 2
+    sweep = files / "tiny-hopf.toml"
+    text = sweep.read_text()
+    try:
+        sweep.write_text(text + "\n# edited\n")
+        r = whirl("rerun", path, "--where", "a=0.005", "--out", out)
+        assert r.returncode == 2 and r.stderr.count("\n") == 1 and "changed" in r.stderr
+    finally:
+        sweep.write_text(text)
 
 
 def test_modes_command_motor_off_is_stable(files, tmp_path):

@@ -4,12 +4,26 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+from pipeline.cli import checks
+from solver.config import ConfigError
+
+
+def _study_files(results, studies) -> None:
+    """Each study's sweep cube results/<study>.nc must be there (whirl sweep writes it)."""
+    checks.in_dir(results, "--results")
+    for study in studies:
+        if not (Path(results) / f"{study}.nc").is_file():
+            raise ConfigError(f"{study}: no {Path(results) / study}.nc (run make {study} first)")
+
 
 def cmd_cube(args) -> int:
     import xarray as xr
 
     from pipeline.studies.hook import study_cube
 
+    _study_files(args.results, args.study)
     for study in args.study:
         path = study_cube(study, args.results)
         with xr.open_dataset(path) as ds:
@@ -42,6 +56,14 @@ def cmd_cube(args) -> int:
 def cmd_fig6(args) -> int:
     from pipeline.studies.hook import fig6_figure, run_fig6
 
+    checks.out_file(args.figure + ".png", "--figure")
+    if args.figure_only:
+        if not Path(args.out).is_file():
+            raise ConfigError(f"--out {args.out}: no such file to redraw from")
+    else:
+        checks.out_file(args.out)
+        if not Path(args.scene).is_file():
+            raise ConfigError(f"--scene {args.scene}: no such file")
     if not args.figure_only:
         out = run_fig6(args.scene, args.out, args.set)
         print(f"{out}: Fig. 6 run")
@@ -52,6 +74,8 @@ def cmd_fig6(args) -> int:
 def cmd_figure(args) -> int:
     from pipeline.studies.hook import fig7_figure, fig8_figure
 
+    checks.in_dir(args.results, "--results")
+    checks.out_dir(Path(args.results) / "figures", "--results")
     for f in args.which:
         fn = {"fig7": fig7_figure, "fig8": fig8_figure}[f]
         print(f"{fn(args.results)}: figure (+ .pdf)")

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pipeline.cli import checks
+
 
 def _scene_args(p):
     p.add_argument("scene", help="scene TOML file (sweeps/scenes/*.toml)")
@@ -20,6 +22,7 @@ def cmd_stability(args) -> int:
     from solver.config import load_scene
     from solver.integrators.step_limit import estimate
 
+    checks.at_least(args.krylov, 2, "--krylov")  # Arnoldi needs two steps for an estimate
     scene = load_scene(args.scene, args.set)
     est = estimate(scene, m=args.krylov)
     print(f"{scene.name} (M = {scene.n_points}, eps = {scene.eps:g} um): {est.line()}")
@@ -32,15 +35,14 @@ def cmd_stability(args) -> int:
 
 def cmd_accuracy(args) -> int:
     from pipeline.reports.accuracy import TOLS, accuracy_report, write_outputs
-    from solver.config import ConfigError, load_scene
+    from solver.config import load_scene
 
+    checks.positive(args.t_end, "--t-end")
+    factors = checks.positive_list(args.ds_factors, "--ds-factors")
+    tols = checks.positive_list(args.tolerances, "--tolerances") if args.tolerances else list(TOLS)
+    checks.at_least(args.repeat, 1, "--repeat")
+    checks.out_dir(args.out_dir, "--out-dir")
     scene = load_scene(args.scene, args.set)
-    if args.t_end is not None and args.t_end <= 0:
-        raise ConfigError("--t-end: must be positive")
-    factors = [float(x) for x in args.ds_factors.split(",")]
-    tols = [float(x) for x in args.tolerances.split(",")] if args.tolerances else list(TOLS)
-    if args.repeat is not None and args.repeat < 1:
-        raise ConfigError("--repeat: must be at least 1")
     kw = {} if args.repeat is None else {"repeat": args.repeat}
     rows, meta = accuracy_report(scene, ds_factors=factors, tolerances=tols, t_end=args.t_end,
                                  crosscheck=not args.no_crosscheck, spread=not args.no_spread,
@@ -60,9 +62,11 @@ def cmd_stability_table(args) -> int:
     from pipeline.reports.stiff_cases import stability_table, to_markdown
     from solver.config import load_scene
 
+    checks.positive(args.t_end, "--t-end")
+    checks.within(args.rtol, 0.0, 1.0, "--rtol")
+    out = checks.out_file(args.out)
     scene = load_scene(args.scene, args.set)
     rows = stability_table(scene, t_end=args.t_end, rtol=args.rtol)
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(to_markdown(rows, scene, args.t_end, args.rtol))
     print(f"wrote {out}")
@@ -91,9 +95,9 @@ def register(sub) -> None:
     a.set_defaults(func=cmd_accuracy)
 
     t = sub.add_parser("stiff-cases", aliases=["stability-table"],
-                       help="stiff and extreme cases, euler vs rkc2 (results/stiff-cases.md)")
+                       help="stiff and extreme cases by euler, rkc2 and rosw (results/stiff-cases.md)")
     _scene_args(t)
     t.add_argument("--t-end", type=float, default=2e-3, help="simulated time per case (s)")
-    t.add_argument("--rtol", type=float, default=0.03, help="rkc2 tolerance")
+    t.add_argument("--rtol", type=float, default=0.03, help="rkc2 and rosw tolerance")
     t.add_argument("--out", default="results/stiff-cases.md", help="markdown table")
     t.set_defaults(func=cmd_stability_table)

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 
 def cmd_fig2(args) -> int:
+    from pipeline.cli import checks
     from pipeline.studies.whirling import fig2_figure, fig2_runs
 
+    checks.positive(args.t_end, "--t-end")
     if not args.figure_only:
         for p in fig2_runs(t_end=args.t_end):
             print(f"{p}: run written")

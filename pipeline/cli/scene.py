@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pipeline.cli import checks
 from pipeline.cli.progress import Progress
-from solver.config import ConfigError
 
 
 def cmd_run(args) -> int:
@@ -13,10 +13,10 @@ def cmd_run(args) -> int:
     from solver.config import load_scene
     from solver.run import simulate
 
+    if args.out is not None:
+        checks.out_file(args.out)
     scene = load_scene(args.scene, args.set)
-    out = Path(args.out) if args.out else Path("results") / "runs" / f"{scene.name}.nc"
-    if out.exists() and out.is_dir():
-        raise ConfigError(f"--out {out}: is a folder")
+    out = checks.out_file(args.out or Path("results") / "runs" / f"{scene.name}.nc")
     from solver.integrators.step_limit import preflight
 
     preflight(scene)  # reports |lambda|max; refuses euler above its dt limit (issue 3)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from pipeline.cli import checks
+
 
 def cmd_sweep(args) -> int:
     from pipeline.sweeps.cube import build_cube
@@ -12,13 +14,15 @@ def cmd_sweep(args) -> int:
     from pipeline.sweeps.spec import load_sweep
     from pipeline.sweeps.store import write_atomic
 
+    checks.at_least(args.workers, 1, "--workers")
+    results = checks.out_dir(args.results, "--results")
+    for opt, path in (("--out", args.out), ("--figure", args.figure)):
+        if path is not None:
+            checks.out_file(path, opt)
     sweep = load_sweep(args.file)  # validates every run's scene: nothing runs on a bad file
-    if args.workers is not None and args.workers < 1:
-        from solver.config import ConfigError
-
-        raise ConfigError(f"--workers {args.workers}: must be at least 1")
-    results = Path(args.results)
-    out = Path(args.out) if args.out else results / f"{sweep.name}.nc"
+    out = checks.out_file(args.out or results / f"{sweep.name}.nc")
+    if not args.no_figure:
+        checks.out_file(args.figure or out.with_suffix(".png"), "--figure")
     outcome = run_sweep(sweep, scheduler=args.scheduler, workers=args.workers, results=results)
     ds = build_cube(sweep, outcome)
     write_atomic(ds, out)
@@ -60,10 +64,11 @@ def cmd_query(args) -> int:
 
 
 def cmd_rerun(args) -> int:
-    from pipeline.sweeps.query import compare_text, rerun
+    from pipeline.sweeps.query import rerun_text
 
-    stored, new = rerun(args.cube, args.where, args.out)
-    print(compare_text(stored, new))
+    if args.out is not None:
+        checks.out_file(args.out)
+    print(rerun_text(args.cube, args.where, args.out))
     return 0
 
 
@@ -71,8 +76,10 @@ def cmd_figure(args) -> int:
     from pipeline.figures.sweep import sweep_figure
     from pipeline.sweeps.query import open_cube
 
+    if args.out is not None:
+        checks.out_file(args.out)
     ds = open_cube(args.cube)
-    out = Path(args.out) if args.out else Path(args.cube).with_suffix(".png")
+    out = checks.out_file(args.out or Path(args.cube).with_suffix(".png"))
     sweep_figure(ds, out)
     print(f"{out}: figure")
     return 0
@@ -118,11 +125,13 @@ def register(sub) -> None:
     q.add_argument("--format", choices=("table", "csv", "json"), default="table")
     q.set_defaults(func=cmd_query)
 
-    r = sub.add_parser("rerun", help="rerun one point of a result cube alone and compare")
-    r.add_argument("cube", help="result cube (results/<sweep>.nc)")
+    r = sub.add_parser("rerun", help="rerun one point of a result cube alone and compare "
+                       "(run cubes: grid or bisect; Hopf cubes: the Hopf point recomputed)")
+    r.add_argument("cube", help="result cube (results/<sweep>.nc; not a branch cube)")
     _add_where(r, True, "the point, e.g. a=0.01,omega=1500 (bisect cubes: the bisected value too)")
     r.add_argument(
-        "--out", help="netCDF file of the rerun (default results/scratch/rerun-<hash>.nc)"
+        "--out", help="netCDF file of the rerun (default results/scratch/rerun-<hash>.nc; "
+        "Hopf cubes: rerun-<sweep>-<point>.nc)"
     )
     r.set_defaults(func=cmd_rerun)
 

@@ -216,6 +216,122 @@ def rerun(path, where=None, out=None) -> tuple[dict, dict]:
     return stored, new
 
 
+RERUNNABLE = ("run cubes (whirl sweep, mode grid or bisect: one run), "
+              "Hopf cubes (mode hopf: the Hopf point recomputed)")
+
+
+def cube_kind(path) -> str:
+    """'branch' for a cube of periodic orbits (attribute ``param``, dimension ``orbit``),
+    'hopf' for a Hopf sweep's cube, 'run' for a grid or bisect sweep's; others raise."""
+    import xarray as xr
+
+    p = Path(path)
+    if p.is_file():
+        try:
+            with xr.open_dataset(p) as ds:
+                if "param" in ds.attrs and "orbit" in ds.dims:
+                    return "branch"
+        except Exception:
+            pass  # open_cube says what is wrong with the file
+    with open_cube(p) as ds:
+        return "hopf" if ds.attrs.get("sweep_mode") == "hopf" else "run"
+
+
+def rerun_text(path, where=None, out=None) -> str:
+    """`whirl rerun`: rerun the selected point of any rerunnable cube and compare (text)."""
+    kind = cube_kind(path)
+    if kind == "branch":
+        raise ConfigError(f"{path}: a branch cube (periodic orbits): no rerun of its orbits yet; "
+                          f"rerun works on {RERUNNABLE}")
+    if kind == "hopf":
+        return compare_hopf_text(*rerun_hopf(path, where, out))
+    return compare_text(*rerun(path, where, out))
+
+
+def _point_of(ds, sub) -> dict:
+    """The selected point of a sweep cube as {scene key: value} (every axis fixed)."""
+    axes = json.loads(ds.attrs["axes"])
+    free = [f"{d} ({sub.sizes[d]} values)" for d in axes if d in sub.dims]
+    if free:
+        n = int(np.prod([sub.sizes[d] for d in axes if d in sub.dims]))
+        raise ConfigError(f"--where: selects {n} points; fix {', '.join(free)}")
+    return {key: float(sub[dim].values) for dim, key in axes.items()}
+
+
+def _sweep_of(ds):
+    """The cube's sweep (pipeline.sweeps.spec.Sweep) from its sweep file, which must still
+    hold the text the cube recorded (the points' scenes and guesses come from it)."""
+    from pipeline.sweeps.spec import load_sweep
+
+    f = Path(ds.attrs.get("sweep_file", ""))
+    if not f.is_file():
+        raise ConfigError(f"rerun: the cube's sweep file {f} is missing (run from the "
+                          "repository root)")
+    if f.read_text() != ds.attrs.get("sweep_toml"):
+        raise ConfigError(f"rerun: {f} changed since the cube was written; rerun needs the "
+                          "sweep file the cube recorded")
+    return load_sweep(f)
+
+
+HOPF_COMPARED = ("omega_hb", "crossing_frequency", "precession_frequency", "growth_slope",
+                 "lyapunov")
+
+
+def rerun_hopf(path, where=None, out=None) -> tuple[dict, dict]:
+    """Recompute the Hopf point at the selected point of a Hopf cube from the cube's sweep
+    file (the same scene, key, guess and tolerances as the sweep's task); returns
+    (stored figures, new figures) and writes the new point to `out` (default
+    results/scratch/rerun-<sweep>-<point>.nc) as pipeline.sweeps.hopf.hopf_dataset."""
+    from pipeline.sweeps.hopf import hopf_dataset, hopf_summary
+    from pipeline.sweeps.spec import key_meta
+    from pipeline.sweeps.store import write_atomic
+    from solver.bifurcation.hopf import HopfError, hopf_point
+    from solver.version import code_version
+
+    with open_cube(path) as ds:
+        ds.load()
+    sub = select(ds, parse_where(where))
+    point = _point_of(ds, sub)
+    sweep = _sweep_of(ds)
+    tag = "-".join(f"{d}{sub[d].values.item():g}" for d in json.loads(ds.attrs["axes"]))
+    out = Path(out) if out else Path("results") / "scratch" / f"rerun-{sweep.name}-{tag}.nc"
+    codes = dict(zip(ds["criticality"].attrs["flag_values"].tolist(),
+                     ds["criticality"].attrs["flag_meanings"].split(), strict=False))
+    stored = {k: float(sub[k].values) for k in HOPF_COMPARED if k in sub}
+    stored["criticality"] = codes.get(int(sub["criticality"].values), "?")
+    stored["code_version"] = ds.attrs.get("code_version", "")
+    opts = {**sweep.hopf.to_dict(), "guess": sweep.guess_for(point)}
+    try:
+        hp = hopf_point(sweep.scene_for(point), key=opts["key"], guess=opts["guess"],
+                        step=opts["step"], rtol=opts["rtol"])
+    except HopfError as exc:
+        raise ConfigError(f"rerun: {exc}") from None
+    dsn = hopf_dataset(hp, key_meta(opts["key"])[0])
+    dsn.attrs["rerun_of"] = str(path)
+    write_atomic(dsn, out)
+    new = {k: v for k, v in hopf_summary(hp).items() if k in (*HOPF_COMPARED, "criticality")}
+    new.update({"code_version": code_version(), "out": str(out), "rtol": opts["rtol"]})
+    return stored, new
+
+
+def compare_hopf_text(stored: dict, new: dict) -> str:
+    """The stored and recomputed Hopf figures side by side; the verdict: omega_hb within
+    the sweep's rtol (relative) and the same criticality."""
+    rows = [f"{'':22s} {'stored':>16s} {'rerun':>16s}"]
+    for k in (*HOPF_COMPARED, "criticality", "code_version"):
+        a, b = stored.get(k), new.get(k)
+        fa = f"{a:.8g}" if isinstance(a, float) else str(a)
+        fb = f"{b:.8g}" if isinstance(b, float) else str(b)
+        rows.append(f"{k:22s} {fa:>16s} {fb:>16s}")
+    rel = abs(new["omega_hb"] - stored["omega_hb"]) / abs(stored["omega_hb"])
+    ok = rel <= 2 * new["rtol"]
+    same = stored["criticality"] == new["criticality"]
+    rows.append(f"omega_hb {'agrees' if ok else 'DIFFERS'} (relative difference {rel:.2g}, "
+                f"tolerance {new['rtol']:g}); criticality {'agrees' if same else 'DIFFERS'}; "
+                f"rerun written to {new['out']}")
+    return "\n".join(rows)
+
+
 def compare_text(stored: dict, new: dict) -> str:
     rows = [f"{'':18s} {'stored':>16s} {'rerun':>16s}"]
     for k in (

@@ -265,7 +265,7 @@ def _auto(scene: Scene, *, max_iter: int, run_time: float, **kw) -> SteadyState:
 
 def _reached(err: SteadyStateError) -> str:
     """What a failed start reached, in a few words (the residual, or the reason)."""
-    if math.isfinite(err.residual_u):
+    if math.isfinite(err.residual_u) and "ramp stalled" not in str(err):
         return (f"rms {err.residual_u:.3g} um/s, {err.residual_w:.3g} rad/s after "
                 f"{err.iterations} iterations")
     return str(err).removeprefix("steady state: ")

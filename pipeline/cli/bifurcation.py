@@ -4,17 +4,18 @@
   twirling helix, steady in the frame that turns with the motor), its residual, the
   rightmost eigenvalues as a table and the timings; the netCDF file holds the steady state
   in the lab frame at t = 0, the eigenvalues and the leading mode shapes.
-- `whirl hopf SCENE [--set k=v] [--guess V] [--param KEY] [--rtol R] [--out F.nc] [--json]`:
+- `whirl hopf SCENE [--set k=v] [--guess V] [--param KEY] [--rtol R] [--out F.nc] [--json]
+  [--lyapunov-steps H,...]`:
   the Hopf point omega_HB (or the value of --param) where the rightmost complex pair
   crosses Re = 0, with its criticality from the first Lyapunov coefficient; --json prints
-  one JSON object as the last line of stdout.
+  one JSON object as the last line of stdout; --lyapunov-steps H1,H2,... reports l1 at
+  those difference steps too, with their spread as lyapunov_error.
 
 Newton's start (--start, solver.bifurcation.steady): "auto" tries the untilted helix, a
 ramp of the motor frequency from rest and a short rkc2 run in turn. A scheduled motor
 (vibrio.toml) is analysed at the entry in force at --at T (default 0). A steady state that
 does not converge, or no Hopf point within the search, ends with exit code 2 and one line
 saying what was reached; nothing is written then.
-
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ from __future__ import annotations
 import json
 import math
 import sys
-from pathlib import Path
 
+from pipeline.cli import checks
 from solver.config import ConfigError
 
 # solver.bifurcation.steady.STARTS (not imported here: it loads the solver, 0.4 s)
@@ -72,10 +73,9 @@ def cmd_modes(args) -> int:
     from pipeline.sweeps.store import write_atomic
     from solver.bifurcation.spectrum import of_steady
 
+    checks.at_least(args.k, 1, "--k")
+    out = checks.out_file(args.out) if args.out else None
     scene = _load(args)
-    out = Path(args.out) if args.out else None
-    if out is not None and out.is_dir():
-        raise ConfigError(f"--out {out}: is a folder")
     ss = _steady(scene, args.start)
     spec = of_steady(ss, k=args.k)
     print(f"steady state at {ss.omega_hz:g} Hz: rms residual {ss.residual_u:.3g} um/s, "
@@ -97,14 +97,20 @@ def cmd_hopf(args) -> int:
     from solver.bifurcation.steady import SteadyStateError
 
     _check_key(args.param, "--param")
+    checks.within(args.rtol, 0.0, 0.1, "--rtol")
+    if args.guess is not None and not math.isfinite(args.guess):
+        raise ConfigError(f"--guess {args.guess}: must be a finite number")
+    if args.out:
+        checks.out_file(args.out)
+    steps = checks.positive_list(args.lyapunov_steps, "--lyapunov-steps") \
+        if args.lyapunov_steps else []
     scene = _load(args)
     if args.param == "motor.frequency" and not scene.motor.enabled:
         raise ConfigError("hopf: motor.enabled = false: the scene has no motor frequency to "
                           "vary (give --param, or a scene with a motor)")
-    if not 0 < args.rtol < 0.1:
-        raise ConfigError(f"--rtol {args.rtol}: must be in (0, 0.1)")
     try:
-        hp = hopf_point(scene, key=args.param, guess=args.guess, rtol=args.rtol, start=args.start)
+        hp = hopf_point(scene, key=args.param, guess=args.guess, rtol=args.rtol, start=args.start,
+                        lyapunov_steps=steps)
     except (HopfError, SteadyStateError) as exc:
         raise ConfigError(f"hopf: {exc}") from None
     except ConfigError as exc:  # the search stepped out of the key's valid values
@@ -121,11 +127,27 @@ def cmd_hopf(args) -> int:
           f"d Re lambda/d param = {hp.growth_slope:.4g}; residual {hp.residual:.2g} um/s; "
           f"{hp.newton_iterations} Newton iterations, {hp.evaluations} spectra, "
           f"{hp.wall_time_s:.1f} s", file=stream)
+    spread = _lyapunov_spread(hp, stream) if steps else {}
     if args.out:
         print(f"{args.out}: written", file=stream)
     if args.json:
-        print(json.dumps({**summary, "param": args.param, "param_units": unit}))
+        print(json.dumps({**summary, **spread, "param": args.param, "param_units": unit}))
     return 0
+
+
+def _lyapunov_spread(hp, stream) -> dict:
+    """Print l1 at each difference step h (chart units) and return its spread
+    max(l1) - min(l1) over the steps as ``lyapunov_error``: B and C err by O(h^2), so the
+    spread over a decade of h bounds l1's discretisation error; a sign that flips within
+    it is not decided."""
+    vals = hp.lyapunov_steps
+    for h in sorted(vals):
+        print(f"  l1 at step {h:g}: {vals[h]:.6g}", file=stream)
+    err = max(vals.values()) - min(vals.values())
+    decided = min(vals.values()) > 0 or max(vals.values()) < 0
+    print(f"  l1 spread over {len(vals)} steps: {err:.3g} (sign "
+          f"{'the same at every step' if decided else 'NOT decided'})", file=stream)
+    return {"lyapunov_error": err, "lyapunov_sign_decided": decided}
 
 
 def _scene_args(p) -> None:
@@ -156,6 +178,10 @@ def register(sub) -> None:
     h.add_argument("--guess", type=float, default=None,
                    help="starting value of the parameter (default: the scene's)")
     h.add_argument("--rtol", type=float, default=1e-5, help="relative tolerance of the crossing")
+    h.add_argument("--lyapunov-steps", default=None, metavar="H1,H2,...",
+                   help="also report l1 at these difference steps (chart units, um and rad; "
+                   "the default step is 0.02) and its spread over them as lyapunov_error, "
+                   "e.g. 0.005,0.01,0.04")
     h.add_argument("--out", help="netCDF file of the Hopf point (steady state, critical mode)")
     h.add_argument("--json", action="store_true",
                    help="the last line of stdout is one JSON object with the figures")

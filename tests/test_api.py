@@ -1,6 +1,6 @@
-"""The Python API: the README's snippet runs as written; the API's own contracts."""
+"""The Python API's own contracts (the README's snippet: tests/test_readme_snippet.py, as a
+script in a fresh process)."""
 
-import re
 from pathlib import Path
 
 import pytest
@@ -9,32 +9,6 @@ from pipeline import api
 from solver.config import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def readme_snippet() -> str:
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("## Python API"):]
-    m = re.search(r"```python\n(.*?)```", section, re.S)
-    assert m, "the README's Python API section has no python block"
-    return m.group(1)
-
-
-def test_readme_snippet_runs(tmp_path, monkeypatch, capsys):
-    """Executed in this process (a script would need a __main__ guard for the LocalCluster's
-    spawned workers; a notebook does not). Paths are the repository's, scratch under tmp."""
-    monkeypatch.chdir(ROOT)
-    code = readme_snippet().replace('results="results/scratch"', f'results="{tmp_path}"')
-    env: dict = {}
-    exec(compile(code, "README.md", "exec"), env)
-    out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("degree ")
-    assert env["run"].attrs["status"] == "ok"
-    assert env["cube"].sizes["omega"] == 2 and env["cube"].sizes["a"] == 2
-    assert out[-1].endswith("Hz")
-    hp = env["hp"]
-    assert hp.criticality in ("subcritical", "supercritical") and hp.residual < 1e-6
-    assert (env["spec"].growth_rate.values < 0).all()  # below omega_HB twirling is stable
-    assert any(line.startswith("omega_HB = ") for line in out)
 
 
 def test_scene_overrides_and_sources():

@@ -9,6 +9,7 @@ with a tilt, short runs; the work-precision comparison on Table I is
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -131,7 +132,11 @@ def test_tableau_orders_and_stability(name, order, w_order, r_inf):
 
 def test_jacobian_is_the_frame_rates_derivative(relaxed):
     """The matrix the steps use (motor_frame_jacobian) is the derivative of frame_rhs,
-    checked against its forward differences at the relaxed state."""
+    checked against its forward differences at the relaxed state block by block: each of
+    the 36 (rate component, coordinate) blocks over all points against its own largest
+    entry (measured <= 1.4e-5, the forward differences' truncation), since the blocks span
+    8e3 (z, phi_z) to 1e7 1/s and one bound on max|J| let 12 % errors in the small ones
+    pass."""
     prob = Problem(scene())
     prob.X[:], prob.D[:] = relaxed
     prob.sync(T0)
@@ -143,7 +148,11 @@ def test_jacobian_is_the_frame_rates_derivative(relaxed):
     motor = prob.motor_args(T0)
     jac(prob.X, prob.D, T0, motor, prob.mat, prob.ws, J)
     rw.fd_jacobian(prob.X, prob.D, T0, motor, prob.mat, prob.ws, Jfd)
-    assert np.abs(J - Jfd).max() < 1e-4 * np.abs(J).max(), name
+    for r in range(6):  # x, y, z, phi_x, phi_y, phi_z rows of every point
+        for c in range(6):
+            A, B = J[r::6, c::6], Jfd[r::6, c::6]
+            err = np.abs(A - B).max() / np.abs(B).max()
+            assert err < 1e-4, (name, r, c, err)
 
 
 @pytest.mark.parametrize("tableau, lo, hi", [("ros34pw2", 2.6, 3.5), ("ros34pw3", 3.0, 4.5)])
@@ -189,7 +198,9 @@ def test_ros35pr_order_wants_a_young_jacobian(relaxed, reference):
         fresh = math.log2(errs["ros35pr", 1e-12, h0] / errs["ros35pr", 1e-12, h1])
         frozen = math.log2(errs["ros35pr", None, h0] / errs["ros35pr", None, h1])
         assert 3.0 < fresh < 4.6, errs
-        assert frozen < 2.2, errs
+        # measured 1.37 and 1.65: a lower bound too, since a run that does not converge
+        # at all (a frozen Jacobian that broke the method) would meet the upper one
+        assert 1.1 < frozen < 2.2, errs
     assert errs["ros35pr", 1e-12, 1e-5] < 0.1 * errs["ros34pw2", 1e-12, 1e-5]
     assert errs["ros35pr", None, 4e-5] < 0.3 * errs["ros34pw2", None, 4e-5]
 
@@ -291,6 +302,16 @@ def test_strain_rejection_tightens_the_hodlr_compression(monkeypatch):
         max(0.01 / hd.TIGHTEN ** len(calls), hd.TIGHTEST))
     dense = simulate(scene(rtol=0.03, atol=0.003, w_matrix="dense"))
     assert dense.status == "ok"
+    # and the HODLR run is as right as the dense one: the tip over the outputs against a
+    # tight reference (rosw at rtol 1e-6, dense LU; rkc2 at 1e-8 agrees to 7e-6 um) and
+    # against the dense run, within the tolerance's rtol x max|tip| (0.09 um; measured
+    # errors 0.016 um HODLR, 0.055 um dense, 0.053 um between them)
+    hodlr = simulate(sc)
+    tight = simulate(scene(rtol=1e-6, atol=1e-7, w_matrix="dense"))
+    bound = 0.03 * np.abs(tight.obs["tip"]).max()
+    for r in (hodlr, dense):
+        assert np.abs(r.obs["tip"] - tight.obs["tip"]).max() <= bound
+    assert np.abs(hodlr.obs["tip"] - dense.obs["tip"]).max() <= bound
 
 
 def test_corotation_is_needed(relaxed, reference):
@@ -308,16 +329,21 @@ def test_corotation_is_needed(relaxed, reference):
     assert e_off > 10 * e_on, (e_on, e_off)
 
 
-# (tableau, rejections allowed at rtol 1e-5: ros35pr's drifting Jacobian, see the docstring)
-@pytest.mark.parametrize("tableau, tight_rejections", [("ros34pw2", 0), ("ros34pw3", 0),
-                                                       ("ros35pr", 2)])
-def test_controller_meets_tolerance(relaxed, reference, tableau, tight_rejections):
+# (tableau, rejections allowed at rtol 1e-5: ros35pr's drifting Jacobian, see the docstring;
+# the band of the global error in units of scale = atol + rtol max|X|: measured 0.38-0.47
+# for ros34pw2, 0.045-0.125 for ros34pw3, 0.06-0.26 for ros35pr, each band ~2x beyond
+# both ends, so that an estimate off by a factor 3 or a wrong exponent leaves it)
+@pytest.mark.parametrize("tableau, tight_rejections, lo, hi", [
+    ("ros34pw2", 0, 0.15, 1.0), ("ros34pw3", 0, 0.015, 0.25), ("ros35pr", 2, 0.02, 0.5)])
+def test_controller_meets_tolerance(relaxed, reference, tableau, tight_rejections, lo, hi):
     """Global error after 1 ms within a small factor of the tolerance, falling with it; no
     rejected step on this smooth stretch (the Jacobian policy holds). ros34pw3 advances its
     order-4 solution under an order-2 embedded estimate: measured 0.07, 0.05, 0.12 of the
-    tolerance at rtol 1e-3, 1e-4, 1e-5 (ros34pw2 0.4-0.5). ros35pr: 0.06, 0.15, 0.25; at rtol
-    1e-5 it rejects 2 steps, where its drifting Jacobian enters the estimate and the rejection
-    rebuilds it (test_ros35pr_order_wants_a_young_jacobian)."""
+    tolerance at rtol 1e-3, 1e-4, 1e-5 (ros34pw2 0.38, 0.45, 0.47). ros35pr: 0.06, 0.15,
+    0.26; at rtol 1e-5 it rejects 2 steps, where its drifting Jacobian enters the estimate and
+    the rejection rebuilds it (test_ros35pr_order_wants_a_young_jacobian). The bounds are
+    these measurements with a margin of ~2x either way (the earlier 3 x scale, ~9 x tol,
+    let an estimate 6x too optimistic pass)."""
     errs = []
     for tol in (1e-3, 1e-4, 1e-5):
         prob, st = advance_from(relaxed, scene(rtol=tol, atol=tol / 10, tableau=tableau),
@@ -325,7 +351,7 @@ def test_controller_meets_tolerance(relaxed, reference, tableau, tight_rejection
         assert prob is not None
         scale = tol / 10 + tol * np.abs(reference.X).max()
         e = np.abs(prob.X - reference.X).max()
-        assert e <= 3.0 * scale, (tol, e, scale)
+        assert lo * scale <= e <= hi * scale, (tol, e / scale)
         assert st.error_estimate <= 1.0
         assert st.rejected <= (tight_rejections if tol < 1e-4 else 0)
         stages = len(rw.TABLEAUS[tableau]["b"])
@@ -489,7 +515,8 @@ def test_refactorisation_pays_before_the_horizon(monkeypatch):
 def test_stiff_case_completes(tableau):
     """The stiffest case of `make stiff-cases` on the coarse rod (b3 x 100): rosw completes
     with steps far beyond the forward-Euler limit and few Jacobians, with either tableau
-    (ros34pw3 is A-stable, not L-stable)."""
+    (ros34pw3 is A-stable, not L-stable), and its outputs are within the tolerance of a
+    tight reference."""
     from solver.integrators.step_limit import estimate
 
     sc = make_scene(moduli={"b3": 200.0}, motor={"frequency": 1500.0},
@@ -502,6 +529,14 @@ def test_stiff_case_completes(tableau):
     assert r.stats.dt_max > 100 * dt_lim
     assert r.stats.jac_builds < r.stats.steps
     assert np.all(r.obs["ortho_error"] < 1e-13)
+    # and right: the tip at every output against ros34pw2 at rtol 1e-8 (dense LU, float64;
+    # rtol 1e-6 agrees with it to 7e-6 um), within the tolerance's rtol x max|tip| (0.09 um;
+    # measured 0.062 um ros34pw2, 0.082 um ros34pw3: the A-stable tableau damps less)
+    ref = simulate(replace(sc, time=replace(sc.time, rtol=1e-8, atol=1e-9, tableau="ros34pw2",
+                                            w_matrix="dense", lu_precision="double")))
+    assert ref.status == "ok"
+    err = np.abs(r.obs["tip"] - ref.obs["tip"]).max()
+    assert err <= 0.03 * np.abs(ref.obs["tip"]).max(), err
 
 
 def test_continuation_and_restart(relaxed):

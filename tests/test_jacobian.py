@@ -70,11 +70,22 @@ def test_motor_frame_jacobian_is_the_frame_correction():
     J = _jac(prob)
     Om = 2 * np.pi * om
     Wz = np.array([[0.0, -Om, 0.0], [Om, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    # G = (u - Omega x X, J_l^-1(phi)(w - Omega)): d/dX of -Omega x X is -[Omega]x on each
+    # point's position block, d/dphi of J_l^-1(phi)(-Omega) at phi = 0 is -[Omega]x / 2 on
+    # its rotation block; every other block (position-rotation, rotation-position and all
+    # between different points) is the lab Jacobian's, so J - Jm is that block diagonal
+    expected = np.zeros_like(J)
     for p in range(n):
         b = slice(6 * p, 6 * p + 3)
         c = slice(6 * p + 3, 6 * p + 6)
-        np.testing.assert_allclose(J[b, b] - Jm[b, b], Wz, rtol=0, atol=1e-9 * Om)
-        np.testing.assert_allclose(J[c, c] - Jm[c, c], 0.5 * Wz, rtol=0, atol=1e-9 * Om)
+        expected[b, b] = Wz
+        expected[c, c] = 0.5 * Wz
+    diff = J - Jm - expected
+    for rows in (slice(0, 3), slice(3, 6)):  # position / rotation rows of every point
+        for cols in (slice(0, 3), slice(3, 6)):
+            block = diff.reshape(n, 6, n, 6)[:, rows, :, cols]
+            assert np.abs(block).max() <= 1e-9 * Om, (rows, cols, np.abs(block).max())
+    assert np.abs(J).max() > 1e3 * Om * 1e-9  # the bound is tight against J's entries
 
 
 def test_jacobian_cost_in_rhs_equivalents():

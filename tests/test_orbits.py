@@ -40,7 +40,9 @@ def test_flow_map_order_and_steady_state(start):
         y = mf.chart(X, D, Xq, Dq) / h
         # at HB the critical mode returns to itself after one period: |Phi'(e) - e| -> 0
         errs.append(np.linalg.norm(y - start.e))
-    assert errs[1] < errs[0] / 5.0  # order 3: ratio ~8
+    # order 3 halves the step to 1/8 of the error: measured 1.22e-3 -> 1.54e-4, ratio 7.94
+    # (order 2.99); a ratio >= 7 asks for order >= 2.8 (the earlier 5 let order 2.3 pass)
+    assert errs[0] / errs[1] >= 7.0, errs
 
 
 def test_corotated_frozen_jacobian(start):
@@ -70,7 +72,16 @@ def test_sqrt_law_resume_and_floquet(start, tmp_path):
     from pipeline.studies.branch import run_branch
 
     assert start.criticality == "subcritical" and start.lyapunov > 0
-    assert abs(start.p_hb - 1016.75) < 0.05
+    # HB against an independent eigenvalue computation (not a number copied from the code's
+    # output): fresh steady states and dense spectra 1e-4 below and above it
+    from solver.bifurcation.spectrum import spectrum
+    from solver.bifurcation.steady import steady_state
+
+    for f, sign in ((1 - 1e-4, -1.0), (1 + 1e-4, 1.0)):
+        ss = steady_state(api.scene(start.scene, {"motor.frequency": f * start.p_hb}),
+                          start="helix")
+        spec = spectrum(ss.jacobian, ss.omega_hz, k=6, method="dense")
+        assert np.sign(spec.eigenvalues[spec.leading_complex()].real) == sign
     out = tmp_path / "b.nc"
     logs = []
     _, br = run_branch(start.scene, start=start, out=out, steps=STEPS, max_orbits=3,
@@ -81,7 +92,9 @@ def test_sqrt_law_resume_and_floquet(start, tmp_path):
     # subcritical with d Re lambda / d omega > 0: the branch lies below HB (b < 0)
     assert start.growth_slope > 0 and fit["b"] < 0
     assert abs(fit["m"] - 0.5) < 0.05
-    assert abs(fit["offset"]) < 0.1  # the flow map's own Hopf point, Hz
+    # the flow map's own Hopf point, fitted from the orbits, lies above omega_HB by the map's
+    # O(h^3) error (measured 0.0465 Hz at 128 steps, 0.006 at 256)
+    assert 0.0 < fit["offset"] < 0.1
     assert all(o.value < fit["p0"] for o in br.orbits)
     # resume: the three stored orbits are reused, one more by pseudo-arclength
     logs.clear()
@@ -90,10 +103,22 @@ def test_sqrt_law_resume_and_floquet(start, tmp_path):
     assert any("resuming after 3 stored orbits" in s for s in logs)
     assert len(br2.orbits) == 4 and br2.orbits[-1].value < br2.orbits[-2].value
     o = br2.orbits[-1]
-    assert abs(o.multipliers[o.trivial] - 1.0) < 1e-3
-    # subcritical: the orbits near HB are unstable (or within the multipliers' error of 1)
-    assert o.stable in ("unstable", "undetermined") and max(
-        abs(m) for i, m in enumerate(o.multipliers) if i != o.trivial) > 1.0
+    # The non-trivial multiplier against the normal form, not the code's own construction:
+    # on r' = r (mu(p) + l1 r^2) the orbit at r^2 = -mu/l1 has the radial rate -2 mu, so
+    # |m| = exp(-2 Re lambda(p) T) with Re lambda(p) = slope (p - p0), p0 the flow map's own
+    # HB (measured 1.000211 against 1.000222 on this orbit, 0.2 Hz below HB)
+    big = max(abs(m) for i, m in enumerate(o.multipliers) if i != o.trivial)
+    predicted = np.exp(-2.0 * start.growth_slope * (o.value - fit["p0"]) * o.T)
+    assert predicted > 1.0 and (big - 1.0) == pytest.approx(predicted - 1.0, rel=0.25)
+    # unstable by |m| > 1, but by less than the multipliers' error floor (1e-3), so the code
+    # must call it undetermined, not unstable
+    assert big - 1.0 < 1e-3 and o.stable == "undetermined"
+    # the trivial multiplier's direction, checked by the flow itself: the orbit started a
+    # quarter period later (32 of the 128 steps) closes again after one period
+    mf = MotorFlow(start.scene, value=o.value, steps=STEPS)
+    Xa, Da, _ = mf.flow(o.X, o.D, o.T / 4, STEPS // 4)
+    Xb, Db, _ = mf.flow(Xa, Da, o.T, STEPS)
+    assert np.sqrt(np.mean(mf.chart(Xa, Da, Xb, Db) ** 2)) < 1e-6
     with xr.open_dataset(out) as ds:
         assert ds.sizes["orbit"] == 4
         for name, var in ds.variables.items():

@@ -2,7 +2,7 @@
 
 Every field carries its unit and a one-line description in its metadata; the
 validator rejects unknown keys, wrong types and unphysical values with one
-line that names the key (``ConfigError``). Units: um, g, s, Hz (physics.md).
+line that names the key (``ConfigError``). Units: um, g, s, Hz (docs/model.md, Units).
 
 A scene file has the sections [rod], [moduli], [fluid], [motor], [initial],
 [time], [output], [markers] and [limits]; every key has a default, so an empty
@@ -85,7 +85,7 @@ class ScheduleEntry:
 
 @dataclass
 class Motor:
-    """Tethered rotary motor at point 0 (paper eqs 3-5, read as in physics.md)."""
+    """Tethered rotary motor at point 0 (paper eqs 3-5, read as in docs/model.md, Motor)."""
 
     enabled: bool = _f(True, "1", "tether point 0 and drive its triad; false: a free rod")
     frequency: float | None = _f(None, "Hz", "shortcut for a one-entry schedule (loaded hook)")
@@ -580,11 +580,14 @@ def dumps_toml(doc: dict) -> str:
 
 
 def describe_schema() -> str:
-    """Markdown table of every key with its default, unit and description."""
+    """Markdown table of every key with its default, unit and description; a '|' in a cell
+    is escaped as '\\|', so that it does not end the cell (|alpha|, |gamma - gamma0|)."""
+    def cell(text) -> str:
+        return str(text).replace("\\|", "|").replace("|", "\\|")
+
     rows = ["| key | default | unit | meaning |", "|---|---|---|---|"]
     for sec, cls in SECTIONS.items():
         for fd in dataclasses.fields(cls):
-            rows.append(
-                f"| `{sec}.{fd.name}` | `{fd.default}` | {fd.metadata['unit']} | {fd.metadata['doc']} |"
-            )
+            rows.append(f"| `{sec}.{fd.name}` | `{cell(fd.default)}` | {cell(fd.metadata['unit'])} "
+                        f"| {cell(fd.metadata['doc'])} |")
     return "\n".join(rows)

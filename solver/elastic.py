@@ -1,7 +1,7 @@
 """Discrete Kirchhoff rod: strains, constitutive laws and point loads (Numba).
 
 Staggered discretisation of Olson, Lim & Cortez (2013) as spelled out in
-physics.md: points X_k with triads D_k (k = 0..M-1, spacing ds in the
+docs/model.md, Rod: points X_k with triads D_k (k = 0..M-1, spacing ds in the
 Lagrangian parameter), half points k+1/2 with D_{k+1/2} = sqrt(A_k) D_k where
 A_k takes D_k to D_{k+1}.
 

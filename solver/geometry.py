@@ -6,7 +6,7 @@ filament; alpha = -2 pi/pitch for a left-handed filament. Triad: D3 the unit
 tangent, D1 the principal normal, D2 = D3 x D1 (the binormal); on the straight
 hook D1, D2 are constant and equal to their limit at the hook's end.
 
-Tilt (physics.md): the helix axis is bent into a circular arc of curvature c
+Tilt (docs/model.md, Tilt): the helix axis is bent into a circular arc of curvature c
 in the x-z plane; a point at height z with lateral offset (x, y) goes to
 C(z) + R_y(cz)(x, y, 0), C(z) = ((1 - cos cz)/c, 0, sin(cz)/c), and its triad
 is rotated by R_y(cz). The intrinsic strains are those of the untilted helix.
@@ -84,7 +84,7 @@ def helix_frame(s, rod):
 
 
 def tilt(X, D, c):
-    """Bend the z axis into an arc of curvature c (1/um) in the x-z plane (physics.md):
+    """Bend the z axis into an arc of curvature c (1/um) in the x-z plane (docs/model.md, Tilt):
     X -> C(z) + R_y(cz) (x, y, 0), triad rows D_i -> R_y(cz) D_i (vectorised over points)."""
     if c == 0.0:
         return X.copy(), D.copy()

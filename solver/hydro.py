@@ -2,7 +2,7 @@
 
 For an evaluation point x and a source X_j carrying the point force f and the
 point torque n that the rod applies to the fluid, with y = x - X_j,
-r = |y|, R = sqrt(r^2 + eps^2) and c = 1/(8 pi mu) (physics.md, "Hydrodynamics"):
+r = |y|, R = sqrt(r^2 + eps^2) and c = 1/(8 pi mu) (docs/model.md, Fluid):
 
     u += c [ f (r^2 + 2 eps^2)/R^3 + (f.y) y / R^3 ] + c (2 r^2 + 5 eps^2)/(2 R^5) (n x y)
     w += c (2 r^2 + 5 eps^2)/(2 R^5) (f x y)

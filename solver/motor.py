@@ -1,10 +1,10 @@
 """Tethered rotary motor with a piecewise-constant schedule (paper eqs 3-5).
 
-Sense (physics.md): omega > 0 is CCW seen from the filament looking at the
+Sense (docs/model.md, Motor): omega > 0 is CCW seen from the filament looking at the
 motor, i.e. the motor's angular velocity is +2 pi omega z-hat. The motor angle
 theta(t) = integral of 2 pi omega(t) dt is continuous across a switch, and the
 motor triad is R_z(theta(t)) applied to the initial triad of point 0 (eqs 3-4
-as printed turn the other way; physics.md reads them as transposed).
+as printed turn the other way; whirl reads them as transposed).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Definitions (recorded in every output's attributes):
 - tip: X of the free end, um.
 - helical axis: the moving average of the filament's points over one helical
-  period, a window of round(pitch/ds) consecutive points (physics.md), taken
+  period, a window of round(pitch/ds) consecutive points (docs/model.md, Observables), taken
   from where the ramp r(s) = r0 (1 - exp(-q (s - L_h)^2)) has reached 95 % of r0
   (s - L_h >= sqrt(ln 20 / q), 1.22 um at q = 2): the moving average of a helix
   whose radius still grows leaves a spiral residue, which read 0.30 degrees on

@@ -4,7 +4,7 @@ dX_k/dt = u(X_k), dD_k/dt = w(X_k) x D_k, where u, w are the regularized
 flows of the point loads the rod applies to the fluid. With the motor on,
 point 0 is tethered: it stays at its place, its triad is the motor triad at
 time t, and the elastic force and torque acting at it are absorbed by the
-tether, not applied to the fluid (physics.md, "Coupling of the motor point").
+tether, not applied to the fluid (docs/model.md, Motor: "Tether").
 """
 
 import numpy as np

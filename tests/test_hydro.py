@@ -11,7 +11,7 @@ MU = 1e-6
 
 
 def numpy_twin(x, X, f, n, eps, mu):
-    """Pure-NumPy transcription of physics.md's formulas (u, w at targets x)."""
+    """Pure-NumPy transcription of the formulas of docs/model.md, Fluid (u, w at targets x)."""
     y = x[:, None, :] - X[None, :, :]
     r2 = np.sum(y * y, axis=2)
     R2 = r2 + eps**2

@@ -130,7 +130,7 @@ def _torque_gradient_mismatch(ds):
 
 
 def test_point_torque_approaches_energy_gradient():
-    """Olson's torque (physics.md) is the rotational gradient of E up to O(ds)."""
+    """Olson's torque (docs/model.md, Rod) is the rotational gradient of E up to O(ds)."""
     coarse, fine = _torque_gradient_mismatch(0.125), _torque_gradient_mismatch(0.0625)
     assert coarse < 0.1
     assert fine < 0.6 * coarse
@@ -149,7 +149,7 @@ def test_helix_frame_hook_limit():
 
 
 def test_tilt_matches_its_pointwise_definition():
-    """The vectorised tilt against its definition, point by point (physics.md):
+    """The vectorised tilt against its definition, point by point (docs/model.md, Tilt):
     X -> C(z) + R_y(cz) (x, y, 0), rows of D -> R_y(cz) D_i."""
     from solver.config import Rod
     from solver.geometry import tilt

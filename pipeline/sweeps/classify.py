@@ -5,7 +5,7 @@ between z and the fitted helical axis, solver.observables). The decision is
 made *while the run goes on* (``Classifier.callback`` is passed to
 ``solver.run.simulate`` and stops the run as soon as its label is certain),
 and it is made from the *trend* of the tilt rather than from saturation,
-because runs near omega_c settle slowly (critical slowing down, physics.md
+because runs near omega_c settle slowly (critical slowing down, docs/model.md, Time scales
 "Relaxation times").
 
 Model of the trend (fitted on a trailing window once the start-up transient

@@ -43,7 +43,7 @@ A sweep file (sweeps/*.toml)::
     [step]                           # time step of each run (time.dt)
     dt_ref = 3e-8                    # s, at the base scene (default: its time.dt)
     scaling = "fixed"                # "stability": dt_ref min(1, (mu/mu0) (k0/k) (ds/ds0)^4),
-                                     # k = max(a, a3) (forward Euler's limit, physics.md)
+                                     # k = max(a, a3) (forward Euler's limit, docs/model.md)
 
     [horizon]                        # simulated time of each run (time.t_end)
     t_ref = 0.06                     # s, at the base scene
@@ -262,7 +262,7 @@ class Sweep:
         return float(f"{min(max(t, h.t_min), h.t_max):.6g}")
 
     def dt_for(self, scene: Scene) -> float:
-        """The time step: fixed, or scaled like forward Euler's stability limit (physics.md:
+        """The time step: fixed, or scaled like forward Euler's stability limit (docs/model.md, Time scales:
         dt_max ~ mu / stiffness, stiffness set by a and a3, ~ ds^4 at eps = 5 ds); it is never
         made larger than dt_ref."""
         st, b = self.step, self.base_scene

@@ -6,7 +6,21 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 export PYTHONUNBUFFERED := 1
 
-.PHONY: venv test bench lint clean-runs relax
+.PHONY: venv test bench lint clean-runs relax clean-tree
+
+# clean-tree: the guard of every target that writes committed results (mk/*.mk list it as an
+# order-only prerequisite, `| clean-tree`). Outputs record the commit that made them
+# (code_version); with uncommitted changes to tracked files that commit is not the code, so
+# the guard refuses. `make TARGET ALLOW_DIRTY=1` overrides it knowingly: the override is
+# exported as WHIRL_ALLOW_DIRTY=1 and every output's code_version then ends in
+# `.dirty.allow-dirty` (solver/version.py), so the override is recorded where the result is.
+ifdef ALLOW_DIRTY
+export WHIRL_ALLOW_DIRTY := 1
+endif
+clean-tree:
+	@if [ -z "$(ALLOW_DIRTY)" ] && [ -n "$$(git status --porcelain --untracked-files=no 2>/dev/null)" ]; then \
+	  echo "make: uncommitted changes to tracked files (git status): commit them first, or give ALLOW_DIRTY=1 (recorded in the outputs' code_version as .dirty.allow-dirty)" >&2; \
+	  exit 2; fi
 
 # The venv is (re)built when it is missing or older than pyproject.toml.
 $(STAMP): pyproject.toml

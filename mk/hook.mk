@@ -9,11 +9,11 @@ HOOK_SWEEP = $(VENV)/bin/whirl sweep --no-figure $(if $(WORKERS),--workers $(WOR
 .PHONY: fig6 hook-bending hook-twist hook-length hook-studies
 
 ## make fig6: paper Fig. 6, CW loaded -> CCW relaxed -> CCW loaded with fluid markers (~1 min).
-fig6: $(STAMP)
+fig6: $(STAMP) | clean-tree
 	$(HOOK) hook-fig6
 
 ## make hook-bending: paper Fig. 7 (a: a_load, b: a_relax with the power-law fit, c: grid + threshold).
-hook-bending: $(STAMP)
+hook-bending: $(STAMP) | clean-tree
 	$(HOOK_SWEEP) sweeps/hook-bending-load.toml
 	$(HOOK_SWEEP) sweeps/hook-bending-relax.toml
 	$(HOOK_SWEEP) sweeps/hook-bending-grid.toml
@@ -21,13 +21,13 @@ hook-bending: $(STAMP)
 	$(HOOK) hook-figure fig7
 
 ## make hook-twist: paper Fig. 8a, hook twist modulus 0.1..1 x a3.
-hook-twist: $(STAMP)
+hook-twist: $(STAMP) | clean-tree
 	$(HOOK_SWEEP) sweeps/hook-twist.toml
 	$(HOOK) hook-cube hook-twist
 	$(HOOK) hook-figure fig8
 
 ## make hook-length: paper Fig. 8b, hook length 2..13 ds.
-hook-length: $(STAMP)
+hook-length: $(STAMP) | clean-tree
 	$(HOOK_SWEEP) sweeps/hook-length.toml
 	$(HOOK) hook-cube hook-length
 	$(HOOK) hook-figure fig8

@@ -3,7 +3,7 @@
 .PHONY: fig2 fig3 fig4 bifurcation figures reproduction resolution-check
 
 ## make fig2: the whirling scene at 1400 and 1500 Hz (runs, figure, animations).
-fig2: $(STAMP)
+fig2: $(STAMP) | clean-tree
 	$(VENV)/bin/whirl fig2
 
 ## make fig3: the four Fig. 3 sweeps, then the combined figure.
@@ -15,7 +15,7 @@ fig4: sweep-radius hopf-fig4
 	$(VENV)/bin/whirl figures
 
 ## make bifurcation: paper Fig. 5 (tilt bisection per frequency + the overwhirling branch).
-bifurcation: $(STAMP) hopf-bifurcation
+bifurcation: $(STAMP) | clean-tree hopf-bifurcation
 	$(VENV)/bin/whirl sweep sweeps/bifurcation.toml $(SWEEP_OPTS) --no-figure
 	$(VENV)/bin/whirl sweep sweeps/bifurcation-branch.toml $(SWEEP_OPTS) --no-figure
 	$(MAKE) branch
@@ -26,7 +26,7 @@ bifurcation: $(STAMP) hopf-bifurcation
 ##   (results/accuracy.png is redrawn by make report-accuracy, which times runs.)
 SWEEP_CUBES := $(filter-out results/accuracy.nc results/fig6.nc results/hook-%.nc results/bifurcation%.nc results/branch-%.nc \
 	results/length-ds2.nc,$(wildcard results/*.nc))
-figures: $(STAMP)
+figures: $(STAMP) | clean-tree
 	@for c in $(SWEEP_CUBES); do $(VENV)/bin/whirl sweep-figure $$c || exit 1; done
 	$(VENV)/bin/whirl figures
 	$(VENV)/bin/whirl hook-fig6 --figure-only
@@ -39,6 +39,6 @@ figures: $(STAMP)
 reproduction: fig2 fig3 fig4 bifurcation resolution-check figures
 
 ## make resolution-check: the length sweep at ds x 2 (the Fig. 3d exponent against resolution).
-resolution-check: $(STAMP)
+resolution-check: $(STAMP) | clean-tree
 	$(VENV)/bin/whirl sweep sweeps/length-ds2.toml $(SWEEP_OPTS) --no-figure
 	$(VENV)/bin/whirl reproduction-report

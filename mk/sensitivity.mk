@@ -11,10 +11,10 @@ SENS_TD := td-tiltangle-length td-ramp8-length td-ramp05-length td-helixangle-ra
 sensitivity: sensitivity-hopf sensitivity-time-domain
 	$(VENV)/bin/whirl reproduction-report
 
-sensitivity-hopf: $(STAMP)
+sensitivity-hopf: $(STAMP) | clean-tree
 	@for s in $(SENS_HOPF); do \
 	  $(WHIRL) sweep sweeps/sensitivity/$$s.toml --results results/sensitivity --no-figure $(SWEEP_OPTS) || exit 1; done
 
-sensitivity-time-domain: $(STAMP)
+sensitivity-time-domain: $(STAMP) | clean-tree
 	@for s in $(SENS_TD); do \
 	  $(WHIRL) sweep sweeps/sensitivity/$$s.toml --results results/sensitivity --no-figure $(SWEEP_OPTS) || exit 1; done

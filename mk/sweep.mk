@@ -10,28 +10,28 @@ SWEEP_OPTS = $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCHEDULER),--scheduler
 .PHONY: smoke sweep-bending sweep-twist sweep-viscosity sweep-length sweep-radius sweeps
 
 ## make smoke: the tiny sweeps (both modes, coarse rod, well under a minute on 2 cores).
-smoke: $(STAMP)
+smoke: $(STAMP) | clean-tree
 	$(WHIRL) sweep sweeps/smoke-grid.toml $(SWEEP_OPTS)
 	$(WHIRL) sweep sweeps/smoke.toml $(SWEEP_OPTS)
 
 ## make sweep-bending: paper Fig. 3a, omega_c against the bending modulus a.
-sweep-bending: $(STAMP)
+sweep-bending: $(STAMP) | clean-tree
 	$(WHIRL) sweep sweeps/bending.toml $(SWEEP_OPTS)
 
 ## make sweep-twist: paper Fig. 3b, omega_c against the twist modulus a3.
-sweep-twist: $(STAMP)
+sweep-twist: $(STAMP) | clean-tree
 	$(WHIRL) sweep sweeps/twist.toml $(SWEEP_OPTS)
 
 ## make sweep-viscosity: paper Fig. 3c, omega_c against the viscosity mu.
-sweep-viscosity: $(STAMP)
+sweep-viscosity: $(STAMP) | clean-tree
 	$(WHIRL) sweep sweeps/viscosity.toml $(SWEEP_OPTS)
 
 ## make sweep-length: paper Fig. 3d, omega_c against the filament length L_f.
-sweep-length: $(STAMP)
+sweep-length: $(STAMP) | clean-tree
 	$(WHIRL) sweep sweeps/length.toml $(SWEEP_OPTS)
 
 ## make sweep-radius: paper Fig. 4a (two bending moduli) and 4b (three lengths), omega_c against r0.
-sweep-radius: $(STAMP)
+sweep-radius: $(STAMP) | clean-tree
 	$(WHIRL) sweep sweeps/radius-a.toml $(SWEEP_OPTS)
 	$(WHIRL) sweep sweeps/radius-length.toml $(SWEEP_OPTS)
 
@@ -43,15 +43,15 @@ sweeps: sweep-bending sweep-twist sweep-viscosity sweep-length sweep-radius
 # point, seconds each; results/<study>-hopf.nc with the power-law fits of omega_HB.
 .PHONY: hopf-bending hopf-twist hopf-viscosity hopf-length hopf-radius hopf-bifurcation hopf-fig3 hopf-fig4
 
-hopf-bending hopf-twist hopf-viscosity hopf-length: hopf-%: $(STAMP)
+hopf-bending hopf-twist hopf-viscosity hopf-length: hopf-%: $(STAMP) | clean-tree
 	$(WHIRL) sweep sweeps/$*-hopf.toml $(SWEEP_OPTS)
 
 ## make hopf-bifurcation: omega_HB of the whirling scene (Fig. 5), one point, no figure.
-hopf-bifurcation: $(STAMP)
+hopf-bifurcation: $(STAMP) | clean-tree
 	$(WHIRL) sweep sweeps/bifurcation-hopf.toml --no-figure $(SWEEP_OPTS)
 
 ## make hopf-radius: Fig. 4a and 4b from linear stability.
-hopf-radius: $(STAMP)
+hopf-radius: $(STAMP) | clean-tree
 	$(WHIRL) sweep sweeps/radius-a-hopf.toml $(SWEEP_OPTS)
 	$(WHIRL) sweep sweeps/radius-length-hopf.toml $(SWEEP_OPTS)
 

@@ -1,5 +1,7 @@
-"""Code version recorded in every output (the package version plus the git commit), and the
-machine that outputs with wall times record beside it."""
+"""Code version recorded in every output (the package version plus the git commit, with
+``.dirty`` when tracked files have uncommitted changes and ``.dirty.allow-dirty`` when a make
+target was told ALLOW_DIRTY=1, i.e. WHIRL_ALLOW_DIRTY is set), and the machine that outputs
+with wall times record beside it."""
 
 from __future__ import annotations
 
@@ -30,7 +32,9 @@ def code_version() -> str:
     except (OSError, subprocess.SubprocessError):
         commit, dirty = "", ""
     if commit:
-        return f"{base}+g{commit}{'.dirty' if dirty else ''}"
+        # a dirty tree written on purpose (make ... ALLOW_DIRTY=1 exports WHIRL_ALLOW_DIRTY)
+        allowed = ".allow-dirty" if dirty and os.environ.get("WHIRL_ALLOW_DIRTY") else ""
+        return f"{base}+g{commit}{'.dirty' if dirty else ''}{allowed}"
     return base
 
 

@@ -10,16 +10,17 @@ export PYTHONUNBUFFERED := 1
 
 # clean-tree: the guard of every target that writes committed results (mk/*.mk list it as an
 # order-only prerequisite, `| clean-tree`). Outputs record the commit that made them
-# (code_version); with uncommitted changes to tracked files that commit is not the code, so
-# the guard refuses. `make TARGET ALLOW_DIRTY=1` overrides it knowingly: the override is
+# (code_version); with uncommitted changes to tracked files outside results/ (the outputs
+# themselves do not count: `make fig3` writes several) that commit is not the code, so the
+# guard refuses. `make TARGET ALLOW_DIRTY=1` overrides it knowingly: the override is
 # exported as WHIRL_ALLOW_DIRTY=1 and every output's code_version then ends in
 # `.dirty.allow-dirty` (solver/version.py), so the override is recorded where the result is.
 ifdef ALLOW_DIRTY
 export WHIRL_ALLOW_DIRTY := 1
 endif
 clean-tree:
-	@if [ -z "$(ALLOW_DIRTY)" ] && [ -n "$$(git status --porcelain --untracked-files=no 2>/dev/null)" ]; then \
-	  echo "make: uncommitted changes to tracked files (git status): commit them first, or give ALLOW_DIRTY=1 (recorded in the outputs' code_version as .dirty.allow-dirty)" >&2; \
+	@if [ -z "$(ALLOW_DIRTY)" ] && [ -n "$$(git status --porcelain --untracked-files=no -- . ':(exclude)results' 2>/dev/null)" ]; then \
+	  echo "make: uncommitted changes to tracked files outside results/ (git status): commit them first, or give ALLOW_DIRTY=1 (recorded in the outputs' code_version as .dirty.allow-dirty)" >&2; \
 	  exit 2; fi
 
 # The venv is (re)built when it is missing or older than pyproject.toml.

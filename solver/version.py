@@ -1,5 +1,5 @@
 """Code version recorded in every output (the package version plus the git commit, with
-``.dirty`` when tracked files have uncommitted changes and ``.dirty.allow-dirty`` when a make
+``.dirty`` when tracked files outside results/ have uncommitted changes and ``.dirty.allow-dirty`` when a make
 target was told ALLOW_DIRTY=1, i.e. WHIRL_ALLOW_DIRTY is set), and the machine that outputs
 with wall times record beside it."""
 
@@ -26,7 +26,9 @@ def code_version() -> str:
             capture_output=True, text=True, timeout=5,
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--",
+             ".", ":(exclude)results"],  # outputs are not code: a target writing two of
+                                          # them must not call the second one's code dirty
             capture_output=True, text=True, timeout=5,
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):

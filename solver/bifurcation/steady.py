@@ -34,13 +34,16 @@ Starting points (measured costs: sweeps/scenes/*.toml at their own resolution, o
   helix is the steady state exactly (``ramp``): 86 to 214 iterations, 2 to 5 s, but it
   also converges where the stiff compliant hook makes pseudo-time crawl (vibrio.toml at
   570 Hz, hook relaxed: the helix start reaches 8.6 um/s after 60 iterations, 1.5 s; the
-  ramp converges in 22 iterations, 1.1 s).
+  ramp converges in 14 iterations, 0.55 s).
 - "run": the end of a short run (run_time s, default RUN_TIME) with a fast integrator
   (``run_state``: the scene's own unless it is the explicit "euler", then rkc2 at rtol
-  RUN_RTOL), rotated into the motor frame, then pseudo-time and Newton.
+  RUN_RTOL), rotated into the motor frame, then pseudo-time and Newton: 3 iterations after
+  a 0.03 s run, 5.1 s in all on table1.toml tilted, 3.3 s on vibrio.toml (its rkc2 run:
+  2.0 s; the scene's euler at dt = 3e-8 s: 2.15 s per ms, ~65 s for the run; issue 29
+  measured 358 s with the former start).
 - "auto" (the default): "untilted", then "ramp", then "run", each tried when the one
   before raised; with a hook (rod.hook_length > 0) the ramp goes first, as the untilted
-  start fails there (vibrio.toml: 2.65 s in this order, 1.1 s ramp first). The
+  start fails there (vibrio.toml: 2.65 s in the order above, 0.55 s ramp first). The
   SteadyState says which converged (``start``); when none does, the error names each
   one's residual.
 - a state (X, D) or a neighbouring SteadyState: Newton (tau = inf).

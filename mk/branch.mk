@@ -1,26 +1,42 @@
-# The branch of periodic orbits from the Hopf point (issue 12): shooting in the motor's
-# frame, pseudo-arclength continuation, Floquet stability, the fold CF; the cube and the
-# computed Fig. 5. A rerun resumes from the stored orbits (each is written at once).
+# The bifurcation diagram of periodic orbits (issues 12, 28): shooting in the motor's frame,
+# pseudo-arclength continuation, Floquet stability, the fold CF; the cubes and the computed
+# Fig. 5. A rerun resumes from the stored orbits (each is written at once).
 BRANCH := $(VENV)/bin/whirl branch
+DIAGRAM := sweeps/diagram-whirling.toml
 
-.PHONY: branch branch-coarse branch-validate
+.PHONY: branch branch-coarse branch-validate diagram diagram-check
 
-## make branch: the whirling scene's branch (untilted, HB searched in 1300-1600 Hz) ->
-##   results/branch-whirling.nc and results/figures/fig5-branch.{png,pdf}.
-branch: $(STAMP)
-	$(BRANCH) sweeps/scenes/whirling.toml --set initial.tilt_curvature=0 \
-		--set motor.frequency=1450 --range 1300 1600 --steps 192 \
-		--max-orbits 90 --out results/branch-whirling.nc --figure results/figures/fig5-branch
+## make diagram: Fig. 5 complete (sweeps/diagram-whirling.toml): the overwhirling run, then
+##   the HB branch and the overwhirling branch (down through CF, up past HB) as Dask tasks
+##   -> results/diagram-whirling.nc (+ results/branch-whirling*.nc, one per segment) and
+##   results/figures/fig5-branch.{png,pdf}; then REPRODUCTION.md.
+diagram: $(STAMP) | clean-tree
+	$(VENV)/bin/whirl diagram $(DIAGRAM) --figure results/figures/fig5-branch
+	$(VENV)/bin/whirl reproduction-report
 
-## make branch-coarse: the same on the 49-point scene sweeps/scenes/branch_coarse.toml.
-branch-coarse: $(STAMP)
+## make diagram-check: ramp-down runs at CF x 1.01 (must stay overwhirled 0.4 s) and
+##   CF x 0.99 (must return to twirling), and settled amplitudes between CF and HB
+##   -> results/diagram-whirling-rampdown.nc; then the figure and REPRODUCTION.md.
+diagram-check: $(STAMP) | clean-tree
+	$(VENV)/bin/whirl diagram-check $(DIAGRAM)
+	$(VENV)/bin/whirl diagram $(DIAGRAM) --combine-only --figure results/figures/fig5-branch
+	$(VENV)/bin/whirl reproduction-report
+
+## make branch: the HB segment of the diagram alone -> results/branch-whirling.nc.
+branch: $(STAMP) | clean-tree
+	$(VENV)/bin/whirl diagram $(DIAGRAM) --only hopf
+
+## make branch-coarse: the HB branch of the 49-point scene sweeps/scenes/branch_coarse.toml.
+branch-coarse: $(STAMP) | clean-tree
 	$(BRANCH) sweeps/scenes/branch_coarse.toml --range 900 1100 --steps 256 --max-orbits 60 \
 		--out results/branch-coarse.nc --figure results/figures/branch-coarse
 
-## make branch-validate: +-1 % of two unstable orbits of the whirling branch (1442 and 1405 Hz
-##   after a re-solve at 384 steps per period) run in the lab with rkc2 (rtol 1e-6, 0.3 s):
-##   +1 % must leave outwards, -1 % towards twirling -> results/branch-whirling-validation.json
-##   (~13 min on one core; the indices are those of the committed cube).
-branch-validate: $(STAMP)
-	$(VENV)/bin/whirl branch-validate results/branch-whirling.nc --index 15 19 --steps 384 \
+## make branch-validate: +-1 % of unstable orbits run in the lab with rkc2 (rtol 1e-6, up to
+##   0.3 s): +1 % must leave outwards, -1 % towards twirling. Orbits 15 and 19 of the
+##   HB segment (whirling), re-solved at 384 steps per period, and one orbit of the
+##   overwhirling branch's unstable side between CF and 90 degrees (~6 min each on one core)
+##   -> results/branch-whirling-validation.json.
+branch-validate: $(STAMP) | clean-tree
+	$(VENV)/bin/whirl branch-validate results/branch-whirling-down.nc --index $(VALIDATE_DOWN) \
 		--integrator rkc2 --rtol 1e-6 --t-max 0.3 --out results/branch-whirling-validation.json
+VALIDATE_DOWN ?= 16

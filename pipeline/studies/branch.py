@@ -43,6 +43,10 @@ from solver.version import code_version
 
 RESULTS = Path("results")
 STAB = {"stable": 1, "unstable": 0, "undetermined": -1, None: -1}
+# special points (AUTO's labels where they exist): the orbit next to HB that starts a
+# branch, LP a fold of cycles (CF), RUN the orbit solved from a run's state
+SPECIAL_CODES = {"none": 0, "HB": 1, "LP": 2, "PD": 3, "TR": 4, "RUN": 5}
+SPECIAL_LABEL = {"": "none", "CF": "LP", "HB": "HB", "RUN": "RUN", "PD": "PD", "TR": "TR"}
 PARAM_UNITS = {"motor.frequency": "Hz"}
 
 
@@ -76,6 +80,8 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
             mim[i, :len(o.multipliers)] = o.multipliers.imag
     fold_idx = {f.orbit_index for f in branch.folds}
     pu = _param_units(branch.param)
+    ref_name = ("the steady state at HB" if st.kind == "hopf" else
+                "the first orbit's settled start state (from a run)")
 
     def v(name, vals, units, long_name, dims=("orbit",), dtype=float):
         return name, xr.Variable(dims, np.asarray(vals, dtype=dtype),
@@ -106,6 +112,13 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
           "largest rms distance of the free points from the orbit's mean shape"),
         v("tip_radius_max", meas("tip_radius_max"), "um",
           "largest distance of the free end from the z axis along the orbit"),
+        v("tip_z_min", meas("tip_z_min"), "um",
+          "lowest height of the free end above the motor along the orbit (< 0: below it)"),
+        v("tip_z_max", meas("tip_z_max"), "um",
+          "largest height of the free end above the motor along the orbit"),
+        v("special_point", [SPECIAL_CODES[SPECIAL_LABEL.get(o.special, "none")] for o in orbs],
+          "1",
+          "special point on the branch (AUTO-style labels; flag_meanings)", dtype=np.int8),
         v("multiplier_re", mre, "1", "Floquet multipliers, real part (largest moduli)",
           ("orbit", "multiplier")),
         v("multiplier_im", mim, "1", "Floquet multipliers, imaginary part",
@@ -138,14 +151,18 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
           ("orbit", "point", "xyz")),
         v("D", np.array([o.D for o in orbs]).reshape(n, M, 3, 3), "1",
           "orbit's start state: triads (rows D1, D2, D3)", ("orbit", "point", "director", "xyz")),
-        v("y", np.array([o.y for o in orbs]).reshape(n, -1), "um or rad",
+        v("y", np.array([branch.chart_of(o.X, o.D, (st.X, st.D)) for o in orbs]).reshape(n, -1),
+          "um or rad",
           "chart coordinates of the start state about the reference (per point x y z phi0-2)",
           ("orbit", "dof")),
-        v("X_ref", st.X, "um", "reference: the steady state at HB, positions", ("point", "xyz")),
-        v("D_ref", st.D, "1", "reference: the steady state at HB, triads",
+        v("X_ref", st.X, "um", f"reference: {ref_name}, positions", ("point", "xyz")),
+        v("D_ref", st.D, "1", f"reference: {ref_name}, triads",
           ("point", "director", "xyz")),
     ])
     ds = xr.Dataset(vars_)
+    ds["special_point"].attrs.update(
+        flag_values=np.array(sorted(SPECIAL_CODES.values()), dtype=np.int8),
+        flag_meanings=" ".join(k for k, _ in sorted(SPECIAL_CODES.items(), key=lambda kv: kv[1])))
     attrs = {
         "title": "periodic orbits in the motor's frame from the Hopf point (whirl branch)",
         "config_toml": st.scene.to_toml(), "scene_name": st.scene.name,
@@ -156,6 +173,10 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
         "steps_per_period": branch.steps, "orbit_tol": branch.tol,
         "jacobian_refresh_steps": refresh_steps(branch.steps),
         "jacobian_corotated": int(COROT),
+        "start_kind": st.kind, "start_source": st.source,
+        "start_direction": float(st.direction) if st.kind == "orbit" else 0.0,
+        "chart_rebases": int(branch.rebases),
+        "floquet_every": int(branch.floquet_every),
         "end_reason": branch.end_reason or "running",
         "folds_json": json.dumps([f.__dict__ for f in branch.folds]),
         "stability_changes_json": json.dumps([
@@ -209,18 +230,46 @@ def load_orbits(path: Path, start: BranchStart, steps: int | None = None
                 gmres=[int(ds["gmres_max"].values[i]),
                        int(ds["gmres_total"].values[i]) - int(ds["gmres_max"].values[i])],
                 flows=int(ds["flows"].values[i]), wall_s=float(ds["wall_time"].values[i]),
-                measures={k: float(ds[k].values[i]) for k in (
+                measures={k: float(ds[k].values[i]) if k in ds else math.nan for k in (
                     "axis_angle_max", "axis_angle_min", "axis_curvature_max",
-                    "axis_curvature_min", "amplitude_um", "tip_radius_max")},
+                    "axis_curvature_min", "amplitude_um", "tip_radius_max", "tip_z_min",
+                    "tip_z_max")},
+                special={v: k for k, v in SPECIAL_LABEL.items() if k}.get(
+                    {c: n for n, c in SPECIAL_CODES.items()}.get(
+                        int(ds["special_point"].values[i]), "none"), "")
+                if "special_point" in ds else "",
                 multipliers=mu if mu.size else None,
                 trivial=int(ds["trivial_index"].values[i]),
-                stable={1: "stable", 0: "unstable"}.get(st, "undetermined"),
+                stable=({1: "stable", 0: "unstable"}.get(st, "undetermined") if mu.size
+                        else None),
                 floquet_flows=int(ds["floquet_flows"].values[i]),
                 floquet_wall_s=float(ds["floquet_wall_time"].values[i])))
         dsn = float(ds.attrs.get("ds_next", math.nan))
         return orbs, (dsn if math.isfinite(dsn) else None)
     finally:
         ds.close()
+
+
+def run_start(path, time: float | None = None, steps: int = STEPS_PER_PERIOD,
+              direction: float = -1.0, param: str = "motor.frequency", log=None
+              ) -> BranchStart:
+    """A branch's start from a run file's state (solver.bifurcation.from_run): the orbit
+    through the state at ``time`` (default the last output), solved with the parameter
+    fixed. One-line errors (ConfigError / BranchError) for a file without the full state, a
+    truncated file, a run that never overwhirled, a state with no orbit, a failed solve."""
+    from solver.bifurcation.continuation import orbit_start
+    from solver.bifurcation.from_run import orbit_from_state, read_run_state
+    from solver.bifurcation.orbits import OrbitError
+
+    say = log or (lambda s: None)
+    scene, X, D, t, info = read_run_state(path, time)
+    say(f"from {path} at t = {t:.6g} s (axis angle {info['axis_angle']:.1f} degree)")
+    try:
+        seed = orbit_from_state(scene, X, D, t, steps=steps, param=param, log=say,
+                                source=f"{path} at t = {t:.6g} s")
+    except OrbitError as exc:
+        raise BranchError(f"--from-run {path}: {exc}") from None
+    return orbit_start(seed, direction, param)
 
 
 def default_out(scene: Scene) -> Path:
@@ -245,9 +294,13 @@ def run_branch(scene: Scene, param: str = "motor.frequency", lo: float | None = 
     if start is None:
         say(f"branch: Hopf point in {param} ...")
         start = hopf_start(scene, param, guess=guess, lo=lo, hi=hi)
-    say(f"HB at {param} = {start.p_hb:.8g}, lambda = {start.lam.real:.3g} "
-        f"{start.lam.imag:+.6g}i 1/s (T = {start.T0:.6g} s), l1 = {start.lyapunov:.3g} "
-        f"({start.criticality}), {start.wall_s:.1f} s")
+    if start.kind == "hopf":
+        say(f"HB at {param} = {start.p_hb:.8g}, lambda = {start.lam.real:.3g} "
+            f"{start.lam.imag:+.6g}i 1/s (T = {start.T0:.6g} s), l1 = {start.lyapunov:.3g} "
+            f"({start.criticality}), {start.wall_s:.1f} s")
+    else:
+        say(f"orbit start at {param} = {start.p_ref:.8g} (T = {start.T0:.6g} s, "
+            f"{start.source}), {start.wall_s:.1f} s")
     stored, ds_next = load_orbits(out, start, steps) if resume else ([], None)
     p_range = (lo, hi) if lo is not None and hi is not None else None
     br = Branch(start, steps=steps, max_orbits=max_orbits, p_range=p_range,
@@ -482,7 +535,16 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     sc = scene_with(scene, param, p)
     sc = dataclasses.replace(sc, time=dataclasses.replace(sc.time, integrator=integrator,
                                                           rtol=rtol, atol=rtol * 1e-2))
-    ss = _steady_at(sc, param, p, float(ds.attrs["p_hb"]), (Xr, Dr))
+    if ds.attrs.get("start_kind", "hopf") == "orbit":
+        # a branch from a run's state: its reference is an orbit, not the steady state
+        from solver.bifurcation.steady import SteadyStateError
+
+        try:
+            ss = steady_state(sc)
+        except SteadyStateError as exc:
+            raise BranchError(f"the steady state at {param} = {p:.6g}: {exc}") from None
+    else:
+        ss = _steady_at(sc, param, p, float(ds.attrs["p_hb"]), (Xr, Dr))
     mf = MotorFlow(sc) if steps is None else MotorFlow(sc, steps=int(steps))
     y_ss = mf.chart(Xr, Dr, ss.X, ss.D)
     dp = 0.0
@@ -523,7 +585,10 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
            "integrator": integrator, "rtol": rtol}
     for sign, name in ((1.0, "+"), (-1.0, "-")):
         t_wall = _time.perf_counter()
-        X0, D0 = mf.state(Xr, Dr, y_ss + (1.0 + sign * frac) * (y - y_ss))
+        # (1 +- frac) times the orbit's deviation from twirling, in the chart about the
+        # steady state (rotations about it stay below pi however far the helix folds)
+        yo = mf.chart(ss.X, ss.D, *mf.state(Xr, Dr, y))
+        X0, D0 = mf.state(ss.X, ss.D, (1.0 + sign * frac) * yo)
         own = integrator == "motorflow"  # the shooting's own flow map, as a consistency check
         prob = Problem(sc)
         prob.X[:] = X0

@@ -475,7 +475,14 @@ def fig5_hopf_lines(s: dict | None) -> list[str]:
 
 
 def fig5_branch_lines(s: dict | None) -> list[str]:
-    """The computed branch of periodic orbits (make branch): HB, CF, the band, criticality."""
+    """The computed branch of periodic orbits (make branch): HB, CF, the band, criticality.
+    With the complete diagram stored (make diagram), its lines instead
+    (pipeline.studies.diagram.reproduction_lines)."""
+    from pipeline.studies.diagram import reproduction_lines
+
+    lines = reproduction_lines("whirling")
+    if lines:
+        return lines + _validation_lines(RESULTS / "branch-whirling-validation.json")
     br = _open(RESULTS / "branch-whirling.nc")
     if br is None:
         return []

@@ -71,6 +71,7 @@ from .orbits import (
     OrbitError,
     PeriodicOrbit,
     floquet,
+    log_chart,
     orbit_measures,
     rms,
     shoot,
@@ -86,6 +87,11 @@ NEWTON_SLOW = 9  # a corrector that needs more is a failure (the step is halved)
 # carry errors ~ sqrt(tol) = 1e-3 (ARPACK tol 1e-6); measured on the whirling branch, other
 # start vectors moved its largest non-trivial multiplier next to HB by up to 1e-3
 MU_ERR = 1e-3
+# re-base the chart on the last orbit once its rotation vectors about the reference pass
+# this (rad): the chart's exponential is singular at pi, and an overwhirled helix turns its
+# triads by ~pi about the twirling state's near the tip
+REBASE_PHI = 1.0
+DP_START = 0.005  # an orbit start's first step: the parameter moved by this fraction
 
 
 class BranchError(ConfigError):
@@ -109,10 +115,35 @@ class BranchStart:
     g: np.ndarray  # unit Im q (6 n)
     wall_s: float = 0.0
     hopf: object = None
+    kind: str = "hopf"  # "hopf": from HB; "orbit": from a converged orbit (a run's state)
+    orbit: tuple | None = None  # kind "orbit": (z, ShootInfo, trajectory) of the first orbit
+    direction: float = -1.0  # kind "orbit": the sign of the parameter's first step
+    source: str = ""  # kind "orbit": where the state came from (run file, time)
 
     @property
     def T0(self) -> float:
+        if self.kind == "orbit":
+            return float(self.orbit[0][-2])
         return 2.0 * math.pi / abs(self.lam.imag)
+
+    @property
+    def p_ref(self) -> float:
+        """The parameter's scale: p_HB, or the first orbit's value for an orbit start."""
+        return float(self.orbit[0][-1]) if self.kind == "orbit" else self.p_hb
+
+
+def orbit_start(seed, direction: float = -1.0, param: str = "motor.frequency") -> BranchStart:
+    """A branch's start from a converged orbit (solver.bifurcation.from_run.OrbitSeed): its
+    settled state is the chart's first reference; the first step moves the parameter in
+    ``direction`` (+1 up, -1 down)."""
+    nan = math.nan
+    n6 = seed.z.size - 2
+    return BranchStart(scene=seed.scene, param=param, p_hb=nan, lam=complex(nan, nan),
+                       lyapunov=nan, criticality="", growth_slope=nan, X=seed.ref[0].copy(),
+                       D=seed.ref[1].copy(), e=np.zeros(n6), g=np.zeros(n6),
+                       wall_s=float(seed.info.wall_s), kind="orbit",
+                       orbit=(seed.z, seed.info, seed.traj),
+                       direction=1.0 if direction > 0 else -1.0, source=seed.source)
 
 
 def _normalised_mode(q: np.ndarray):
@@ -203,7 +234,9 @@ class Branch:
                  ds_max: float = 2.0, ds_min: float = 1e-3, with_floquet: bool = True,
                  nev: int = 6, eps_start=EPS_START, fold_tol: float = FOLD_TOL,
                  stop_after_fold: int | None = None, refine_fold: bool = True,
-                 gmres_rtol: float = 1e-3, reuse_lu: int | None = None):
+                 gmres_rtol: float = 1e-3, reuse_lu: int | None = None,
+                 angle_range: tuple | None = None, floquet_every: int = 1,
+                 rebase: bool = True):
         self.start = start
         self.scene = start.scene
         self.param = start.param
@@ -222,7 +255,12 @@ class Branch:
         self.refine_fold = refine_fold
         self.gmres_rtol = gmres_rtol
         self.reuse_lu = reuse_lu
+        self.angle_range = angle_range  # (lo, hi), either None: the amplitude's end points
+        self.floquet_every = max(1, int(floquet_every))
+        self.rebase = bool(rebase)
+        self.rebases = 0
         self.ref = (start.X, start.D)
+        self._fq_v0 = None  # the last Arnoldi run's dominant vectors (the next start)
         self.orbits: list[PeriodicOrbit] = []
         self.folds: list[Fold] = []
         self.stability_changes: list[StabilityChange] = []
@@ -246,11 +284,32 @@ class Branch:
     def _weights(self, n):
         w = np.ones(n + 2)
         w[-2] = 1.0 / (0.01 * self.start.T0)
-        w[-1] = 1.0 / (0.01 * max(abs(self.start.p_hb), 1e-300))
+        w[-1] = 1.0 / (0.01 * max(abs(self.start.p_ref), 1e-300))
         return w
 
+    def chart_of(self, X, D, ref=None) -> np.ndarray:
+        """Chart coordinates (6 n) of a state about ref (default: the current reference)."""
+        Xr, Dr = self.ref if ref is None else ref
+        y = np.empty((X.shape[0], 6))
+        log_chart(Xr, Dr, X, D, y)
+        return y[1:].ravel().copy()
+
     def z_of(self, orb: PeriodicOrbit) -> np.ndarray:
-        return np.concatenate([orb.y, [orb.T, orb.value]])
+        """(y, T, p) of an orbit in the current chart (from its state: the chart may have been
+        re-based since it was solved)."""
+        return np.concatenate([self.chart_of(orb.X, orb.D), [orb.T, orb.value]])
+
+    def _maybe_rebase(self, orb: PeriodicOrbit, say) -> None:
+        """Re-base the chart on orb when its rotation vectors about the reference pass
+        REBASE_PHI (module doc: Chart)."""
+        if not self.rebase:
+            return
+        phi = np.abs(self.chart_of(orb.X, orb.D).reshape(-1, 6)[:, 3:]).max()
+        if phi > REBASE_PHI:
+            self.ref = (orb.X.copy(), orb.D.copy())
+            self.rebases += 1
+            say(f"  chart re-based on the orbit at {self.param} = {orb.value:.7g} (its rotation "
+                f"vectors reached {phi:.2f} rad)")
 
     def flow_direction(self, z) -> np.ndarray:
         mf = self.frame(z[-1])
@@ -268,23 +327,33 @@ class Branch:
         self.timings["newton"] += info.newton
         return z, info, traj
 
-    def _orbit(self, z, info, traj) -> PeriodicOrbit:
+    def _orbit(self, z, info, traj, force_floquet: bool = False) -> PeriodicOrbit:
         mf = self.frame(z[-1])
         X, D = mf.state(self.ref[0], self.ref[1], z[:-2])
         orb = PeriodicOrbit(param=self.param, value=float(z[-1]), omega=mf.omega, T=float(z[-2]),
                             X=X, D=D, y=z[:-2].copy(), residual=info.residuals[-1],
                             newton=info.newton, gmres=list(info.gmres), flows=info.flows,
                             wall_s=info.wall_s, measures=orbit_measures(mf, traj))
-        if self.with_floquet:
-            t0 = _time.perf_counter()
-            mu, itr, nfl = floquet(mf, self.ref, orb.y, orb.T, self.steps, nev=self.nev,
-                                   base_flow=info.base_flow)
-            orb.multipliers, orb.trivial, orb.floquet_flows = mu, itr, nfl
-            orb.floquet_wall_s = _time.perf_counter() - t0
-            self.timings["floquet_s"] += orb.floquet_wall_s
-            self.timings["floquet_flows"] += nfl
-            orb.stable = stability_of(mu, itr)
+        if self.with_floquet and (force_floquet or len(self.orbits) < 2
+                                  or len(self.orbits) % self.floquet_every == 0):
+            self._multipliers(orb, mf, info.base_flow)
         return orb
+
+    def _multipliers(self, orb: PeriodicOrbit, mf=None, base_flow=None) -> None:
+        """orb's Floquet multipliers and stability (fresh-factor products, ARPACK started
+        from the previous orbit's dominant vectors)."""
+        mf = mf or self.frame(orb.value)
+        t0 = _time.perf_counter()
+        vec: list = []
+        y = self.chart_of(orb.X, orb.D)
+        mu, itr, nfl = floquet(mf, self.ref, y, orb.T, self.steps, nev=self.nev,
+                               base_flow=base_flow, v0=self._fq_v0, vectors=vec)
+        self._fq_v0 = vec[0] if vec else None
+        orb.multipliers, orb.trivial, orb.floquet_flows = mu, itr, nfl
+        orb.floquet_wall_s = _time.perf_counter() - t0
+        self.timings["floquet_s"] += orb.floquet_wall_s
+        self.timings["floquet_flows"] += nfl
+        orb.stable = stability_of(mu, itr)
 
     def _in_range(self, p) -> bool:
         if self.p_range is None:
@@ -307,7 +376,13 @@ class Branch:
         if resume:
             self.orbits = list(resume)
             say(f"resuming after {len(self.orbits)} stored orbits")
+            self._maybe_rebase(self.orbits[-1], say)
         try:
+            if st.kind == "orbit":
+                self._from_orbit(store, say)
+                self._arclength(store, say)
+                self._finish(store, say)
+                return self
             # the two amplitude-prescribed orbits
             z_prev = np.concatenate([np.zeros(n), [st.T0, st.p_hb]])
             for i, eps in enumerate(self.eps_start):
@@ -326,38 +401,116 @@ class Branch:
                     raise BranchError(f"the first orbits from the Hopf point at {self.param} = "
                                       f"{st.p_hb:.6g} failed: {exc}") from None
                 self._accept(z, info, traj, store, say)
+                if i == 0:
+                    self.orbits[0].special = "HB"
                 z_prev = z
             if self.ds is None:
                 z1, z2 = (self.z_of(o) * w for o in self.orbits[:2])
                 self.ds = 2.0 * float(np.linalg.norm(z2 - z1))
             self._arclength(store, say)
+            self._finish(store, say)
         except BranchError as exc:
             self.end_reason = str(exc)
             raise
         return self
 
-    def _accept(self, z, info, traj, store, say):
-        orb = self._orbit(z, info, traj)
+    def _finish(self, store, say):
+        """The branch's last orbit gets its multipliers (floquet_every > 1), so that a
+        stability change before the end is found."""
+        last = self.orbits[-1] if self.orbits else None
+        if last is None or not self.with_floquet or last.multipliers is not None:
+            return
+        self._multipliers(last)
+        self._say_orbit(len(self.orbits) - 1, say)
+        self._stability_between(len(self.orbits) - 1, say)
+        if store is not None:
+            store(self, last)
+
+    def _from_orbit(self, store, say):
+        """An orbit start: the seed orbit, then one natural step of the parameter (DP_START
+        in the start's direction) with the parameter fixed, the secant's second point."""
+        st = self.start
+        w = self.w
+        if not self.orbits:
+            z, info, traj = st.orbit
+            self._accept(z, info, traj, None, say, force_floquet=True)
+            self.orbits[-1].special = "RUN"
+            if store is not None:
+                store(self, self.orbits[-1])
+        if len(self.orbits) < 2:
+            last = self.orbits[-1]
+            za = self.z_of(last)
+            dp = st.direction * DP_START * abs(last.value)
+            z0 = za.copy()
+            z0[-1] += dp
+            k = np.zeros(za.size)
+            k[-1] = 1.0
+            phase = (self.flow_direction(za), za[:-2])
+            try:
+                z, info, traj = self._solve(z0, phase, k, float(z0[-1]))
+            except OrbitError as exc:
+                raise BranchError(f"the second orbit from the start at {self.param} = "
+                                  f"{last.value:.6g} failed: {exc}") from None
+            self._accept(z, info, traj, store, say)
+        if self.ds is None:
+            z1, z2 = (self.z_of(o) * w for o in self.orbits[:2])
+            self.ds = 2.0 * float(np.linalg.norm(z2 - z1))
+
+    def _accept(self, z, info, traj, store, say, force_floquet=False):
+        orb = self._orbit(z, info, traj, force_floquet=force_floquet)
         self.orbits.append(orb)
         i = len(self.orbits) - 1
+        self._say_orbit(i, say)
+        if orb.multipliers is not None:
+            self._stability_between(i, say, store)
+        if store is not None:
+            store(self, orb)
+        return orb
+
+    def _say_orbit(self, i, say):
+        orb = self.orbits[i]
         mu = orb.multipliers
         big = "" if mu is None else f", |mu|max {_max_nontrivial(mu, orb.trivial):.5f} ({orb.stable})"
         say(f"orbit {i}: {self.param} = {orb.value:.7g}, T = {orb.T:.6g} s, axis angle "
             f"{orb.measures['axis_angle_max']:.3f} deg, residual {orb.residual:.2e}, newton "
             f"{orb.newton}, gmres {orb.gmres}, flows {orb.flows + orb.floquet_flows}, "
             f"{orb.wall_s + orb.floquet_wall_s:.1f} s{big}")
-        if i >= 1:
-            a, b = self.orbits[i - 1], orb
-            if a.stable in ("stable", "unstable") and b.stable in ("stable", "unstable") and \
-                    a.stable != b.stable:
-                m = _crossing(a, b)
-                self.stability_changes.append(StabilityChange(
-                    value=0.5 * (a.value + b.value), between=(i - 1, i), kind=_kind(m),
-                    multiplier=m))
-                say(f"  stability change between orbits {i - 1} and {i}: {_kind(m)}")
-        if store is not None:
-            store(self, orb)
-        return orb
+
+    def _stability_between(self, i, say, store=None):
+        """Compare orbit i's stability with the previous orbit of determined stability; when
+        they differ, the orbits between them without multipliers (floquet_every > 1) get
+        theirs, bisecting until the change lies between neighbours or at undetermined orbits
+        (next to a fold the fold's multiplier is within its error of 1). The change is
+        recorded with the type of the unstable side's largest non-trivial multiplier."""
+        det = ("stable", "unstable")
+        if self.orbits[i].stable not in det:
+            return
+        j = i - 1
+        while j >= 0 and self.orbits[j].stable not in det:
+            j -= 1
+        if j < 0 or self.orbits[j].stable == self.orbits[i].stable:
+            return
+        sa, sb = self.orbits[j].stable, self.orbits[i].stable
+        while True:
+            todo = [k for k in range(j + 1, i) if self.orbits[k].multipliers is None]
+            if not todo:
+                break
+            mid = todo[len(todo) // 2]
+            self._multipliers(self.orbits[mid])
+            self._say_orbit(mid, say)
+            if self.orbits[mid].stable == sb:
+                i = mid
+            elif self.orbits[mid].stable == sa:
+                j = mid
+        if any(sc.between == (j, i) for sc in self.stability_changes):
+            return
+        uns = self.orbits[i] if sb == "unstable" else self.orbits[j]
+        m = _largest(uns)
+        self.stability_changes.append(StabilityChange(
+            value=0.5 * (self.orbits[j].value + self.orbits[i].value), between=(j, i),
+            kind=_kind(m), multiplier=m))
+        say(f"  stability change between orbits {j} and {i}: {_kind(m)} "
+            f"(multiplier {m.real:.5f}{m.imag:+.5f}i)")
 
     def _arclength(self, store, say):
         w = self.w
@@ -365,6 +518,7 @@ class Branch:
             if len(self.orbits) >= self.max_orbits:
                 self.end_reason = f"max_orbits ({self.max_orbits}) reached"
                 return
+            self._maybe_rebase(self.orbits[-1], say)
             za = self.z_of(self.orbits[-2]) * w
             zb = self.z_of(self.orbits[-1]) * w
             tau = zb - za
@@ -373,7 +527,8 @@ class Branch:
             ds = self.ds
             while True:
                 zp = (zb + ds * tau) / w
-                phase = (self.flow_direction(self.z_of(last)), last.y)
+                zl = self.z_of(last)
+                phase = (self.flow_direction(zl), zl[:-2])
                 k = tau * w
                 c = float(tau @ (zb + ds * tau))
                 try:
@@ -408,12 +563,13 @@ class Branch:
                                    f"{self.param} = {self.folds[-1].value:.7g}")
                 return
             ang = orb.measures["axis_angle_max"]
-            if ang > 90.0:
-                self.end_reason = (f"the orbit reaches the overwhirling state (axis angle "
-                                   f"{ang:.1f} deg > 90) at {self.param} = {orb.value:.6g}")
+            lo, hi = self.angle_range or (None, None)
+            if (hi is not None and ang > hi) or (lo is not None and ang < lo):
+                self.end_reason = (f"the amplitude left [{lo}, {hi}] degree (axis angle "
+                                   f"{ang:.1f}) at {self.param} = {orb.value:.6g}")
                 return
             phi = np.abs(orb.y.reshape(-1, 6)[:, 3:]).max()
-            if phi > 2.8:
+            if phi > 2.8 and not self.rebase:
                 self.end_reason = (f"the chart's rotation vectors reach {phi:.2f} rad (near pi) "
                                    f"at {self.param} = {orb.value:.6g}")
                 return
@@ -423,6 +579,12 @@ class Branch:
                     return
 
     def _fold_new(self, i) -> bool:
+        """A fold at orbit i counts when it is not next to an earlier one and, from a Hopf
+        point, not at the two amplitude-prescribed orbits: there the parameter moves by the
+        flow's Hopf offset only (measured on the whirling scene at 256 steps per period:
+        1478.271, 1478.272, 1478.267 Hz at 1.8-2.2 degree, a 1e-6 wiggle, not a fold)."""
+        if self.start.kind == "hopf" and i < len(self.eps_start):
+            return False
         return all(abs(f.orbit_index - i) > 3 for f in self.folds)
 
     def _fold(self, store, say):
@@ -485,7 +647,8 @@ class Branch:
         pv = max(q[1] for q in pts) if sign > 0 else min(q[1] for q in pts)
         tol = max(tol if math.isfinite(tol) else 0.0, abs(pv - zbest[-1]))
         # keep the branch order: the refined fold orbit goes in as a branch point
-        orb = self._orbit(zbest, infob, trajb)
+        orb = self._orbit(zbest, infob, trajb, force_floquet=True)
+        orb.special = "CF"
         # insert it where it belongs along the branch (among the last three, by sigma)
         sig = [float(tau @ (self.z_of(o) * w)) for o in self.orbits[-3:]]
         sf = float(tau @ (zbest * w))
@@ -508,15 +671,19 @@ class Branch:
         e . y), so the parameter is free and its change is the discretisation error.
         """
         orb = self.orbits[i]
-        st = self.start
         steps0 = self.steps
+        # the amplitude direction: the chord of the neighbouring orbits in the chart (at a
+        # fold the parameter is an extremum along it, so fixing it frees the parameter)
+        a, b = self.orbits[max(i - 1, 0)], self.orbits[min(i + 1, len(self.orbits) - 1)]
+        e = self.chart_of(b.X, b.D) - self.chart_of(a.X, a.D)
+        e /= np.linalg.norm(e) + 1e-300
+        z0 = self.z_of(orb)
+        phase = (self.flow_direction(z0), z0[:-2])
         self.steps = steps0 * factor
         self._frames.clear()
         try:
-            z0 = self.z_of(orb)
-            phase = (self.flow_direction(z0), orb.y)
-            k = np.concatenate([st.e, [0.0, 0.0]])
-            z, info, _ = shoot(self.frame, z0, self.ref, phase, k, float(st.e @ orb.y),
+            k = np.concatenate([e, [0.0, 0.0]])
+            z, info, _ = shoot(self.frame, z0, self.ref, phase, k, float(e @ z0[:-2]),
                                steps=self.steps, tol=self.tol)
         finally:
             self.steps = steps0
@@ -548,6 +715,13 @@ def _crossing(a: PeriodicOrbit, b: PeriodicOrbit) -> complex:
     """The multiplier of b (other than the trivial one) closest to the unit circle."""
     mu = [m for i, m in enumerate(b.multipliers) if i != b.trivial]
     return complex(min(mu, key=lambda m: abs(abs(m) - 1.0)))
+
+
+def _largest(o: PeriodicOrbit) -> complex:
+    """o's non-trivial multiplier of the largest modulus (the one outside the unit circle
+    on an unstable orbit)."""
+    mu = [m for i, m in enumerate(o.multipliers) if i != o.trivial]
+    return complex(max(mu, key=abs))
 
 
 def _kind(m: complex) -> str:
@@ -586,7 +760,9 @@ def summary(branch: Branch) -> dict:
            "max_residual": max((o.residual for o in branch.orbits), default=math.nan)}
     if branch.folds:
         f = branch.folds[0]
-        out.update(cf=f.value, cf_tol=f.tol, band_percent=100.0 * abs(st.p_hb - f.value) / st.p_hb)
+        out.update(cf=f.value, cf_tol=f.tol)
+        if st.kind == "hopf":
+            out["band_percent"] = 100.0 * abs(st.p_hb - f.value) / st.p_hb
     out.update({k: v for k, v in branch.timings.items()})
     out["residual_rms"] = rms([o.residual for o in branch.orbits])
     return out

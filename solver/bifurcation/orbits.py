@@ -509,11 +509,25 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
 # ---- Floquet multipliers -----------------------------------------------------------------
 
 def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6,
-            base_flow=None):
+            base_flow=None, fresh=True, v0=None, vectors=None):
     """The nev largest Floquet multipliers of the orbit through chart point y (about ref).
 
     base_flow: (factors, (X_T, D_T)) of the flow from y already computed (shoot's
     ShootInfo.base_flow), else one more flow computes them.
+
+    fresh: each product M v = (Phi_T(y + eps v) - Phi_T(y)) / eps builds its own Jacobians
+    and LU factors along the perturbed flow (the derivative of the map whose fixed point the
+    orbit is); False reuses the base flow's factors (about a fifth cheaper per product at
+    M = 145, but that differentiates a map with frozen matrices, whose derivative differs
+    from Phi_T's: measured on the 67-degree orbit of branch_coarse.toml, the trivial
+    multiplier 1.0024 reused against 1.00000 fresh and the unstable one 1.0156 against
+    1.0218; on the whirling scene's overwhirled orbit at 1350 Hz, |M f - f| / |f| along the
+    flow direction f is 0.062 reused against 0.0085 fresh). The shooting Newton may reuse
+    them (its fixed point is unchanged); the multipliers may not.
+    v0: ARPACK's start vector (default a fixed random one); a previous orbit's dominant
+    vectors make a branch's Arnoldi runs shorter. vectors: a list that receives the real
+    start vector for the next orbit (the sum of the real and imaginary parts of the
+    eigenvectors, which spans the dominant subspace).
 
     Returns (mu (complex, by decreasing modulus), i_trivial, flows): i_trivial is the index
     of the multiplier whose eigenvector lies closest to the flow direction (the phase
@@ -541,7 +555,7 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6,
             return np.zeros(N)
         eps = FD_REL * yn / nv
         Xp, Dp = mf.state(Xr, Dr, y + eps * v)
-        Xq, Dq, _ = mf.flow(Xp, Dp, T, steps, lus=lus)
+        Xq, Dq, _ = mf.flow(Xp, Dp, T, steps, lus=None if fresh else lus)
         count[0] += 1
         return (mf.chart(Xr, Dr, Xq, Dq) - base) / eps
 
@@ -549,11 +563,14 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6,
     k = min(nev, N - 2)
     # a fixed start vector: ARPACK's random one makes the multipliers next to HB (a nearly
     # defective pair) differ from run to run at the 1e-3 level
-    v0 = np.random.default_rng(12).standard_normal(N)
-    mu, V = spla.eigs(op, k=k, which="LM", tol=tol, v0=v0,
+    if v0 is None or np.shape(v0) != (N,) or not np.all(np.isfinite(v0)):
+        v0 = np.random.default_rng(12).standard_normal(N)
+    mu, V = spla.eigs(op, k=k, which="LM", tol=tol, v0=np.asarray(v0, dtype=float),
                       ncv=min(N - 1, max(2 * k + 8, 20)))
     order = np.argsort(-np.abs(mu))
     mu, V = mu[order], V[:, order]
+    if vectors is not None:
+        vectors.append(np.sum(V.real + V.imag, axis=1))
     f = mf.frame.residual_chart(Xr, Dr, y)  # the flow direction at the start (chart about ref)
     fn = f / (np.linalg.norm(f) + 1e-300)
     overlap = [abs(np.vdot(V[:, i] / np.linalg.norm(V[:, i]), fn)) for i in range(len(mu))]
@@ -582,7 +599,11 @@ def orbit_measures(mf: MotorFlow, traj) -> dict:
     axis_curvature_max/min (1/um): the same for the mean axis curvature (the measure of the
     initial tilt curvature of the time-domain runs);
     amplitude_um: the largest rms (over the free points) distance from the orbit's mean
-    shape (um), which grows linearly with the Hopf normal form's radius.
+    shape (um), which grows linearly with the Hopf normal form's radius;
+    tip_radius_max (um): the free end's largest distance from the motor axis z;
+    tip_z_min/max (um): the free end's height above the motor (negative once the filament
+    points below the motor: the measure that stays monotonic past 90 degrees, where the
+    tip's radius shrinks again as the helix folds back).
     """
     Xs = np.array([X for X, _ in traj[:-1]])
     ang = np.array([mf.axis_angle(X) for X in Xs])
@@ -593,7 +614,8 @@ def orbit_measures(mf: MotorFlow, traj) -> dict:
     return {"axis_angle_max": float(ang.max()), "axis_angle_min": float(ang.min()),
             "axis_curvature_max": float(curv.max()), "axis_curvature_min": float(curv.min()),
             "amplitude_um": float(dev.max()), "tip_radius_max": float(np.max(np.hypot(
-                Xs[:, -1, 0], Xs[:, -1, 1])))}
+                Xs[:, -1, 0], Xs[:, -1, 1]))),
+            "tip_z_min": float(Xs[:, -1, 2].min()), "tip_z_max": float(Xs[:, -1, 2].max())}
 
 
 @dataclass
@@ -618,6 +640,7 @@ class PeriodicOrbit:
     stable: str | None = None  # 'stable', 'unstable', 'undetermined' (continuation)
     floquet_flows: int = 0
     floquet_wall_s: float = 0.0
+    special: str = ""  # a special point's label: "HB", "CF" (fold of cycles), "RUN" (start)
 
 
 def stability(mu, i_triv, margin=1e-4):

@@ -33,3 +33,21 @@ hook-length: $(STAMP) | clean-tree
 	$(HOOK) hook-figure fig8
 
 hook-studies: fig6 hook-bending hook-twist hook-length
+
+# The hook's instability as a bifurcation diagram (issue 30, pipeline/studies/hook_bifurcation.py),
+# in the frame turning with the motor (570 Hz, hook relaxed: the schedule's first entry).
+.PHONY: hook-thresholds hook-branch hook-diagram
+
+## make hook-thresholds: Hopf points of twirling in a_relax at L_h = 2..13 ds, in omega at
+## a_relax = 2e-4 (3 ds), the ds/2 check with eps held; Greenhill's M_t L_h / 2 pi beside each
+## (results/hook-thresholds.nc, a few minutes).
+hook-thresholds: $(STAMP) | clean-tree
+	$(HOOK) hook-thresholds --out results/hook-thresholds.nc
+
+## make hook-branch: the buckled branch (periodic orbits in the motor's frame) from the HB in
+## a_relax, continued over 0.6e-4..2.5e-4 at 256 steps per period, Floquet stability, fold(s)
+## with the doubled-steps check (results/hook-branch.nc; resumes from the stored orbits).
+hook-branch: $(STAMP) | clean-tree
+	$(HOOK) hook-branch --out results/hook-branch.nc
+
+hook-diagram: hook-thresholds hook-branch

@@ -1,5 +1,9 @@
-"""Hook buckling studies (paper Figs. 6-8): `whirl hook-cube`, `whirl hook-fig6`, `whirl hook-figure`.
-
+"""Hook buckling studies (paper Figs. 6-8): `whirl hook-cube`, `whirl hook-fig6`, `whirl hook-figure`,
+and the hook's bifurcation diagram (issue 30, pipeline.studies.hook_bifurcation):
+`whirl hook-thresholds` (Hopf points of twirling in a_relax per hook length, in omega, the
+resolution check -> results/hook-thresholds.nc) and `whirl hook-branch` (the buckled branch in
+a_relax -> results/hook-branch.nc). Bad input (a scene without a hook, a range with no
+crossing): one line, exit code 2.
 """
 
 from __future__ import annotations
@@ -82,6 +86,45 @@ def cmd_figure(args) -> int:
     return 0
 
 
+def _lengths(text: str) -> tuple[int, ...]:
+    """'2..13' or '2,3,5': hook lengths in segments (>= 1)."""
+    try:
+        if ".." in text:
+            a, b = text.split("..")
+            out = tuple(range(int(a), int(b) + 1))
+        else:
+            out = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError(f"--lengths {text!r}: give N..M or N1,N2,... (hook segments)") from None
+    if not out or min(out) < 1:
+        raise ConfigError(f"--lengths {text!r}: need at least one length, each >= 1 segment")
+    return out
+
+
+def cmd_thresholds(args) -> int:
+    from pipeline.studies.hook_bifurcation import thresholds_study
+
+    checks.out_file(args.out)
+    lengths = _lengths(args.lengths)
+    lo, hi = (args.range if args.range else (None, None))
+    out = thresholds_study(args.scene, args.out, lengths, args.set, lo, hi,
+                           omega=not args.no_omega, resolution=not args.no_resolution)
+    print(f"{out}: written")
+    return 0
+
+
+def cmd_branch(args) -> int:
+    from pipeline.studies.hook_bifurcation import branch_study
+
+    checks.out_file(args.out)
+    checks.at_least(args.steps, 8, "--steps")
+    out = branch_study(args.scene, args.out, args.set, args.lo, args.hi, steps=args.steps,
+                       max_orbits=args.max_orbits, floquet_every=args.floquet_every,
+                       angle_max=args.angle_max)
+    print(f"{out}: written")
+    return 0
+
+
 def register(sub) -> None:
     """Add the hook-study subcommands to the `whirl` parser's subparsers `sub`."""
     from pipeline.studies.hook import STUDIES
@@ -107,4 +150,36 @@ def register(sub) -> None:
     fg.add_argument("which", nargs="+", choices=("fig7", "fig8"))
     fg.add_argument("--results", default="results")
     fg.set_defaults(func=cmd_figure)
+    from pipeline.studies.hook_bifurcation import (
+        BRANCH_OUT,
+        BRANCH_RANGE,
+        BRANCH_STEPS,
+        SCENE,
+        THRESHOLDS_OUT,
+    )
 
+    th = sub.add_parser(
+        "hook-thresholds", help="Hopf points of twirling in a_relax per hook length and in omega"
+    )
+    th.add_argument("--scene", default=str(SCENE))
+    th.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    th.add_argument("--lengths", default="2..13", help="hook lengths in segments: N..M or N1,N2")
+    th.add_argument("--range", nargs=2, type=float, metavar=("LO", "HI"),
+                    help="one a_relax range (g um^3/s^2) for every length (default: a factor 4 "
+                    "about 1.5 x Greenhill's M_t L_h / 2 pi)")
+    th.add_argument("--no-omega", action="store_true", help="skip the Hopf point in omega")
+    th.add_argument("--no-resolution", action="store_true", help="skip the ds/2 check")
+    th.add_argument("--out", default=str(THRESHOLDS_OUT))
+    th.set_defaults(func=cmd_thresholds)
+    hb = sub.add_parser("hook-branch", help="the buckled branch from the HB in a_relax")
+    hb.add_argument("--scene", default=str(SCENE))
+    hb.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    hb.add_argument("--lo", type=float, default=BRANCH_RANGE[0])
+    hb.add_argument("--hi", type=float, default=BRANCH_RANGE[1])
+    hb.add_argument("--steps", type=int, default=BRANCH_STEPS, help="flow steps per period")
+    hb.add_argument("--max-orbits", type=int, default=40)
+    hb.add_argument("--floquet-every", type=int, default=2)
+    hb.add_argument("--angle-max", type=float, default=80.0,
+                    help="end where the orbit's largest axis angle passes this (degree)")
+    hb.add_argument("--out", default=str(BRANCH_OUT))
+    hb.set_defaults(func=cmd_branch)

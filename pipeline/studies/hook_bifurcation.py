@@ -1,0 +1,496 @@
+"""The hook's instability as a bifurcation problem (issue 30): thresholds, Greenhill, branch.
+
+The scene is one phase of the vibrio schedule (sweeps/scenes/vibrio.toml: CCW 570 Hz with the
+hook relaxed, ``schedule_entry(scene, 0)``), analysed in the frame turning with the motor
+(solver.bifurcation). Three products:
+
+1. **Thresholds** (``threshold``, ``thresholds_study`` -> results/hook-thresholds.nc): the Hopf
+   point of the twirling state in the relaxed hook's bending modulus a_relax
+   (``moduli.hook_a_relaxed``, g um^3/s^2) at each hook length L_h = n ds (n = 2..13; L_h is
+   discrete, one threshold per n), and in the motor frequency omega (Hz) at a_relax = 2e-4 and
+   L_h = 3 ds. Twirling is stable for a_relax above the threshold (d Re lambda / d a_relax <
+   0). Each threshold carries the crossing frequency omega_0 = Im lambda (rad/s, motor frame),
+   the first Lyapunov coefficient l1 at several difference steps h (solver.bifurcation.hopf:
+   its error is the spread max - min over h = 0.005..0.04 chart units) and the criticality
+   (l1 > 0: subcritical).
+
+2. **Greenhill's estimate** (``motor_torque``, ``greenhill_modulus``). A straight rod of
+   bending modulus a_h and length L_h under an axial twisting moment M buckles (hinged ends,
+   Greenhill 1883) at
+
+       M_c = 2 pi a_h / L_h,    i.e.    a_G = M_t L_h / (2 pi)     [g um^3/s^2]
+
+   is the modulus below which the hook would buckle under the moment M_t it carries. M_t is the
+   motor's torque in the steady state, from the rod's torque balance: the elastic loads are
+   internal (sum over all points of x_k x f_k + n_k = 0 for the discrete rod), and the load at
+   the tethered point 0 is taken by the motor, so the torque the rod applies to the fluid is
+
+       M_t = e_z . sum_{k >= 1} [ (X_k - X_0) x f_k ds + n_k ds ]  = - e_z . (load at point 0)
+
+   (g um^2/s^2; f_k ds, n_k ds the point loads of solver.elastic.point_loads at the steady
+   state, point 0's before the tether absorbs it). In steady twirling that is the torque of
+   the motor on the rod. The hook's own twisting moment N . D3 (mean over its half points)
+   is reported too (``hook_twist_moment``). The ratio a_HB / a_G says how far the model's
+   hook is from the hinged-end column: a_HB > a_G means twirling destabilises at a smaller
+   moment than 2 pi a_h / L_h (the hook's ends are not hinged on rigid supports: one end is
+   the motor, the other the filament, which bends and turns with it).
+
+3. **The buckled branch** (``branch_study`` -> results/hook-branch.nc): the periodic orbits in
+   the motor's frame born at the HB in a_relax (crossing frequency 3557.6 rad/s: a Hopf
+   bifurcation, not a steady one), continued in a_relax by
+   pipeline.studies.branch.run_branch, with Floquet stability and the fold(s). The amplitude
+   is the paper's buckling angle: the largest and smallest angle between z and the helical
+   axis along the orbit (the cube's axis_angle_max / axis_angle_min, degree).
+
+Bad input (``HookBifurcationError``, one line, exit code 2 on the command line): a scene
+without a hook (rod.hook_length = 0), a range with no crossing (the growth rate of the
+rightmost complex pair has the same sign at both ends).
+
+Measured costs (2 shared cores): one threshold 4-8 s at ds = 0.03125 um (148 points).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from solver.config import ConfigError, Scene
+
+SCENE = Path("sweeps/scenes/vibrio.toml")
+THRESHOLDS_OUT = Path("results/hook-thresholds.nc")
+BRANCH_OUT = Path("results/hook-branch.nc")
+KEY = "moduli.hook_a_relaxed"
+LENGTHS = tuple(range(2, 14))  # L_h / ds
+LYAP_STEPS = (0.005, 0.01, 0.02, 0.04)  # chart units (um, rad): l1's difference steps
+A_PAPER = 2e-4  # g um^3/s^2: the paper's relaxed hook modulus
+N_PAPER = 3  # L_h / ds of the paper's hook
+GREENHILL_GUESS = 1.5  # a_HB ~ 1.5 a_G: only the starting guess of the search per length
+RANGE_FACTOR = 4.0  # default search range: [guess / f, guess * f]
+BRANCH_RANGE = (0.6e-4, 2.5e-4)  # g um^3/s^2: the a_relax range of the branch
+BRANCH_STEPS = 256  # flow steps per period (measured: module doc of branch_study)
+
+
+class HookBifurcationError(ConfigError):
+    """Bad input to the hook's bifurcation studies (one line)."""
+
+
+def _say(log):
+    return log or (lambda s: sys.stderr.write(s + "\n"))
+
+
+def hook_scene(path: str | Path = SCENE, sets=(), at: float = 0.0) -> Scene:
+    """The scene of the motor's frame: the schedule entry in force at ``at`` (s)."""
+    from solver.bifurcation.steady import schedule_entry
+    from solver.config import load_scene
+
+    if not Path(path).is_file():
+        raise HookBifurcationError(f"{path}: no such scene file")
+    return schedule_entry(load_scene(str(path), list(sets)), at)
+
+
+def require_hook(scene: Scene) -> None:
+    """A hook study needs a hook: rod.hook_length > 0 and a motor."""
+    if not scene.rod.hook_length > 0.0:
+        raise HookBifurcationError(
+            f"scene {scene.name!r} has no hook (rod.hook_length = {scene.rod.hook_length:g}): "
+            "the hook's threshold needs rod.hook_length > 0")
+    if not scene.motor.enabled:
+        raise HookBifurcationError(f"scene {scene.name!r}: motor.enabled = false (no motor torque)")
+
+
+def hook_segments(scene: Scene) -> int:
+    """round(L_h / ds): the number of hook segments."""
+    return int(round(scene.rod.hook_length / scene.rod.ds))
+
+
+def with_segments(scene: Scene, n: int) -> Scene:
+    """The scene with rod.hook_length = n ds (um)."""
+    from solver.bifurcation.frame import with_value
+
+    return with_value(scene, "rod.hook_length", n * scene.rod.ds)
+
+
+def motor_torque(ss) -> dict:
+    """The motor torque M_t and the hook's twisting moment of a steady state (module doc).
+
+    Returns {"motor_torque": M_t (g um^2/s^2, e_z component), "motor_torque_vec": the vector,
+    "hook_twist_moment": mean of N . D3 over the hook's half points (g um^2/s^2, the sign of
+    the rod's convention), "balance": |sum over all points| / |M_t| (the discrete rod's internal
+    loads sum to zero: ~1e-15)}.
+    """
+    from solver.bifurcation.frame import MotorFrame
+    from solver.elastic import point_loads, strains_of
+
+    fr = MotorFrame(ss.scene)
+    ds, _eps, _mu, a, b, Om, g0 = fr.mat
+    X = np.ascontiguousarray(ss.X, dtype=float)
+    Dh, kap, gam = strains_of(X, np.ascontiguousarray(ss.D, dtype=float), ds)
+    M = X.shape[0]
+    Fh, Nh = np.empty((M - 1, 3)), np.empty((M - 1, 3))
+    f, n = np.empty((M, 3)), np.empty((M, 3))
+    point_loads(X, Dh, kap, gam, a, b, Om, g0, Fh, Nh, f, n)
+    r = X - X[0]
+    tq = np.cross(r[1:], f[1:]).sum(axis=0) + n[1:].sum(axis=0)
+    tq0 = np.cross(r[0], f[0]) + n[0]
+    nh = hook_segments(ss.scene)
+    twist = float(np.mean(np.einsum("kd,kd->k", Nh[:nh], Dh[:nh, 2]))) if nh else math.nan
+    return {"motor_torque": float(tq[2]), "motor_torque_vec": tq,
+            "hook_twist_moment": twist,
+            "balance": float(np.linalg.norm(tq + tq0) / max(abs(tq[2]), 1e-300))}
+
+
+def greenhill_modulus(M_t: float, L_h: float) -> float:
+    """a_G = |M_t| L_h / (2 pi) (g um^3/s^2): Greenhill's critical bending modulus of a
+    hinged rod of length L_h (um) under the twisting moment M_t (g um^2/s^2)."""
+    return abs(M_t) * L_h / (2.0 * math.pi)
+
+
+def _growth(scene: Scene, key: str, p: float):
+    """(Re, Im) of the rightmost complex eigenvalue at key = p, and the steady state."""
+    from solver.bifurcation.hopf import HopfError, growth_rate
+    from solver.bifurcation.steady import SteadyStateError
+
+    try:
+        lam, ss = growth_rate(scene, key, p)
+    except (HopfError, SteadyStateError) as exc:
+        raise HookBifurcationError(f"{key} = {p:g}: {exc}") from None
+    return complex(lam), ss
+
+
+def threshold(scene: Scene, key: str = KEY, lo: float | None = None, hi: float | None = None,
+              guess: float | None = None, steps=LYAP_STEPS, check_range: bool = True,
+              log=None) -> dict:
+    """The Hopf point of the twirling state in ``key`` within [lo, hi] (module doc).
+
+    With check_range, the growth rate Re lambda of the rightmost complex pair is computed at
+    lo and hi first (a full spectrum each); the same sign at both ends is "no crossing"
+    (HookBifurcationError). guess: the search's start (default: the geometric mean of lo, hi).
+    Returns the Hopf point's figures, the motor torque there and Greenhill's a_G.
+    """
+    from solver.bifurcation.hopf import HopfError, hopf_point
+    from solver.bifurcation.steady import SteadyStateError
+
+    say = _say(log)
+    require_hook(scene)
+    t0 = time.perf_counter()
+    ends = {}
+    if lo is not None and hi is not None:
+        if not (0.0 < lo < hi and math.isfinite(hi)):
+            raise HookBifurcationError(f"range [{lo:g}, {hi:g}] of {key}: need 0 < lo < hi")
+        if check_range:
+            g_lo, _ = _growth(scene, key, lo)
+            g_hi, _ = _growth(scene, key, hi)
+            ends = {"re_lo": g_lo.real, "re_hi": g_hi.real}
+            if g_lo.real * g_hi.real > 0.0:
+                raise HookBifurcationError(
+                    f"no crossing of {key} in [{lo:g}, {hi:g}] (L_h = {hook_segments(scene)} ds): "
+                    f"Re lambda = {g_lo.real:.4g} and {g_hi.real:.4g} 1/s at the ends")
+        if guess is None:
+            guess = math.sqrt(lo * hi)
+    try:
+        hp = hopf_point(scene, key=key, guess=guess, start="auto",
+                        lyapunov_steps=tuple(steps))
+    except (HopfError, SteadyStateError) as exc:
+        raise HookBifurcationError(f"{key}: no Hopf point ({exc})") from None
+    if lo is not None and hi is not None and not (lo <= hp.omega_hb <= hi):
+        raise HookBifurcationError(f"no crossing of {key} in [{lo:g}, {hi:g}]: the search "
+                                   f"found one at {hp.omega_hb:.6g}")
+    l1s = hp.lyapunov_steps
+    tq = motor_torque(hp.steady)
+    L_h = scene.rod.hook_length
+    from solver.bifurcation.frame import value_of
+
+    a_here = float(value_of(hp.steady.scene, KEY))
+    out = {
+        "value": hp.omega_hb, "crossing_frequency": hp.crossing_frequency,
+        "precession_frequency": hp.precession_frequency, "growth_slope": hp.growth_slope,
+        "lyapunov": hp.lyapunov, "lyapunov_error": max(l1s.values()) - min(l1s.values()),
+        "lyapunov_steps": {str(k): v for k, v in l1s.items()},
+        "lyapunov_per_point": hp.lyapunov_per_point,
+        "criticality": hp.criticality,
+        "sign_decided": bool(min(l1s.values()) > 0.0 or max(l1s.values()) < 0.0),
+        "rightmost": hp.rightmost, "residual": hp.residual,
+        "motor_torque": tq["motor_torque"], "hook_twist_moment": tq["hook_twist_moment"],
+        "greenhill_modulus": greenhill_modulus(tq["motor_torque"], L_h),
+        "hook_a_relaxed_at_hb": a_here, "segments": hook_segments(scene),
+        "hook_length": L_h, "ds": scene.rod.ds, "points": int(hp.steady.X.shape[0]),
+        "wall_time_s": time.perf_counter() - t0, **ends,
+    }
+    say(f"  L_h = {out['segments']} ds ({L_h:.5g} um, ds {scene.rod.ds:g}): {key} = "
+        f"{hp.omega_hb:.6g}, Im lambda = {hp.crossing_frequency:.5g} rad/s, l1 = "
+        f"{hp.lyapunov:.4g} +- {out['lyapunov_error']:.2g} ({hp.criticality}), M_t = "
+        f"{tq['motor_torque']:.4g} g um^2/s^2, Greenhill a_G = {out['greenhill_modulus']:.4g}; "
+        f"{out['wall_time_s']:.1f} s")
+    return out
+
+
+def _default_range(scene: Scene, n: int) -> tuple[float, float, float]:
+    """(lo, hi, guess) of a_relax at L_h = n ds: the guess GREENHILL_GUESS x a_G with M_t of
+    the steady state at the scene's own a_relax; the range a factor RANGE_FACTOR about it."""
+    from solver.bifurcation.steady import SteadyStateError, steady_state
+
+    sc = with_segments(scene, n)
+    try:
+        ss = steady_state(sc)
+    except SteadyStateError as exc:
+        raise HookBifurcationError(f"L_h = {n} ds: steady state: {exc}") from None
+    g = GREENHILL_GUESS * greenhill_modulus(motor_torque(ss)["motor_torque"], n * sc.rod.ds)
+    return g / RANGE_FACTOR, g * RANGE_FACTOR, g
+
+
+def thresholds(scene: Scene, lengths=LENGTHS, lo: float | None = None, hi: float | None = None,
+               log=None) -> list[dict]:
+    """threshold() in a_relax at each L_h = n ds, n in lengths (module doc). lo, hi: one
+    range for every length (default: a factor RANGE_FACTOR about GREENHILL_GUESS x a_G)."""
+    say = _say(log)
+    require_hook(scene)
+    rows = []
+    for i, n in enumerate(lengths):
+        if int(n) < 1:
+            raise HookBifurcationError(f"hook length {n} ds: need >= 1 segment")
+        sc = with_segments(scene, int(n))
+        if lo is None or hi is None:
+            a, b, g = _default_range(scene, int(n))
+        else:
+            a, b, g = lo, hi, None
+        say(f"[{i + 1}/{len(lengths)}] threshold in {KEY} at L_h = {n} ds in [{a:.3g}, {b:.3g}]")
+        rows.append(threshold(sc, KEY, a, b, guess=g, log=say))
+    return rows
+
+
+def resolution_check(scene: Scene, n: int = N_PAPER, factors=(1, 2), log=None) -> list[dict]:
+    """The threshold of the same physical hook (L_h = n ds of the scene) at ds / f for f in
+    factors, with eps held at the scene's eps (fluid.eps set explicitly) and the filament the
+    same: f = 2 has 2 n hook segments."""
+    from solver.bifurcation.frame import with_value
+
+    say = _say(log)
+    require_hook(scene)
+    ds0 = scene.rod.ds
+    eps0 = scene.fluid.eps if scene.fluid.eps is not None else scene.fluid.eps_over_ds * ds0
+    L_h = n * ds0
+    rows = []
+    prev = None
+    for f in factors:
+        sc = with_value(scene, "fluid.eps", float(eps0))
+        sc = with_value(sc, "rod.ds", ds0 / f)
+        sc = with_value(sc, "rod.hook_length", L_h)
+        say(f"resolution: ds = {ds0 / f:g} um, eps = {eps0:g} um, L_h = {L_h:g} um "
+            f"({hook_segments(sc)} segments)")
+        g = prev if prev is not None else None
+        if g is None:
+            a, b, g = _default_range(sc, hook_segments(sc))
+        else:
+            a, b = g / RANGE_FACTOR, g * RANGE_FACTOR
+        r = threshold(sc, KEY, a, b, guess=g, check_range=False, log=say)
+        r["ds_factor"] = f
+        rows.append(r)
+        prev = r["value"]
+    return rows
+
+
+def omega_threshold(scene: Scene, a_relax: float = A_PAPER, n: int = N_PAPER,
+                    lo: float = 600.0, hi: float = 3000.0, guess: float | None = None,
+                    log=None) -> dict:
+    """The Hopf point in motor.frequency (Hz) at a_relax and L_h = n ds."""
+    from solver.bifurcation.frame import with_value
+
+    sc = with_value(with_segments(scene, n), KEY, float(a_relax))
+    _say(log)(f"threshold in motor.frequency at {KEY} = {a_relax:g}, L_h = {n} ds in "
+              f"[{lo:g}, {hi:g}] Hz")
+    return threshold(sc, "motor.frequency", lo, hi, guess=guess, log=log)
+
+
+# ---- the cube --------------------------------------------------------------------------------
+
+_VARS = {  # name: (units, long_name)
+    "a_relax_hb": ("g um^3/s^2", "relaxed hook bending modulus at the Hopf point (twirling "
+                   "stable above it)"),
+    "crossing_frequency": ("rad/s", "Im lambda of the critical pair at the Hopf point "
+                           "(motor frame)"),
+    "precession_frequency": ("Hz", "lab frequency of the critical mode, omega - Im lambda / 2 pi"),
+    "growth_slope": ("1/s per g um^3/s^2", "d Re lambda / d a_relax at the Hopf point"),
+    "lyapunov": ("1/(s um^2)", "first Lyapunov coefficient l1 (difference step 0.02; sign "
+                 "invariant, > 0 subcritical)"),
+    "lyapunov_error": ("1/(s um^2)", "spread max - min of l1 over difference steps "
+                       "0.005, 0.01, 0.02, 0.04"),
+    "lyapunov_per_point": ("1/(s um^2)", "n l1: comparable across resolutions"),
+    "subcritical": ("1", "1: l1 > 0 (subcritical), 0: supercritical"),
+    "sign_decided": ("1", "1: l1 has the same sign at every difference step"),
+    "motor_torque": ("g um^2/s^2", "motor torque M_t of the steady state at the Hopf point "
+                     "(e_z . torque of the rod's loads on the fluid, free points)"),
+    "hook_twist_moment": ("g um^2/s^2", "mean twisting moment N . D3 over the hook's half "
+                          "points at the Hopf point"),
+    "greenhill_modulus": ("g um^3/s^2", "Greenhill's critical modulus a_G = M_t L_h / (2 pi)"),
+    "hb_over_greenhill": ("1", "a_relax_hb / a_G"),
+    "paper_margin": ("1", "a_relax_hb / 2e-4: > 1 means twirling is unstable at the paper's "
+                     "a_relax"),
+    "hook_length": ("um", "hook length L_h = n ds"),
+    "wall_time": ("s", "wall time of the threshold (steady states, spectra, l1)"),
+}
+
+
+def thresholds_dataset(rows, omega_row=None, resolution=None, scene: Scene | None = None,
+                       wall_s: float = math.nan):
+    """The thresholds as an xarray Dataset over hook_segments (units, long_name on each)."""
+    import xarray as xr
+
+    from solver.version import code_version
+
+    n = np.array([r["segments"] for r in rows], dtype=int)
+    data = {
+        "a_relax_hb": [r["value"] for r in rows],
+        "crossing_frequency": [r["crossing_frequency"] for r in rows],
+        "precession_frequency": [r["precession_frequency"] for r in rows],
+        "growth_slope": [r["growth_slope"] for r in rows],
+        "lyapunov": [r["lyapunov"] for r in rows],
+        "lyapunov_error": [r["lyapunov_error"] for r in rows],
+        "lyapunov_per_point": [r["lyapunov_per_point"] for r in rows],
+        "subcritical": [int(r["criticality"] == "subcritical") for r in rows],
+        "sign_decided": [int(r["sign_decided"]) for r in rows],
+        "motor_torque": [r["motor_torque"] for r in rows],
+        "hook_twist_moment": [r["hook_twist_moment"] for r in rows],
+        "greenhill_modulus": [r["greenhill_modulus"] for r in rows],
+        "hb_over_greenhill": [r["value"] / r["greenhill_modulus"] for r in rows],
+        "paper_margin": [r["value"] / A_PAPER for r in rows],
+        "hook_length": [r["hook_length"] for r in rows],
+        "wall_time": [r["wall_time_s"] for r in rows],
+    }
+    ds = xr.Dataset({k: ("hook_segments", np.asarray(v)) for k, v in data.items()},
+                    coords={"hook_segments": ("hook_segments", n)})
+    ds["hook_segments"].attrs = {"units": "1", "long_name": "hook length L_h / ds"}
+    for k, (u, ln) in _VARS.items():
+        ds[k].attrs = {"units": u, "long_name": ln}
+    if resolution:
+        f = np.array([r["ds_factor"] for r in resolution], dtype=int)
+        ds = ds.assign_coords(ds_factor=("ds_factor", f))
+        ds["ds_factor"].attrs = {"units": "1", "long_name": "ds of the scene / ds of the check "
+                                 "(same physical hook, eps held)"}
+        for k, src, u, ln in (
+            ("resolution_a_relax_hb", "value", "g um^3/s^2",
+             "threshold a_relax of the same physical hook (L_h = 3 ds of the scene) at ds / f"),
+            ("resolution_ds", "ds", "um", "segment length of the check"),
+            ("resolution_segments", "segments", "1", "hook segments of the check"),
+            ("resolution_crossing_frequency", "crossing_frequency", "rad/s",
+             "Im lambda at the check's Hopf point"),
+            ("resolution_lyapunov_per_point", "lyapunov_per_point", "1/(s um^2)",
+             "n l1 at the check's Hopf point"),
+            ("resolution_lyapunov_error", "lyapunov_error", "1/(s um^2)",
+             "spread of l1 over the difference steps"),
+            ("resolution_motor_torque", "motor_torque", "g um^2/s^2",
+             "motor torque at the check's Hopf point"),
+            ("resolution_wall_time", "wall_time_s", "s", "wall time of the check"),
+        ):
+            ds[k] = ("ds_factor", np.array([r[src] for r in resolution], dtype=float))
+            ds[k].attrs = {"units": u, "long_name": ln}
+    if omega_row is not None:
+        for k, src, u, ln in (
+            ("omega_hb", "value", "Hz", "motor frequency at the Hopf point at a_relax = 2e-4, "
+             "L_h = 3 ds (twirling stable below)"),
+            ("omega_hb_crossing_frequency", "crossing_frequency", "rad/s",
+             "Im lambda at the Hopf point in omega"),
+            ("omega_hb_lyapunov", "lyapunov", "1/(s um^2)", "l1 at the Hopf point in omega"),
+            ("omega_hb_lyapunov_error", "lyapunov_error", "1/(s um^2)",
+             "spread of l1 over the difference steps"),
+            ("omega_hb_growth_slope", "growth_slope", "1/(s Hz)", "d Re lambda / d omega"),
+            ("omega_hb_motor_torque", "motor_torque", "g um^2/s^2",
+             "motor torque at the Hopf point in omega"),
+            ("omega_hb_greenhill_modulus", "greenhill_modulus", "g um^3/s^2",
+             "a_G = M_t L_h / (2 pi) there"),
+        ):
+            ds[k] = ((), float(omega_row[src]))
+            ds[k].attrs = {"units": u, "long_name": ln}
+        ds.attrs["omega_hb_criticality"] = omega_row["criticality"]
+    ds.attrs.update({
+        "title": "thresholds of the hook's instability (issue 30): Hopf points of twirling in "
+                 "a_relax per hook length and in omega",
+        "param": KEY, "code_version": code_version(),
+        "config_toml": scene.to_toml() if scene is not None and hasattr(scene, "to_toml") else "",
+        "lyapunov_steps": json.dumps(list(LYAP_STEPS)),
+        "rows_json": json.dumps(rows, default=float),
+        "wall_time_s": float(wall_s),
+        "greenhill": "a_G = M_t L_h / (2 pi): hinged-end Greenhill column under the motor "
+                     "torque M_t",
+    })
+    return ds
+
+
+def thresholds_study(scene_path: str | Path = SCENE, out: str | Path = THRESHOLDS_OUT,
+                     lengths=LENGTHS, sets=(), lo: float | None = None, hi: float | None = None,
+                     omega: bool = True, resolution: bool = True, log=None) -> Path:
+    """Thresholds per length, the HB in omega and the resolution check -> ``out`` (netCDF)."""
+    from pipeline.sweeps.store import write_atomic
+
+    say = _say(log)
+    t0 = time.perf_counter()
+    scene = hook_scene(scene_path, sets)
+    require_hook(scene)
+    rows = thresholds(scene, lengths, lo, hi, log=say)
+    om = omega_threshold(scene, log=say) if omega else None
+    res = resolution_check(scene, log=say) if resolution else None
+    ds = thresholds_dataset(rows, om, res, scene, time.perf_counter() - t0)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(ds, out)
+    say(f"{out}: {len(rows)} thresholds ({time.perf_counter() - t0:.0f} s)")
+    return out
+
+
+# ---- the buckled branch ----------------------------------------------------------------------
+
+def branch_study(scene_path: str | Path = SCENE, out: str | Path = BRANCH_OUT, sets=(),
+                 lo: float = BRANCH_RANGE[0], hi: float = BRANCH_RANGE[1],
+                 steps: int = BRANCH_STEPS, max_orbits: int = 40, stop_after_fold: int = 6,
+                 floquet_every: int = 2, angle_max: float = 80.0, flow_check: bool = True,
+                 log=None) -> Path:
+    """The periodic orbits born at the HB in a_relax, continued in a_relax over [lo, hi]
+    (pipeline.studies.branch.run_branch: pseudo-arclength, Floquet multipliers every
+    floquet_every orbits and where the stability changes, folds refined to FOLD_TOL), on the
+    scene's schedule entry at t = 0 (570 Hz, hook relaxed). The branch ends at the range's
+    ends, stop_after_fold orbits past a fold, max_orbits, or where the orbit's largest axis
+    angle passes angle_max (degree). With flow_check, each fold orbit is re-solved at 2 x steps
+    (its amplitude fixed, a_relax free): attrs fold_check_json holds the change of a_relax and
+    T, the flow's discretisation error at the fold.
+    """
+    import xarray as xr
+
+    from pipeline.studies.branch import run_branch
+    from pipeline.sweeps.store import write_atomic
+    from solver.bifurcation.continuation import BranchError
+
+    say = _say(log)
+    scene = hook_scene(scene_path, sets)
+    require_hook(scene)
+    if not (0.0 < lo < hi):
+        raise HookBifurcationError(f"range [{lo:g}, {hi:g}] of {KEY}: need 0 < lo < hi")
+    t0 = time.perf_counter()
+    try:
+        path, br = run_branch(scene, KEY, lo=lo, hi=hi, guess=None, out=Path(out), steps=steps,
+                              max_orbits=max_orbits, stop_after_fold=stop_after_fold,
+                              floquet_every=floquet_every, angle_range=(0.0, angle_max), log=say)
+    except BranchError as exc:
+        raise HookBifurcationError(f"hook branch: {exc}") from None
+    checks = []
+    if flow_check:
+        for f in br.folds:
+            say(f"fold at {KEY} = {f.value:.7g}: re-solving orbit {f.orbit_index} at "
+                f"{2 * steps} steps per period ...")
+            try:
+                c = br.flow_check(f.orbit_index, 2)
+            except Exception as exc:  # a failed check is reported, not fatal
+                c = {"error": f"{type(exc).__name__}: {exc}"}
+            c["orbit"] = int(f.orbit_index)
+            checks.append(c)
+            say(f"  {c}")
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    ds.attrs["fold_check_json"] = json.dumps(checks, default=float)
+    ds.attrs["hook_study"] = "issue 30: the buckled branch of the hook (hook_bifurcation)"
+    ds.attrs["study_wall_time_s"] = float(time.perf_counter() - t0)
+    write_atomic(ds, path)
+    return path

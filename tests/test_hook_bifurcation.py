@@ -1,0 +1,107 @@
+"""The hook's instability as a bifurcation (issue 30, pipeline.studies.hook_bifurcation).
+
+Small hook scene: vibrio.toml (570 Hz, hook relaxed) at doubled ds (0.0625 um, 76 points) with
+eps held at the full-resolution 0.15625 um and a 3-segment hook (0.1875 um).
+
+Expectations that do not come from the code's own output:
+- Stokes flow is linear: the motor torque at 2 omega is ~2x the torque at omega (the shape
+  changes a little with omega); the hook carries the motor torque as its twisting moment.
+- The threshold is a crossing: an independent full spectrum of the steady states at 0.9 and
+  1.1 times it has its rightmost eigenvalue on either side of Re = 0 (unstable below: a
+  softer hook buckles).
+- Greenhill: a rod under a twisting moment M buckles for a_h below ~ M L_h / (2 pi) (hinged
+  ends); the threshold lies within a factor 3 of that estimate.
+- The buckling mode is Greenhill's: static in the lab, so in the motor's frame it turns at
+  ~ -omega: Im lambda / (2 pi) within 5 % of 570 Hz.
+- Subcritical (l1 > 0) with d Re lambda / d a_relax < 0: the orbits bifurcate to a_relax
+  above the threshold, by ~ amplitude^2.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.studies import hook_bifurcation as hb
+from solver.bifurcation.frame import with_value
+from solver.bifurcation.spectrum import of_steady
+from solver.bifurcation.steady import steady_state
+
+SETS = ["rod.ds=0.0625", "fluid.eps=0.15625", "rod.hook_length=0.1875"]
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return hb.hook_scene(hb.SCENE, SETS)
+
+
+@pytest.fixture(scope="module")
+def hopf(scene):
+    return hb.threshold(scene, hb.KEY, 5e-5, 1e-3, log=lambda s: None)
+
+
+def test_steady_state_and_motor_torque(scene):
+    ss = steady_state(scene)
+    assert ss.residual <= 1.0
+    tq = hb.motor_torque(ss)
+    assert tq["balance"] < 1e-10  # the discrete rod's internal loads sum to zero
+    M1 = tq["motor_torque"]
+    assert M1 > 0.0  # CCW motor drives the fluid CCW
+    # the hook carries the motor torque as its twisting moment (hook nearly along z)
+    assert abs(abs(tq["hook_twist_moment"]) - M1) < 0.05 * M1
+    ss2 = steady_state(with_value(scene, "motor.frequency", 1140.0))
+    M2 = hb.motor_torque(ss2)["motor_torque"]
+    assert 1.8 < M2 / M1 < 2.2
+
+
+def test_hopf_in_a_relax_is_a_crossing(scene, hopf):
+    p = hopf["value"]
+    res = []
+    for f in (0.9, 1.1):
+        ss = steady_state(with_value(scene, hb.KEY, f * p))
+        sp = of_steady(ss, k=6, method="dense")
+        res.append(max(e.real for e in sp.eigenvalues))
+    assert res[0] > 0.0 > res[1]
+    assert hopf["growth_slope"] < 0.0
+    # Greenhill's order of magnitude, and the mode static in the lab
+    assert 1.0 / 3.0 < p / hopf["greenhill_modulus"] < 3.0
+    assert abs(hopf["crossing_frequency"] / (2 * math.pi) - 570.0) < 0.05 * 570.0
+    assert hopf["criticality"] == "subcritical" and hopf["sign_decided"]
+    assert hopf["lyapunov_error"] < 0.1 * abs(hopf["lyapunov"])
+
+
+def test_a_few_orbits_bend_to_the_stable_side(scene, hopf, tmp_path):
+    from pipeline.studies.branch import run_branch
+    from solver.bifurcation.continuation import hopf_start
+
+    st = hopf_start(scene, hb.KEY, guess=hopf["value"])
+    _, br = run_branch(scene, hb.KEY, lo=0.5 * hopf["value"], hi=2.0 * hopf["value"],
+                       out=tmp_path / "b.nc", start=st, steps=64, max_orbits=4,
+                       with_floquet=False, resume=False, log=lambda s: None)
+    orbs = br.orbits
+    assert len(orbs) == 4
+    assert all(o.residual < 1e-8 for o in orbs)
+    T0 = 2 * math.pi / hopf["crossing_frequency"]
+    assert all(abs(o.T - T0) < 1e-3 * T0 for o in orbs)
+    amp = [o.measures["amplitude_um"] for o in orbs]
+    assert np.all(np.diff(amp) > 0.0)
+    # subcritical: the parameter moves to the stable side (a_relax up) with the amplitude
+    assert orbs[-1].value > orbs[0].value
+
+
+def test_bad_input_one_line_exit_2(capsys, tmp_path):
+    from pipeline.cli.main import main
+
+    rc = main(["hook-thresholds", "--set", "rod.hook_length=0", "--out", str(tmp_path / "t.nc")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "no hook" in err and len(err.splitlines()) == 1
+    args = ["hook-thresholds", "--lengths", "3", "--range", "5e-4", "8e-4", "--no-omega",
+            "--no-resolution", "--out", str(tmp_path / "t.nc")]
+    for s in SETS:
+        args += ["--set", s]
+    rc = main(args)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and "no crossing" in err[-1] and err[-1].startswith("whirl: error:")
+    assert not (tmp_path / "t.nc").exists()

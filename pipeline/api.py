@@ -23,8 +23,8 @@ from typing import Any
 
 from solver.config import ConfigError, Scene, apply_overrides, read_toml, scene_from_dict
 
-__all__ = ["ConfigError", "scene", "run", "modes", "hopf", "load_sweep", "sweep", "open_cube",
-           "select"]
+__all__ = ["ConfigError", "scene", "run", "modes", "hopf", "hopf_curve", "load_sweep", "sweep",
+           "open_cube", "select"]
 
 
 def _as_overrides(overrides: dict[str, Any] | None) -> list[str]:
@@ -84,6 +84,32 @@ def hopf(scene_: Scene, key: str = "motor.frequency", guess: float | None = None
     return hopf_point(scene_, key=key, guess=guess, rtol=rtol)
 
 
+def hopf_curve(spec, client=None, scheduler: str | None = None, workers: int | None = None,
+               results: str | Path = "results", out: str | Path | None = None):
+    """The Hopf curves omega_HB(p) of a ``mode = "continuation"`` sweep file (a path or
+    ``load_sweep``'s result) as their cube (pipeline.sweeps.curve_cube: p as the variable
+    named by its short name, omega_hb in Hz, lyapunov with lyapunov_error, criticality, fits).
+
+    Like ``sweep``: runs on ``client``, else ``scheduler``, else a LocalCluster of
+    ``workers``; each point is stored under results/<sweep>/curve/ as it is computed and a
+    second call resumes. A cube file already written (``whirl map``) opens with
+    ``open_cube``."""
+    from pipeline.sweeps.curve import run_map
+    from pipeline.sweeps.curve_cube import build_curve_cube
+    from pipeline.sweeps.store import write_atomic
+
+    if isinstance(spec, (str, Path)):
+        spec = load_sweep(spec)
+    if spec.mode != "continuation":
+        raise ConfigError(f'{spec.path}: sweep.mode is "{spec.mode}"; hopf_curve needs '
+                          '"continuation"')
+    cube = build_curve_cube(spec, run_map(spec, scheduler=scheduler, workers=workers,
+                                          client=client, results=results))
+    if out is not None:
+        write_atomic(cube, out)
+    return cube
+
+
 def load_sweep(path: str | Path):
     """A validated sweep file (every run's scene is checked before anything runs)."""
     from pipeline.sweeps.spec import load_sweep as _load
@@ -104,6 +130,9 @@ def sweep(spec, client=None, scheduler: str | None = None, workers: int | None =
 
     if isinstance(spec, (str, Path)):
         spec = load_sweep(spec)
+    if spec.mode == "continuation":
+        return hopf_curve(spec, client=client, scheduler=scheduler, workers=workers,
+                          results=results, out=out)
     outcome = run_sweep(spec, scheduler=scheduler, workers=workers, client=client, results=results)
     cube = build_cube(spec, outcome)
     if out is not None:

@@ -61,7 +61,8 @@ def test_smoke_and_paper_sweep_files_validate():
 
 BAD = [
     ("[sweep]\nmode = 'grid'\n", "sweep.scene: missing"),
-    (GOOD.replace('mode = "grid"', 'mode = "spiral"'), "sweep.mode: must be grid, bisect or hopf"),
+    (GOOD.replace('mode = "grid"', 'mode = "spiral"'),
+     "sweep.mode: must be grid, bisect, hopf or continuation"),
     (GOOD.replace('"moduli.a" =', '"moduli.bogus" ='), "axes.moduli.bogus: unknown key"),
     (GOOD.replace('"moduli.a" =', '"nosuch.a" ='), "axes.nosuch.a: unknown section"),
     (GOOD.replace("[300.0, 4000.0]", '[300.0, "fast"]'), "motor.frequency: must be a number"),

@@ -15,7 +15,8 @@ from solver.config import ConfigError
 
 # The command groups, in the order `whirl --help` lists them: pipeline/cli/<group>.py each
 # has register(subparsers).
-COMMAND_GROUPS = ("scene", "integration", "bifurcation", "sweep", "reproduce", "hook", "branch")
+COMMAND_GROUPS = ("scene", "integration", "bifurcation", "sweep", "reproduce", "hook", "branch",
+                  "maps")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -20,6 +20,11 @@ def cmd_sweep(args) -> int:
         if path is not None:
             checks.out_file(path, opt)
     sweep = load_sweep(args.file)  # validates every run's scene: nothing runs on a bad file
+    if sweep.mode == "continuation":
+        from solver.config import ConfigError
+
+        raise ConfigError(f'{args.file}: mode = "continuation" (Hopf curves): run it with '
+                          f'whirl map {args.file}')
     out = checks.out_file(args.out or results / f"{sweep.name}.nc")
     if not args.no_figure:
         checks.out_file(args.figure or out.with_suffix(".png"), "--figure")

@@ -92,17 +92,18 @@ def select(ds, where: dict):
                 sel[k] = i
             else:
                 raise ConfigError(f"--where {k}={v}: must be a number")
-        elif k in ds.data_vars and "trial" in ds[k].dims:
+        elif k in ds.data_vars and ("trial" in ds[k].dims or "point" in ds[k].dims):
             rest[k] = v
         else:
             raise ConfigError(f"--where {k}: unknown (known: {', '.join(map(str, ds.dims))})")
     out = ds.isel(sel)
     for k, v in rest.items():
         vals = out[k]
-        if set(vals.dims) != {"trial"}:
+        along = "trial" if "trial" in vals.dims else "point"  # bisect trials, curve points
+        if set(vals.dims) != {along}:
             raise ConfigError(
                 f"--where {k}: select the other axes first "
-                f"({', '.join(d for d in vals.dims if d != 'trial')})"
+                f"({', '.join(d for d in vals.dims if d != along)})"
             )
         d = np.abs(vals.values.astype(float) - float(v))
         if not np.any(d <= 1e-5 * abs(float(v))):
@@ -110,7 +111,7 @@ def select(ds, where: dict):
                 f"--where {k}={v:g}: no run at this value (tried: "
                 f"{', '.join(f'{x:g}' for x in vals.values if np.isfinite(x))})"
             )
-        out = out.isel(trial=int(np.nanargmin(d)))
+        out = out.isel({along: int(np.nanargmin(d))})
     return out
 
 
@@ -222,7 +223,8 @@ RERUNNABLE = ("run cubes (whirl sweep, mode grid or bisect: one run), "
 
 def cube_kind(path) -> str:
     """'branch' for a cube of periodic orbits (attribute ``param``, dimension ``orbit``),
-    'hopf' for a Hopf sweep's cube, 'run' for a grid or bisect sweep's; others raise."""
+    'hopf' for a Hopf sweep's cube, 'curve' for a continuation sweep's (whirl map), 'run'
+    for a grid or bisect sweep's; others raise."""
     import xarray as xr
 
     p = Path(path)
@@ -234,12 +236,17 @@ def cube_kind(path) -> str:
         except Exception:
             pass  # open_cube says what is wrong with the file
     with open_cube(p) as ds:
-        return "hopf" if ds.attrs.get("sweep_mode") == "hopf" else "run"
+        mode = ds.attrs.get("sweep_mode")
+        return {"hopf": "hopf", "continuation": "curve"}.get(mode, "run")
 
 
 def rerun_text(path, where=None, out=None) -> str:
     """`whirl rerun`: rerun the selected point of any rerunnable cube and compare (text)."""
     kind = cube_kind(path)
+    if kind == "curve":
+        raise ConfigError(f"{path}: a curve cube (whirl map): rerun its sweep file with whirl "
+                          f"map (stored points are read, missing ones computed) or one point "
+                          f"with whirl hopf --set KEY=P; rerun works on {RERUNNABLE}")
     if kind == "branch":
         raise ConfigError(f"{path}: a branch cube (periodic orbits): no rerun of its orbits yet; "
                           f"rerun works on {RERUNNABLE}")

@@ -5,7 +5,7 @@ A sweep file (sweeps/*.toml)::
     [sweep]
     name = "bending"                 # optional; default: the file's stem
     scene = "scenes/table1.toml"     # base scene, relative to the sweep file
-    mode = "grid"                    # "grid", "bisect" or "hopf"
+    mode = "grid"                    # "grid", "bisect", "hopf" or "continuation"
     description = "..."              # optional
 
     [set]                            # overrides of the base scene, "section.key" = value
@@ -53,12 +53,18 @@ A sweep file (sweeps/*.toml)::
 
     [classify]                       # thresholds, see pipeline.sweeps.classify.Thresholds
 
+    [curve]                          # mode = "continuation" only: the Hopf curve omega_HB(p)
+    key = "moduli.a"                 # the curve's parameter p; [axes] are the other ones
+    range = [0.0007, 0.2]            # ...  (pipeline/sweeps/curve.py: every key)
+
 In grid mode every combination of the axes is one run. In bisect mode the axes
 are the *other* parameters and, for each of their combinations, the critical
 value of ``bisect.key`` is found between a twirling and an overwhirling run. In hopf
 mode every combination of the axes is one Hopf-point computation (solver.bifurcation:
 the steady state in the motor's frame loses stability at ``hopf.key`` = omega_HB); no
-time integration, so [horizon], [step] and [classify] do not apply.
+time integration, so [horizon], [step] and [classify] do not apply. In continuation mode
+every combination of the axes (none: one) is one Hopf curve in ``curve.key``, followed by
+predictor-corrector (solver.bifurcation.hopf_curve; pipeline.sweeps.curve).
 """
 
 from __future__ import annotations
@@ -106,7 +112,8 @@ PAPER_EXPONENTS = {
     "rod.filament_length": -2.0536,
     "rod.radius": -0.4,
 }
-_TOP = {"sweep", "set", "axes", "bisect", "hopf", "horizon", "step", "classify"}
+_TOP = {"sweep", "set", "axes", "bisect", "hopf", "curve", "horizon", "step", "classify"}
+MODES = ("grid", "bisect", "hopf", "continuation")
 
 
 def alias(key: str) -> str:
@@ -246,6 +253,7 @@ class Sweep:
     description: str = ""
     sets: dict = field(default_factory=dict)
     hopf: Hopf | None = None
+    curve: object | None = None  # pipeline.sweeps.curve.Curve (continuation mode)
 
     @property
     def dims(self) -> list[str]:
@@ -438,8 +446,9 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
     if not scene_path.is_file():
         raise ConfigError(f"sweep.scene: no such file {sw['scene']!r} (relative to {path.parent})")
     mode = sw.get("mode", "grid")
-    if mode not in ("grid", "bisect", "hopf"):
-        raise ConfigError(f"sweep.mode: must be grid, bisect or hopf, got {mode!r}")
+    if mode not in MODES:
+        raise ConfigError(f"sweep.mode: must be {', '.join(MODES[:-1])} or {MODES[-1]}, "
+                          f"got {mode!r}")
     desc = sw.get("description", "")
     if not isinstance(desc, str):
         raise ConfigError("sweep.description: must be a string")
@@ -497,9 +506,12 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
             raise ConfigError("bisect.guess: missing (a starting guess of the critical value)")
     elif "bisect" in doc:
         raise ConfigError('bisect: only for sweep.mode = "bisect"')
-    elif not axes:
+    elif not axes and mode != "continuation":
         raise ConfigError(f"axes: a {mode} sweep needs at least one axis")
     hopf = _load_hopf(doc, mode, axes)
+    from pipeline.sweeps.curve import load_curve
+
+    curve = load_curve(doc, mode, axes, base_scene)
 
     horizon = _build_small(
         Horizon,
@@ -538,6 +550,7 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
         description=desc,
         sets=sets,
         hopf=hopf,
+        curve=curve,
     )
     # validate every point's scene now: a bad value fails before anything runs
     for p in sweep.points():

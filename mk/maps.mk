@@ -1,0 +1,22 @@
+# Hopf curves (issue 29): omega_HB continued in a second parameter over the Fig. 3/4 ranges
+# and beyond (sweeps/curve-<study>.toml, mode = "continuation"): results/curve-<study>.nc, a
+# state diagram each (results/curve-<study>.png), and the state diagrams in
+# results/figures/state-*.{png,pdf}. Points are stored under results/curve-<study>/curve/ as
+# they are computed, so an interrupted target resumes where it stopped.
+#   make maps                      # every curve, then the figures
+#   make map-bending               # one study (bending twist viscosity length radius-a radius-length)
+#   make map-bending WORKERS=2     # LocalCluster with 2 workers
+MAP_STUDIES := bending twist viscosity length radius-a radius-length
+
+.PHONY: maps map-figures $(addprefix map-,$(MAP_STUDIES))
+
+$(addprefix map-,$(MAP_STUDIES)): map-%: $(STAMP) | clean-tree
+	$(WHIRL) map sweeps/curve-$*.toml $(SWEEP_OPTS)
+
+## make map-figures: the state diagrams (Figs. 3 and 4 in (p, omega)) from the curve cubes.
+map-figures: $(STAMP) | clean-tree
+	$(PY) -c "from pipeline.studies.maps import write_all; [print(p) for p in write_all()]"
+
+## make maps: every Hopf curve and the state diagrams.
+maps: $(addprefix map-,$(MAP_STUDIES))
+	$(MAKE) map-figures

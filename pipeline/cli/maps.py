@@ -1,0 +1,104 @@
+"""`whirl` subcommands of the bifurcation maps: Hopf curves in a second parameter.
+
+- `whirl map SWEEP.toml [--scheduler ADDR] [--workers N] [--results DIR] [--out F.nc]
+  [--no-figure] [--figure F.png]`: a ``mode = "continuation"`` sweep file (its [curve]
+  table: pipeline/sweeps/curve.py): every curve's segments as Dask tasks, each point stored
+  as it is computed under results/<sweep>/curve/ (a rerun resumes), then the cube
+  (default results/<sweep>.nc) and its state diagram.
+- `whirl map-figure CUBE [--out F.png]`: the state diagram of a curve cube (omega_HB(p), the
+  time-domain omega_c of the matching study, the fit; pipeline/studies/maps.py).
+
+Bad input (a bad file, option or output path) is one line on stderr, exit code 2, nothing
+written.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pipeline.cli import checks
+from solver.config import ConfigError
+
+
+def _load(path):
+    from pipeline.sweeps.spec import load_sweep
+
+    sweep = load_sweep(path)
+    if sweep.mode != "continuation":
+        raise ConfigError(f'{path}: sweep.mode is "{sweep.mode}"; whirl map needs a '
+                          '"continuation" sweep file (whirl sweep runs the others)')
+    return sweep
+
+
+def cmd_map(args) -> int:
+    from pipeline.sweeps.curve import run_map
+    from pipeline.sweeps.curve_cube import build_curve_cube
+    from pipeline.sweeps.store import write_atomic
+
+    checks.at_least(args.workers, 1, "--workers")
+    results = checks.out_dir(args.results, "--results")
+    sweep = _load(args.file)
+    out = checks.out_file(args.out or results / f"{sweep.name}.nc")
+    fig = None if args.no_figure else checks.out_file(args.figure or out.with_suffix(".png"),
+                                                      "--figure")
+    outcome = run_map(sweep, scheduler=args.scheduler, workers=args.workers, results=results)
+    ds = build_curve_cube(sweep, outcome)
+    write_atomic(ds, out)
+    print(_summary_line(out, ds))
+    if fig is not None:
+        from pipeline.studies.maps import state_figure
+
+        for f in state_figure(ds, fig):
+            print(f"{f}: figure")
+    return 0
+
+
+def _summary_line(out: Path, ds) -> str:
+    a = ds.attrs
+    key = a["curve_key"]
+    from pipeline.sweeps.spec import alias
+
+    m = ds[f"fit_m_{alias(key)}"].values.ravel()
+    lo = ds[f"fit_m_lo_{alias(key)}"].values.ravel()
+    hi = ds[f"fit_m_hi_{alias(key)}"].values.ravel()
+    fits = "; ".join(f"{x:.4g} [{y:.4g}, {z:.4g}]" for x, y, z in zip(m, lo, hi, strict=True))
+    return (f"{out}: {a['points']} points ({a['points_computed']} computed), wall "
+            f"{a['map_wall_time_s']:.1f} s, points' CPU {a['points_cpu_time_s']:.1f} s; "
+            f"m_{alias(key)} = {fits}; Bautin points: {a['bautin_points']}")
+
+
+def cmd_map_figure(args) -> int:
+    from pipeline.studies.maps import state_figure
+    from pipeline.sweeps.query import open_cube
+
+    if args.out is not None:
+        checks.out_file(args.out)
+    with open_cube(args.cube) as ds:
+        ds.load()
+    if ds.attrs.get("sweep_mode") != "continuation":
+        raise ConfigError(f"{args.cube}: not a curve cube (whirl map writes them)")
+    out = checks.out_file(args.out or Path(args.cube).with_suffix(".png"))
+    for f in state_figure(ds, out):
+        print(f"{f}: figure")
+    return 0
+
+
+def register(sub) -> None:
+    """Add this area's subcommands to the `whirl` parser's subparsers `sub`."""
+    s = sub.add_parser("map", help="Hopf curves omega_HB(p) of a continuation sweep file on "
+                       "Dask; writes results/<sweep>.nc and the state diagram")
+    s.add_argument("file", help='sweep TOML file with mode = "continuation" (sweeps/curve-*.toml)')
+    s.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="address of an existing Dask scheduler (default: "
+                   "$DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
+    s.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="LocalCluster worker processes (default: one per core)")
+    s.add_argument("--results", default="results", help="results folder (default results/)")
+    s.add_argument("--out", help="cube file (default results/<sweep>.nc)")
+    s.add_argument("--figure", help="figure file (default: the cube's name with .png)")
+    s.add_argument("--no-figure", action="store_true", help="do not draw the state diagram")
+    s.set_defaults(func=cmd_map)
+    f = sub.add_parser("map-figure", help="draw the state diagram of a curve cube")
+    f.add_argument("cube")
+    f.add_argument("--out")
+    f.set_defaults(func=cmd_map_figure)

@@ -1,0 +1,323 @@
+"""State diagrams in (p, omega) from the Hopf curves, and their lines for REPRODUCTION.md.
+
+Each Fig. 3 panel and Fig. 4 redrawn in the (parameter, motor frequency) plane from
+results/curve-<study>.nc (whirl map): HB(p) as the curve (twirling is stable below it),
+the pointwise Hopf points of results/<study>-hopf.nc (diamonds), the time-domain critical
+frequencies omega_c of results/<study>.nc (the bisection's bracket as the error bar), the
+power-law fit of HB over the pointwise range with its 95 % interval, Bautin, fold and
+double-Hopf points where the curve has them (dotted: where another pair crosses first).
+CF(p) (the fold of the overwhirling branch, issue 29 item 2) is drawn where the cube has a
+variable ``omega_cf`` (over ``cf_point``), else not at all.
+
+``reproduction_lines()`` returns the Markdown of the curves' section of REPRODUCTION.md
+(exponents beside the paper's and the pointwise cubes', subcriticality along each curve,
+where the time-domain omega_c lie against HB); ``write_all()`` draws every figure.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path("results")
+FIGURES = RESULTS / "figures"
+STUDIES = ("bending", "twist", "viscosity", "length", "radius-a", "radius-length")
+PANELS = {"fig3": ("bending", "twist", "viscosity", "length"),
+          "fig4": ("radius-a", "radius-length")}
+TITLES = {"bending": "Fig. 3a", "twist": "Fig. 3b", "viscosity": "Fig. 3c",
+          "length": "Fig. 3d", "radius-a": "Fig. 4a", "radius-length": "Fig. 4b"}
+
+
+def _open(path):
+    import xarray as xr
+
+    path = Path(path)
+    if not path.is_file():
+        return None
+    with xr.open_dataset(path) as ds:
+        ds.load()
+    return ds
+
+
+def study_of(ds) -> str:
+    """The study a curve cube belongs to: its sweep name without 'curve-'."""
+    return ds.attrs["sweep_name"].removeprefix("curve-")
+
+
+def _curves(ds):
+    """[(label, selection dict)] of the cube's curves (one per combination of other axes)."""
+    from itertools import product
+
+    axes = json.loads(ds.attrs["axes"])
+    dims = list(axes)
+    if not dims:
+        return [("", {})]
+    out = []
+    for combo in product(*(ds[d].values.tolist() for d in dims)):
+        sel = dict(zip(dims, combo, strict=True))
+        out.append((", ".join(f"{d} = {v:g}" for d, v in sel.items()), sel))
+    return out
+
+
+def _ok(sub, pname):
+    p, w = sub[pname].values, sub["omega_hb"].values
+    k = np.isfinite(p) & np.isfinite(w)
+    return p[k], w[k], k
+
+
+def omega_hb_at(ds, sel: dict, p) -> np.ndarray:
+    """omega_HB interpolated along the curve at p (linear in ln p, ln omega); nan outside."""
+    from pipeline.sweeps.spec import alias
+
+    pname = alias(ds.attrs["curve_key"])
+    pc, wc, _ = _ok(ds.sel(sel) if sel else ds, pname)
+    p = np.asarray(p, float)
+    out = np.exp(np.interp(np.log(p), np.log(pc), np.log(wc), left=np.nan, right=np.nan))
+    return out
+
+
+def draw_state(ax, ds, study_dir=RESULTS) -> None:
+    """One panel: HB curves, twirling shaded below, pointwise and time-domain points, fits."""
+    from pipeline.sweeps.spec import alias, key_meta
+
+    key = ds.attrs["curve_key"]
+    pname = alias(key)
+    study = study_of(ds)
+    hopf = _open(Path(study_dir) / f"{study}-hopf.nc")
+    td = _open(Path(study_dir) / f"{study}.nc")
+    colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple"]
+    for i, (label, sel) in enumerate(_curves(ds)):
+        c = colors[i % len(colors)]
+        sub = ds.sel(sel) if sel else ds
+        p, w, k = _ok(sub, pname)
+        m, lo, hi = (float(sub[f"fit_{n}_{pname}"]) for n in ("m", "m_lo", "m_hi"))
+        first = sub["rightmost"].values[k] == 1
+        ax.plot(p, np.where(first, w, np.nan), "-", color=c, lw=1.6,
+                label=f"HB {label} (m = {m:.3f} [{lo:.3f}, {hi:.3f}])".replace(" ()", ""))
+        if not np.all(first):
+            ax.plot(p, np.where(first, np.nan, w), ":", color=c, lw=1.6,
+                    label="HB of a pair not the first to cross" if i == 0 else None)
+        if i == 0:
+            ax.fill_between(p, np.full_like(w, 1e-30), w, color=c, alpha=0.08, lw=0,
+                            label="twirling stable (below HB)")
+        spec = sub["special"].values[k]
+        for code, mk, name in ((2, "*", "Bautin"), (3, "X", "fold?"), (4, "s", "double Hopf")):
+            if np.any(spec == code):
+                ax.plot(p[spec == code], w[spec == code], mk, color="k", ms=9, label=name)
+        _draw_points(ax, hopf, td, sel, pname, c, i == 0)
+        if "omega_cf" in sub:
+            pc, wc = sub[f"{pname}_cf"].values, sub["omega_cf"].values
+            ax.plot(pc, wc, "--", color=c, label=f"CF {label}".strip())
+    unit = key_meta(key)[0]
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(f"{pname} ({unit})")
+    ax.set_ylabel("motor frequency omega (Hz)")
+    ax.set_title(f"{TITLES.get(study, study)}: state diagram in ({pname}, omega)", fontsize=9)
+    p_all = ds[pname].values[np.isfinite(ds[pname].values)]
+    w_all = ds["omega_hb"].values[np.isfinite(ds["omega_hb"].values)]
+    ax.set_xlim(p_all.min() / 1.1, p_all.max() * 1.1)
+    ax.set_ylim(w_all.min() / 2.0, w_all.max() * 2.0)
+    ax.legend(fontsize=6, loc="best")
+
+
+def _sel_of(cube, sel: dict) -> dict:
+    return {k: v for k, v in sel.items() if cube is not None and k in cube.dims}
+
+
+def _draw_points(ax, hopf, td, sel, pname, color, first) -> None:
+    """The pointwise Hopf points (diamonds) and the time-domain omega_c (circles, bars)."""
+    if hopf is not None and pname in hopf.dims:
+        h = hopf.sel(_sel_of(hopf, sel)) if sel else hopf
+        ax.plot(h[pname].values, h["omega_hb"].values, "D", mfc="none", mec=color, ms=6,
+                label="pointwise Hopf cube" if first else None)
+    if td is not None and pname in td.dims:
+        t = td.sel(_sel_of(td, sel)) if sel else td
+        x, y = t[pname].values, t["omega_c"].values
+        err = np.array([y - t["omega_c_lo"].values, t["omega_c_hi"].values - y])
+        ax.errorbar(x, y, yerr=err, fmt="o", color="k", ms=4, capsize=2,
+                    label="time-domain omega_c (tilt 0.1/um)" if first else None)
+
+
+def _save(fig, out: Path) -> list[Path]:
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for suffix in (".png", ".pdf"):
+        p = out.with_suffix(suffix)
+        tmp = p.with_name(f".{p.name}.tmp{suffix}")
+        fig.savefig(tmp, dpi=150, metadata=None if suffix == ".pdf" else None)
+        tmp.replace(p)
+        paths.append(p)
+    return paths
+
+
+def _stamp(fig, ds) -> None:
+    fig.text(0.01, 0.005, f"whirl {ds.attrs.get('code_version', '')} - {ds.attrs['sweep_name']}",
+             fontsize=5, color="0.5")
+
+
+def state_figure(ds, out) -> list[Path]:
+    """One study's state diagram (PNG and PDF beside it)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 4.3))
+    draw_state(ax, ds)
+    _stamp(fig, ds)
+    fig.tight_layout()
+    paths = _save(fig, out)
+    plt.close(fig)
+    return paths
+
+
+def panels_figure(name: str, cubes: list, out) -> list[Path]:
+    """Several studies' state diagrams side by side (state-fig3: 2 x 2, state-fig4: 1 x 2)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(cubes)
+    rows, cols = (2, 2) if n == 4 else (1, n)
+    fig, axs = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.2 * rows), squeeze=False)
+    for ax, ds in zip(axs.ravel(), cubes, strict=False):
+        draw_state(ax, ds)
+    _stamp(fig, cubes[0])
+    fig.tight_layout()
+    paths = _save(fig, out)
+    plt.close(fig)
+    return paths
+
+
+def write_all(results=RESULTS) -> list[Path]:
+    """Every state diagram from the committed curve cubes (figures/state-<study>.*, and
+    state-fig3/state-fig4 where all their studies have cubes)."""
+    out = []
+    cubes = {s: _open(Path(results) / f"curve-{s}.nc") for s in STUDIES}
+    for s, ds in cubes.items():
+        if ds is not None:
+            out += state_figure(ds, Path(results) / "figures" / f"state-{s}.png")
+    for name, studies in PANELS.items():
+        if all(cubes[s] is not None for s in studies):
+            out += panels_figure(name, [cubes[s] for s in studies],
+                                 Path(results) / "figures" / f"state-{name}.png")
+    return out
+
+
+# ---- REPRODUCTION.md lines --------------------------------------------------------------------
+
+
+def _fmt_fit(m, lo, hi) -> str:
+    if not math.isfinite(m):
+        return "-"
+    return f"{m:.4f} [{lo:.4f}, {hi:.4f}]" if math.isfinite(lo) else f"{m:.4f}"
+
+
+def _l1_summary(sub, pname) -> str:
+    """The smallest l1 on the curve with its error, and whether every sign is decided."""
+    l1, err = sub["lyapunov"].values, sub["lyapunov_error"].values
+    p = sub[pname].values
+    k = np.isfinite(l1)
+    if not np.any(k):
+        return "-"
+    i = int(np.nanargmin(np.where(k, l1, np.nan)))
+    conf = np.abs(l1[k]) / err[k]
+    pos = int(np.sum(l1[k] > 0))
+    return (f"{pos}/{int(k.sum())} > 0; min {l1[i]:.3g} +- {err[i]:.2g} at {pname} = {p[i]:.4g}"
+            f"; |l1|/err >= {np.min(conf):.0f}")
+
+
+def _omega_c_summary(ds, sel, pname, study_dir) -> str:
+    """omega_c / omega_HB(p) for the time-domain points of the study (inside the band below
+    HB when <= 1 within the bisection's bracket)."""
+    td = _open(Path(study_dir) / f"{study_of(ds)}.nc")
+    if td is None or pname not in td.dims:
+        return "-"
+    t = td.sel(_sel_of(td, sel)) if sel else td
+    x, y = t[pname].values, t["omega_c"].values
+    hb = omega_hb_at(ds, sel, x)
+    r = y / hb
+    above = [f"{pname} = {xi:g} ({ri:.4f})" for xi, ri, lo in
+             zip(x, r, t["omega_c_lo"].values / hb, strict=True) if lo > 1.0]
+    s = f"{np.nanmin(r):.4f}-{np.nanmax(r):.4f}"
+    return s + (f"; bracket above HB at {', '.join(above)}" if above else "; all <= HB")
+
+
+def _max_diff_to_pointwise(ds, sel, pname, study_dir) -> float:
+    hopf = _open(Path(study_dir) / f"{study_of(ds)}-hopf.nc")
+    if hopf is None or pname not in hopf.dims:
+        return math.nan
+    h = hopf.sel(_sel_of(hopf, sel)) if sel else hopf
+    sub = ds.sel(sel) if sel else ds
+    p, w = sub[pname].values, sub["omega_hb"].values
+    d = []
+    for x, y in zip(h[pname].values, h["omega_hb"].values, strict=True):
+        j = np.where(np.isfinite(p) & (np.abs(p - x) <= 1e-9 * x))[0]
+        if j.size:
+            d.append(abs(w[j[0]] - y) / y)
+    return max(d) if d else math.nan
+
+
+def curve_rows(study: str, results=RESULTS) -> list[str]:
+    """The table rows of one study's curves (empty when its cube is not there)."""
+    from pipeline.sweeps.cube import fit_values
+    from pipeline.sweeps.spec import PAPER_EXPONENTS, alias
+
+    ds = _open(Path(results) / f"curve-{study}.nc")
+    if ds is None:
+        return []
+    key = ds.attrs["curve_key"]
+    pname = alias(key)
+    hopf = _open(Path(results) / f"{study}-hopf.nc")
+    rows = []
+    for label, sel in _curves(ds):
+        sub = ds.sel(sel) if sel else ds
+        f = [float(sub[f"fit_{n}_{pname}"]) for n in ("m", "m_lo", "m_hi")]
+        fa = [float(sub[f"fit_{n}_all_{pname}"]) for n in ("m", "m_lo", "m_hi")]
+        le = sub["local_exponent"].values
+        pw = fit_values(hopf, pname, _sel_of(hopf, sel) or None)
+        p = sub[pname].values[np.isfinite(sub[pname].values)]
+        rows.append(
+            f"| {TITLES[study]} {pname}{' (' + label + ')' if label else ''} | "
+            f"{p.min():.4g}-{p.max():.4g} ({p.size}) | {_fmt_fit(*f)} | {_fmt_fit(*pw)} | "
+            f"{PAPER_EXPONENTS.get(key, math.nan):g} | {_fmt_fit(*fa)}; local "
+            f"{np.nanmin(le):.3f} to {np.nanmax(le):.3f} | "
+            f"{_max_diff_to_pointwise(ds, sel, pname, results):.1e} | {_l1_summary(sub, pname)} | "
+            f"{_omega_c_summary(ds, sel, pname, results)} |")
+    return rows
+
+
+def reproduction_lines(results=RESULTS) -> list[str]:
+    """The Markdown lines of the Hopf-curve section of REPRODUCTION.md (module doc)."""
+    rows = [r for s in STUDIES for r in curve_rows(s, results)]
+    if not rows:
+        return []
+    bautin = 0
+    for s in STUDIES:
+        ds = _open(Path(results) / f"curve-{s}.nc")
+        bautin += int(ds.attrs.get("bautin_points", 0)) if ds is not None else 0
+    return [
+        "## Hopf curves omega_HB(p) (whirl map, results/curve-*.nc)",
+        "",
+        "Continued by predictor-corrector on the Hopf condition (solver/bifurcation/"
+        "hopf_curve.py) over the Fig. 3/4 ranges and beyond. m: omega_HB = c p^m fitted to the "
+        "curve's points within the pointwise grid's span (95 % t-interval: on a curve it "
+        "measures the departure from a power law); whole curve and the local exponent d ln "
+        "omega_HB / d ln p beside it. 'vs pointwise': the largest relative difference from "
+        "results/<study>-hopf.nc at its grid points. l1 > 0 is subcritical; its error is the "
+        "spread of two difference steps. omega_c / HB: the time-domain critical frequency "
+        "(tilt 0.1 1/um) over omega_HB at the same p (below 1: inside the band below HB).",
+        "",
+        "| study | p range (points) | m (grid span) | m (pointwise cube) | paper | m (whole "
+        "curve); local | vs pointwise | l1 along the curve | omega_c / HB |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        f"Bautin points (sign changes of l1) found: {bautin}.",
+    ]

@@ -103,23 +103,10 @@ def cmd_branch(args) -> int:
 
 
 def check_output(path, flag: str) -> None:
-    """An output path that cannot be written fails before any work (one-line ConfigError)."""
-    import os
-    from pathlib import Path
+    """An output path that cannot be written fails before any work (pipeline.cli.checks)."""
+    from pipeline.cli.checks import out_file
 
-    from solver.config import ConfigError
-
-    p = Path(path)
-    if p.is_dir():
-        raise ConfigError(f"{flag}: {p} is a directory")
-    parent = p.parent if str(p.parent) else Path(".")
-    if parent.exists() and not parent.is_dir():
-        raise ConfigError(f"{flag}: {parent} is not a directory")
-    anc = parent
-    while not anc.exists():
-        anc = anc.parent
-    if not anc.is_dir() or not os.access(anc, os.W_OK):
-        raise ConfigError(f"{flag}: {parent} is not writable")
+    out_file(path, flag)
 
 
 def cmd_branch_figure(args) -> int:
@@ -164,14 +151,17 @@ def cmd_branch_validate(args) -> int:
 
 def cmd_diagram(args) -> int:
     from pipeline.studies.diagram import SEGMENTS, DiagramSpec, combine, run_diagram
+    from solver.config import ConfigError
 
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers: at least 1")
+    if args.figure:
+        check_output(args.figure + ".png", "--figure")
     spec = DiagramSpec.from_toml(args.sweep)
     only = tuple(args.only) if args.only else SEGMENTS
     if args.combine_only:
         path = combine(spec, {})
     else:
-        if args.workers is not None and args.workers < 1:
-            raise ConfigError("--workers: at least 1")
         path = run_diagram(spec, scheduler=args.scheduler, workers=args.workers, only=only)
     import xarray as xr
 
@@ -199,7 +189,10 @@ def cmd_diagram(args) -> int:
 
 def cmd_diagram_check(args) -> int:
     from pipeline.studies.diagram import DiagramSpec, ramp_down, ramp_plan
+    from solver.config import ConfigError
 
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers: at least 1")
     spec = DiagramSpec.from_toml(args.sweep)
     if args.hold <= 0 or args.settled < 0:
         raise ConfigError("--hold must be > 0 s and --settled >= 0")

@@ -42,7 +42,7 @@ from solver.config import SECTIONS, ConfigError, Scene, scene_from_toml
 from solver.version import code_version
 
 RESULTS = Path("results")
-STAB = {"stable": 1, "unstable": 0, "undetermined": -1, None: -1}
+STAB = {"stable": 1, "unstable": 0, "undetermined": -1, None: -2}  # None: not computed
 # special points (AUTO's labels where they exist): the orbit next to HB that starts a
 # branch, LP a fold of cycles (CF), RUN the orbit solved from a run's state
 SPECIAL_CODES = {"none": 0, "HB": 1, "LP": 2, "PD": 3, "TR": 4, "RUN": 5}
@@ -128,8 +128,8 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
         v("trivial_index", [o.trivial for o in orbs], "1",
           "index of the trivial multiplier (phase direction) in multiplier", dtype=np.int32),
         v("stability", [STAB[o.stable] for o in orbs], "1",
-          "1 stable, 0 unstable, -1 undetermined (within the multipliers' error)",
-          dtype=np.int8),
+          "1 stable, 0 unstable, -1 undetermined (within the multipliers' error), -2 not "
+          "computed (floquet_every)", dtype=np.int8),
         v("residual", [o.residual for o in orbs], "1",
           "rms of Phi_T(x) - x over the free degrees of freedom (um and rad)"),
         v("newton", [o.newton for o in orbs], "1", "Newton iterations", dtype=np.int32),
@@ -160,6 +160,8 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
           ("point", "director", "xyz")),
     ])
     ds = xr.Dataset(vars_)
+    ds["stability"].attrs.update(flag_values=np.array([-2, -1, 0, 1], dtype=np.int8),
+                                 flag_meanings="not_computed undetermined unstable stable")
     ds["special_point"].attrs.update(
         flag_values=np.array(sorted(SPECIAL_CODES.values()), dtype=np.int8),
         flag_meanings=" ".join(k for k, _ in sorted(SPECIAL_CODES.items(), key=lambda kv: kv[1])))
@@ -622,7 +624,9 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
                     outcome, t_dec = "large", t
                 elif t_dec is None and ratio < 1.0 - grow * frac:
                     outcome, t_dec = "twirling", t
-                if (outcome == "large" and (ratio > 2.0 or ang > 90.0)) or \
+                # an orbit past 90 degrees is overwhirled already: only its envelope decides
+                past = out["orbit_axis_angle_max"] > 90.0
+                if (outcome == "large" and (ratio > 2.0 or (ang > 90.0 and not past))) or \
                         (outcome == "twirling" and ratio < 0.2):
                     break
                 env, ang_last, ang = 0.0, ang, 0.0

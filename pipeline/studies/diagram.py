@@ -172,9 +172,14 @@ def segment_task(spec_d: dict, what: str, run_path: str | None) -> dict:
     s["path"] = str(path)
     s["folds"] = [dict(f.__dict__) for f in br.folds]
     if br.folds:
+        from pipeline.studies.branch import branch_dataset
+        from pipeline.sweeps.store import write_atomic
+
         f = br.folds[0]
         chk = br.flow_check(f.orbit_index, 2)
+        f.value_2n, f.residual_2n = chk["value"], chk["residual"]
         s["folds"][0].update(value_2n=chk["value"], residual_2n=chk["residual"])
+        write_atomic(branch_dataset(br, s["wall_s"]), path)
         say(f"CF with {2 * spec.steps} steps per period: {chk['value']:.8g} "
             f"({chk['dvalue']:+.3g})")
     return s
@@ -243,12 +248,15 @@ def connection(hopf: xr.Dataset, down: xr.Dataset, lo: float, hi: float) -> dict
         mf = MotorFlow(sc, "motor.frequency", float(pv[j]), steps=int(hopf.attrs["steps_per_period"]))
         _, _, traj = mf.flow(hopf["X"].values[j], hopf["D"].values[j], float(Tv[j]), record=True)
         Xd = down["X"].values[i]
-        dist = min(float(np.sqrt(np.mean(np.sum((X[1:] - Xd[1:]) ** 2, axis=1))))
-                   for X, _ in traj)
+        rmsd = lambda A, B: float(np.sqrt(np.mean(np.sum((A[1:] - B[1:]) ** 2, axis=1))))  # noqa: E731
+        dist = min(rmsd(X, Xd) for X, _ in traj)
+        # the recorded states' own spacing bounds how close the nearest one can be
+        step = float(np.median([rmsd(a[0], b[0]) for a, b in zip(traj[:-1], traj[1:])]))
         rows.append({"axis_angle": a, "value_down": p_d, "value_hopf": p_h,
                      "dvalue_rel": (p_d - p_h) / p_h, "period_down": T_d, "period_hopf": T_h,
                      "dperiod_rel": (T_d - T_h) / T_h, "nearest_hopf_orbit": j,
-                     "nearest_hopf_angle": float(ah[j]), "state_distance_um": dist})
+                     "nearest_hopf_angle": float(ah[j]), "state_distance_um": dist,
+                     "record_spacing_um": step})
     return {"rows": rows, "max_dvalue_rel": max((abs(r["dvalue_rel"]) for r in rows),
                                                 default=math.nan),
             "max_dperiod_rel": max((abs(r["dperiod_rel"]) for r in rows), default=math.nan)}
@@ -276,8 +284,8 @@ def combine(spec: DiagramSpec, summaries: dict, wall_s: float = math.nan,
                                 flag_values=np.arange(len(SEGMENTS), dtype=np.int8),
                                 flag_meanings=" ".join(SEGMENTS))
     for v in out.data_vars:
-        src = next(c for c in cubes.values() if v in c)
-        if v in src:
+        src = next((c for c in cubes.values() if v in c), None)
+        if src is not None:
             out[v].attrs.update(src[v].attrs)
     hb = cubes.get("hopf")
     attrs = {"title": "bifurcation diagram of periodic orbits in the motor's frame (whirl diagram)",
@@ -299,7 +307,8 @@ def combine(spec: DiagramSpec, summaries: dict, wall_s: float = math.nan,
             f.update(value_2n=g.get("value_2n", math.nan), residual_2n=g.get("residual_2n",
                                                                               math.nan))
     if folds:
-        f = folds[0]
+        # CF: the fold of the overwhirling branch (the down segment), else the first one
+        f = next((g for g in folds if g["segment"] == "down"), folds[0])
         tol_flow = abs(f.get("value_2n", math.nan) - f["value"])
         tol = max(f["tol"], tol_flow) if math.isfinite(tol_flow) else f["tol"]
         attrs.update(cf=f["value"], cf_tol=tol, cf_tol_parabola=f["tol"], cf_tol_flow=tol_flow,
@@ -601,8 +610,18 @@ def diagram_figure(path, out=None, rampdown=None, tilt_cube=None) -> Path:
                                                   np.array(s["tilt_hi"])[ok] - c[ok]],
                              fmt="o", mfc="white", mec="k", ecolor="k", capsize=3,
                              label="time domain: critical initial tilt (results/bifurcation.nc)")
-    for ax in axes:
-        ax.legend(fontsize=6.5, loc="best")
+    from matplotlib.lines import Line2D
+
+    seg_handles = [Line2D([], [], color=colours["hopf"], lw=2, label="orbits from HB"),
+                   Line2D([], [], color=colours["down"], lw=2,
+                          label="orbits from the overwhirled run")]
+    h0, _ = axes[0].get_legend_handles_labels()
+    axes[0].legend(handles=h0 + seg_handles, fontsize=6.5, loc="lower left",
+                   bbox_to_anchor=(0.0, 0.05))
+    h1, l1 = axes[1].get_legend_handles_labels()
+    keep = [(h, lab) for h, lab in zip(h1, l1) if lab.startswith("time domain")]
+    if keep:
+        axes[1].legend(*zip(*keep), fontsize=6.5, loc="center right")
     band = ds.attrs.get("band_percent")
     fig.suptitle(
         f"Fig. 5 computed: M = {sc.n_points}, a = {sc.moduli.a:g}, "
@@ -667,13 +686,15 @@ def reproduction_lines(name: str = "whirling") -> list[str]:
         rows = con["rows"]
         if rows:
             d = max(r["state_distance_um"] for r in rows)
+            sp = max(r["record_spacing_um"] for r in rows)
             lines.append(
                 f"- One branch: where the HB segment and the overwhirling branch's unstable side "
                 f"overlap ({a['split_angle'][0]:g}-{a['split_angle'][1]:g} degree, {len(rows)} "
                 f"orbits), their frequencies at equal amplitude differ by at most "
                 f"{100 * con['max_dvalue_rel']:.3f} %, their periods by "
                 f"{100 * con['max_dperiod_rel']:.3f} %, and each orbit's state lies within "
-                f"{d:.3g} um (rms) of the other's orbit: the unstable whirling orbit born at HB "
+                f"{d:.3g} um (rms) of the other's orbit (the recorded states are {sp:.3g} um "
+                "apart along it): the unstable whirling orbit born at HB "
                 "is the orbit that folds with the stable overwhirling one at CF.")
         else:
             lines.append("- The HB segment and the overwhirling branch did not overlap in "

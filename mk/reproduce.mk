@@ -14,11 +14,12 @@ fig3: sweep-bending sweep-twist sweep-viscosity sweep-length hopf-fig3
 fig4: sweep-radius hopf-fig4
 	$(VENV)/bin/whirl figures
 
-## make bifurcation: paper Fig. 5 (tilt bisection per frequency + the overwhirling branch).
+## make bifurcation: paper Fig. 5 (tilt bisection per frequency, the overwhirling runs, the
+##   complete diagram of periodic orbits and its ramp-down check).
 bifurcation: $(STAMP) | clean-tree hopf-bifurcation
 	$(VENV)/bin/whirl sweep sweeps/bifurcation.toml $(SWEEP_OPTS) --no-figure
 	$(VENV)/bin/whirl sweep sweeps/bifurcation-branch.toml $(SWEEP_OPTS) --no-figure
-	$(MAKE) branch
+	$(MAKE) diagram diagram-check
 	$(VENV)/bin/whirl figures
 
 ## make figures: redraw every figure from the committed results (the sweep figures
@@ -31,7 +32,7 @@ figures: $(STAMP) | clean-tree
 	$(VENV)/bin/whirl figures
 	$(VENV)/bin/whirl hook-fig6 --figure-only
 	$(VENV)/bin/whirl hook-figure fig7 fig8
-	$(VENV)/bin/whirl branch-figure results/branch-whirling.nc --out results/figures/fig5-branch
+	$(VENV)/bin/whirl diagram sweeps/diagram-whirling.toml --combine-only --figure results/figures/fig5-branch
 	$(VENV)/bin/whirl branch-figure results/branch-coarse.nc --out results/figures/branch-coarse
 	$(VENV)/bin/whirl reproduction-report
 

@@ -119,9 +119,9 @@ def cmd_branch_figure(args) -> int:
         raise ConfigError(f"{args.cube}: no such file")
     out = args.out
     if out is None:
-        # the committed figure of the committed cubes, else beside the cube
-        out = "results/figures/fig5-branch" if Path(args.cube).name == "branch-whirling.nc" \
-            else str(Path(args.cube).with_suffix(""))
+        # results/figures/<cube's name> (Fig. 5 itself, of both branches, is `whirl diagram
+        # --figure`: results/figures/fig5-branch)
+        out = str(Path("results/figures") / Path(args.cube).stem)
     check_output(out + ".png", "--out")
     print(f"{branch_figure(args.cube, out)}: figure (+ .pdf)")
     return 0
@@ -196,11 +196,16 @@ def cmd_diagram_check(args) -> int:
     spec = DiagramSpec.from_toml(args.sweep)
     if args.hold <= 0 or args.settled < 0:
         raise ConfigError("--hold must be > 0 s and --settled >= 0")
-    plan = ramp_plan(spec, n_settled=args.settled, hold_check=args.hold)
+    for name in ("cf", "hb"):
+        v = getattr(args, name)
+        if v is not None and not v > 0:
+            raise ConfigError(f"--{name}: a positive frequency (Hz)")
+    plan = ramp_plan(spec, n_settled=args.settled, hold_check=args.hold, cf=args.cf, hb=args.hb)
     out = args.out
     if out:
         check_output(out, "--out")
-    path = ramp_down(spec, plan, out=out, scheduler=args.scheduler, workers=args.workers)
+    path = ramp_down(spec, plan, out=out, scheduler=args.scheduler, workers=args.workers,
+                     cf=plan[0][0] / 1.01)
     import xarray as xr
 
     with xr.open_dataset(path) as ds:
@@ -296,10 +301,15 @@ def register(sub) -> None:
                    help="frequencies between CF and HB for the settled amplitudes (default 6)")
     c.add_argument("--out", default=None,
                    help="cube (default results/diagram-NAME-rampdown.nc)")
+    c.add_argument("--cf", type=float, default=None,
+                   help="CF to check (Hz; default the diagram cube's)")
+    c.add_argument("--hb", type=float, default=None,
+                   help="HB (Hz; default the diagram cube's): the settled runs reach 1.05 HB")
     c.add_argument("--scheduler", default=None, help="Dask scheduler address")
     c.add_argument("--workers", type=int, default=None, help="LocalCluster workers")
     c.set_defaults(func=cmd_diagram_check)
     f = sub.add_parser("branch-figure", help="draw Fig. 5 from a branch cube")
     f.add_argument("cube")
-    f.add_argument("--out", default=None)
+    f.add_argument("--out", default=None,
+                   help="figure path without suffix (default results/figures/<cube name>)")
     f.set_defaults(func=cmd_branch_figure)

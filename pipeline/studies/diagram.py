@@ -410,15 +410,20 @@ ROLES = {"settled": 0, "cf_above": 1, "cf_below": 2}
 
 
 def ramp_plan(spec: DiagramSpec, diagram: Path | None = None, n_settled: int = 6,
-              hold_check: float = 0.4, hold_settled: float = 0.1) -> list:
+              hold_check: float = 0.4, hold_settled: float = 0.1, cf: float | None = None,
+              hb: float | None = None) -> list:
     """The ramp-down runs of ``whirl diagram-check``: CF x 1.01 and CF x 0.99 held
     hold_check (s), and n_settled frequencies from 1.03 CF to 1.05 HB held hold_settled (the
-    settled overwhirled amplitude). Returns [(frequency Hz, role, hold s)]."""
-    path = Path(diagram) if diagram is not None else spec.out("diagram")
-    if not path.is_file():
-        raise ConfigError(f"{path}: no diagram cube (run `whirl diagram` first)")
-    with xr.open_dataset(path) as ds:
-        cf, hb = float(ds.attrs.get("cf", math.nan)), float(ds.attrs.get("p_hb", math.nan))
+    settled overwhirled amplitude). CF and HB from the diagram cube unless given (Hz).
+    Returns [(frequency Hz, role, hold s)]."""
+    if cf is None or hb is None:
+        path = Path(diagram) if diagram is not None else spec.out("diagram")
+        if not path.is_file():
+            raise ConfigError(f"{path}: no diagram cube (run `whirl diagram` first, or give "
+                              "--cf and --hb)")
+        with xr.open_dataset(path) as ds:
+            cf = float(ds.attrs.get("cf", math.nan)) if cf is None else cf
+            hb = float(ds.attrs.get("p_hb", math.nan)) if hb is None else hb
     if not (math.isfinite(cf) and math.isfinite(hb)):
         raise ConfigError(f"{path}: no CF and HB in the diagram cube")
     plan = [(1.01 * cf, "cf_above", hold_check), (0.99 * cf, "cf_below", hold_check)]
@@ -428,7 +433,7 @@ def ramp_plan(spec: DiagramSpec, diagram: Path | None = None, n_settled: int = 6
 
 
 def ramp_down(spec: DiagramSpec, plan, out: Path | None = None, scheduler=None, workers=None,
-              log=None) -> Path:
+              log=None, cf: float = math.nan) -> Path:
     """Ramp-down runs of ``plan`` [(frequency Hz, role, hold s)] as Dask tasks -> a cube
     (dim run): the paper's procedure, the overwhirling run's first schedule entry until its
     switch, then the frequency for up to the hold (module doc)."""
@@ -485,7 +490,7 @@ def ramp_down(spec: DiagramSpec, plan, out: Path | None = None, scheduler=None, 
     })
     ds.attrs.update(title="ramp-down runs: overwhirl above HB, then a lower motor frequency",
                     config_toml=toml, t_switch_s=t_switch, hold_s=hold,
-                    twirl_angle_deg=TWIRL_ANGLE, twirl_hold_s=TWIRL_HOLD,
+                    twirl_angle_deg=TWIRL_ANGLE, twirl_hold_s=TWIRL_HOLD, cf_checked_hz=cf,
                     code_version=code_version(), wall_time_s=wall)
     out = Path(out) if out is not None else RESULTS / f"diagram-{spec.name}-rampdown.nc"
     write_atomic(ds, out)

@@ -36,7 +36,7 @@ hook-studies: fig6 hook-bending hook-twist hook-length
 
 # The hook's instability as a bifurcation diagram (issue 30, pipeline/studies/hook_bifurcation.py),
 # in the frame turning with the motor (570 Hz, hook relaxed: the schedule's first entry).
-.PHONY: hook-thresholds hook-branch hook-diagram
+.PHONY: hook-thresholds hook-branch hook-diagram hook-validate
 
 ## make hook-thresholds: Hopf points of twirling in a_relax at L_h = 2..13 ds, in omega at
 ## a_relax = 2e-4 (3 ds), the ds/2 check with eps held; Greenhill's M_t L_h / 2 pi beside each
@@ -50,4 +50,11 @@ hook-thresholds: $(STAMP) | clean-tree
 hook-branch: $(STAMP) | clean-tree
 	$(HOOK) hook-branch --out results/hook-branch.nc
 
-hook-diagram: hook-thresholds hook-branch
+## make hook-diagram: both, and Figs. 7b/8b redrawn from them (results/figures/hook-diagram.png).
+hook-diagram: hook-thresholds hook-branch | clean-tree
+	$(HOOK) hook-figure diagram
+
+## make hook-validate: the +-1 % time-domain check of the branch orbit nearest 20 degree (re-solved
+## at 1024 steps per period first; rosw rtol 1e-6 in the lab; results/hook-branch-validation.json).
+hook-validate: $(STAMP) | clean-tree
+	$(HOOK) hook-validate --out results/hook-branch-validation.json

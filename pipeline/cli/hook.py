@@ -77,11 +77,12 @@ def cmd_fig6(args) -> int:
 
 def cmd_figure(args) -> int:
     from pipeline.studies.hook import fig7_figure, fig8_figure
+    from pipeline.studies.hook_bifurcation import diagram_figure
 
     checks.in_dir(args.results, "--results")
     checks.out_dir(Path(args.results) / "figures", "--results")
     for f in args.which:
-        fn = {"fig7": fig7_figure, "fig8": fig8_figure}[f]
+        fn = {"fig7": fig7_figure, "fig8": fig8_figure, "diagram": diagram_figure}[f]
         print(f"{fn(args.results)}: figure (+ .pdf)")
     return 0
 
@@ -125,6 +126,17 @@ def cmd_branch(args) -> int:
     return 0
 
 
+def cmd_validate(args) -> int:
+    from pipeline.studies.hook_bifurcation import validate_study
+
+    checks.out_file(args.out)
+    checks.within(args.frac, 0.0, 0.5, "--frac")
+    out = validate_study(args.branch, args.index, args.frac, args.steps, args.integrator,
+                         args.rtol, args.t_max, args.out)
+    print(f"{out}: written")
+    return 0
+
+
 def register(sub) -> None:
     """Add the hook-study subcommands to the `whirl` parser's subparsers `sub`."""
     from pipeline.studies.hook import STUDIES
@@ -147,7 +159,9 @@ def register(sub) -> None:
     fg = sub.add_parser(
         "hook-figure", help="draw results/figures/fig7 and/or fig8 from the study cubes"
     )
-    fg.add_argument("which", nargs="+", choices=("fig7", "fig8"))
+    fg.add_argument("which", nargs="+", choices=("fig7", "fig8", "diagram"),
+                    help="diagram: Figs. 7b/8b as the bifurcation diagram (issue 30, "
+                    "results/figures/hook-diagram, from hook-branch.nc and hook-thresholds.nc)")
     fg.add_argument("--results", default="results")
     fg.set_defaults(func=cmd_figure)
     from pipeline.studies.hook_bifurcation import (
@@ -183,3 +197,14 @@ def register(sub) -> None:
                     help="end where the orbit's largest axis angle passes this (degree)")
     hb.add_argument("--out", default=str(BRANCH_OUT))
     hb.set_defaults(func=cmd_branch)
+    va = sub.add_parser("hook-validate", help="+-1 % time-domain check of one branch orbit")
+    va.add_argument("--branch", default=str(BRANCH_OUT))
+    va.add_argument("--index", type=int, default=None,
+                    help="orbit index (default: the one nearest 20 degree with multipliers)")
+    va.add_argument("--frac", type=float, default=0.01)
+    va.add_argument("--steps", type=int, default=4 * BRANCH_STEPS)
+    va.add_argument("--integrator", default="rosw")
+    va.add_argument("--rtol", type=float, default=1e-6)
+    va.add_argument("--t-max", type=float, default=0.3)
+    va.add_argument("--out", default="results/hook-branch-validation.json")
+    va.set_defaults(func=cmd_validate)

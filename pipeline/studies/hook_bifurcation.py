@@ -494,3 +494,234 @@ def branch_study(scene_path: str | Path = SCENE, out: str | Path = BRANCH_OUT, s
     ds.attrs["study_wall_time_s"] = float(time.perf_counter() - t0)
     write_atomic(ds, path)
     return path
+
+
+# ---- summary, REPRODUCTION.md lines, figure ---------------------------------------------------
+
+STAB_NAME = {1: "stable", 0: "unstable", -1: "undetermined", -2: "not computed"}
+
+
+def branch_summary(path: str | Path = BRANCH_OUT) -> dict:
+    """The branch cube's figures: HB, folds (a_relax, angle, tolerance), the stability along
+    the branch as segments [(a_from, a_to, stability)], the largest a_relax and angle reached,
+    the largest-angle orbit and the end reason."""
+    import xarray as xr
+
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    p = ds["value"].values
+    amax = ds["axis_angle_max"].values
+    amin = ds["axis_angle_min"].values
+    st = ds["stability"].values.astype(int)
+    segs = []
+    for i in range(len(p)):
+        s = STAB_NAME.get(int(st[i]), "?")
+        if s in ("not computed",):
+            continue
+        if segs and segs[-1][2] == s:
+            segs[-1][1] = float(p[i])
+            segs[-1][4] = float(amax[i])
+        else:
+            segs.append([float(p[i]), float(p[i]), s, float(amax[i]), float(amax[i])])
+    folds = json.loads(ds.attrs.get("folds_json", "[]"))
+    checks = json.loads(ds.attrs.get("fold_check_json", "[]"))
+    timings = json.loads(ds.attrs.get("timings_json", "{}"))
+    return {
+        "p_hb": float(ds.attrs["p_hb"]), "lyapunov": float(ds.attrs["lyapunov"]),
+        "crossing_frequency": float(ds.attrs["crossing_frequency"]),
+        "orbits": int(len(p)), "folds": folds, "fold_checks": checks,
+        "segments": segs, "p_max": float(np.max(p)), "angle_max": float(np.max(amax)),
+        "angle_min_at_max": float(amin[int(np.argmax(amax))]),
+        "p_at_angle_max": float(p[int(np.argmax(amax))]),
+        "end_reason": ds.attrs.get("end_reason", ""),
+        "steps": int(ds.attrs.get("steps_per_period", 0)),
+        "wall_time_s": float(ds.attrs.get("study_wall_time_s", ds.attrs.get("wall_time_s",
+                                                                             math.nan))),
+        "timings": timings, "code_version": ds.attrs.get("code_version", ""),
+    }
+
+
+def reproduction_lines(results: str | Path = "results") -> list[str]:
+    """Markdown lines for REPRODUCTION.md's hook section from results/hook-thresholds.nc and
+    results/hook-branch.nc (whichever exists; [] if neither)."""
+    import xarray as xr
+
+    results = Path(results)
+    L: list[str] = []
+    tp, bp = results / THRESHOLDS_OUT.name, results / BRANCH_OUT.name
+    if not tp.is_file() and not bp.is_file():
+        return L
+    L += ["", "### The hook's instability as a bifurcation diagram (issue 30)", ""]
+    if tp.is_file():
+        with xr.open_dataset(tp) as t:
+            t = t.load()
+        L.append(
+            "Linear stability of twirling in the motor's frame (570 Hz, hook relaxed; "
+            "`make hook-thresholds`, `results/hook-thresholds.nc`): the Hopf point in a_relax "
+            "per hook length (twirling stable above it), l1 with its spread over difference "
+            "steps 0.005-0.04, the motor torque M_t of the steady state (torque balance of the "
+            "rod's loads) and Greenhill's a_G = M_t L_h / (2 pi):")
+        L += ["", "| L_h | a_relax at HB | Im lambda (rad/s) | l1 | M_t (g um^2/s^2) | a_G | "
+              "a_HB / a_G | twirling at a_relax = 2e-4 |", "|---|---|---|---|---|---|---|---|"]
+        for i, n in enumerate(t.hook_segments.values):
+            a = float(t.a_relax_hb.values[i])
+            L.append(f"| {n} ds | {a:.4g} | {float(t.crossing_frequency.values[i]):.1f} | "
+                     f"{float(t.lyapunov.values[i]):.3g} +- "
+                     f"{float(t.lyapunov_error.values[i]):.1g} | "
+                     f"{float(t.motor_torque.values[i]):.4g} | "
+                     f"{float(t.greenhill_modulus.values[i]):.3g} | "
+                     f"{float(t.hb_over_greenhill.values[i]):.2f} | "
+                     f"{'unstable' if a > A_PAPER else 'stable'} |")
+        if "omega_hb" in t:
+            L += ["", f"Hopf point in omega at a_relax = 2e-4, L_h = 3 ds: "
+                  f"{float(t.omega_hb):.1f} Hz (l1 = {float(t.omega_hb_lyapunov):.3g} +- "
+                  f"{float(t.omega_hb_lyapunov_error):.1g}, "
+                  f"{t.attrs.get('omega_hb_criticality', '')}; M_t there "
+                  f"{float(t.omega_hb_motor_torque):.4g} g um^2/s^2)."]
+        if "resolution_a_relax_hb" in t:
+            r = t.resolution_a_relax_hb.values
+            L += ["", "Resolution (the same physical 3 ds hook, eps held at 0.15625 um): "
+                  + ", ".join(f"ds = {float(d):g} um ({int(s)} segments): {float(a):.5g}"
+                              for d, s, a in zip(t.resolution_ds.values,
+                                                 t.resolution_segments.values, r, strict=False))
+                  + f" (change {100 * (r[-1] / r[0] - 1):+.2f} %)."]
+    if bp.is_file():
+        s = branch_summary(bp)
+        L += ["", f"The buckled branch (`make hook-branch`, `results/hook-branch.nc`, "
+              f"{s['steps']} steps per period): periodic orbits in the motor's frame (Im lambda "
+              f"= {s['crossing_frequency']:.1f} rad/s at the HB, a_relax = {s['p_hb']:.5g}; "
+              f"nearly static in the lab), {s['orbits']} orbits, ending: {s['end_reason']}."]
+        for f in s["folds"]:
+            L.append(f"- fold at a_relax = {f['value']:.6g} +- {f.get('tol', math.nan):.1g} "
+                     f"(buckling angle {f.get('amplitude', math.nan):.2f} degree)")
+        for c in s["fold_checks"]:
+            if "dvalue" in c:
+                L.append(f"- fold orbit at {c['steps']} steps: a_relax changes by "
+                         f"{c['dvalue']:.2g}, T by {c['dT']:.2g} s")
+        for a, b, st, ga, gb in s["segments"]:
+            L.append(f"- a_relax {a:.5g} .. {b:.5g}: {st} (axis angle {ga:.2f} .. {gb:.2f} deg)")
+        L.append(f"- largest axis angle {s['angle_max']:.2f} degree at a_relax = "
+                 f"{s['p_at_angle_max']:.5g}; largest a_relax on the branch {s['p_max']:.5g}")
+    return L
+
+
+def diagram_figure(results: str | Path = "results", out: str | Path | None = None) -> Path:
+    """results/figures/hook-diagram.{png,pdf}: (a) Fig. 7b redrawn: the buckling angle (largest
+    axis angle along the orbit) of the branch against a_relax, stable solid, unstable dashed,
+    the twirling state (stable above the HB), the time-domain maxima of hook-bending-relax.nc
+    on top; (b) Fig. 8b redrawn: the threshold a_relax per hook length against the paper's
+    a_relax = 2e-4 and Greenhill's a_G, the time-domain maxima of hook-length.nc on the right
+    axis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    results = Path(results)
+    out = Path(out) if out is not None else results / "figures" / "hook-diagram"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
+    bp = results / BRANCH_OUT.name
+    if bp.is_file():
+        with xr.open_dataset(bp) as b:
+            b = b.load()
+        p = b["value"].values
+        am = b["axis_angle_max"].values
+        st = b["stability"].values.astype(int)
+        known = np.where(st >= 0, st, -1)
+        for i in range(len(p) - 1):
+            s = known[i] if known[i] >= 0 else known[i + 1]
+            ax.plot(p[i:i + 2] * 1e4, am[i:i + 2], "-" if s == 1 else "--", color="C0")
+        ax.plot([], [], "-", color="C0", label="buckled orbits, stable (largest angle)")
+        ax.plot([], [], "--", color="C0", label="buckled orbits, unstable")
+        ax.plot(p * 1e4, b["axis_angle_min"].values, ":", color="C0", lw=0.8,
+                label="smallest angle along the orbit")
+        phb = float(b.attrs["p_hb"])
+        a0 = float(am[0])
+        ax.plot([phb * 1e4, max(2.5, p.max() * 1e4)], [a0, a0], "-", color="k", lw=1)
+        ax.plot([0.6, phb * 1e4], [a0, a0], "--", color="k", lw=1, label="twirling")
+        ax.plot(phb * 1e4, a0, "D", color="k", label=f"HB {phb:.4g}")
+        for f in json.loads(b.attrs.get("folds_json", "[]")):
+            ax.plot(f["value"] * 1e4, f.get("amplitude", np.nan), "s", color="C3",
+                    label=f"fold {f['value']:.4g}")
+    rp = results / "hook-bending-relax.nc"
+    if rp.is_file():
+        with xr.open_dataset(rp) as r:
+            ax.plot(r["hook_a_relaxed"].values * 1e4, r["bk_max_angle"].values.ravel(), "o",
+                    color="C2", ms=4, label="time domain (Fig. 7b runs), max")
+    ax.axvline(2.0, color="gray", lw=0.6)
+    ax.axhspan(18, 25, color="C1", alpha=0.15, label="paper: 18-25 deg")
+    ax.set_xlabel("a_relax (1e-4 g um^3/s^2)")
+    ax.set_ylabel("buckling angle (deg)")
+    ax.set_title("Fig. 7b as a bifurcation diagram (3 ds, 570 Hz)")
+    ax.legend(fontsize=7)
+    tp = results / THRESHOLDS_OUT.name
+    if tp.is_file():
+        with xr.open_dataset(tp) as t:
+            t = t.load()
+        n = t.hook_segments.values
+        bx.plot(n, t.a_relax_hb.values * 1e4, "D-", color="k", label="HB: twirling unstable below")
+        bx.plot(n, t.greenhill_modulus.values * 1e4, ":", color="C3",
+                label="Greenhill M_t L_h / 2 pi")
+        bx.axhline(A_PAPER * 1e4, color="C1", label="paper's a_relax 2e-4")
+    bx.set_xlabel("hook length L_h / ds")
+    bx.set_ylabel("a_relax (1e-4 g um^3/s^2)")
+    bx.set_title("Fig. 8b: thresholds per hook length")
+    hp = results / "hook-length.nc"
+    if hp.is_file():
+        cx = bx.twinx()
+        with xr.open_dataset(hp) as h:
+            x = h["L_h"].values / 0.03125
+            cx.plot(x, h["bk_max_angle"].values.ravel(), "o", color="C2", ms=4,
+                    label="time domain at 2e-4, max angle")
+        cx.set_ylabel("max buckling angle in the runs (deg)", color="C2")
+        cx.legend(fontsize=7, loc="lower right")
+    bx.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(str(out) + ".png", dpi=130)
+    fig.savefig(str(out) + ".pdf")
+    plt.close(fig)
+    return Path(str(out) + ".png")
+
+
+VALIDATION_OUT = Path("results/hook-branch-validation.json")
+
+
+def pick_orbit(path: str | Path = BRANCH_OUT, angle: float = 20.0) -> int:
+    """The orbit of the branch cube whose largest axis angle is nearest ``angle`` (degree)
+    among those with multipliers (stability known)."""
+    import xarray as xr
+
+    with xr.open_dataset(path) as ds:
+        am = ds["axis_angle_max"].values
+        st = ds["stability"].values.astype(int)
+    idx = [i for i in range(len(am)) if st[i] >= 0] or list(range(len(am)))
+    return int(min(idx, key=lambda i: abs(am[i] - angle)))
+
+
+def validate_study(path: str | Path = BRANCH_OUT, index: int | None = None, frac: float = 0.01,
+                   steps: int = 4 * BRANCH_STEPS, integrator: str = "rosw", rtol: float = 1e-6,
+                   t_max: float = 0.3, out: str | Path = VALIDATION_OUT, log=None) -> Path:
+    """The +-frac time-domain check of one orbit of the branch (item 4 of issue 30): the orbit
+    re-solved at ``steps`` per period first (its position along the unstable direction has
+    condition number 1/(mu - 1)), then lab-frame runs from twirling + (1 +- frac) x the
+    orbit's deviation (pipeline.studies.branch.validate_orbit). An unstable orbit separates:
+    + grows ("large"), - returns ("twirling"). Writes the result as JSON to ``out``."""
+    from pipeline.studies.branch import validate_orbit
+    from solver.version import code_version
+
+    say = _say(log)
+    if not Path(path).is_file():
+        raise HookBifurcationError(f"{path}: no branch cube (run make hook-branch first)")
+    index = pick_orbit(path) if index is None else int(index)
+    t0 = time.perf_counter()
+    say(f"validating orbit {index} of {path} at +-{frac:g} ({integrator} rtol {rtol:g}, "
+        f"{steps} steps per period for the re-solve, t_max {t_max:g} s) ...")
+    res = validate_orbit(path, index, frac=frac, t_max=t_max, integrator=integrator, rtol=rtol,
+                         steps=steps, log=say)
+    res.update(code_version=code_version(), wall_time_s=time.perf_counter() - t0,
+               branch=str(path))
+    Path(out).write_text(json.dumps(res, indent=1, default=float) + "\n")
+    say(f"{out}: written ({res['wall_time_s']:.0f} s)")
+    return Path(out)

@@ -312,6 +312,9 @@ def section(results: str | Path = "results") -> str:
         + "at 8 ds and below every setting agrees to 0.01 degree. The rkc2 cubes of Figs. 7, 8a and 6 "
         "(rtol 0.03) agreed with the rosw re-runs to 0.01 degree: the failure shows where the hook buckles."
     )
+    from pipeline.studies.hook_bifurcation import reproduction_lines  # issue 30: the diagram
+
+    L.extend(reproduction_lines(results))
     return "\n".join(L) + "\n"
 
 

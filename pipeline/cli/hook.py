@@ -191,7 +191,7 @@ def register(sub) -> None:
     hb.add_argument("--lo", type=float, default=BRANCH_RANGE[0])
     hb.add_argument("--hi", type=float, default=BRANCH_RANGE[1])
     hb.add_argument("--steps", type=int, default=BRANCH_STEPS, help="flow steps per period")
-    hb.add_argument("--max-orbits", type=int, default=40)
+    hb.add_argument("--max-orbits", type=int, default=60)
     hb.add_argument("--floquet-every", type=int, default=2)
     hb.add_argument("--angle-max", type=float, default=80.0,
                     help="end where the orbit's largest axis angle passes this (degree)")

@@ -295,9 +295,11 @@ def resolution_check(scene: Scene, n: int = N_PAPER, factors=(1, 2), log=None) -
 
 
 def omega_threshold(scene: Scene, a_relax: float = A_PAPER, n: int = N_PAPER,
-                    lo: float = 600.0, hi: float = 3000.0, guess: float | None = None,
+                    lo: float = 600.0, hi: float = 2000.0, guess: float | None = 1000.0,
                     log=None) -> dict:
-    """The Hopf point in motor.frequency (Hz) at a_relax and L_h = n ds."""
+    """The Hopf point in motor.frequency (Hz) at a_relax and L_h = n ds. The default guess:
+    M_t ~ omega (Stokes) and the threshold modulus ~ M_t, so omega_HB ~ 570 Hz x 2e-4 / 1.12e-4
+    ~ 1000 Hz if the 570 Hz threshold scales with the torque."""
     from solver.bifurcation.frame import with_value
 
     sc = with_value(with_segments(scene, n), KEY, float(a_relax))
@@ -445,7 +447,7 @@ def thresholds_study(scene_path: str | Path = SCENE, out: str | Path = THRESHOLD
 
 def branch_study(scene_path: str | Path = SCENE, out: str | Path = BRANCH_OUT, sets=(),
                  lo: float = BRANCH_RANGE[0], hi: float = BRANCH_RANGE[1],
-                 steps: int = BRANCH_STEPS, max_orbits: int = 40, stop_after_fold: int = 6,
+                 steps: int = BRANCH_STEPS, max_orbits: int = 60, stop_after_fold: int = 6,
                  floquet_every: int = 2, angle_max: float = 80.0, flow_check: bool = True,
                  log=None) -> Path:
     """The periodic orbits born at the HB in a_relax, continued in a_relax over [lo, hi]

@@ -191,9 +191,9 @@ def register(sub) -> None:
     hb.add_argument("--lo", type=float, default=BRANCH_RANGE[0])
     hb.add_argument("--hi", type=float, default=BRANCH_RANGE[1])
     hb.add_argument("--steps", type=int, default=BRANCH_STEPS, help="flow steps per period")
-    hb.add_argument("--max-orbits", type=int, default=60)
+    hb.add_argument("--max-orbits", type=int, default=80)
     hb.add_argument("--floquet-every", type=int, default=2)
-    hb.add_argument("--angle-max", type=float, default=80.0,
+    hb.add_argument("--angle-max", type=float, default=90.0,
                     help="end where the orbit's largest axis angle passes this (degree)")
     hb.add_argument("--out", default=str(BRANCH_OUT))
     hb.set_defaults(func=cmd_branch)

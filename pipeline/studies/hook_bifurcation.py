@@ -447,8 +447,8 @@ def thresholds_study(scene_path: str | Path = SCENE, out: str | Path = THRESHOLD
 
 def branch_study(scene_path: str | Path = SCENE, out: str | Path = BRANCH_OUT, sets=(),
                  lo: float = BRANCH_RANGE[0], hi: float = BRANCH_RANGE[1],
-                 steps: int = BRANCH_STEPS, max_orbits: int = 60, stop_after_fold: int = 6,
-                 floquet_every: int = 2, angle_max: float = 80.0, flow_check: bool = True,
+                 steps: int = BRANCH_STEPS, max_orbits: int = 80, stop_after_fold: int = 6,
+                 floquet_every: int = 2, angle_max: float = 90.0, flow_check: bool = True,
                  log=None) -> Path:
     """The periodic orbits born at the HB in a_relax, continued in a_relax over [lo, hi]
     (pipeline.studies.branch.run_branch: pseudo-arclength, Floquet multipliers every

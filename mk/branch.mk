@@ -2,11 +2,11 @@
 # pseudo-arclength continuation, Floquet stability, the fold CF; the cubes and the computed
 # Fig. 5. A rerun resumes from the stored orbits (each is written at once).
 BRANCH := $(VENV)/bin/whirl branch
-DIAGRAM := sweeps/diagram-whirling.toml
+DIAGRAM := sweeps/diagrams/whirling.toml
 
 .PHONY: branch branch-coarse branch-validate diagram diagram-check
 
-## make diagram: Fig. 5 complete (sweeps/diagram-whirling.toml): the overwhirling run, then
+## make diagram: Fig. 5 complete (sweeps/diagrams/whirling.toml): the overwhirling run, then
 ##   the HB branch and the overwhirling branch (down through CF, up past HB) as Dask tasks
 ##   -> results/diagram-whirling.nc (+ results/branch-whirling*.nc, one per segment) and
 ##   results/figures/fig5-branch.{png,pdf}; then REPRODUCTION.md.

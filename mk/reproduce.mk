@@ -32,7 +32,7 @@ figures: $(STAMP) | clean-tree
 	$(VENV)/bin/whirl figures
 	$(VENV)/bin/whirl hook-fig6 --figure-only
 	$(VENV)/bin/whirl hook-figure fig7 fig8
-	$(VENV)/bin/whirl diagram sweeps/diagram-whirling.toml --combine-only --figure results/figures/fig5-branch
+	$(VENV)/bin/whirl diagram sweeps/diagrams/whirling.toml --combine-only --figure results/figures/fig5-branch
 	$(VENV)/bin/whirl branch-figure results/branch-coarse.nc --out results/figures/branch-coarse
 	$(VENV)/bin/whirl reproduction-report
 

@@ -117,12 +117,38 @@ BAD = [
     (["hook-fig6", "--figure-only", "--out", "results/none.nc"], "--out"),
     (["hook-figure", "fig9"], "fig9"),
     (["hook-figure", "fig7", "--results", "results/none"], "--results"),
-    # the branch commands' checks that already hold (pipeline/cli/branch.py is another
-    # issue's; its other bad values are listed in issue 31's note)
+    # the branch commands
     (["branch", BRANCH, "--steps", "4"], "--steps"),
     (["branch", BRANCH, "--range", "1000", "1000"], "--range"),
     (["branch", "sweeps/scenes/none.toml"], "no such file"),
+    (["branch", BRANCH, "--max-orbits", "0"], "--max-orbits"),
+    (["branch", BRANCH, "--out", "README.md/x.nc"], "--out"),
+    (["branch", BRANCH, "--past-fold", "-1"], "--past-fold"),
+    (["branch", BRANCH, "--floquet-every", "0"], "--floquet-every"),
+    (["branch", BRANCH, "--angle-range", "100", "50"], "--angle-range"),
+    (["branch", BRANCH, "--time", "0.1"], "--time"),
+    (["branch", "--from-run", "results/none.nc"], "no such file"),
+    (["branch", BRANCH, "--from-run", "results/none.nc"], "--from-run"),
+    (["branch"], "SCENE"),
     (["branch-validate", "results/branch-coarse.nc"], "--index"),
+    (["branch-validate", "results/branch-coarse.nc", "--index", "999"], "--index"),
+    (["branch-validate", "results/branch-coarse.nc", "--index", "1", "--frac", "0"], "--frac"),
+    (["branch-validate", "results/branch-coarse.nc", "--index", "1", "--t-max", "-1"],
+     "--t-max"),
+    (["branch-validate", "results/branch-coarse.nc", "--index", "1", "--rtol", "0"], "--rtol"),
+    (["branch-validate", "results/branch-coarse.nc", "--index", "1", "--steps", "0"],
+     "--steps"),
+    (["branch-validate", "results/branch-coarse.nc", "--index", "1", "--out",
+      "README.md/x.json"], "--out"),
+    (["branch-validate", "results/none.nc", "--index", "1"], "no such file"),
+    (["branch-figure", "results/none.nc"], "no such file"),
+    (["branch-figure", "results/branch-coarse.nc", "--out", "README.md/x"], "--out"),
+    (["diagram", "sweeps/diagrams/whirling.toml", "--workers", "0"], "--workers"),
+    (["diagram", "sweeps/diagrams/whirling.toml", "--figure", "README.md/x"], "--figure"),
+    (["diagram", "sweeps/scenes/none.toml"], "no such file"),
+    (["diagram", "sweeps/scenes/whirling.toml"], "[diagram]"),
+    (["diagram-check", "sweeps/diagrams/whirling.toml", "--hold", "0"], "--hold"),
+    (["diagram-check", "sweeps/diagrams/whirling.toml", "--cf", "-1"], "--cf"),
     # a command that does not exist
     (["bogus"], "bogus"),
 ]
@@ -153,6 +179,16 @@ def no_work(monkeypatch):
 
     monkeypatch.setattr(accuracy, "accuracy_report", started)
     monkeypatch.setattr(stiff, "stability_table", started)
+    import pipeline.studies.branch as branch
+    import pipeline.studies.diagram as diagram
+    import solver.bifurcation.continuation as continuation
+    import solver.bifurcation.from_run as from_run
+
+    for mod, name in ((branch, "run_branch"), (branch, "validate_orbit"),
+                      (branch, "branch_figure"), (continuation, "hopf_start"),
+                      (from_run, "orbit_from_state"), (diagram, "run_diagram"),
+                      (diagram, "ramp_down"), (diagram, "diagram_figure")):
+        monkeypatch.setattr(mod, name, started)
 
 
 def test_every_bad_option_is_one_line_before_any_work(no_work, capsys, monkeypatch):

@@ -19,11 +19,9 @@ from solver.bifurcation.orbits import STEPS_PER_PERIOD
 
 
 def cmd_branch(args) -> int:
-    from pipeline.studies.branch import branch_figure, default_out, run_branch
+    from pipeline.studies.branch import branch_figure, default_out, run_branch, run_start
     from solver.bifurcation.continuation import summary
     from solver.config import ConfigError, load_scene
-
-    from pipeline.studies.branch import run_start
 
     if args.from_run is not None and args.from_hopf:
         raise ConfigError("--from-run and --from-hopf: give one start")
@@ -110,10 +108,10 @@ def check_output(path, flag: str) -> None:
 
 
 def cmd_branch_figure(args) -> int:
+    from pathlib import Path
+
     from pipeline.studies.branch import branch_figure
     from solver.config import ConfigError
-
-    from pathlib import Path
 
     if not Path(args.cube).is_file():
         raise ConfigError(f"{args.cube}: no such file")
@@ -128,8 +126,40 @@ def cmd_branch_figure(args) -> int:
 
 
 def cmd_branch_validate(args) -> int:
-    from pipeline.studies.branch import validate_orbit
+    from pathlib import Path
 
+    import xarray as xr
+
+    from pipeline.studies.branch import validate_orbit
+    from solver.config import ConfigError
+    from solver.integrators import REGISTRY
+
+    if not 0.0 < args.frac < 0.5:
+        raise ConfigError("--frac: in (0, 0.5)")
+    if not args.t_max > 0.0:
+        raise ConfigError("--t-max: a positive run length (s)")
+    if not 0.0 < args.rtol < 1.0:
+        raise ConfigError("--rtol: in (0, 1)")
+    if args.steps is not None and args.steps < 8:
+        raise ConfigError("--steps: at least 8 steps per period")
+    if args.integrator != "motorflow" and args.integrator not in REGISTRY:
+        raise ConfigError(f"--integrator: one of {', '.join(sorted(REGISTRY))} or motorflow")
+    if args.out:
+        check_output(args.out, "--out")
+    if not Path(args.cube).is_file():
+        raise ConfigError(f"{args.cube}: no such file")
+    try:
+        with xr.open_dataset(args.cube) as ds:
+            n = ds.sizes.get("orbit", 0)
+            ok = "param" in ds.attrs and "y" in ds
+    except Exception as exc:  # noqa: BLE001 - netCDF/HDF5 raise many types on a bad file
+        raise ConfigError(f"{args.cube}: not a readable branch cube ({type(exc).__name__})"
+                          ) from None
+    if not ok:
+        raise ConfigError(f"{args.cube}: not a branch cube (no orbits)")
+    bad = [i for i in args.index if not -n <= i < n]
+    if bad:
+        raise ConfigError(f"--index: {bad[0]} outside the cube's {n} orbits")
     res = []
     for i in args.index:
         r = validate_orbit(args.cube, i, frac=args.frac, t_max=args.t_max,
@@ -281,7 +311,7 @@ def register(sub) -> None:
     d = sub.add_parser("diagram", help="the complete diagram of periodic orbits (HB branch, "
                        "overwhirling branch, CF) as Dask tasks -> results/diagram-NAME.nc")
     d.add_argument("sweep", help="diagram file (TOML with a [diagram] table, e.g. "
-                   "sweeps/diagram-whirling.toml)")
+                   "sweeps/diagrams/whirling.toml)")
     d.add_argument("--only", nargs="+", choices=("hopf", "down", "up"),
                    help="compute only these segments (the others' stored cubes are combined)")
     d.add_argument("--combine-only", action="store_true",

@@ -489,7 +489,8 @@ def ramp_down(spec: DiagramSpec, plan, out: Path | None = None, scheduler=None, 
         "steps": var("steps", "1", "integrator steps", np.int64),
     })
     ds.attrs.update(title="ramp-down runs: overwhirl above HB, then a lower motor frequency",
-                    config_toml=toml, t_switch_s=t_switch, hold_s=hold,
+                    config_toml=toml, t_switch_s=t_switch,
+                    hold_s=json.dumps([float(h) for _, _, h in plan]),
                     twirl_angle_deg=TWIRL_ANGLE, twirl_hold_s=TWIRL_HOLD, cf_checked_hz=cf,
                     code_version=code_version(), wall_time_s=wall)
     out = Path(out) if out is not None else RESULTS / f"diagram-{spec.name}-rampdown.nc"

@@ -580,7 +580,8 @@ def _basin_edge(br, f0: float, upper: float, up_to: int) -> str:
 def whirling_section() -> str:
     out = ["## Whirling without a hook (paper section III.A, Figs. 2-5)", ""]
     out += [
-        "The bending modulus of section III.A is not restated in the paper (physics.md). It was",
+        "The bending modulus of section III.A is not restated in the paper (docs/model.md, "
+        "Readings of the paper). It was",
         "settled by measurement: `make sweep-bending` bisects omega_c at four bending moduli; the",
         "fit omega_c = c a^m gives omega_c = 1450 Hz at a = 0.0069, so the whirling scene",
         "(`sweeps/scenes/whirling.toml`) uses a = 0.007. Bending sweep: "

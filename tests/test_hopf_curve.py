@@ -148,6 +148,29 @@ def test_segment_resumes_and_cube(tmp_path):
     w = float(q.stdout.strip().splitlines()[-1].split(",")[-1])
     assert abs(w - float(ds["omega_hb"].where(abs(ds["a"] - 0.0072) < 1e-12, drop=True)
                          .item())) <= 1e-6 * w
+    _check_reproduction_and_figure(ds, tmp_path)
+
+
+def _check_reproduction_and_figure(ds, tmp_path):
+    """The study lines carry the fit over the through span (checked against numpy's own
+    least squares on the cube's points) and the state diagram is drawn as PNG and PDF."""
+    import numpy as np
+
+    from pipeline.studies import maps
+
+    ds.attrs["sweep_name"] = "curve-bending"  # as the Fig. 3a curve: one table row
+    res = tmp_path / "results"
+    res.mkdir()
+    ds.to_netcdf(res / "curve-bending.nc")
+    a, w = ds["a"].values, ds["omega_hb"].values
+    k = np.isfinite(a)
+    m = np.polyfit(np.log(a[k]), np.log(w[k]), 1)[0]  # through = [0.0072]: the whole curve
+    lines = maps.reproduction_lines(res)
+    row = [r for r in lines if r.startswith("| Fig. 3a a |")]
+    assert len(row) == 1 and f"{m:.4f}" in row[0], (m, row)
+    assert "Bautin points (sign changes of l1) found: 0." in lines
+    out = maps.state_figure(ds, tmp_path / "figures" / "state-bending.png")
+    assert [p.suffix for p in out] == [".png", ".pdf"] and all(p.stat().st_size > 0 for p in out)
 
 
 @pytest.mark.parametrize("change, says", [

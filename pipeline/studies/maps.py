@@ -101,8 +101,8 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
             ax.plot(p, np.where(first, np.nan, w), ":", color=c, lw=1.6,
                     label="HB of a pair not the first to cross" if i == 0 else None)
         if i == 0:
-            ax.fill_between(p, np.full_like(w, 1e-30), w, color=c, alpha=0.08, lw=0,
-                            label="twirling stable (below HB)")
+            ax.fill_between(p, np.full_like(w, 1e-30), np.where(first, w, np.nan), color=c,
+                            alpha=0.08, lw=0, label="twirling stable (below HB)")
         spec = sub["special"].values[k]
         for code, mk, name in ((2, "*", "Bautin"), (3, "X", "fold?"), (4, "s", "double Hopf")):
             if np.any(spec == code):
@@ -160,15 +160,48 @@ def _stamp(fig, ds) -> None:
              fontsize=5, color="0.5")
 
 
+def draw_ratio(ax, ds, study_dir=RESULTS) -> None:
+    """omega / omega_HB(p) of the time-domain omega_c (with its bracket) and of the pointwise
+    Hopf points against the curve: below 1 is inside the band below HB."""
+    from pipeline.sweeps.spec import alias
+
+    pname = alias(ds.attrs["curve_key"])
+    study = study_of(ds)
+    hopf = _open(Path(study_dir) / f"{study}-hopf.nc")
+    td = _open(Path(study_dir) / f"{study}.nc")
+    colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple"]
+    for i, (_, sel) in enumerate(_curves(ds)):
+        c = colors[i % len(colors)]
+        if td is not None and pname in td.dims:
+            t = td.sel(_sel_of(td, sel)) if sel else td
+            x = t[pname].values
+            hb = omega_hb_at(ds, sel, x)
+            y = t["omega_c"].values / hb
+            err = np.array([y - t["omega_c_lo"].values / hb, t["omega_c_hi"].values / hb - y])
+            ax.errorbar(x, y, yerr=err, fmt="o", color=c, ms=4, capsize=2)
+        if hopf is not None and pname in hopf.dims:
+            h = hopf.sel(_sel_of(hopf, sel)) if sel else hopf
+            x = h[pname].values
+            ax.plot(x, h["omega_hb"].values / omega_hb_at(ds, sel, x), "D", mfc="none", mec=c)
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_ylabel("omega / omega_HB(p)", fontsize=8)
+    ax.set_xlabel(f"{pname} ({ds[pname].attrs.get('units', '')})")
+
+
 def state_figure(ds, out) -> list[Path]:
-    """One study's state diagram (PNG and PDF beside it)."""
+    """One study's state diagram (PNG and PDF beside it): the (p, omega) plane and, below,
+    omega_c / omega_HB(p) and the pointwise points against the curve."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(5.5, 4.3))
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(5.5, 5.6), sharex=True,
+                                  gridspec_kw={"height_ratios": [3, 1]})
     draw_state(ax, ds)
+    draw_ratio(ax2, ds)
+    ax.set_xlabel("")
     _stamp(fig, ds)
     fig.tight_layout()
     paths = _save(fig, out)
@@ -230,7 +263,19 @@ def _l1_summary(sub, pname) -> str:
     conf = np.abs(l1[k]) / err[k]
     pos = int(np.sum(l1[k] > 0))
     return (f"{pos}/{int(k.sum())} > 0; min {l1[i]:.3g} +- {err[i]:.2g} at {pname} = {p[i]:.4g}"
-            f"; |l1|/err >= {np.min(conf):.0f}")
+            f"; l1/error >= {np.min(conf):.3g}")
+
+
+def _first_summary(sub, pname) -> str:
+    """Where the followed pair is the first to cross (rightmost), and the double-Hopf
+    brackets where that changes."""
+    r, p = sub["rightmost"].values, sub[pname].values
+    k = np.isfinite(p) & (r >= 0)
+    r, p = r[k], p[k]
+    if np.all(r == 1):
+        return "all"
+    edges = [f"{p[j]:.4g}-{p[j + 1]:.4g}" for j in range(p.size - 1) if r[j] != r[j + 1]]
+    return f"{int(np.sum(r == 1))}/{r.size}; double Hopf in {', '.join(edges)}"
 
 
 def _omega_c_summary(ds, sel, pname, study_dir) -> str:
@@ -289,6 +334,7 @@ def curve_rows(study: str, results=RESULTS) -> list[str]:
             f"{PAPER_EXPONENTS.get(key, math.nan):g} | {_fmt_fit(*fa)}; local "
             f"{np.nanmin(le):.3f} to {np.nanmax(le):.3f} | "
             f"{_max_diff_to_pointwise(ds, sel, pname, results):.1e} | {_l1_summary(sub, pname)} | "
+            f"{_first_summary(sub, pname)} | "
             f"{_omega_c_summary(ds, sel, pname, results)} |")
     return rows
 
@@ -312,11 +358,15 @@ def reproduction_lines(results=RESULTS) -> list[str]:
         "omega_HB / d ln p beside it. 'vs pointwise': the largest relative difference from "
         "results/<study>-hopf.nc at its grid points. l1 > 0 is subcritical; its error is the "
         "spread of two difference steps. omega_c / HB: the time-domain critical frequency "
-        "(tilt 0.1 1/um) over omega_HB at the same p (below 1: inside the band below HB).",
+        "(tilt 0.1 1/um) over omega_HB at the same p (below 1: inside the band below HB). 'pair "
+        "first to cross': points where the followed pair is the rightmost of the spectrum "
+        "(elsewhere another pair crosses Re = 0 at a lower omega: a double-Hopf point lies "
+        "between).",
         "",
         "| study | p range (points) | m (grid span) | m (pointwise cube) | paper | m (whole "
-        "curve); local | vs pointwise | l1 along the curve | omega_c / HB |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "curve); local | vs pointwise | l1 along the curve | pair first to cross | "
+        "omega_c / HB |",
+        "|---|---|---|---|---|---|---|---|---|---|",
         *rows,
         "",
         f"Bautin points (sign changes of l1) found: {bautin}.",

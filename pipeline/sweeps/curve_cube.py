@@ -10,7 +10,7 @@ is special = double_hopf (a Hopf-Hopf point lies between the two).
 
 Fits of omega_HB = c p^m (pipeline.sweeps.fit, 95 % t-interval on log-log least squares):
 ``fit_m_<p>`` over the curve's points inside the pointwise range (curve.through's span; the
-whole curve when there is none), ``fit_m_all_<p>`` over the whole curve, and the local
+whole curve when through has fewer than two values), ``fit_m_all_<p>`` over the whole curve, and the local
 exponent d ln omega_HB / d ln p (``local_exponent``) at each point by centred differences.
 On a curve the t-interval measures how far the curve is from a power law (its points are not
 noisy samples): local_exponent says where it bends.
@@ -131,7 +131,7 @@ def _fit_vars(vals, pname, dims, shape, through, unit) -> dict:
     from pipeline.sweeps.spec import PAPER_EXPONENTS
 
     out = {}
-    lo, hi = (min(through), max(through)) if through else (-np.inf, np.inf)
+    lo, hi = (min(through), max(through)) if len(through) >= 2 else (-np.inf, np.inf)
     for tag, (a, b) in (("", (lo, hi)), ("all_", (-np.inf, np.inf))):
         res = {k: np.full(shape, np.nan) for k in ("m", "m_lo", "m_hi", "c", "n")}
         for idx in np.ndindex(*shape) if shape else [()]:

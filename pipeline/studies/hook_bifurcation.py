@@ -162,6 +162,22 @@ def _growth(scene: Scene, key: str, p: float):
     return complex(lam), ss
 
 
+def _end_growth(scene: Scene, key: str, p: float, mid: float, say, tries: int = 3):
+    """(p, lambda) at an end of the range; where the steady state does not converge there
+    (far on the unstable side a soft hook has no twirling state Newton reaches), the end
+    moves to the geometric mean of itself and ``mid``, at most ``tries`` times."""
+    for i in range(tries + 1):
+        try:
+            return p, _growth(scene, key, p)[0]
+        except HookBifurcationError as exc:
+            if i == tries:
+                raise
+            q = math.sqrt(p * mid)
+            say(f"  {key} = {p:.4g}: no steady state ({str(exc)[:60]}...); end moved to {q:.4g}")
+            p = q
+    raise AssertionError
+
+
 def threshold(scene: Scene, key: str = KEY, lo: float | None = None, hi: float | None = None,
               guess: float | None = None, steps=LYAP_STEPS, check_range: bool = True,
               log=None) -> dict:
@@ -183,9 +199,9 @@ def threshold(scene: Scene, key: str = KEY, lo: float | None = None, hi: float |
         if not (0.0 < lo < hi and math.isfinite(hi)):
             raise HookBifurcationError(f"range [{lo:g}, {hi:g}] of {key}: need 0 < lo < hi")
         if check_range:
-            g_lo, _ = _growth(scene, key, lo)
-            g_hi, _ = _growth(scene, key, hi)
-            ends = {"re_lo": g_lo.real, "re_hi": g_hi.real}
+            mid = guess if guess is not None and lo < guess < hi else math.sqrt(lo * hi)
+            (lo, g_lo), (hi, g_hi) = (_end_growth(scene, key, e, mid, say) for e in (lo, hi))
+            ends = {"re_lo": g_lo.real, "re_hi": g_hi.real, "lo": lo, "hi": hi}
             if g_lo.real * g_hi.real > 0.0:
                 raise HookBifurcationError(
                     f"no crossing of {key} in [{lo:g}, {hi:g}] (L_h = {hook_segments(scene)} ds): "

@@ -68,6 +68,7 @@ KEY = "moduli.hook_a_relaxed"
 LENGTHS = tuple(range(2, 14))  # L_h / ds
 LYAP_STEPS = (0.005, 0.01, 0.02, 0.04)  # chart units (um, rad): l1's difference steps
 A_PAPER = 2e-4  # g um^3/s^2: the paper's relaxed hook modulus
+RELAXED_PHASE = 0.03  # s: the relaxed phase of the vibrio schedule (0-30 ms)
 N_PAPER = 3  # L_h / ds of the paper's hook
 GREENHILL_GUESS = 1.5  # a_HB ~ 1.5 a_G: only the starting guess of the search per length
 RANGE_FACTOR = 4.0  # default search range: [guess / f, guess * f]
@@ -275,14 +276,26 @@ def thresholds(scene: Scene, lengths=LENGTHS, lo: float | None = None, hi: float
         else:
             a, b, g = lo, hi, None
         say(f"[{i + 1}/{len(lengths)}] threshold in {KEY} at L_h = {n} ds in [{a:.3g}, {b:.3g}]")
-        rows.append(threshold(sc, KEY, a, b, guess=g, log=say))
+        row = threshold(sc, KEY, a, b, guess=g, log=say)
+        try:  # the growth rate at the paper's a_relax: how fast a 30 ms relaxed phase buckles
+            lam, _ = _growth(sc, KEY, A_PAPER)
+            row["re_at_paper"], row["im_at_paper"] = lam.real, lam.imag
+        except HookBifurcationError:
+            row["re_at_paper"] = row["im_at_paper"] = math.nan
+        say(f"    at a_relax = {A_PAPER:g}: Re lambda = {row['re_at_paper']:.4g} 1/s "
+            f"({row['re_at_paper'] * RELAXED_PHASE:.3g} e-folds in the {RELAXED_PHASE * 1e3:g} ms "
+            "relaxed phase)")
+        rows.append(row)
     return rows
 
 
-def resolution_check(scene: Scene, n: int = N_PAPER, factors=(1, 2), log=None) -> list[dict]:
+def resolution_check(scene: Scene, n: int = 6, factors=(0.5, 1, 2), log=None) -> list[dict]:
     """The threshold of the same physical hook (L_h = n ds of the scene) at ds / f for f in
     factors, with eps held at the scene's eps (fluid.eps set explicitly) and the filament the
-    same: f = 2 has 2 n hook segments."""
+    same: f = 0.5, 1, 2 give n/2, n, 2 n hook segments. A resolution where no twirling state
+    converges is a row of NaN with the reason in ``error`` (measured: ds/2 = 0.015625 um with
+    eps = 10 ds, no start converges: the ramp stalls at 170 Hz, Newton from the helix stops
+    at rms 0.065 um/s)."""
     from solver.bifurcation.frame import with_value
 
     say = _say(log)
@@ -298,15 +311,19 @@ def resolution_check(scene: Scene, n: int = N_PAPER, factors=(1, 2), log=None) -
         sc = with_value(sc, "rod.hook_length", L_h)
         say(f"resolution: ds = {ds0 / f:g} um, eps = {eps0:g} um, L_h = {L_h:g} um "
             f"({hook_segments(sc)} segments)")
-        g = prev if prev is not None else None
-        if g is None:
-            a, b, g = _default_range(sc, hook_segments(sc))
-        else:
-            a, b = g / RANGE_FACTOR, g * RANGE_FACTOR
-        r = threshold(sc, KEY, a, b, guess=g, check_range=False, log=say)
+        try:
+            a, b, g = _default_range(sc, hook_segments(sc)) if prev is None else (
+                prev / RANGE_FACTOR, prev * RANGE_FACTOR, prev)
+            r = threshold(sc, KEY, a, b, guess=g, check_range=False, log=say)
+            prev = r["value"]
+            r["error"] = ""
+        except HookBifurcationError as exc:
+            say(f"  no threshold at ds = {ds0 / f:g}: {exc}")
+            r = {k: math.nan for k in ("value", "crossing_frequency", "lyapunov_per_point",
+                                       "lyapunov_error", "motor_torque", "wall_time_s")}
+            r.update(ds=ds0 / f, segments=hook_segments(sc), error=str(exc)[:300])
         r["ds_factor"] = f
         rows.append(r)
-        prev = r["value"]
     return rows
 
 
@@ -349,6 +366,9 @@ _VARS = {  # name: (units, long_name)
     "paper_margin": ("1", "a_relax_hb / 2e-4: > 1 means twirling is unstable at the paper's "
                      "a_relax"),
     "hook_length": ("um", "hook length L_h = n ds"),
+    "growth_rate_paper": ("1/s", "Re lambda of the rightmost complex pair at a_relax = 2e-4 "
+                          "(twirling at the paper's relaxed modulus)"),
+    "efolds_relaxed_phase": ("1", "Re lambda at a_relax = 2e-4 times the 30 ms relaxed phase"),
     "wall_time": ("s", "wall time of the threshold (steady states, spectra, l1)"),
 }
 
@@ -377,6 +397,8 @@ def thresholds_dataset(rows, omega_row=None, resolution=None, scene: Scene | Non
         "hb_over_greenhill": [r["value"] / r["greenhill_modulus"] for r in rows],
         "paper_margin": [r["value"] / A_PAPER for r in rows],
         "hook_length": [r["hook_length"] for r in rows],
+        "growth_rate_paper": [r.get("re_at_paper", math.nan) for r in rows],
+        "efolds_relaxed_phase": [r.get("re_at_paper", math.nan) * RELAXED_PHASE for r in rows],
         "wall_time": [r["wall_time_s"] for r in rows],
     }
     ds = xr.Dataset({k: ("hook_segments", np.asarray(v)) for k, v in data.items()},
@@ -385,13 +407,14 @@ def thresholds_dataset(rows, omega_row=None, resolution=None, scene: Scene | Non
     for k, (u, ln) in _VARS.items():
         ds[k].attrs = {"units": u, "long_name": ln}
     if resolution:
-        f = np.array([r["ds_factor"] for r in resolution], dtype=int)
+        f = np.array([r["ds_factor"] for r in resolution], dtype=float)
         ds = ds.assign_coords(ds_factor=("ds_factor", f))
         ds["ds_factor"].attrs = {"units": "1", "long_name": "ds of the scene / ds of the check "
                                  "(same physical hook, eps held)"}
         for k, src, u, ln in (
             ("resolution_a_relax_hb", "value", "g um^3/s^2",
-             "threshold a_relax of the same physical hook (L_h = 3 ds of the scene) at ds / f"),
+             "threshold a_relax of the same physical hook (L_h = 6 ds of the scene) at ds / f "
+             "(NaN: no twirling state converged, resolution_errors_json)"),
             ("resolution_ds", "ds", "um", "segment length of the check"),
             ("resolution_segments", "segments", "1", "hook segments of the check"),
             ("resolution_crossing_frequency", "crossing_frequency", "rad/s",
@@ -406,6 +429,8 @@ def thresholds_dataset(rows, omega_row=None, resolution=None, scene: Scene | Non
         ):
             ds[k] = ("ds_factor", np.array([r[src] for r in resolution], dtype=float))
             ds[k].attrs = {"units": u, "long_name": ln}
+        ds.attrs["resolution_errors_json"] = json.dumps([r.get("error", "") for r in resolution])
+        ds.attrs["resolution_eps_um"] = 0.15625
     if omega_row is not None:
         for k, src, u, ln in (
             ("omega_hb", "value", "Hz", "motor frequency at the Hopf point at a_relax = 2e-4, "
@@ -580,7 +605,8 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
             "steps 0.005-0.04, the motor torque M_t of the steady state (torque balance of the "
             "rod's loads) and Greenhill's a_G = M_t L_h / (2 pi):")
         L += ["", "| L_h | a_relax at HB | Im lambda (rad/s) | l1 | M_t (g um^2/s^2) | a_G | "
-              "a_HB / a_G | twirling at a_relax = 2e-4 |", "|---|---|---|---|---|---|---|---|"]
+              "a_HB / a_G | twirling at a_relax = 2e-4: Re lambda (1/s), e-folds in 30 ms |",
+              "|---|---|---|---|---|---|---|---|"]
         for i, n in enumerate(t.hook_segments.values):
             a = float(t.a_relax_hb.values[i])
             L.append(f"| {n} ds | {a:.4g} | {float(t.crossing_frequency.values[i]):.1f} | "
@@ -589,6 +615,10 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
                      f"{float(t.motor_torque.values[i]):.4g} | "
                      f"{float(t.greenhill_modulus.values[i]):.3g} | "
                      f"{float(t.hb_over_greenhill.values[i]):.2f} | "
+                     f"{'unstable' if a > A_PAPER else 'stable'}: "
+                     f"{float(t.growth_rate_paper.values[i]):.3g}, "
+                     f"{float(t.efolds_relaxed_phase.values[i]):.2g} |"
+                     if "growth_rate_paper" in t else
                      f"{'unstable' if a > A_PAPER else 'stable'} |")
         if "omega_hb" in t:
             L += ["", f"Hopf point in omega at a_relax = 2e-4, L_h = 3 ds: "
@@ -598,11 +628,17 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
                   f"{float(t.omega_hb_motor_torque):.4g} g um^2/s^2)."]
         if "resolution_a_relax_hb" in t:
             r = t.resolution_a_relax_hb.values
-            L += ["", "Resolution (the same physical 3 ds hook, eps held at 0.15625 um): "
-                  + ", ".join(f"ds = {float(d):g} um ({int(s)} segments): {float(a):.5g}"
+            errs = json.loads(t.attrs.get("resolution_errors_json", "[]"))
+            L += ["", "Resolution (the same physical hook, L_h = 0.1875 um, eps held at "
+                  "0.15625 um): "
+                  + ", ".join(f"ds = {float(d):g} um ({int(s)} segments): "
+                              + (f"{float(a):.5g}" if math.isfinite(a) else "no steady state")
                               for d, s, a in zip(t.resolution_ds.values,
                                                  t.resolution_segments.values, r, strict=False))
-                  + f" (change {100 * (r[-1] / r[0] - 1):+.2f} %)."]
+                  + "."]
+            for e in errs:
+                if e:
+                    L.append(f"  ({e})")
     if bp.is_file():
         s = branch_summary(bp)
         L += ["", f"The buckled branch (`make hook-branch`, `results/hook-branch.nc`, "

@@ -31,12 +31,15 @@ branch-coarse: $(STAMP) | clean-tree
 	$(BRANCH) sweeps/scenes/branch_coarse.toml --range 900 1100 --steps 256 --max-orbits 60 \
 		--out results/branch-coarse.nc --figure results/figures/branch-coarse
 
-## make branch-validate: +-1 % of unstable orbits run in the lab with rkc2 (rtol 1e-6, up to
-##   0.3 s): +1 % must leave outwards, -1 % towards twirling. Orbits 15 and 19 of the
-##   HB segment (whirling), re-solved at 384 steps per period, and one orbit of the
-##   overwhirling branch's unstable side between CF and 90 degrees (~6 min each on one core)
-##   -> results/branch-whirling-validation.json.
+## make branch-validate: +-1 % of an unstable orbit run in the lab with rkc2 (rtol 1e-7, up to
+##   0.3 s): +1 % must leave outwards, -1 % towards twirling. The overwhirling branch's unstable
+##   orbit nearest 115 degrees (between CF and 90 degrees), re-solved with 1024 steps per period
+##   first (its position along the unstable direction has condition number 1/(mu - 1) ~ 18)
+##   -> results/branch-whirling-down-validation.json (~15 min on one core).
+##   (results/branch-whirling-validation.json: the same check of two orbits of the earlier
+##   192-step HB branch, at 1442 and 1405 Hz, kept as it was measured.)
 branch-validate: $(STAMP) | clean-tree
-	$(VENV)/bin/whirl branch-validate results/branch-whirling-down.nc --index $(VALIDATE_DOWN) \
-		--integrator rkc2 --rtol 1e-6 --t-max 0.3 --out results/branch-whirling-validation.json
-VALIDATE_DOWN ?= 16
+	$(VENV)/bin/whirl branch-validate results/branch-whirling-down.nc \
+		--index $$($(PY) -c "import xarray as x, numpy as n; d = x.open_dataset('results/branch-whirling-down.nc'); print(int(n.argmin(abs(d.axis_angle_max.values - 115) + 1e3 * (d.stability.values != 0))))") \
+		--steps 1024 --integrator rkc2 --rtol 1e-7 --t-max 0.3 \
+		--out results/branch-whirling-down-validation.json

@@ -584,7 +584,8 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     out = {"index": int(index), "value": p, "period": T, "orbit_distance_um": d_orb,
            "steps_per_period": mf.steps, "value_shift": dp,
            "orbit_axis_angle_max": float(ds["axis_angle_max"].values[index]), "frac": frac,
-           "integrator": integrator, "rtol": rtol}
+           "integrator": integrator, "rtol": rtol, "cube": str(path),
+           "cube_code_version": ds.attrs.get("code_version", ""), "code_version": code_version()}
     for sign, name in ((1.0, "+"), (-1.0, "-")):
         t_wall = _time.perf_counter()
         # (1 +- frac) times the orbit's deviation from twirling, in the chart about the

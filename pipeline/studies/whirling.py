@@ -482,7 +482,10 @@ def fig5_branch_lines(s: dict | None) -> list[str]:
 
     lines = reproduction_lines("whirling")
     if lines:
-        return lines + _validation_lines(RESULTS / "branch-whirling-validation.json")
+        return (lines + _validation_lines(RESULTS / "branch-whirling-down-validation.json")
+                + [f"- Earlier (the 192-step HB branch, its multipliers from reused factors): "
+                   f"{t[2:]}" for t in _validation_lines(RESULTS /
+                                                         "branch-whirling-validation.json")])
     br = _open(RESULTS / "branch-whirling.nc")
     if br is None:
         return []

@@ -48,7 +48,8 @@ import xarray as xr
 
 from solver.config import ConfigError
 
-START_CODES = {"anchor": 0, "secant": 1, "shift": 2, "previous": 3, "auto": 4, "bautin": 5}
+START_CODES = {"anchor": 0, "secant": 1, "shift": 2, "previous": 3, "auto": 4, "bautin": 5,
+               "rescue": 6}
 SPECIAL_CODES = {"none": 0, "anchor": 1, "bautin": 2, "fold": 3, "double_hopf": 4}
 CRIT_CODES = {"supercritical": -1, "undecided": 0, "subcritical": 1}
 SIGN_DECIDED = 2.0  # |l1| / its error above which its sign is taken as decided

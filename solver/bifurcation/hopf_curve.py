@@ -41,7 +41,11 @@ omega_HB ~ c p^m, so they are nearly straight in (ln p, ln omega)):
 - step control in t: h grows by GROW after a corrector that needed at most EASY
   evaluations, shrinks by SHRINK after a hard one (more than HARD), and is halved when the
   corrector fails (Newton's start does not converge, the pair is lost, no convergence in
-  MAX_EVALS); below h_min the segment stops with the reason. Points listed in ``through``
+  MAX_EVALS); before h would go below h_min the same step is tried with pseudo-time from
+  the predicted state ("rescue", tau0 = steady.TAU0) and then from "auto"; if those fail
+  too the segment stops with the reason. (Measured: without the rescue, the Fig. 4a curve
+  at a = 0.01 stopped at r0 = 0.106 and 0.184 um, Newton from the neighbour stalling at
+  0.07 and 45 um/s.) Points listed in ``through``
   (the committed pointwise grid) are landed on exactly.
 
 Along the curve, at every point:
@@ -88,7 +92,7 @@ from ..config import Scene
 from .frame import MotorFrame, value_of, with_value
 from .hopf import HopfError, hopf_point, lyapunov_coefficient
 from .spectrum import nearest, spectrum
-from .steady import SteadyState, SteadyStateError, predictor, steady_state, untilted_state
+from .steady import TAU0, SteadyState, SteadyStateError, predictor, steady_state, untilted_state
 
 LYAP_STEPS = (2e-2, 1e-2)  # chart units (um, rad): l1 at these steps; the first is reported
 NEIGHBOUR_ITER = 30  # Newton iterations from a neighbour's state before the corrector fails
@@ -157,6 +161,11 @@ def _same_shape(start, scene: Scene) -> bool:
     return X.shape[0] == scene.n_points
 
 
+class Rescue(tuple):
+    """A neighbour's state (X, D) to be started with pseudo-time (tau0 = steady.TAU0, 60
+    iterations) instead of plain Newton: the "rescue" start (``follow``)."""
+
+
 def _eval(scene_p: Scene, omega: float, start, lam):
     """(lambda, SteadyState) at motor frequency omega: Newton from start, lambda tracked
     from lam by shift-invert (identified from the full spectrum when lam is None)."""
@@ -164,6 +173,9 @@ def _eval(scene_p: Scene, omega: float, start, lam):
     if not isinstance(start, str) and not _same_shape(start, sc):
         start = "auto"
     kw = {} if isinstance(start, str) else {"max_iter": NEIGHBOUR_ITER}
+    if isinstance(start, Rescue):
+        kw = {"tau0": TAU0}
+        start = tuple(start)
     ss = steady_state(sc, start, **kw)
     if lam is None:
         sp = spectrum(ss.jacobian, ss.omega_hz, k=12)
@@ -359,7 +371,7 @@ def follow(scene: Scene, key: str, p0: float, p_end: float, through=(), first=No
         p = _next_p(math.log(pts[-1].p), direction, h, t_end, through_t, quantum, pts[-1].p,
                     through_p, p_end)
         try:
-            pt = _step(scene, key, pts, p, m0, start, rtol)
+            pt = _step(scene, key, pts, p, m0, start, rtol, last_try=h * 0.5 < h_min)
         except (SteadyStateError, CurveError, HopfError, np.linalg.LinAlgError) as exc:
             h *= 0.5
             say(f"  {key} = {p:.6g}: {type(exc).__name__}: {str(exc)[:120]}; step -> {h:.3g}")
@@ -402,14 +414,21 @@ def default_start(key: str) -> str:
     return "shift" if key.startswith("rod.") else "secant"
 
 
-def _step(scene, key, pts, p, m0, how, rtol) -> CurvePoint:
+def _step(scene, key, pts, p, m0, how, rtol, last_try=False) -> CurvePoint:
     """The corrected point at p from the last points; for a key that changes the point
-    count, a failed "shift" start is retried once from "auto" before the step is halved."""
+    count, a failed "shift" start is retried once from "auto" before the step is halved.
+    last_try (the step would go below h_min): the start is retried with pseudo-time
+    ("rescue": the same predicted state, tau0 = steady.TAU0, 60 iterations), then "auto"."""
     try:
         return _step_from(scene, key, pts, p, m0, how, rtol)
     except (SteadyStateError, CurveError):
-        if key not in GEOMETRY_KEYS or how == "auto":
+        if not last_try and (key not in GEOMETRY_KEYS or how == "auto"):
             raise
+    if last_try and how != "auto":
+        try:
+            return _step_from(scene, key, pts, p, m0, "rescue:" + how, rtol)
+        except (SteadyStateError, CurveError):
+            pass
     return _step_from(scene, key, pts, p, m0, "auto", rtol)
 
 
@@ -417,10 +436,15 @@ def _step_from(scene, key, pts, p, m0, how, rtol) -> CurvePoint:
     """The corrected point at p from the last points (predictor, start, corrector)."""
     sc = with_value(scene, key, p)
     w = _predict(pts, p, m0)
+    rescue = how.startswith("rescue:")
+    how = how.removeprefix("rescue:")
     start = _start_for(pts, p, how, sc, scene, key)
     last = pts[-1]
     name = start if isinstance(start, str) else ("previous" if start is last.steady
                                                  else how)
+    if rescue and not isinstance(start, str):
+        X, D = (start.X, start.D) if isinstance(start, SteadyState) else start
+        start, name = Rescue((X, D)), "rescue"
     pt = locate(sc, w, start, last.eigenvalue, last.growth_slope, rtol, label=name,
                 predicted=w)
     pt.p = float(p)

@@ -54,7 +54,7 @@ hook-branch: $(STAMP) | clean-tree
 hook-diagram: hook-thresholds hook-branch | clean-tree
 	$(HOOK) hook-figure diagram
 
-## make hook-validate: the +-1 % time-domain check of the branch orbit nearest 20 degree (re-solved
+## make hook-validate: the +-1 % time-domain check of the most unstable branch orbit (re-solved
 ## at 1024 steps per period first; rosw rtol 1e-6 in the lab; results/hook-branch-validation.json).
 hook-validate: $(STAMP) | clean-tree
 	$(HOOK) hook-validate --out results/hook-branch-validation.json

@@ -200,11 +200,11 @@ def register(sub) -> None:
     va = sub.add_parser("hook-validate", help="+-1 % time-domain check of one branch orbit")
     va.add_argument("--branch", default=str(BRANCH_OUT))
     va.add_argument("--index", type=int, default=None,
-                    help="orbit index (default: the one nearest 20 degree with multipliers)")
+                    help="orbit index (default: the unstable one with the largest multiplier)")
     va.add_argument("--frac", type=float, default=0.01)
     va.add_argument("--steps", type=int, default=4 * BRANCH_STEPS)
     va.add_argument("--integrator", default="rosw")
     va.add_argument("--rtol", type=float, default=1e-6)
-    va.add_argument("--t-max", type=float, default=0.3)
+    va.add_argument("--t-max", type=float, default=0.15)
     va.add_argument("--out", default="results/hook-branch-validation.json")
     va.set_defaults(func=cmd_validate)

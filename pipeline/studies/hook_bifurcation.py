@@ -742,21 +742,29 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
 VALIDATION_OUT = Path("results/hook-branch-validation.json")
 
 
-def pick_orbit(path: str | Path = BRANCH_OUT, angle: float = 20.0) -> int:
-    """The orbit of the branch cube whose largest axis angle is nearest ``angle`` (degree)
-    among those with multipliers (stability known)."""
+def pick_orbit(path: str | Path = BRANCH_OUT, angle: float | None = None) -> int:
+    """An orbit of the branch cube for the +-1 % check: the one whose largest axis angle is
+    nearest ``angle`` (degree) among those with multipliers, or (angle None) the unstable one
+    with the largest multiplier (the fastest separation: a 1 % offset along the unstable
+    direction grows by mu per period, so a decision at 5 % takes ln 5 / ln mu periods)."""
     import xarray as xr
 
     with xr.open_dataset(path) as ds:
         am = ds["axis_angle_max"].values
         st = ds["stability"].values.astype(int)
+        mm = ds["multiplier_max"].values
+    if angle is None:
+        unst = [i for i in range(len(am)) if st[i] == 0]
+        if unst:
+            return int(max(unst, key=lambda i: mm[i]))
+        angle = 20.0
     idx = [i for i in range(len(am)) if st[i] >= 0] or list(range(len(am)))
     return int(min(idx, key=lambda i: abs(am[i] - angle)))
 
 
 def validate_study(path: str | Path = BRANCH_OUT, index: int | None = None, frac: float = 0.01,
                    steps: int = 4 * BRANCH_STEPS, integrator: str = "rosw", rtol: float = 1e-6,
-                   t_max: float = 0.3, out: str | Path = VALIDATION_OUT, log=None) -> Path:
+                   t_max: float = 0.15, out: str | Path = VALIDATION_OUT, log=None) -> Path:
     """The +-frac time-domain check of one orbit of the branch (item 4 of issue 30): the orbit
     re-solved at ``steps`` per period first (its position along the unstable direction has
     condition number 1/(mu - 1)), then lab-frame runs from twirling + (1 +- frac) x the

@@ -556,9 +556,10 @@ def branch_summary(path: str | Path = BRANCH_OUT) -> dict:
     amax = ds["axis_angle_max"].values
     amin = ds["axis_angle_min"].values
     st = ds["stability"].values.astype(int)
+    has_mu = np.isfinite(ds["multiplier_re"].values).any(axis=1)
     segs = []
     for i in range(len(p)):
-        s = STAB_NAME.get(int(st[i]), "?")
+        s = STAB_NAME.get(int(st[i]), "?") if has_mu[i] else "not computed"
         if s in ("not computed",):
             continue
         if segs and segs[-1][2] == s:
@@ -683,17 +684,18 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
         p = b["value"].values
         am = b["axis_angle_max"].values
         st = b["stability"].values.astype(int)
-        known = np.where(st >= 0, st, -1)
+        has_mu = np.isfinite(b["multiplier_re"].values).any(axis=1)
+        known = np.where(has_mu & (st >= 0), st, -1)
         for i in range(len(p) - 1):
-            s = known[i] if known[i] >= 0 else known[i + 1]
+            s = known[i] if known[i] >= 0 else known[i + 1]  # -1: undetermined / no Floquet
             ax.plot(p[i:i + 2] * 1e4, am[i:i + 2], "-" if s == 1 else "--", color="C0")
         ax.plot([], [], "-", color="C0", label="buckled orbits, stable (largest angle)")
-        ax.plot([], [], "--", color="C0", label="buckled orbits, unstable")
+        ax.plot([], [], "--", color="C0", label="buckled orbits, unstable (or undetermined near HB)")
         ax.plot(p * 1e4, b["axis_angle_min"].values, ":", color="C0", lw=0.8,
                 label="smallest angle along the orbit")
         phb = float(b.attrs["p_hb"])
         a0 = float(am[0])
-        ax.plot([phb * 1e4, max(2.5, p.max() * 1e4)], [a0, a0], "-", color="k", lw=1)
+        ax.plot([phb * 1e4, 8.5], [a0, a0], "-", color="k", lw=1)
         ax.plot([0.6, phb * 1e4], [a0, a0], "--", color="k", lw=1, label="twirling")
         ax.plot(phb * 1e4, a0, "D", color="k", label=f"HB {phb:.4g}")
         for f in json.loads(b.attrs.get("folds_json", "[]")):

@@ -105,3 +105,17 @@ def test_bad_input_one_line_exit_2(capsys, tmp_path):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and "no crossing" in err[-1] and err[-1].startswith("whirl: error:")
     assert not (tmp_path / "t.nc").exists()
+
+
+def test_thresholds_cube_has_units_and_long_names(tmp_path):
+    row = {"value": 1e-4, "crossing_frequency": 3500.0, "precession_frequency": 3.0,
+           "growth_slope": -1e5, "lyapunov": 2e-6, "lyapunov_error": 1e-8,
+           "lyapunov_per_point": 3e-4, "criticality": "subcritical", "sign_decided": True,
+           "motor_torque": 5e-3, "hook_twist_moment": -5e-3, "greenhill_modulus": 7e-5,
+           "hook_length": 0.09375, "wall_time_s": 1.0, "segments": 3, "re_at_paper": -10.0}
+    ds = hb.thresholds_dataset([row, dict(row, segments=4, value=1.7e-4)])
+    for name in list(ds.data_vars) + list(ds.coords):
+        assert ds[name].attrs.get("units") and ds[name].attrs.get("long_name"), name
+    assert "code_version" in ds.attrs
+    assert ds["paper_margin"].values.tolist() == [0.5, 0.85]
+    assert hb.reproduction_lines(tmp_path) == []

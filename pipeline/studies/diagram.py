@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import time as _time
 from dataclasses import dataclass, field
@@ -196,6 +197,7 @@ def run_diagram(spec: DiagramSpec, scheduler: str | None = None, workers: int | 
 
     say = log or (lambda s: sys.stderr.write(s + "\n"))
     t0 = _time.perf_counter()
+    load0 = list(os.getloadavg())  # the host's load (1, 5, 15 min): the cost's context
     run_path = None
     run_s = 0.0
     if any(w in only for w in ("down", "up")):
@@ -215,7 +217,8 @@ def run_diagram(spec: DiagramSpec, scheduler: str | None = None, workers: int | 
             say(f"diagram: segment {w} done in {summaries[w]['wall_s']:.0f} s "
                 f"({summaries[w]['orbits']} orbits; {summaries[w]['end_reason']})")
     wall = _time.perf_counter() - t0
-    return combine(spec, summaries, wall_s=wall, run_s=run_s)
+    return combine(spec, summaries, wall_s=wall, run_s=run_s,
+                   load=[load0, list(os.getloadavg())])
 
 
 def _open(path):
@@ -263,10 +266,18 @@ def connection(hopf: xr.Dataset, down: xr.Dataset, lo: float, hi: float) -> dict
 
 
 def combine(spec: DiagramSpec, summaries: dict, wall_s: float = math.nan,
-            run_s: float = 0.0) -> Path:
-    """The diagram cube from the segments' cubes (module doc)."""
+            run_s: float = 0.0, load=None) -> Path:
+    """The diagram cube from the segments' cubes (module doc). Without summaries (a
+    recombination) the stored diagram's costs are kept."""
     from pipeline.sweeps.store import write_atomic
     from solver.version import code_version
+
+    kept = {}
+    if not summaries and spec.out("diagram").is_file():
+        old = _open(spec.out("diagram")).attrs
+        kept = {k: old[k] for k in ("segments_json", "wall_time_s", "run_wall_time_s",
+                                    "load_average_start_end")
+                if k in old}
 
     parts = []
     codes = {w: i for i, w in enumerate(SEGMENTS)}
@@ -330,6 +341,11 @@ def combine(spec: DiagramSpec, summaries: dict, wall_s: float = math.nan,
     attrs["stability_changes_json"] = json.dumps(changes)
     attrs["segments_json"] = json.dumps({w: {k: v for k, v in s.items() if k != "folds"}
                                          for w, s in summaries.items()}, default=str)
+    if load is not None:
+        attrs["load_average_start_end"] = json.dumps(load)
+    attrs["segment_code_versions"] = json.dumps({w: c.attrs.get("code_version", "")
+                                                 for w, c in cubes.items()})
+    attrs.update(kept)
     attrs["segment_files"] = " ".join(str(spec.out(w)) for w in cubes)
     out.attrs.update({k: v for k, v in attrs.items() if v is not None})
     path = spec.out("diagram")
@@ -583,7 +599,7 @@ def diagram_figure(path, out=None, rampdown=None, tilt_cube=None) -> Path:
         if math.isfinite(cf):
             i = int(np.argmin(np.abs(p - cf) + (ds["special_point"].values != 2) * 1e9))
             ax.plot([cf], [y[i]], "ks", ms=8, mfc="none",
-                    label=f"CF {cf:.1f} $\\pm$ {float(ds.attrs['cf_tol']):.1g} Hz")
+                    label=f"CF {cf:.1f} $\\pm$ {float(ds.attrs['cf_tol']):.2g} Hz")
         if math.isfinite(cf) and math.isfinite(p_hb):
             ax.axvspan(cf, p_hb, color="0.9", zorder=0, label="bistable band")
         ax.set_xlabel("motor frequency $\\omega$ (Hz)")
@@ -622,8 +638,8 @@ def diagram_figure(path, out=None, rampdown=None, tilt_cube=None) -> Path:
                    Line2D([], [], color=colours["down"], lw=2,
                           label="orbits from the overwhirled run")]
     h0, _ = axes[0].get_legend_handles_labels()
-    axes[0].legend(handles=h0 + seg_handles, fontsize=6.5, loc="lower left",
-                   bbox_to_anchor=(0.0, 0.05))
+    axes[0].legend(handles=h0 + seg_handles, fontsize=6, loc="lower left",
+                   bbox_to_anchor=(0.0, 0.04), framealpha=0.95)
     h1, l1 = axes[1].get_legend_handles_labels()
     keep = [(h, lab) for h, lab in zip(h1, l1) if lab.startswith("time domain")]
     if keep:
@@ -737,9 +753,12 @@ def reproduction_lines(name: str = "whirling") -> list[str]:
                 "(filled circles of figures/fig5-branch, on the stable overwhirling branch).")
     segs = json.loads(a.get("segments_json", "{}"))
     if segs:
+        load = json.loads(a.get("load_average_start_end", "null") or "null")
+        ctx = (f"; the host's load average {load[0][1]:.1f} at the start, {load[1][1]:.1f} at "
+               "the end (other computations shared its 2 cores)") if load else ""
         lines.append(
             f"- Cost: {float(a.get('wall_time_s', math.nan)) / 60:.1f} min wall on this 2-core "
-            "machine for the whole diagram (" + "; ".join(
+            f"machine for the whole diagram{ctx} (" + "; ".join(
                 f"{w}: {s['wall_s'] / 60:.1f} min, shooting {s['shooting_s'] / 60:.1f}, Floquet "
                 f"{s['floquet_s'] / 60:.1f}, fold {s['fold_s'] / 60:.1f}"
                 for w, s in segs.items()) + ").")

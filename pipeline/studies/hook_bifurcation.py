@@ -306,22 +306,23 @@ def resolution_check(scene: Scene, n: int = 6, factors=(0.5, 1, 2), log=None) ->
     rows = []
     prev = None
     for f in factors:
-        sc = with_value(scene, "fluid.eps", float(eps0))
-        sc = with_value(sc, "rod.ds", ds0 / f)
-        sc = with_value(sc, "rod.hook_length", L_h)
-        say(f"resolution: ds = {ds0 / f:g} um, eps = {eps0:g} um, L_h = {L_h:g} um "
-            f"({hook_segments(sc)} segments)")
-        try:
+        try:  # the hook first (a whole number of segments at both ds), then ds
+            sc = with_value(scene, "fluid.eps", float(eps0))
+            sc = with_value(sc, "rod.hook_length", L_h)
+            sc = with_value(sc, "rod.ds", ds0 / f)
+            say(f"resolution: ds = {ds0 / f:g} um, eps = {eps0:g} um, L_h = {L_h:g} um "
+                f"({hook_segments(sc)} segments)")
             a, b, g = _default_range(sc, hook_segments(sc)) if prev is None else (
                 prev / RANGE_FACTOR, prev * RANGE_FACTOR, prev)
             r = threshold(sc, KEY, a, b, guess=g, check_range=False, log=say)
             prev = r["value"]
             r["error"] = ""
-        except HookBifurcationError as exc:
+        except ConfigError as exc:  # HookBifurcationError included
             say(f"  no threshold at ds = {ds0 / f:g}: {exc}")
+            sc = scene
             r = {k: math.nan for k in ("value", "crossing_frequency", "lyapunov_per_point",
                                        "lyapunov_error", "motor_torque", "wall_time_s")}
-            r.update(ds=ds0 / f, segments=hook_segments(sc), error=str(exc)[:300])
+            r.update(ds=ds0 / f, segments=int(round(L_h * f / ds0)), error=str(exc)[:300])
         r["ds_factor"] = f
         rows.append(r)
     return rows

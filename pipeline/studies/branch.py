@@ -511,9 +511,9 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     the final ratio and axis angle, steps, rhs_evals and wall time.
 
     steps: re-solve the orbit first with this many flow steps per period (its amplitude
-    e . (y - y_ss) fixed, the parameter free). An orbit's position along its unstable
-    direction has the condition number 1/(mu - 1): a flow-map error delta moves it by
-    delta/(mu - 1), so a +-1 % test needs the map accurate to ~1e-2 (mu - 1) of the
+    fixed along the branch's chord through its neighbours, the parameter free). An orbit's
+    position along its unstable direction has the condition number 1/(mu - 1): a flow-map
+    error delta moves it by delta/(mu - 1), so a +-1 % test needs the map accurate to ~1e-2 (mu - 1) of the
     amplitude (measured on branch_coarse.toml: the 45-degree orbit, mu = 1.044, moves by
     more than 1 % between 128 and 256 steps per period).
     """
@@ -548,14 +548,21 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     else:
         ss = _steady_at(sc, param, p, float(ds.attrs["p_hb"]), (Xr, Dr))
     mf = MotorFlow(sc) if steps is None else MotorFlow(sc, steps=int(steps))
-    y_ss = mf.chart(Xr, Dr, ss.X, ss.D)
     dp = 0.0
+    Xo, Do = mf.state(Xr, Dr, y)
     if steps is not None:
         from solver.bifurcation.orbits import shoot
 
-        e = (y - y_ss) / np.linalg.norm(y - y_ss)
-        f = mf.frame.residual_chart(Xr, Dr, y)
-        z0 = np.concatenate([y, [T, p]])
+        # in the chart about the orbit itself, its amplitude fixed along the branch's chord
+        # through its neighbours (the parameter free), as Branch.flow_check
+        n_orb = ds.sizes["orbit"]
+        ia, ib = max(index - 1, 0), min(index + 1, n_orb - 1)
+        e = (mf.chart(Xo, Do, ds["X"].values[ib], ds["D"].values[ib])
+             - mf.chart(Xo, Do, ds["X"].values[ia], ds["D"].values[ia]))
+        e /= np.linalg.norm(e) + 1e-300
+        y0 = np.zeros_like(e)
+        f = mf.frame.residual_chart(Xo, Do, y0)
+        z0 = np.concatenate([y0, [T, p]])
         frames = {}
 
         def frame_at(q):
@@ -564,17 +571,16 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
                 frames[q] = MotorFlow(scene, param, q, steps=int(steps))
             return frames[q]
 
-        z, info, _ = shoot(frame_at, z0, (Xr, Dr), (f / np.linalg.norm(f), y),
-                           np.concatenate([e, [0.0, 0.0]]), float(e @ y), steps=int(steps))
-        y, T, dp = z[:-2], float(z[-2]), float(z[-1] - p)
+        z, info, _ = shoot(frame_at, z0, (Xo, Do), (f / np.linalg.norm(f), y0),
+                           np.concatenate([e, [0.0, 0.0]]), 0.0, steps=int(steps))
+        Xo, Do = mf.state(Xo, Do, z[:-2])
+        T, dp = float(z[-2]), float(z[-1] - p)
         p = float(z[-1])
         say(f"orbit {index} re-solved with {steps} steps per period: {param} moves by "
             f"{dp:.3g}, residual {info.residuals[-1]:.2e}")
         sc = dataclasses.replace(scene_with(scene, param, p), time=sc.time)
         ss = steady_state(sc, (ss.X, ss.D))
         mf = MotorFlow(sc, steps=int(steps))
-        y_ss = mf.chart(Xr, Dr, ss.X, ss.D)
-    Xo, Do = mf.state(Xr, Dr, y)
     _, _, traj = mf.flow(Xo, Do, T, record=True)
 
     def dist(X):
@@ -590,7 +596,7 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
         t_wall = _time.perf_counter()
         # (1 +- frac) times the orbit's deviation from twirling, in the chart about the
         # steady state (rotations about it stay below pi however far the helix folds)
-        yo = mf.chart(ss.X, ss.D, *mf.state(Xr, Dr, y))
+        yo = mf.chart(ss.X, ss.D, Xo, Do)
         X0, D0 = mf.state(ss.X, ss.D, (1.0 + sign * frac) * yo)
         own = integrator == "motorflow"  # the shooting's own flow map, as a consistency check
         prob = Problem(sc)

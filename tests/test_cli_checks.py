@@ -99,7 +99,7 @@ BAD = [
      "README.md"),
     (["rerun", "results/bending-hopf.nc"], "--where"),
     (["rerun", "results/bending-hopf.nc", "--where", "a=0.3"], "not on the axis"),
-    (["rerun", "results/branch-whirling.nc", "--where", "orbit=1"], "Hopf cubes"),
+    (["rerun", "results/branch-whirling.nc", "--where", "orbit=999"], "outside"),
     # sweep-figure
     (["sweep-figure", SMOKE, "--out", "README.md/x.png"], "README.md"),
     (["sweep-figure", SMOKE, "--out", "sweeps"], "folder"),
@@ -280,11 +280,15 @@ def test_notice_is_one_stderr_line_of_the_command(tmp_path):
 # ---- item 1: rerun of a Hopf cube and the branch cube's refusal ------------------------
 
 
-def test_branch_cube_rerun_is_refused_naming_what_reruns(tmp_path, capsys):
-    cube = tmp_path / "b.nc"
-    xr.Dataset({"value": (("orbit",), np.array([1.0, 2.0]))},
-               attrs={"param": "motor.frequency"}).to_netcdf(cube)
-    assert main(["rerun", str(cube), "--where", "orbit=1"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "run cubes" in err[0] and "Hopf cubes" in err[0]
-    assert os.listdir(tmp_path) == ["b.nc"]
+def test_branch_cube_rerun_resolves_one_orbit(capsys):
+    """`whirl rerun` on a branch cube re-solves the orbit from its state and a period 0.1 %
+    off: back to the stored period (to 1e-6) and state (1e-5 um), residual <= 1e-9; a bad
+    selection is one line."""
+    cube = str(ROOT / "results" / "branch-coarse.nc")
+    assert main(["rerun", cube, "--where", "orbit=12"]) == 0
+    out = capsys.readouterr().out
+    assert "same orbit" in out and "DIFFERENT" not in out
+    for bad in (["--where", "orbit=99"], ["--where", "a=1"]):
+        assert main(["rerun", cube, *bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--where" in err[0]

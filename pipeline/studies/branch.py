@@ -679,3 +679,61 @@ def recompute_floquet(path, indices, nev: int = 6, log=None) -> Path:
             f"({stability_of(mu, itr)}), {nfl} flows")
     write_atomic(ds, path)
     return path
+
+
+def rerun_orbit(path, where=None, log=None) -> str:
+    """`whirl rerun` on a branch cube: one stored orbit re-solved from its own start state and
+    a period 0.1 % off, with the cube's flow steps and tolerance (the parameter fixed at its
+    stored value, the phase through the stored state), and compared: its period, its state
+    and its residual.
+    where: ["orbit=N"] (an index) or ["value=P"] (the nearest orbit's parameter)."""
+    from solver.bifurcation.orbits import MotorFlow, OrbitError, shoot
+
+    sel = {}
+    for item in where or []:
+        for part in str(item).split(","):
+            k, _, v = part.partition("=")
+            sel[k.strip()] = v.strip()
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    n = ds.sizes.get("orbit", 0)
+    try:
+        if "orbit" in sel:
+            i = int(sel["orbit"])
+        elif "value" in sel:
+            i = int(np.argmin(np.abs(ds["value"].values - float(sel["value"]))))
+        else:
+            raise ValueError
+    except ValueError:
+        raise ConfigError(f"--where: orbit=N (0..{n - 1}) or value=P (the parameter) for a "
+                          "branch cube") from None
+    if not -n <= i < n:
+        raise ConfigError(f"--where: orbit {i} outside the cube's {n} orbits")
+    scene = scene_from_toml(ds.attrs["config_toml"])
+    param = ds.attrs["param"]
+    steps = int(ds.attrs["steps_per_period"])
+    p, T = float(ds["value"].values[i]), float(ds["period"].values[i])
+    X0, D0 = ds["X"].values[i], ds["D"].values[i]
+    mf = MotorFlow(scene, param, p, steps=steps)
+    y0 = np.zeros(6 * mf.n)
+    f = mf.frame.residual_chart(X0, D0, y0)
+    k = np.zeros(y0.size + 2)
+    k[-1] = 1.0
+    t0 = _time.perf_counter()
+    try:
+        # from a period 0.1 % off, so that Newton has to find the orbit again
+        z, info, _ = shoot(lambda q: mf, np.concatenate([y0, [T * 1.001, p]]), (X0, D0),
+                           (f / np.linalg.norm(f), y0), k, p, steps=steps,
+                           tol=float(ds.attrs.get("orbit_tol", 1e-9)), log=log)
+    except OrbitError as exc:
+        raise ConfigError(f"{path}: orbit {i} did not re-solve: {exc}") from None
+    X1, _ = mf.state(X0, D0, z[:-2])
+    dist = float(np.sqrt(np.mean(np.sum((X1[1:] - X0[1:]) ** 2, axis=1))))
+    dT = (float(z[-2]) - T) / T
+    ok = abs(dT) < 1e-6 and dist < 1e-5
+    return (f"{path}: orbit {i} at {param} = {p:.8g} ({ds.attrs.get('code_version', '?')}), "
+            f"stored T = {T:.9g} s, residual {float(ds['residual'].values[i]):.2e}\n"
+            f"re-solved ({steps} steps per period, {info.newton} Newton steps, "
+            f"{_time.perf_counter() - t0:.1f} s): T = {float(z[-2]):.9g} s (relative "
+            f"{dT:+.2e}), start state moved {dist:.2e} um (rms), residual "
+            f"{info.residuals[-1]:.2e}\n" + ("same orbit" if ok else "DIFFERENT orbit"))

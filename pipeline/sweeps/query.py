@@ -248,8 +248,9 @@ def rerun_text(path, where=None, out=None) -> str:
                           f"map (stored points are read, missing ones computed) or one point "
                           f"with whirl hopf --set KEY=P; rerun works on {RERUNNABLE}")
     if kind == "branch":
-        raise ConfigError(f"{path}: a branch cube (periodic orbits): no rerun of its orbits yet; "
-                          f"rerun works on {RERUNNABLE}")
+        from pipeline.studies.branch import rerun_orbit
+
+        return rerun_orbit(path, where)
     if kind == "hopf":
         return compare_hopf_text(*rerun_hopf(path, where, out))
     return compare_text(*rerun(path, where, out))

@@ -1,7 +1,8 @@
 """The figures README.md quotes, read from the committed results they come from (issue 31), so
 that a regenerated result cannot leave the README behind: each row of FIGURES is (the README's
-text with the figure, the results file, how to compute the text from it). The bifurcation-branch
-and Fig. 5 paragraphs are kept by their own tests. Also: the scene-key table is `whirl schema`'s.
+text with the figure, the results file, how to compute the text from it). The complete diagram's
+figures (CF, the band, HB, the connection, the ramp-down check) come from
+results/diagram-whirling*.nc. Also: the scene-key table is `whirl schema`'s.
 """
 
 import re
@@ -50,7 +51,42 @@ def _hook(n_ds):
         f"{float(ang.values[i]):.1f} degrees at 9 ds"
 
 
+def _diagram(what):
+    """Figures of the complete diagram (results/diagram-whirling.nc and its ramp-down cube)."""
+    import json
+
+    with xr.open_dataset(ROOT / "results" / "diagram-whirling.nc") as ds:
+        a = ds.attrs
+        if what == "cf":
+            return f"CF = {float(a['cf']):.1f} +- {float(a['cf_tol']):.1f} Hz"
+        if what == "band":
+            return f"The bistable band HB - CF is {float(a['band_percent']):.1f} % of HB"
+        if what == "hb":
+            return f"**HB** at {float(a['p_hb']):.3f} Hz"
+        if what == "connection":
+            return f"differ by\n  at most {float(a['connection_max_dvalue_rel']):.1e} (relative)"
+        if what == "steps":
+            return f"re-solved with {2 * int(a['steps_per_period'])}"
+        if what == "cf2n":
+            folds = json.loads(a["folds_json"])
+            f = next(f for f in folds if f["segment"] == "down")
+            return f"steps lies at {f['value_2n']:.2f} Hz"
+    with xr.open_dataset(ROOT / "results" / "diagram-whirling-rampdown.nc") as r:
+        k = int(np.nonzero(r["role"].values == 2)[0][0])
+        return (f"at CF x 0.99 ({float(r['omega_after'].values[k]):.1f} Hz) it returns to "
+                f"twirling, decided {float(r['t_decided'].values[k]):.3f} s")
+
+
 FIGURES = [
+    ("CF = 1200.6 +- 1.4 Hz", "diagram-whirling.nc", lambda: _diagram("cf")),
+    ("The bistable band HB - CF is 18.8 % of HB", "diagram-whirling.nc",
+     lambda: _diagram("band")),
+    ("**HB** at 1478.244 Hz", "diagram-whirling.nc", lambda: _diagram("hb")),
+    ("differ by\n  at most 1.9e-05 (relative)", "diagram-whirling.nc",
+     lambda: _diagram("connection")),
+    ("steps lies at 1201.98 Hz", "diagram-whirling.nc", lambda: _diagram("cf2n")),
+    ("at CF x 0.99 (1188.6 Hz) it returns to twirling, decided 0.077 s",
+     "diagram-whirling-rampdown.nc", lambda: _diagram("rampdown")),
     # (README text, results file, how)
     ("omega_c = 534, 1044, 2044, 4223 Hz", "bending.nc", _omega_c),
     ("fit m = 0.992 [0.933, 1.051]", "bending.nc", _fit),

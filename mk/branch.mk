@@ -26,9 +26,11 @@ diagram-check: $(STAMP) | clean-tree
 branch: $(STAMP) | clean-tree
 	$(VENV)/bin/whirl diagram $(DIAGRAM) --only hopf
 
-## make branch-coarse: the HB branch of the 49-point scene sweeps/scenes/branch_coarse.toml.
+## make branch-coarse: the branch of the 49-point scene sweeps/scenes/branch_coarse.toml from
+##   HB through its fold (CF) to 6 orbits past it (~5 min).
 branch-coarse: $(STAMP) | clean-tree
 	$(BRANCH) sweeps/scenes/branch_coarse.toml --range 900 1100 --steps 256 --max-orbits 60 \
+		--past-fold 6 --floquet-every 2 --fresh \
 		--out results/branch-coarse.nc --figure results/figures/branch-coarse
 
 ## make branch-validate: +-1 % of an unstable orbit run in the lab with rkc2 (rtol 1e-7, up to

@@ -114,6 +114,7 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
     unit = key_meta(key)[0]
     ax.set_xscale("log")
     ax.set_yscale("log")
+    _plain_minor(ax)
     ax.set_xlabel(f"{pname} ({unit})")
     ax.set_ylabel("motor frequency omega (Hz)")
     ax.set_title(f"{TITLES.get(study, study)}: state diagram in ({pname}, omega)", fontsize=9)
@@ -122,6 +123,14 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
     ax.set_xlim(p_all.min() / 1.1, p_all.max() * 1.1)
     ax.set_ylim(w_all.min() / 2.0, w_all.max() * 2.0)
     ax.legend(fontsize=6, loc="best")
+
+
+def _plain_minor(ax) -> None:
+    """No labels on the minor ticks of log axes (over a short range they overlap)."""
+    from matplotlib.ticker import NullFormatter
+
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def _sel_of(cube, sel: dict) -> dict:
@@ -185,6 +194,7 @@ def draw_ratio(ax, ds, study_dir=RESULTS) -> None:
             ax.plot(x, h["omega_hb"].values / omega_hb_at(ds, sel, x), "D", mfc="none", mec=c)
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xscale("log")
+    _plain_minor(ax)
     ax.set_ylabel("omega / omega_HB(p)", fontsize=8)
     ax.set_xlabel(f"{pname} ({ds[pname].attrs.get('units', '')})")
 

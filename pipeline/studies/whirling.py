@@ -674,6 +674,12 @@ def write_reproduction(path=None) -> Path:
         "",
         whirling_section(),
     ]
+    from pipeline.studies.maps import reproduction_lines as curve_lines
+
+    curves = curve_lines()
+    if curves:
+        parts += ["", "## HB curves in (parameter, omega): the critical frequency as a bifurcation "
+                  "curve (`make maps`)", "", *curves]
     from pipeline.studies.sensitivity import section as sensitivity_section
 
     parts.append(sensitivity_section())
@@ -683,6 +689,9 @@ def write_reproduction(path=None) -> Path:
         parts.append(hook_section())
     except ImportError:
         pass
+    from pipeline.studies.hook_bifurcation import reproduction_lines as hook_bif_lines
+
+    parts += hook_bif_lines()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".md.tmp")

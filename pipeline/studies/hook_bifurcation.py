@@ -609,8 +609,15 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
         L += ["", "| L_h | a_relax at HB | Im lambda (rad/s) | l1 | M_t (g um^2/s^2) | a_G | "
               "a_HB / a_G | twirling at a_relax = 2e-4: Re lambda (1/s), e-folds in 30 ms |",
               "|---|---|---|---|---|---|---|---|"]
+        rows = json.loads(t.attrs.get("rows_json", "[]"))
+        other = []
         for i, n in enumerate(t.hook_segments.values):
             a = float(t.a_relax_hb.values[i])
+            im = rows[i].get("im_at_paper", math.nan) if i < len(rows) else math.nan
+            cf = float(t.crossing_frequency.values[i])
+            star = "*" if math.isfinite(im) and abs(abs(im) - cf) > 0.1 * cf else ""
+            if star:
+                other.append(f"{n} ds: {abs(im):.0f} rad/s")
             L.append(f"| {n} ds | {a:.4g} | {float(t.crossing_frequency.values[i]):.1f} | "
                      f"{float(t.lyapunov.values[i]):.3g} +- "
                      f"{float(t.lyapunov_error.values[i]):.1g} | "
@@ -619,9 +626,12 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
                      f"{float(t.hb_over_greenhill.values[i]):.2f} | "
                      f"{'unstable' if a > A_PAPER else 'stable'}: "
                      f"{float(t.growth_rate_paper.values[i]):.3g}, "
-                     f"{float(t.efolds_relaxed_phase.values[i]):.2g} |"
+                     f"{float(t.efolds_relaxed_phase.values[i]):.2g}{star} |"
                      if "growth_rate_paper" in t else
                      f"{'unstable' if a > A_PAPER else 'stable'} |")
+        if other:
+            L += ["", "\\* at a_relax = 2e-4 the rightmost complex pair is another one than the HB's "
+                  "(Im lambda " + ", ".join(other) + ")."]
         if "omega_hb" in t:
             L += ["", f"Hopf point in omega at a_relax = 2e-4, L_h = 3 ds: "
                   f"{float(t.omega_hb):.1f} Hz (l1 = {float(t.omega_hb_lyapunov):.3g} +- "
@@ -658,6 +668,15 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
             L.append(f"- a_relax {a:.5g} .. {b:.5g}: {st} (axis angle {ga:.2f} .. {gb:.2f} deg)")
         L.append(f"- largest axis angle {s['angle_max']:.2f} degree at a_relax = "
                  f"{s['p_at_angle_max']:.5g}; largest a_relax on the branch {s['p_max']:.5g}")
+    vp = results / VALIDATION_OUT.name
+    if vp.is_file():
+        v = json.loads(vp.read_text())
+        L.append(f"- +-{100 * v['frac']:g} % time-domain check of orbit {v['index']} (a_relax "
+                 f"{v['value']:.5g} after its re-solve at {v['steps_per_period']} steps per "
+                 f"period, which moved it by {v['value_shift']:.3g}; {v['integrator']} rtol "
+                 f"{v['rtol']:g}): " + "; ".join(
+                     f"{k}: {v[k]['outcome']} (envelope ratio {v[k]['ratio']:.3g} after "
+                     f"{v[k]['t_end']:.3g} s)" for k in ("+", "-") if k in v))
     return L
 
 

@@ -4,7 +4,8 @@
   [--no-figure] [--figure F.png]`: a ``mode = "continuation"`` sweep file (its [curve]
   table: pipeline/sweeps/curve.py): every curve's segments as Dask tasks, each point stored
   as it is computed under results/<sweep>/curve/ (a rerun resumes), then the cube
-  (default results/<sweep>.nc) and its state diagram.
+  (default results/<sweep>.nc) and its state diagram; --stored-only builds the cube from
+  what is stored (an interrupted map's partial curves) without computing.
 - `whirl map-figure CUBE [--out F.png]`: the state diagram of a curve cube (omega_HB(p), the
   time-domain omega_c of the matching study, the fit; pipeline/studies/maps.py).
 
@@ -41,7 +42,8 @@ def cmd_map(args) -> int:
     out = checks.out_file(args.out or results / f"{sweep.name}.nc")
     fig = None if args.no_figure else checks.out_file(args.figure or out.with_suffix(".png"),
                                                       "--figure")
-    outcome = run_map(sweep, scheduler=args.scheduler, workers=args.workers, results=results)
+    outcome = run_map(sweep, scheduler=args.scheduler, workers=args.workers, results=results,
+                      stored_only=args.stored_only)
     ds = build_curve_cube(sweep, outcome)
     write_atomic(ds, out)
     print(_summary_line(out, ds))
@@ -97,6 +99,9 @@ def register(sub) -> None:
     s.add_argument("--out", help="cube file (default results/<sweep>.nc)")
     s.add_argument("--figure", help="figure file (default: the cube's name with .png)")
     s.add_argument("--no-figure", action="store_true", help="do not draw the state diagram")
+    s.add_argument("--stored-only", action="store_true",
+                   help="build the cube from the stored points only (unfinished segments "
+                   "end 'incomplete'); computes nothing")
     s.set_defaults(func=cmd_map)
     f = sub.add_parser("map-figure", help="draw the state diagram of a curve cube")
     f.add_argument("cube")

@@ -258,10 +258,11 @@ def _load_points(folder: Path, scene, key: str):
     return pts
 
 
-def segment_task(seg: dict, folder: str) -> dict:
+def segment_task(seg: dict, folder: str, stored_only: bool = False) -> dict:
     """Dask task: follow one segment (solver.bifurcation.hopf_curve.follow), storing each
     point as it is computed; resumes after the stored points; returns the points' figures,
-    the end reason and the costs (wall and CPU time of this call)."""
+    the end reason and the costs (wall and CPU time of this call). stored_only: compute
+    nothing; an unfinished segment ends "incomplete" with the points stored so far."""
     from pipeline.sweeps.store import write_atomic
     from solver.bifurcation.hopf_curve import follow
     from solver.config import scene_from_toml
@@ -277,6 +278,9 @@ def segment_task(seg: dict, folder: str) -> dict:
     if end_file.is_file():
         info = json.loads(end_file.read_text())
         return _summary(seg, done, info["end"], info.get("bautin", []), n_stored, t0, c0)
+    if stored_only:
+        return _summary(seg, done, f"incomplete: {n_stored} points stored (whirl map resumes)",
+                        [], n_stored, t0, c0)
 
     def store(pt, h):
         idx = store.n
@@ -313,9 +317,10 @@ def _summary(seg, pts, end, bautin, n_stored, t0, c0) -> dict:
 
 
 def run_map(sweep, scheduler=None, workers=None, client=None, results="results",
-            stream=None) -> dict:
+            stream=None, stored_only: bool = False) -> dict:
     """Every segment of the sweep's curves as Dask tasks (stored points skipped); returns
-    the outcome for ``build_curve_cube``."""
+    the outcome for ``build_curve_cube``. stored_only: read what is stored, compute nothing
+    (unfinished segments end "incomplete")."""
     import contextlib
     import sys
 
@@ -335,8 +340,8 @@ def run_map(sweep, scheduler=None, workers=None, client=None, results="results",
     with ctx as cl:
         folder.mkdir(parents=True, exist_ok=True)
         _start_workers(cl)
-        futs = [cl.submit(segment_task, s, str(folder), pure=False, key=f"curve-{s['hash']}")
-                for s in segs]
+        futs = [cl.submit(segment_task, s, str(folder), stored_only, pure=False,
+                          key=f"curve-{s['hash']}") for s in segs]
         for i, fut in enumerate(as_completed(futs), 1):
             r = fut.result()
             out.append(r)

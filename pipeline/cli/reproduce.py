@@ -33,7 +33,8 @@ def cmd_report(args) -> int:
 
 def register(sub) -> None:
     f = sub.add_parser("fig2", help="paper Fig. 2: the whirling scene at 1400 and 1500 Hz")
-    f.add_argument("--t-end", type=float, default=0.15, help="simulated time per run (s)")
+    f.add_argument("--t-end", type=float, default=0.3,
+                   help="simulated time per run (s; default 0.3, the committed runs)")
     f.add_argument("--figure-only", action="store_true", help="redraw from stored runs")
     f.add_argument("--no-animation", action="store_true", help="skip the GIF animations")
     f.set_defaults(func=cmd_fig2)

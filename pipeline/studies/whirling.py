@@ -61,7 +61,7 @@ def _open(path: Path):
 # ---- Fig. 2 -------------------------------------------------------------------------
 
 
-def fig2_runs(scene_path="sweeps/scenes/whirling.toml", freqs=(1400.0, 1500.0), t_end=0.15,
+def fig2_runs(scene_path="sweeps/scenes/whirling.toml", freqs=(1400.0, 1500.0), t_end=0.3,
               out_dir=None) -> list[Path]:
     """Run the whirling scene at each frequency with full output; returns the run files."""
     out_dir = out_dir or RESULTS / "fig2"

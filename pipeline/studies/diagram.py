@@ -754,8 +754,10 @@ def reproduction_lines(name: str = "whirling") -> list[str]:
     segs = json.loads(a.get("segments_json", "{}"))
     if segs:
         load = json.loads(a.get("load_average_start_end", "null") or "null")
-        ctx = (f"; the host's load average {load[0][1]:.1f} at the start, {load[1][1]:.1f} at "
-               "the end (other computations shared its 2 cores)") if load else ""
+        busy = " (other computations shared its 2 cores)" if load and max(
+            load[0][1], load[1][1]) > 2.5 else ""
+        ctx = (f"; the host's 5-min load average {load[0][1]:.1f} at the start, "
+               f"{load[1][1]:.1f} at the end{busy}") if load else ""
         lines.append(
             f"- Cost: {float(a.get('wall_time_s', math.nan)) / 60:.1f} min wall on this 2-core "
             f"machine for the whole diagram{ctx} (" + "; ".join(

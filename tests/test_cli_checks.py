@@ -3,13 +3,10 @@
 simulation, steady state, sweep or figure is started first (those entry points are
 replaced by ones that fail the test if called)."""
 
-import os
 import subprocess
 from pathlib import Path
 
-import numpy as np
 import pytest
-import xarray as xr
 
 from pipeline.cli.main import main
 

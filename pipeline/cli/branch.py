@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import sys
 
+from pipeline.cli import checks
 from solver.bifurcation.orbits import STEPS_PER_PERIOD
 
 
@@ -32,12 +33,9 @@ def cmd_branch(args) -> int:
             raise ConfigError("--from-run: the scene is the run's own (give no SCENE or --set)")
     elif args.scene is None:
         raise ConfigError("SCENE: a scene file (or --from-run RUN.nc)")
-    if args.max_orbits < 2:
-        raise ConfigError("--max-orbits: at least 2")
-    if args.past_fold is not None and args.past_fold < 0:
-        raise ConfigError("--past-fold: a count >= 0")
-    if args.floquet_every < 1:
-        raise ConfigError("--floquet-every: at least 1")
+    checks.at_least(args.max_orbits, 2, "--max-orbits")
+    checks.at_least(args.past_fold, 0, "--past-fold")
+    checks.at_least(args.floquet_every, 1, "--floquet-every")
     angle_range = None
     if args.angle_range is not None:
         alo, ahi = args.angle_range
@@ -53,23 +51,21 @@ def cmd_branch(args) -> int:
     if args.reuse_lu is not None:
         kw["reuse_lu"] = args.reuse_lu
     if args.steps is not None:
-        if args.steps < 8:
-            raise ConfigError("--steps: at least 8 steps per period")
-        kw["steps"] = args.steps
+        kw["steps"] = checks.at_least(args.steps, 8, "--steps")
     steps = kw.get("steps", STEPS_PER_PERIOD)
     start = None
     if args.from_run is not None:
-        check_output(args.out, "--out") if args.out else None
+        if args.out:
+            checks.out_file(args.out)
         start = run_start(args.from_run, args.time, steps=steps,
                           direction=1.0 if args.direction == "up" else -1.0, param=args.param,
                           log=lambda m: sys.stderr.write(m + "\n"))
         scene = start.scene
     else:
         scene = load_scene(args.scene, args.set)
-    out = args.out or default_out(scene)
-    check_output(out, "--out")
+    out = checks.out_file(args.out or default_out(scene))
     if args.figure:
-        check_output(args.figure + ".png", "--figure")
+        checks.out_file(args.figure + ".png", "--figure")
     path, br = run_branch(scene, args.param, lo, hi, guess=args.guess, out=out,
                           max_orbits=args.max_orbits, with_floquet=not args.no_floquet,
                           stop_after_fold=args.past_fold, resume=not args.fresh, start=start,
@@ -100,13 +96,6 @@ def cmd_branch(args) -> int:
     return 0
 
 
-def check_output(path, flag: str) -> None:
-    """An output path that cannot be written fails before any work (pipeline.cli.checks)."""
-    from pipeline.cli.checks import out_file
-
-    out_file(path, flag)
-
-
 def cmd_branch_figure(args) -> int:
     from pathlib import Path
 
@@ -120,7 +109,7 @@ def cmd_branch_figure(args) -> int:
         # results/figures/<cube's name> (Fig. 5 itself, of both branches, is `whirl diagram
         # --figure`: results/figures/fig5-branch)
         out = str(Path("results/figures") / Path(args.cube).stem)
-    check_output(out + ".png", "--out")
+    checks.out_file(out + ".png")
     print(f"{branch_figure(args.cube, out)}: figure (+ .pdf)")
     return 0
 
@@ -134,18 +123,14 @@ def cmd_branch_validate(args) -> int:
     from solver.config import ConfigError
     from solver.integrators import REGISTRY
 
-    if not 0.0 < args.frac < 0.5:
-        raise ConfigError("--frac: in (0, 0.5)")
-    if not args.t_max > 0.0:
-        raise ConfigError("--t-max: a positive run length (s)")
-    if not 0.0 < args.rtol < 1.0:
-        raise ConfigError("--rtol: in (0, 1)")
-    if args.steps is not None and args.steps < 8:
-        raise ConfigError("--steps: at least 8 steps per period")
+    checks.within(args.frac, 0.0, 0.5, "--frac")
+    checks.positive(args.t_max, "--t-max")
+    checks.within(args.rtol, 0.0, 1.0, "--rtol")
+    checks.at_least(args.steps, 8, "--steps")
     if args.integrator != "motorflow" and args.integrator not in REGISTRY:
         raise ConfigError(f"--integrator: one of {', '.join(sorted(REGISTRY))} or motorflow")
     if args.out:
-        check_output(args.out, "--out")
+        checks.out_file(args.out)
     if not Path(args.cube).is_file():
         raise ConfigError(f"{args.cube}: no such file")
     try:
@@ -181,12 +166,10 @@ def cmd_branch_validate(args) -> int:
 
 def cmd_diagram(args) -> int:
     from pipeline.studies.diagram import SEGMENTS, DiagramSpec, combine, run_diagram
-    from solver.config import ConfigError
 
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError("--workers: at least 1")
+    checks.at_least(args.workers, 1, "--workers")
     if args.figure:
-        check_output(args.figure + ".png", "--figure")
+        checks.out_file(args.figure + ".png", "--figure")
     spec = DiagramSpec.from_toml(args.sweep)
     only = tuple(args.only) if args.only else SEGMENTS
     if args.combine_only:
@@ -219,23 +202,19 @@ def cmd_diagram(args) -> int:
 
 def cmd_diagram_check(args) -> int:
     from pipeline.studies.diagram import DiagramSpec, ramp_down, ramp_plan
-    from solver.config import ConfigError
 
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError("--workers: at least 1")
+    checks.at_least(args.workers, 1, "--workers")
+    checks.positive(args.hold, "--hold")
+    checks.at_least(args.settled, 0, "--settled")
+    checks.positive(args.cf, "--cf")
+    checks.positive(args.hb, "--hb")
+    if args.out:
+        checks.out_file(args.out)
     spec = DiagramSpec.from_toml(args.sweep)
-    if args.hold <= 0 or args.settled < 0:
-        raise ConfigError("--hold must be > 0 s and --settled >= 0")
-    for name in ("cf", "hb"):
-        v = getattr(args, name)
-        if v is not None and not v > 0:
-            raise ConfigError(f"--{name}: a positive frequency (Hz)")
-    plan = ramp_plan(spec, n_settled=args.settled, hold_check=args.hold, cf=args.cf, hb=args.hb)
-    out = args.out
-    if out:
-        check_output(out, "--out")
-    path = ramp_down(spec, plan, out=out, scheduler=args.scheduler, workers=args.workers,
-                     cf=plan[0][0] / 1.01)
+    plan, cf = ramp_plan(spec, n_settled=args.settled, hold_check=args.hold, cf=args.cf,
+                         hb=args.hb)
+    path = ramp_down(spec, plan, out=args.out, scheduler=args.scheduler, workers=args.workers,
+                     cf=cf)
     import xarray as xr
 
     with xr.open_dataset(path) as ds:

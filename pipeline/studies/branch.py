@@ -46,7 +46,6 @@ STAB = {"stable": 1, "unstable": 0, "undetermined": -1, None: -2}  # None: not c
 # special points (AUTO's labels where they exist): the orbit next to HB that starts a
 # branch, LP a fold of cycles (CF), RUN the orbit solved from a run's state
 SPECIAL_CODES = {"none": 0, "HB": 1, "LP": 2, "PD": 3, "TR": 4, "RUN": 5}
-SPECIAL_LABEL = {"": "none", "CF": "LP", "HB": "HB", "RUN": "RUN", "PD": "PD", "TR": "TR"}
 PARAM_UNITS = {"motor.frequency": "Hz"}
 
 
@@ -116,7 +115,7 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
           "lowest height of the free end above the motor along the orbit (< 0: below it)"),
         v("tip_z_max", meas("tip_z_max"), "um",
           "largest height of the free end above the motor along the orbit"),
-        v("special_point", [SPECIAL_CODES[SPECIAL_LABEL.get(o.special, "none")] for o in orbs],
+        v("special_point", [SPECIAL_CODES[o.special or "none"] for o in orbs],
           "1",
           "special point on the branch (AUTO-style labels; flag_meanings)", dtype=np.int8),
         v("multiplier_re", mre, "1", "Floquet multipliers, real part (largest moduli)",
@@ -236,10 +235,7 @@ def load_orbits(path: Path, start: BranchStart, steps: int | None = None
                     "axis_angle_max", "axis_angle_min", "axis_curvature_max",
                     "axis_curvature_min", "amplitude_um", "tip_radius_max", "tip_z_min",
                     "tip_z_max")},
-                special={v: k for k, v in SPECIAL_LABEL.items() if k}.get(
-                    {c: n for n, c in SPECIAL_CODES.items()}.get(
-                        int(ds["special_point"].values[i]), "none"), "")
-                if "special_point" in ds else "",
+                special=_special_name(ds, i),
                 multipliers=mu if mu.size else None,
                 trivial=int(ds["trivial_index"].values[i]),
                 stable=({1: "stable", 0: "unstable"}.get(st, "undetermined") if mu.size
@@ -250,6 +246,14 @@ def load_orbits(path: Path, start: BranchStart, steps: int | None = None
         return orbs, (dsn if math.isfinite(dsn) else None)
     finally:
         ds.close()
+
+
+def _special_name(ds, i) -> str:
+    """The stored special point label of orbit i ('' for none or an older cube)."""
+    if "special_point" not in ds:
+        return ""
+    name = {c: n for n, c in SPECIAL_CODES.items()}.get(int(ds["special_point"].values[i]))
+    return "" if name in (None, "none") else name
 
 
 def run_start(path, time: float | None = None, steps: int = STEPS_PER_PERIOD,
@@ -551,7 +555,7 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     dp = 0.0
     Xo, Do = mf.state(Xr, Dr, y)
     if steps is not None:
-        from solver.bifurcation.orbits import shoot
+        from solver.bifurcation.orbits import FrameCache, shoot_from
 
         # in the chart about the orbit itself, its amplitude fixed along the branch's chord
         # through its neighbours (the parameter free), as Branch.flow_check
@@ -560,19 +564,9 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
         e = (mf.chart(Xo, Do, ds["X"].values[ib], ds["D"].values[ib])
              - mf.chart(Xo, Do, ds["X"].values[ia], ds["D"].values[ia]))
         e /= np.linalg.norm(e) + 1e-300
-        y0 = np.zeros_like(e)
-        f = mf.frame.residual_chart(Xo, Do, y0)
-        z0 = np.concatenate([y0, [T, p]])
-        frames = {}
-
-        def frame_at(q):
-            if q not in frames:
-                frames.clear()
-                frames[q] = MotorFlow(scene, param, q, steps=int(steps))
-            return frames[q]
-
-        z, info, _ = shoot(frame_at, z0, (Xo, Do), (f / np.linalg.norm(f), y0),
-                           np.concatenate([e, [0.0, 0.0]]), 0.0, steps=int(steps))
+        z0 = np.concatenate([np.zeros_like(e), [T, p]])
+        z, info, _ = shoot_from(FrameCache(scene, param, int(steps)), z0, (Xo, Do),
+                                np.concatenate([e, [0.0, 0.0]]), 0.0, steps=int(steps))
         Xo, Do = mf.state(Xo, Do, z[:-2])
         T, dp = float(z[-2]), float(z[-1] - p)
         p = float(z[-1])
@@ -687,18 +681,16 @@ def rerun_orbit(path, where=None, log=None) -> str:
     stored value, the phase through the stored state), and compared: its period, its state
     and its residual.
     where: ["orbit=N"] (an index) or ["value=P"] (the nearest orbit's parameter)."""
-    from solver.bifurcation.orbits import MotorFlow, OrbitError, shoot
+    from pipeline.sweeps.query import load_if_exists, parse_where
+    from solver.bifurcation.orbits import MotorFlow, OrbitError, fixed_parameter, shoot_from
 
-    sel = {}
-    for item in where or []:
-        for part in str(item).split(","):
-            k, _, v = part.partition("=")
-            sel[k.strip()] = v.strip()
-    with xr.open_dataset(path) as ds:
-        ds = ds.load()
+    sel = parse_where(where)
+    ds = load_if_exists(path)
     n = ds.sizes.get("orbit", 0)
     try:
         if "orbit" in sel:
+            if not float(sel["orbit"]).is_integer():
+                raise ValueError
             i = int(sel["orbit"])
         elif "value" in sel:
             i = int(np.argmin(np.abs(ds["value"].values - float(sel["value"]))))
@@ -715,16 +707,13 @@ def rerun_orbit(path, where=None, log=None) -> str:
     p, T = float(ds["value"].values[i]), float(ds["period"].values[i])
     X0, D0 = ds["X"].values[i], ds["D"].values[i]
     mf = MotorFlow(scene, param, p, steps=steps)
-    y0 = np.zeros(6 * mf.n)
-    f = mf.frame.residual_chart(X0, D0, y0)
-    k = np.zeros(y0.size + 2)
-    k[-1] = 1.0
+    n6 = 6 * mf.n
     t0 = _time.perf_counter()
     try:
         # from a period 0.1 % off, so that Newton has to find the orbit again
-        z, info, _ = shoot(lambda q: mf, np.concatenate([y0, [T * 1.001, p]]), (X0, D0),
-                           (f / np.linalg.norm(f), y0), k, p, steps=steps,
-                           tol=float(ds.attrs.get("orbit_tol", 1e-9)), log=log)
+        z, info, _ = shoot_from(lambda q: mf, np.concatenate([np.zeros(n6), [T * 1.001, p]]),
+                                (X0, D0), fixed_parameter(n6), p, steps=steps,
+                                tol=float(ds.attrs.get("orbit_tol", 1e-9)), log=log)
     except OrbitError as exc:
         raise ConfigError(f"{path}: orbit {i} did not re-solve: {exc}") from None
     X1, _ = mf.state(X0, D0, z[:-2])

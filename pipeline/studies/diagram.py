@@ -22,7 +22,7 @@ Equal within the flow's discretisation error: one branch; otherwise something li
 between them.
 
 The diagram cube (``results/diagram-<name>.nc``) holds every segment's orbits with a
-``segment`` code (flag_meanings), the special points (HB, CF as LP, RUN), HB, CF with its
+``segment`` code (flag_meanings), the special points (HB, LP = CF, RUN), HB, CF with its
 tolerance (the parabola's, plus the flow's: the fold orbit's parameter with twice the flow
 steps), the band HB - CF in % of HB, the connection, and each segment's cost.
 """
@@ -142,15 +142,14 @@ def segment_task(spec_d: dict, what: str, run_path: str | None) -> dict:
     from solver.bifurcation.continuation import summary
 
     spec = DiagramSpec(**spec_d)
-    lines: list[str] = []
 
     def say(s):
-        lines.append(s)
         sys.stderr.write(f"[{what}] {s}\n")
 
     t0 = _time.perf_counter()
+    # folds re-solved with twice the flow steps (CF's tolerance includes the discretisation)
     common = dict(steps=spec.steps, max_orbits=spec.max_orbits, floquet_every=spec.floquet_every,
-                  log=say)
+                  fold_check=2, log=say)
     lo, hi = spec.p_range
     if what == "hopf":
         sc = load_scene(spec.scene, list(spec.sets))
@@ -171,18 +170,6 @@ def segment_task(spec_d: dict, what: str, run_path: str | None) -> dict:
     s = summary(br)
     s["wall_s"] = _time.perf_counter() - t0
     s["path"] = str(path)
-    s["folds"] = [dict(f.__dict__) for f in br.folds]
-    if br.folds:
-        from pipeline.studies.branch import branch_dataset
-        from pipeline.sweeps.store import write_atomic
-
-        f = br.folds[0]
-        chk = br.flow_check(f.orbit_index, 2)
-        f.value_2n, f.residual_2n = chk["value"], chk["residual"]
-        s["folds"][0].update(value_2n=chk["value"], residual_2n=chk["residual"])
-        write_atomic(branch_dataset(br, s["wall_s"]), path)
-        say(f"CF with {2 * spec.steps} steps per period: {chk['value']:.8g} "
-            f"({chk['dvalue']:+.3g})")
     return s
 
 
@@ -222,8 +209,9 @@ def run_diagram(spec: DiagramSpec, scheduler: str | None = None, workers: int | 
 
 
 def _open(path):
-    with xr.open_dataset(path) as ds:
-        return ds.load()
+    from pipeline.sweeps.query import load_if_exists
+
+    return load_if_exists(path)
 
 
 def connection(hopf: xr.Dataset, down: xr.Dataset, lo: float, hi: float) -> dict:
@@ -313,10 +301,6 @@ def combine(spec: DiagramSpec, summaries: dict, wall_s: float = math.nan,
         for f in json.loads(ds.attrs.get("folds_json", "[]")):
             f["segment"] = w
             folds.append(f)
-    for w, s in summaries.items():
-        for f, g in zip([f for f in folds if f["segment"] == w], s.get("folds", [])):
-            f.update(value_2n=g.get("value_2n", math.nan), residual_2n=g.get("residual_2n",
-                                                                              math.nan))
     if folds:
         # CF: the fold of the overwhirling branch (the down segment), else the first one
         f = next((g for g in folds if g["segment"] == "down"), folds[0])
@@ -339,8 +323,7 @@ def combine(spec: DiagramSpec, summaries: dict, wall_s: float = math.nan,
             c["segment"] = w
             changes.append(c)
     attrs["stability_changes_json"] = json.dumps(changes)
-    attrs["segments_json"] = json.dumps({w: {k: v for k, v in s.items() if k != "folds"}
-                                         for w, s in summaries.items()}, default=str)
+    attrs["segments_json"] = json.dumps(summaries, default=str)
     if load is not None:
         attrs["load_average_start_end"] = json.dumps(load)
     attrs["segment_code_versions"] = json.dumps({w: c.attrs.get("code_version", "")
@@ -431,7 +414,7 @@ def ramp_plan(spec: DiagramSpec, diagram: Path | None = None, n_settled: int = 6
     """The ramp-down runs of ``whirl diagram-check``: CF x 1.01 and CF x 0.99 held
     hold_check (s), and n_settled frequencies from 1.03 CF to 1.05 HB held hold_settled (the
     settled overwhirled amplitude). CF and HB from the diagram cube unless given (Hz).
-    Returns [(frequency Hz, role, hold s)]."""
+    Returns ([(frequency Hz, role, hold s)], the CF checked)."""
     if cf is None or hb is None:
         path = Path(diagram) if diagram is not None else spec.out("diagram")
         if not path.is_file():
@@ -445,7 +428,7 @@ def ramp_plan(spec: DiagramSpec, diagram: Path | None = None, n_settled: int = 6
     plan = [(1.01 * cf, "cf_above", hold_check), (0.99 * cf, "cf_below", hold_check)]
     plan += [(float(f), "settled", hold_settled)
              for f in np.linspace(1.03 * cf, 1.05 * hb, n_settled)]
-    return plan
+    return plan, cf
 
 
 def ramp_down(spec: DiagramSpec, plan, out: Path | None = None, scheduler=None, workers=None,
@@ -454,8 +437,7 @@ def ramp_down(spec: DiagramSpec, plan, out: Path | None = None, scheduler=None, 
     (dim run): the paper's procedure, the overwhirling run's first schedule entry until its
     switch, then the frequency for up to the hold (module doc)."""
     from pipeline.sweeps.execute import open_client
-    from pipeline.sweeps.store import write_atomic
-    from solver.version import code_version
+    from pipeline.sweeps.store import provenance, write_atomic
 
     say = log or (lambda s: sys.stderr.write(s + "\n"))
     sets = [f"motor.schedule={_schedule_toml(spec.run_schedule[:1])}", *spec.run_sets]
@@ -504,11 +486,12 @@ def ramp_down(spec: DiagramSpec, plan, out: Path | None = None, scheduler=None, 
         "wall_time": var("wall_s", "s", "wall time of the run"),
         "steps": var("steps", "1", "integrator steps", np.int64),
     })
+    ds.attrs.update(provenance(sc))
     ds.attrs.update(title="ramp-down runs: overwhirl above HB, then a lower motor frequency",
-                    config_toml=toml, t_switch_s=t_switch,
+                    t_switch_s=t_switch,
                     hold_s=json.dumps([float(h) for _, _, h in plan]),
                     twirl_angle_deg=TWIRL_ANGLE, twirl_hold_s=TWIRL_HOLD, cf_checked_hz=cf,
-                    code_version=code_version(), wall_time_s=wall)
+                    wall_time_s=wall)
     out = Path(out) if out is not None else RESULTS / f"diagram-{spec.name}-rampdown.nc"
     write_atomic(ds, out)
     return out

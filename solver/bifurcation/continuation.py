@@ -70,11 +70,13 @@ from .orbits import (
     MotorFlow,
     OrbitError,
     PeriodicOrbit,
+    chart_coords,
+    fixed_parameter,
     floquet,
-    log_chart,
     orbit_measures,
     rms,
     shoot,
+    shoot_from,
 )
 
 ORBIT_TOL = 1e-9  # rms |Phi_T(x) - x| (um, rad) of a converged orbit
@@ -236,7 +238,7 @@ class Branch:
                  stop_after_fold: int | None = None, refine_fold: bool = True,
                  gmres_rtol: float = 1e-3, reuse_lu: int | None = None,
                  angle_range: tuple | None = None, floquet_every: int = 1,
-                 rebase: bool = True):
+                 rebase: bool = True, fold_check: int = 0):
         self.start = start
         self.scene = start.scene
         self.param = start.param
@@ -258,6 +260,7 @@ class Branch:
         self.angle_range = angle_range  # (lo, hi), either None: the amplitude's end points
         self.floquet_every = max(1, int(floquet_every))
         self.rebase = bool(rebase)
+        self.fold_check = int(fold_check)  # > 1: re-solve each fold orbit with that x the steps
         self.rebases = 0
         self.ref = (start.X, start.D)
         self._fq_v0 = None  # the last Arnoldi run's dominant vectors (the next start)
@@ -290,9 +293,7 @@ class Branch:
     def chart_of(self, X, D, ref=None) -> np.ndarray:
         """Chart coordinates (6 n) of a state about ref (default: the current reference)."""
         Xr, Dr = self.ref if ref is None else ref
-        y = np.empty((X.shape[0], 6))
-        log_chart(Xr, Dr, X, D, y)
-        return y[1:].ravel().copy()
+        return chart_coords(Xr, Dr, X, D)
 
     def z_of(self, orb: PeriodicOrbit) -> np.ndarray:
         """(y, T, p) of an orbit in the current chart (from its state: the chart may have been
@@ -312,10 +313,7 @@ class Branch:
                 f"vectors reached {phi:.2f} rad)")
 
     def flow_direction(self, z) -> np.ndarray:
-        mf = self.frame(z[-1])
-        Xr, Dr = self.ref
-        f = mf.frame.residual_chart(Xr, Dr, z[:-2])
-        return f / (np.linalg.norm(f) + 1e-300)
+        return self.frame(z[-1]).flow_direction(self.ref[0], self.ref[1], z[:-2])
 
     def _solve(self, z0, phase, k, c, log=None):
         z, info, traj = shoot(self.frame, z0, self.ref, phase, k, c, steps=self.steps,
@@ -372,7 +370,6 @@ class Branch:
         st = self.start
         n = st.e.size
         self.w = self._weights(n)
-        w = self.w
         if resume:
             self.orbits = list(resume)
             say(f"resuming after {len(self.orbits)} stored orbits")
@@ -404,9 +401,7 @@ class Branch:
                 if i == 0:
                     self.orbits[0].special = "HB"
                 z_prev = z
-            if self.ds is None:
-                z1, z2 = (self.z_of(o) * w for o in self.orbits[:2])
-                self.ds = 2.0 * float(np.linalg.norm(z2 - z1))
+            self._first_step()
             self._arclength(store, say)
             self._finish(store, say)
         except BranchError as exc:
@@ -430,7 +425,6 @@ class Branch:
         """An orbit start: the seed orbit, then one natural step of the parameter (DP_START
         in the start's direction) with the parameter fixed, the secant's second point."""
         st = self.start
-        w = self.w
         if not self.orbits:
             z, info, traj = st.orbit
             self._accept(z, info, traj, None, say, force_floquet=True)
@@ -443,17 +437,21 @@ class Branch:
             dp = st.direction * DP_START * abs(last.value)
             z0 = za.copy()
             z0[-1] += dp
-            k = np.zeros(za.size)
-            k[-1] = 1.0
             phase = (self.flow_direction(za), za[:-2])
             try:
-                z, info, traj = self._solve(z0, phase, k, float(z0[-1]))
+                z, info, traj = self._solve(z0, phase, fixed_parameter(za.size - 2),
+                                            float(z0[-1]))
             except OrbitError as exc:
                 raise BranchError(f"the second orbit from the start at {self.param} = "
                                   f"{last.value:.6g} failed: {exc}") from None
             self._accept(z, info, traj, store, say)
+        self._first_step()
+
+    def _first_step(self):
+        """The first arclength step (unless resumed): twice the distance of the first two
+        orbits in the scaled unknowns."""
         if self.ds is None:
-            z1, z2 = (self.z_of(o) * w for o in self.orbits[:2])
+            z1, z2 = (self.z_of(o) * self.w for o in self.orbits[:2])
             self.ds = 2.0 * float(np.linalg.norm(z2 - z1))
 
     def _accept(self, z, info, traj, store, say, force_floquet=False):
@@ -462,7 +460,7 @@ class Branch:
         i = len(self.orbits) - 1
         self._say_orbit(i, say)
         if orb.multipliers is not None:
-            self._stability_between(i, say, store)
+            self._stability_between(i, say)
         if store is not None:
             store(self, orb)
         return orb
@@ -476,7 +474,7 @@ class Branch:
             f"{orb.newton}, gmres {orb.gmres}, flows {orb.flows + orb.floquet_flows}, "
             f"{orb.wall_s + orb.floquet_wall_s:.1f} s{big}")
 
-    def _stability_between(self, i, say, store=None):
+    def _stability_between(self, i, say):
         """Compare orbit i's stability with the previous orbit of determined stability; when
         they differ, the orbits between them without multipliers (floquet_every > 1) get
         theirs, bisecting until the change lies between neighbours or at undetermined orbits
@@ -648,7 +646,7 @@ class Branch:
         tol = max(tol if math.isfinite(tol) else 0.0, abs(pv - zbest[-1]))
         # keep the branch order: the refined fold orbit goes in as a branch point
         orb = self._orbit(zbest, infob, trajb, force_floquet=True)
-        orb.special = "CF"
+        orb.special = "LP"
         # insert it where it belongs along the branch (among the last three, by sigma)
         sig = [float(tau @ (self.z_of(o) * w)) for o in self.orbits[-3:]]
         sf = float(tau @ (zbest * w))
@@ -660,6 +658,14 @@ class Branch:
         self.folds.append(f)
         say(f"fold (CF) at {self.param} = {f.value:.9g} +- {f.tol:.2g} "
             f"(T = {f.T:.6g} s, axis angle {f.amplitude:.3f} deg, {it} refinements)")
+        if self.fold_check > 1:
+            # the flow's discretisation error at the fold (Fold.value_2n)
+            t1 = _time.perf_counter()
+            chk = self.flow_check(idx, self.fold_check)
+            self.timings["fold_s"] += _time.perf_counter() - t1
+            f.value_2n, f.residual_2n = chk["value"], chk["residual"]
+            say(f"  the fold orbit with {chk['steps']} steps per period: {self.param} = "
+                f"{chk['value']:.8g} ({chk['dvalue']:+.3g})")
         if store is not None:
             store(self, orb)
 
@@ -678,13 +684,11 @@ class Branch:
         e = self.chart_of(b.X, b.D) - self.chart_of(a.X, a.D)
         e /= np.linalg.norm(e) + 1e-300
         z0 = self.z_of(orb)
-        phase = (self.flow_direction(z0), z0[:-2])
         self.steps = steps0 * factor
         self._frames.clear()
         try:
-            k = np.concatenate([e, [0.0, 0.0]])
-            z, info, _ = shoot(self.frame, z0, self.ref, phase, k, float(e @ z0[:-2]),
-                               steps=self.steps, tol=self.tol)
+            z, info, _ = shoot_from(self.frame, z0, self.ref, np.concatenate([e, [0.0, 0.0]]),
+                                    float(e @ z0[:-2]), steps=self.steps, tol=self.tol)
         finally:
             self.steps = steps0
             self._frames.clear()
@@ -709,12 +713,6 @@ def stability_of(mu, itr) -> str:
     if big > 1.0 + 2.0 * err:
         return "unstable"
     return "undetermined"
-
-
-def _crossing(a: PeriodicOrbit, b: PeriodicOrbit) -> complex:
-    """The multiplier of b (other than the trivial one) closest to the unit circle."""
-    mu = [m for i, m in enumerate(b.multipliers) if i != b.trivial]
-    return complex(min(mu, key=lambda m: abs(abs(m) - 1.0)))
 
 
 def _largest(o: PeriodicOrbit) -> complex:

@@ -42,7 +42,14 @@ import numpy as np
 from ..config import ConfigError, Scene, scene_from_dict, scene_from_toml
 from ..motor import MotorSchedule
 from ..rotations import rot_z
-from .orbits import STEPS_PER_PERIOD, MotorFlow, OrbitError, shoot
+from .orbits import (
+    STEPS_PER_PERIOD,
+    FrameCache,
+    MotorFlow,
+    OrbitError,
+    fixed_parameter,
+    shoot_from,
+)
 
 SETTLE = 3  # motor periods of settling before the return is measured
 RETURN_PERIODS = 3.0  # motor periods searched for the first return
@@ -138,18 +145,8 @@ def orbit_from_state(scene: Scene, X, D, t: float, steps: int = STEPS_PER_PERIOD
     """
     say = log or (lambda s: None)
     sc = scene_in_force(scene, t)
-    frames: dict = {}
-
-    def frame_at(p):
-        key = float(p)
-        if key not in frames:
-            if len(frames) > 4:
-                frames.clear()
-            frames[key] = MotorFlow(sc, param, key, steps=steps)
-        return frames[key]
-
-    mf = MotorFlow(sc, param, None, steps=steps)
-    frames[mf.value] = mf
+    frame_at = FrameCache(sc, param, steps)
+    mf = frame_at.own()
     Xm, Dm = motor_frame_state(scene, X, D, t)
     rt = return_time(mf, Xm, Dm, steps)
     if rt["steady"]:
@@ -165,15 +162,10 @@ def orbit_from_state(scene: Scene, X, D, t: float, steps: int = STEPS_PER_PERIOD
         f"{rt['d_max']:.3g} um)")
     ref = (rt["X"], rt["D"])
     n6 = 6 * mf.n
-    y0 = np.zeros(n6)
-    f = mf.frame.residual_chart(ref[0], ref[1], y0)
-    f /= np.linalg.norm(f) + 1e-300
-    z0 = np.concatenate([y0, [rt["T"], mf.value]])
-    k = np.zeros(n6 + 2)
-    k[-1] = 1.0
+    z0 = np.concatenate([np.zeros(n6), [rt["T"], mf.value]])
     try:
-        z, info, traj = shoot(frame_at, z0, ref, (f, y0), k, mf.value, steps=steps, tol=tol,
-                              log=say)
+        z, info, traj = shoot_from(frame_at, z0, ref, fixed_parameter(n6), mf.value,
+                                   steps=steps, tol=tol, log=say)
     except OrbitError as exc:
         raise OrbitError(f"the orbit through the state at t = {t:.6g} s did not converge: {exc}"
                          ) from None

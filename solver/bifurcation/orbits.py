@@ -143,6 +143,14 @@ def log_chart(Xr, Dr, X, D, y):
         y[k, 5] = f * q[3]
 
 
+def chart_coords(Xr, Dr, X, D) -> np.ndarray:
+    """The free-coordinate vector (6 n) of (X, D) about (Xr, Dr): log_chart over the points
+    past the tethered one."""
+    y = np.empty((X.shape[0], 6))
+    log_chart(Xr, Dr, X, D, y)
+    return y[1:].ravel().copy()
+
+
 # ---- the problem in the motor's frame ----------------------------------------------------
 
 def scene_with(scene: Scene, key: str, value: float) -> Scene:
@@ -220,9 +228,13 @@ class MotorFlow:
 
     def chart(self, Xr, Dr, X, D):
         """The free-coordinate vector (6 n) of (X, D) about (Xr, Dr)."""
-        y = np.empty((self.M, 6))
-        log_chart(Xr, Dr, X, D, y)
-        return y[1:].ravel().copy()
+        return chart_coords(Xr, Dr, X, D)
+
+    def flow_direction(self, Xr, Dr, y):
+        """The unit motor-frame rate (6 n) at chart point y about (Xr, Dr): the phase
+        section's normal through that state."""
+        f = self.frame.residual_chart(Xr, Dr, y)
+        return f / (np.linalg.norm(f) + 1e-300)
 
     # ---- rates and Jacobian ------------------------------------------------------------
     def rates_chart(self, X0, D0, y, F):
@@ -324,6 +336,30 @@ class MotorFlow:
         """Axis angle (degree) of a state (solver.observables; the same in both frames)."""
         e = axis_direction(helical_axis(X, self.first, self.window))
         return float(np.degrees(np.arccos(np.clip(e[2], -1.0, 1.0))))
+
+
+class FrameCache:
+    """p -> MotorFlow(scene, param, p, steps), the last few kept: a shooting Newton or a
+    continuation visits a few parameter values at a time (the callable shoot() takes)."""
+
+    def __init__(self, scene: Scene, param: str = "motor.frequency",
+                 steps: int = STEPS_PER_PERIOD, keep: int = 5):
+        self.scene, self.param, self.steps, self.keep = scene, param, int(steps), keep
+        self._frames: dict = {}
+
+    def __call__(self, p) -> MotorFlow:
+        key = float(p)
+        if key not in self._frames:
+            if len(self._frames) >= self.keep:
+                self._frames.clear()
+            self._frames[key] = MotorFlow(self.scene, self.param, key, steps=self.steps)
+        return self._frames[key]
+
+    def own(self) -> MotorFlow:
+        """The flow at the scene's own parameter value (kept like the others)."""
+        mf = MotorFlow(self.scene, self.param, None, steps=self.steps)
+        self._frames[mf.value] = mf
+        return mf
 
 
 def _get_key(scene: Scene, key: str) -> float:
@@ -506,6 +542,21 @@ def shoot(frames, z0, ref, phase, k, c, *, steps=STEPS_PER_PERIOD, tol=1e-8, max
     return z, info, base[2]
 
 
+def shoot_from(frames, z0, ref, k, c, **kw):
+    """shoot() with the phase section through z0's own state along its flow direction (the
+    section every orbit solve here uses), and the one linear condition k . z = c."""
+    y0 = z0[:-2]
+    g = frames(z0[-1]).flow_direction(ref[0], ref[1], y0)
+    return shoot(frames, z0, ref, (g, y0), k, c, **kw)
+
+
+def fixed_parameter(n6: int) -> np.ndarray:
+    """k of the extra condition k . z = p that fixes the parameter (z = (y (n6), T, p))."""
+    k = np.zeros(n6 + 2)
+    k[-1] = 1.0
+    return k
+
+
 # ---- Floquet multipliers -----------------------------------------------------------------
 
 def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6,
@@ -571,8 +622,7 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6,
     mu, V = mu[order], V[:, order]
     if vectors is not None:
         vectors.append(np.sum(V.real + V.imag, axis=1))
-    f = mf.frame.residual_chart(Xr, Dr, y)  # the flow direction at the start (chart about ref)
-    fn = f / (np.linalg.norm(f) + 1e-300)
+    fn = mf.flow_direction(Xr, Dr, y)  # the flow direction at the start (chart about ref)
     overlap = [abs(np.vdot(V[:, i] / np.linalg.norm(V[:, i]), fn)) for i in range(len(mu))]
     i_triv = int(np.argmax([ov if abs(m - 1.0) < NEAR_ONE else -1.0
                             for ov, m in zip(overlap, mu)]))
@@ -640,7 +690,7 @@ class PeriodicOrbit:
     stable: str | None = None  # 'stable', 'unstable', 'undetermined' (continuation)
     floquet_flows: int = 0
     floquet_wall_s: float = 0.0
-    special: str = ""  # a special point's label: "HB", "CF" (fold of cycles), "RUN" (start)
+    special: str = ""  # AUTO-style label: "HB" (next to HB), "LP" (fold of cycles, CF), "RUN"
 
 
 def stability(mu, i_triv, margin=1e-4):

@@ -68,7 +68,6 @@ def cmd_fig6(args) -> int:
         checks.out_file(args.out)
         if not Path(args.scene).is_file():
             raise ConfigError(f"--scene {args.scene}: no such file")
-    if not args.figure_only:
         out = run_fig6(args.scene, args.out, args.set)
         print(f"{out}: Fig. 6 run")
     print(f"{fig6_figure(args.out, args.figure)}: figure (+ .pdf)")
@@ -170,6 +169,7 @@ def register(sub) -> None:
         BRANCH_STEPS,
         SCENE,
         THRESHOLDS_OUT,
+        VALIDATION_OUT,
     )
 
     th = sub.add_parser(
@@ -206,5 +206,5 @@ def register(sub) -> None:
     va.add_argument("--integrator", default="rosw")
     va.add_argument("--rtol", type=float, default=1e-6)
     va.add_argument("--t-max", type=float, default=0.15)
-    va.add_argument("--out", default="results/hook-branch-validation.json")
+    va.add_argument("--out", default=str(VALIDATION_OUT))
     va.set_defaults(func=cmd_validate)

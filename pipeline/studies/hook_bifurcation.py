@@ -64,6 +64,7 @@ from solver.config import ConfigError, Scene
 SCENE = Path("sweeps/scenes/vibrio.toml")
 THRESHOLDS_OUT = Path("results/hook-thresholds.nc")
 BRANCH_OUT = Path("results/hook-branch.nc")
+VALIDATION_OUT = Path("results/hook-branch-validation.json")
 KEY = "moduli.hook_a_relaxed"
 LENGTHS = tuple(range(2, 14))  # L_h / ds
 LYAP_STEPS = (0.005, 0.01, 0.02, 0.04)  # chart units (um, rad): l1's difference steps
@@ -104,11 +105,6 @@ def require_hook(scene: Scene) -> None:
         raise HookBifurcationError(f"scene {scene.name!r}: motor.enabled = false (no motor torque)")
 
 
-def hook_segments(scene: Scene) -> int:
-    """round(L_h / ds): the number of hook segments."""
-    return int(round(scene.rod.hook_length / scene.rod.ds))
-
-
 def with_segments(scene: Scene, n: int) -> Scene:
     """The scene with rod.hook_length = n ds (um)."""
     from solver.bifurcation.frame import with_value
@@ -138,7 +134,7 @@ def motor_torque(ss) -> dict:
     r = X - X[0]
     tq = np.cross(r[1:], f[1:]).sum(axis=0) + n[1:].sum(axis=0)
     tq0 = np.cross(r[0], f[0]) + n[0]
-    nh = hook_segments(ss.scene)
+    nh = ss.scene.n_hook
     twist = float(np.mean(np.einsum("kd,kd->k", Nh[:nh], Dh[:nh, 2]))) if nh else math.nan
     return {"motor_torque": float(tq[2]), "motor_torque_vec": tq,
             "hook_twist_moment": twist,
@@ -167,16 +163,14 @@ def _end_growth(scene: Scene, key: str, p: float, mid: float, say, tries: int = 
     """(p, lambda) at an end of the range; where the steady state does not converge there
     (far on the unstable side a soft hook has no twirling state Newton reaches), the end
     moves to the geometric mean of itself and ``mid``, at most ``tries`` times."""
-    for i in range(tries + 1):
+    for _ in range(tries):
         try:
             return p, _growth(scene, key, p)[0]
         except HookBifurcationError as exc:
-            if i == tries:
-                raise
             q = math.sqrt(p * mid)
             say(f"  {key} = {p:.4g}: no steady state ({str(exc)[:60]}...); end moved to {q:.4g}")
             p = q
-    raise AssertionError
+    return p, _growth(scene, key, p)[0]
 
 
 def threshold(scene: Scene, key: str = KEY, lo: float | None = None, hi: float | None = None,
@@ -189,6 +183,7 @@ def threshold(scene: Scene, key: str = KEY, lo: float | None = None, hi: float |
     (HookBifurcationError). guess: the search's start (default: the geometric mean of lo, hi).
     Returns the Hopf point's figures, the motor torque there and Greenhill's a_G.
     """
+    from solver.bifurcation.frame import value_of
     from solver.bifurcation.hopf import HopfError, hopf_point
     from solver.bifurcation.steady import SteadyStateError
 
@@ -196,7 +191,8 @@ def threshold(scene: Scene, key: str = KEY, lo: float | None = None, hi: float |
     require_hook(scene)
     t0 = time.perf_counter()
     ends = {}
-    if lo is not None and hi is not None:
+    bounded = lo is not None and hi is not None
+    if bounded:
         if not (0.0 < lo < hi and math.isfinite(hi)):
             raise HookBifurcationError(f"range [{lo:g}, {hi:g}] of {key}: need 0 < lo < hi")
         if check_range:
@@ -205,7 +201,7 @@ def threshold(scene: Scene, key: str = KEY, lo: float | None = None, hi: float |
             ends = {"re_lo": g_lo.real, "re_hi": g_hi.real, "lo": lo, "hi": hi}
             if g_lo.real * g_hi.real > 0.0:
                 raise HookBifurcationError(
-                    f"no crossing of {key} in [{lo:g}, {hi:g}] (L_h = {hook_segments(scene)} ds): "
+                    f"no crossing of {key} in [{lo:g}, {hi:g}] (L_h = {scene.n_hook} ds): "
                     f"Re lambda = {g_lo.real:.4g} and {g_hi.real:.4g} 1/s at the ends")
         if guess is None:
             guess = math.sqrt(lo * hi)
@@ -214,14 +210,12 @@ def threshold(scene: Scene, key: str = KEY, lo: float | None = None, hi: float |
                         lyapunov_steps=tuple(steps))
     except (HopfError, SteadyStateError) as exc:
         raise HookBifurcationError(f"{key}: no Hopf point ({exc})") from None
-    if lo is not None and hi is not None and not (lo <= hp.omega_hb <= hi):
+    if bounded and not (lo <= hp.omega_hb <= hi):
         raise HookBifurcationError(f"no crossing of {key} in [{lo:g}, {hi:g}]: the search "
                                    f"found one at {hp.omega_hb:.6g}")
     l1s = hp.lyapunov_steps
     tq = motor_torque(hp.steady)
     L_h = scene.rod.hook_length
-    from solver.bifurcation.frame import value_of
-
     a_here = float(value_of(hp.steady.scene, KEY))
     out = {
         "value": hp.omega_hb, "crossing_frequency": hp.crossing_frequency,
@@ -234,7 +228,7 @@ def threshold(scene: Scene, key: str = KEY, lo: float | None = None, hi: float |
         "rightmost": hp.rightmost, "residual": hp.residual,
         "motor_torque": tq["motor_torque"], "hook_twist_moment": tq["hook_twist_moment"],
         "greenhill_modulus": greenhill_modulus(tq["motor_torque"], L_h),
-        "hook_a_relaxed_at_hb": a_here, "segments": hook_segments(scene),
+        "hook_a_relaxed_at_hb": a_here, "segments": scene.n_hook,
         "hook_length": L_h, "ds": scene.rod.ds, "points": int(hp.steady.X.shape[0]),
         "wall_time_s": time.perf_counter() - t0, **ends,
     }
@@ -246,17 +240,17 @@ def threshold(scene: Scene, key: str = KEY, lo: float | None = None, hi: float |
     return out
 
 
-def _default_range(scene: Scene, n: int) -> tuple[float, float, float]:
-    """(lo, hi, guess) of a_relax at L_h = n ds: the guess GREENHILL_GUESS x a_G with M_t of
-    the steady state at the scene's own a_relax; the range a factor RANGE_FACTOR about it."""
+def _default_range(sc: Scene) -> tuple[float, float, float]:
+    """(lo, hi, guess) of a_relax for the hook of scene sc: the guess GREENHILL_GUESS x a_G
+    with M_t of the steady state at the scene's own a_relax; the range a factor RANGE_FACTOR
+    about it."""
     from solver.bifurcation.steady import SteadyStateError, steady_state
 
-    sc = with_segments(scene, n)
     try:
         ss = steady_state(sc)
     except SteadyStateError as exc:
-        raise HookBifurcationError(f"L_h = {n} ds: steady state: {exc}") from None
-    g = GREENHILL_GUESS * greenhill_modulus(motor_torque(ss)["motor_torque"], n * sc.rod.ds)
+        raise HookBifurcationError(f"L_h = {sc.n_hook} ds: steady state: {exc}") from None
+    g = GREENHILL_GUESS * greenhill_modulus(motor_torque(ss)["motor_torque"], sc.rod.hook_length)
     return g / RANGE_FACTOR, g * RANGE_FACTOR, g
 
 
@@ -272,7 +266,7 @@ def thresholds(scene: Scene, lengths=LENGTHS, lo: float | None = None, hi: float
             raise HookBifurcationError(f"hook length {n} ds: need >= 1 segment")
         sc = with_segments(scene, int(n))
         if lo is None or hi is None:
-            a, b, g = _default_range(scene, int(n))
+            a, b, g = _default_range(sc)
         else:
             a, b, g = lo, hi, None
         say(f"[{i + 1}/{len(lengths)}] threshold in {KEY} at L_h = {n} ds in [{a:.3g}, {b:.3g}]")
@@ -311,15 +305,14 @@ def resolution_check(scene: Scene, n: int = 6, factors=(0.5, 1, 2), log=None) ->
             sc = with_value(sc, "rod.hook_length", L_h)
             sc = with_value(sc, "rod.ds", ds0 / f)
             say(f"resolution: ds = {ds0 / f:g} um, eps = {eps0:g} um, L_h = {L_h:g} um "
-                f"({hook_segments(sc)} segments)")
-            a, b, g = _default_range(sc, hook_segments(sc)) if prev is None else (
+                f"({sc.n_hook} segments)")
+            a, b, g = _default_range(sc) if prev is None else (
                 prev / RANGE_FACTOR, prev * RANGE_FACTOR, prev)
             r = threshold(sc, KEY, a, b, guess=g, check_range=False, log=say)
             prev = r["value"]
             r["error"] = ""
         except ConfigError as exc:  # HookBifurcationError included
             say(f"  no threshold at ds = {ds0 / f:g}: {exc}")
-            sc = scene
             r = {k: math.nan for k in ("value", "crossing_frequency", "lyapunov_per_point",
                                        "lyapunov_error", "motor_torque", "wall_time_s")}
             r.update(ds=ds0 / f, segments=int(round(L_h * f / ds0)), error=str(exc)[:300])
@@ -344,34 +337,89 @@ def omega_threshold(scene: Scene, a_relax: float = A_PAPER, n: int = N_PAPER,
 
 # ---- the cube --------------------------------------------------------------------------------
 
-_VARS = {  # name: (units, long_name)
-    "a_relax_hb": ("g um^3/s^2", "relaxed hook bending modulus at the Hopf point (twirling "
-                   "stable above it)"),
-    "crossing_frequency": ("rad/s", "Im lambda of the critical pair at the Hopf point "
-                           "(motor frame)"),
-    "precession_frequency": ("Hz", "lab frequency of the critical mode, omega - Im lambda / 2 pi"),
-    "growth_slope": ("1/s per g um^3/s^2", "d Re lambda / d a_relax at the Hopf point"),
-    "lyapunov": ("1/(s um^2)", "first Lyapunov coefficient l1 (difference step 0.02; sign "
-                 "invariant, > 0 subcritical)"),
-    "lyapunov_error": ("1/(s um^2)", "spread max - min of l1 over difference steps "
-                       "0.005, 0.01, 0.02, 0.04"),
-    "lyapunov_per_point": ("1/(s um^2)", "n l1: comparable across resolutions"),
-    "subcritical": ("1", "1: l1 > 0 (subcritical), 0: supercritical"),
-    "sign_decided": ("1", "1: l1 has the same sign at every difference step"),
-    "motor_torque": ("g um^2/s^2", "motor torque M_t of the steady state at the Hopf point "
-                     "(e_z . torque of the rod's loads on the fluid, free points)"),
-    "hook_twist_moment": ("g um^2/s^2", "mean twisting moment N . D3 over the hook's half "
-                          "points at the Hopf point"),
-    "greenhill_modulus": ("g um^3/s^2", "Greenhill's critical modulus a_G = M_t L_h / (2 pi)"),
-    "hb_over_greenhill": ("1", "a_relax_hb / a_G"),
-    "paper_margin": ("1", "a_relax_hb / 2e-4: > 1 means twirling is unstable at the paper's "
-                     "a_relax"),
-    "hook_length": ("um", "hook length L_h = n ds"),
-    "growth_rate_paper": ("1/s", "Re lambda of the rightmost complex pair at a_relax = 2e-4 "
-                          "(twirling at the paper's relaxed modulus)"),
-    "efolds_relaxed_phase": ("1", "Re lambda at a_relax = 2e-4 times the 30 ms relaxed phase"),
-    "wall_time": ("s", "wall time of the threshold (steady states, spectra, l1)"),
-}
+# A cube's variables as tables of (name, source, units, long_name): source is the key of a
+# threshold row (threshold()) or a function of the row.
+_LENGTH_VARS = (  # over hook_segments, one row per length
+    ("a_relax_hb", "value", "g um^3/s^2", "relaxed hook bending modulus at the Hopf point "
+     "(twirling stable above it)"),
+    ("crossing_frequency", "crossing_frequency", "rad/s",
+     "Im lambda of the critical pair at the Hopf point (motor frame)"),
+    ("precession_frequency", "precession_frequency", "Hz",
+     "lab frequency of the critical mode, omega - Im lambda / 2 pi"),
+    ("growth_slope", "growth_slope", "1/s per g um^3/s^2",
+     "d Re lambda / d a_relax at the Hopf point"),
+    ("lyapunov", "lyapunov", "1/(s um^2)", "first Lyapunov coefficient l1 (difference step "
+     "0.02; sign invariant, > 0 subcritical)"),
+    ("lyapunov_error", "lyapunov_error", "1/(s um^2)",
+     "spread max - min of l1 over difference steps 0.005, 0.01, 0.02, 0.04"),
+    ("lyapunov_per_point", "lyapunov_per_point", "1/(s um^2)",
+     "n l1: comparable across resolutions"),
+    ("subcritical", lambda r: int(r["criticality"] == "subcritical"), "1",
+     "1: l1 > 0 (subcritical), 0: supercritical"),
+    ("sign_decided", lambda r: int(r["sign_decided"]), "1",
+     "1: l1 has the same sign at every difference step"),
+    ("motor_torque", "motor_torque", "g um^2/s^2", "motor torque M_t of the steady state at "
+     "the Hopf point (e_z . torque of the rod's loads on the fluid, free points)"),
+    ("hook_twist_moment", "hook_twist_moment", "g um^2/s^2",
+     "mean twisting moment N . D3 over the hook's half points at the Hopf point"),
+    ("greenhill_modulus", "greenhill_modulus", "g um^3/s^2",
+     "Greenhill's critical modulus a_G = M_t L_h / (2 pi)"),
+    ("hb_over_greenhill", lambda r: r["value"] / r["greenhill_modulus"], "1",
+     "a_relax_hb / a_G"),
+    ("paper_margin", lambda r: r["value"] / A_PAPER, "1",
+     "a_relax_hb / 2e-4: > 1 means twirling is unstable at the paper's a_relax"),
+    ("hook_length", "hook_length", "um", "hook length L_h = n ds"),
+    ("growth_rate_paper", lambda r: r.get("re_at_paper", math.nan), "1/s",
+     "Re lambda of the rightmost complex pair at a_relax = 2e-4 (twirling at the paper's "
+     "relaxed modulus)"),
+    ("efolds_relaxed_phase", lambda r: r.get("re_at_paper", math.nan) * RELAXED_PHASE, "1",
+     "Re lambda at a_relax = 2e-4 times the 30 ms relaxed phase"),
+    ("wall_time", "wall_time_s", "s", "wall time of the threshold (steady states, spectra, l1)"),
+)
+_RESOLUTION_VARS = (  # over ds_factor, one row per resolution (resolution_check)
+    ("resolution_a_relax_hb", "value", "g um^3/s^2",
+     "threshold a_relax of the same physical hook (L_h = 6 ds of the scene) at ds / f "
+     "(NaN: no twirling state converged, resolution_errors_json)"),
+    ("resolution_ds", "ds", "um", "segment length of the check"),
+    ("resolution_segments", "segments", "1", "hook segments of the check"),
+    ("resolution_crossing_frequency", "crossing_frequency", "rad/s",
+     "Im lambda at the check's Hopf point"),
+    ("resolution_lyapunov_per_point", "lyapunov_per_point", "1/(s um^2)",
+     "n l1 at the check's Hopf point"),
+    ("resolution_lyapunov_error", "lyapunov_error", "1/(s um^2)",
+     "spread of l1 over the difference steps"),
+    ("resolution_motor_torque", "motor_torque", "g um^2/s^2",
+     "motor torque at the check's Hopf point"),
+    ("resolution_wall_time", "wall_time_s", "s", "wall time of the check"),
+)
+_OMEGA_VARS = (  # scalars, from the one row of omega_threshold
+    ("omega_hb", "value", "Hz", "motor frequency at the Hopf point at a_relax = 2e-4, "
+     "L_h = 3 ds (twirling stable below)"),
+    ("omega_hb_crossing_frequency", "crossing_frequency", "rad/s",
+     "Im lambda at the Hopf point in omega"),
+    ("omega_hb_lyapunov", "lyapunov", "1/(s um^2)", "l1 at the Hopf point in omega"),
+    ("omega_hb_lyapunov_error", "lyapunov_error", "1/(s um^2)",
+     "spread of l1 over the difference steps"),
+    ("omega_hb_growth_slope", "growth_slope", "1/(s Hz)", "d Re lambda / d omega"),
+    ("omega_hb_motor_torque", "motor_torque", "g um^2/s^2",
+     "motor torque at the Hopf point in omega"),
+    ("omega_hb_greenhill_modulus", "greenhill_modulus", "g um^3/s^2",
+     "a_G = M_t L_h / (2 pi) there"),
+)
+
+
+def _variables(table, rows, dim: str | None = None, dtype=None) -> dict:
+    """{name: xarray Variable with units and long_name} of a table (above): over ``dim``, one
+    value per row of ``rows``; with dim None, a scalar (float) of the one row ``rows``."""
+    import xarray as xr
+
+    out = {}
+    for name, src, units, long_name in table:
+        get = src if callable(src) else (lambda r, k=src: r[k])
+        dims, val = (((), float(get(rows))) if dim is None else
+                     ((dim,), np.asarray([get(r) for r in rows], dtype=dtype)))
+        out[name] = xr.Variable(dims, val, {"units": units, "long_name": long_name})
+    return out
 
 
 def thresholds_dataset(rows, omega_row=None, resolution=None, scene: Scene | None = None,
@@ -379,82 +427,30 @@ def thresholds_dataset(rows, omega_row=None, resolution=None, scene: Scene | Non
     """The thresholds as an xarray Dataset over hook_segments (units, long_name on each)."""
     import xarray as xr
 
+    from pipeline.sweeps.store import provenance
     from solver.version import code_version
 
     n = np.array([r["segments"] for r in rows], dtype=int)
-    data = {
-        "a_relax_hb": [r["value"] for r in rows],
-        "crossing_frequency": [r["crossing_frequency"] for r in rows],
-        "precession_frequency": [r["precession_frequency"] for r in rows],
-        "growth_slope": [r["growth_slope"] for r in rows],
-        "lyapunov": [r["lyapunov"] for r in rows],
-        "lyapunov_error": [r["lyapunov_error"] for r in rows],
-        "lyapunov_per_point": [r["lyapunov_per_point"] for r in rows],
-        "subcritical": [int(r["criticality"] == "subcritical") for r in rows],
-        "sign_decided": [int(r["sign_decided"]) for r in rows],
-        "motor_torque": [r["motor_torque"] for r in rows],
-        "hook_twist_moment": [r["hook_twist_moment"] for r in rows],
-        "greenhill_modulus": [r["greenhill_modulus"] for r in rows],
-        "hb_over_greenhill": [r["value"] / r["greenhill_modulus"] for r in rows],
-        "paper_margin": [r["value"] / A_PAPER for r in rows],
-        "hook_length": [r["hook_length"] for r in rows],
-        "growth_rate_paper": [r.get("re_at_paper", math.nan) for r in rows],
-        "efolds_relaxed_phase": [r.get("re_at_paper", math.nan) * RELAXED_PHASE for r in rows],
-        "wall_time": [r["wall_time_s"] for r in rows],
-    }
-    ds = xr.Dataset({k: ("hook_segments", np.asarray(v)) for k, v in data.items()},
+    ds = xr.Dataset(_variables(_LENGTH_VARS, rows, "hook_segments"),
                     coords={"hook_segments": ("hook_segments", n)})
     ds["hook_segments"].attrs = {"units": "1", "long_name": "hook length L_h / ds"}
-    for k, (u, ln) in _VARS.items():
-        ds[k].attrs = {"units": u, "long_name": ln}
     if resolution:
         f = np.array([r["ds_factor"] for r in resolution], dtype=float)
         ds = ds.assign_coords(ds_factor=("ds_factor", f))
         ds["ds_factor"].attrs = {"units": "1", "long_name": "ds of the scene / ds of the check "
                                  "(same physical hook, eps held)"}
-        for k, src, u, ln in (
-            ("resolution_a_relax_hb", "value", "g um^3/s^2",
-             "threshold a_relax of the same physical hook (L_h = 6 ds of the scene) at ds / f "
-             "(NaN: no twirling state converged, resolution_errors_json)"),
-            ("resolution_ds", "ds", "um", "segment length of the check"),
-            ("resolution_segments", "segments", "1", "hook segments of the check"),
-            ("resolution_crossing_frequency", "crossing_frequency", "rad/s",
-             "Im lambda at the check's Hopf point"),
-            ("resolution_lyapunov_per_point", "lyapunov_per_point", "1/(s um^2)",
-             "n l1 at the check's Hopf point"),
-            ("resolution_lyapunov_error", "lyapunov_error", "1/(s um^2)",
-             "spread of l1 over the difference steps"),
-            ("resolution_motor_torque", "motor_torque", "g um^2/s^2",
-             "motor torque at the check's Hopf point"),
-            ("resolution_wall_time", "wall_time_s", "s", "wall time of the check"),
-        ):
-            ds[k] = ("ds_factor", np.array([r[src] for r in resolution], dtype=float))
-            ds[k].attrs = {"units": u, "long_name": ln}
+        ds.update(_variables(_RESOLUTION_VARS, resolution, "ds_factor", float))
         ds.attrs["resolution_errors_json"] = json.dumps([r.get("error", "") for r in resolution])
         ds.attrs["resolution_eps_um"] = 0.15625
     if omega_row is not None:
-        for k, src, u, ln in (
-            ("omega_hb", "value", "Hz", "motor frequency at the Hopf point at a_relax = 2e-4, "
-             "L_h = 3 ds (twirling stable below)"),
-            ("omega_hb_crossing_frequency", "crossing_frequency", "rad/s",
-             "Im lambda at the Hopf point in omega"),
-            ("omega_hb_lyapunov", "lyapunov", "1/(s um^2)", "l1 at the Hopf point in omega"),
-            ("omega_hb_lyapunov_error", "lyapunov_error", "1/(s um^2)",
-             "spread of l1 over the difference steps"),
-            ("omega_hb_growth_slope", "growth_slope", "1/(s Hz)", "d Re lambda / d omega"),
-            ("omega_hb_motor_torque", "motor_torque", "g um^2/s^2",
-             "motor torque at the Hopf point in omega"),
-            ("omega_hb_greenhill_modulus", "greenhill_modulus", "g um^3/s^2",
-             "a_G = M_t L_h / (2 pi) there"),
-        ):
-            ds[k] = ((), float(omega_row[src]))
-            ds[k].attrs = {"units": u, "long_name": ln}
+        ds.update(_variables(_OMEGA_VARS, omega_row))
         ds.attrs["omega_hb_criticality"] = omega_row["criticality"]
     ds.attrs.update({
         "title": "thresholds of the hook's instability (issue 30): Hopf points of twirling in "
                  "a_relax per hook length and in omega",
-        "param": KEY, "code_version": code_version(),
-        "config_toml": scene.to_toml() if scene is not None and hasattr(scene, "to_toml") else "",
+        "param": KEY,
+        **(provenance(scene) if scene is not None
+           else {"code_version": code_version(), "config_toml": ""}),
         "lyapunov_steps": json.dumps(list(LYAP_STEPS)),
         "rows_json": json.dumps(rows, default=float),
         "wall_time_s": float(wall_s),
@@ -473,14 +469,11 @@ def thresholds_study(scene_path: str | Path = SCENE, out: str | Path = THRESHOLD
     say = _say(log)
     t0 = time.perf_counter()
     scene = hook_scene(scene_path, sets)
-    require_hook(scene)
-    rows = thresholds(scene, lengths, lo, hi, log=say)
+    rows = thresholds(scene, lengths, lo, hi, log=say)  # require_hook first
     om = omega_threshold(scene, log=say) if omega else None
     res = resolution_check(scene, log=say) if resolution else None
     ds = thresholds_dataset(rows, om, res, scene, time.perf_counter() - t0)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(ds, out)
+    out = write_atomic(ds, out)  # its folder made
     say(f"{out}: {len(rows)} thresholds ({time.perf_counter() - t0:.0f} s)")
     return out
 
@@ -542,7 +535,11 @@ def branch_study(scene_path: str | Path = SCENE, out: str | Path = BRANCH_OUT, s
 
 # ---- summary, REPRODUCTION.md lines, figure ---------------------------------------------------
 
-STAB_NAME = {1: "stable", 0: "unstable", -1: "undetermined", -2: "not computed"}
+def _stability(ds) -> np.ndarray:
+    """The cube's stability code per orbit (pipeline.studies.branch.STAB), -2 ("not
+    computed") where the orbit has no multipliers."""
+    has_mu = np.isfinite(ds["multiplier_re"].values).any(axis=1)
+    return np.where(has_mu, ds["stability"].values.astype(int), -2)
 
 
 def branch_summary(path: str | Path = BRANCH_OUT) -> dict:
@@ -551,17 +548,19 @@ def branch_summary(path: str | Path = BRANCH_OUT) -> dict:
     the largest-angle orbit and the end reason."""
     import xarray as xr
 
+    from pipeline.studies.branch import STAB
+
+    names = {code: name or "not computed" for name, code in STAB.items()}
     with xr.open_dataset(path) as ds:
         ds = ds.load()
     p = ds["value"].values
     amax = ds["axis_angle_max"].values
     amin = ds["axis_angle_min"].values
-    st = ds["stability"].values.astype(int)
-    has_mu = np.isfinite(ds["multiplier_re"].values).any(axis=1)
+    st = _stability(ds)
     segs = []
     for i in range(len(p)):
-        s = STAB_NAME.get(int(st[i]), "?") if has_mu[i] else "not computed"
-        if s in ("not computed",):
+        s = names.get(int(st[i]), "?")
+        if s == "not computed":
             continue
         if segs and segs[-1][2] == s:
             segs[-1][1] = float(p[i])
@@ -618,7 +617,7 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
             star = "*" if math.isfinite(im) and abs(abs(im) - cf) > 0.1 * cf else ""
             if star:
                 other.append(f"{n} ds: {abs(im):.0f} rad/s")
-            L.append(f"| {n} ds | {a:.4g} | {float(t.crossing_frequency.values[i]):.1f} | "
+            L.append(f"| {n} ds | {a:.4g} | {cf:.1f} | "
                      f"{float(t.lyapunov.values[i]):.3g} +- "
                      f"{float(t.lyapunov_error.values[i]):.1g} | "
                      f"{float(t.motor_torque.values[i]):.4g} | "
@@ -703,9 +702,8 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
             b = b.load()
         p = b["value"].values
         am = b["axis_angle_max"].values
-        st = b["stability"].values.astype(int)
-        has_mu = np.isfinite(b["multiplier_re"].values).any(axis=1)
-        known = np.where(has_mu & (st >= 0), st, -1)
+        st = _stability(b)
+        known = np.where(st >= 0, st, -1)
         for i in range(len(p) - 1):
             s = known[i] if known[i] >= 0 else known[i + 1]  # -1: undetermined / no Floquet
             ax.plot(p[i:i + 2] * 1e4, am[i:i + 2], "-" if s == 1 else "--", color="C0")
@@ -761,8 +759,6 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
     return Path(str(out) + ".png")
 
 
-VALIDATION_OUT = Path("results/hook-branch-validation.json")
-
 
 def pick_orbit(path: str | Path = BRANCH_OUT, angle: float | None = None) -> int:
     """An orbit of the branch cube for the +-1 % check: the one whose largest axis angle is
@@ -793,7 +789,6 @@ def validate_study(path: str | Path = BRANCH_OUT, index: int | None = None, frac
     orbit's deviation (pipeline.studies.branch.validate_orbit). An unstable orbit separates:
     + grows ("large"), - returns ("twirling"). Writes the result as JSON to ``out``."""
     from pipeline.studies.branch import validate_orbit
-    from solver.version import code_version
 
     say = _say(log)
     if not Path(path).is_file():
@@ -804,8 +799,7 @@ def validate_study(path: str | Path = BRANCH_OUT, index: int | None = None, frac
         f"{steps} steps per period for the re-solve, t_max {t_max:g} s) ...")
     res = validate_orbit(path, index, frac=frac, t_max=t_max, integrator=integrator, rtol=rtol,
                          steps=steps, log=say)
-    res.update(code_version=code_version(), wall_time_s=time.perf_counter() - t0,
-               branch=str(path))
+    res.update(wall_time_s=time.perf_counter() - t0, branch=str(path))  # code_version: its own
     Path(out).write_text(json.dumps(res, indent=1, default=float) + "\n")
     say(f"{out}: written ({res['wall_time_s']:.0f} s)")
     return Path(out)

@@ -689,9 +689,6 @@ def write_reproduction(path=None) -> Path:
         parts.append(hook_section())
     except ImportError:
         pass
-    from pipeline.studies.hook_bifurcation import reproduction_lines as hook_bif_lines
-
-    parts += hook_bif_lines()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".md.tmp")

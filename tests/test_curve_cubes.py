@@ -12,18 +12,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import xarray as xr
 
 from pipeline.studies.maps import STUDIES
+from pipeline.sweeps.query import load_if_exists as _open
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 PRESENT = [s for s in STUDIES if (RESULTS / f"curve-{s}.nc").is_file()]
-
-
-def _open(path):
-    with xr.open_dataset(path) as ds:
-        ds.load()
-    return ds
 
 
 @pytest.mark.parametrize("study", PRESENT)
@@ -33,7 +27,7 @@ def test_curve_meets_the_pointwise_cube(study):
     cv = _open(RESULTS / f"curve-{study}.nc")
     hp = _open(RESULTS / f"{study}-hopf.nc")
     pname = alias(cv.attrs["curve_key"])
-    others = [d for d in json.loads(cv.attrs["axes"])]
+    others = list(json.loads(cv.attrs["axes"]))
     worst = 0.0
     for idx in np.ndindex(*[cv.sizes[d] for d in others]):
         sel = {d: cv[d].values[i] for d, i in zip(others, idx, strict=True)}

@@ -56,17 +56,15 @@ def cmd_map(args) -> int:
 
 
 def _summary_line(out: Path, ds) -> str:
-    a = ds.attrs
-    key = a["curve_key"]
     from pipeline.sweeps.spec import alias
 
-    m = ds[f"fit_m_{alias(key)}"].values.ravel()
-    lo = ds[f"fit_m_lo_{alias(key)}"].values.ravel()
-    hi = ds[f"fit_m_hi_{alias(key)}"].values.ravel()
+    a = ds.attrs
+    pname = alias(a["curve_key"])
+    m, lo, hi = (ds[f"fit_{n}_{pname}"].values.ravel() for n in ("m", "m_lo", "m_hi"))
     fits = "; ".join(f"{x:.4g} [{y:.4g}, {z:.4g}]" for x, y, z in zip(m, lo, hi, strict=True))
     return (f"{out}: {a['points']} points ({a['points_computed']} computed), wall "
             f"{a['map_wall_time_s']:.1f} s, points' CPU {a['points_cpu_time_s']:.1f} s; "
-            f"m_{alias(key)} = {fits}; Bautin points: {a['bautin_points']}")
+            f"m_{pname} = {fits}; Bautin points: {a['bautin_points']}")
 
 
 def cmd_map_figure(args) -> int:

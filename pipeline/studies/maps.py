@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.sweeps.query import load_if_exists
+
 RESULTS = Path("results")
 FIGURES = RESULTS / "figures"
 STUDIES = ("bending", "twist", "viscosity", "length", "radius-a", "radius-length")
@@ -29,17 +31,7 @@ PANELS = {"fig3": ("bending", "twist", "viscosity", "length"),
           "fig4": ("radius-a", "radius-length")}
 TITLES = {"bending": "Fig. 3a", "twist": "Fig. 3b", "viscosity": "Fig. 3c",
           "length": "Fig. 3d", "radius-a": "Fig. 4a", "radius-length": "Fig. 4b"}
-
-
-def _open(path):
-    import xarray as xr
-
-    path = Path(path)
-    if not path.is_file():
-        return None
-    with xr.open_dataset(path) as ds:
-        ds.load()
-    return ds
+COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple")  # one per curve of a cube
 
 
 def study_of(ds) -> str:
@@ -47,19 +39,19 @@ def study_of(ds) -> str:
     return ds.attrs["sweep_name"].removeprefix("curve-")
 
 
+def _study_cubes(ds, study_dir):
+    """(pointwise Hopf cube, time-domain cube) of the curve cube's study (None where absent)."""
+    study = study_of(ds)
+    return (load_if_exists(Path(study_dir) / f"{study}-hopf.nc"),
+            load_if_exists(Path(study_dir) / f"{study}.nc"))
+
+
 def _curves(ds):
     """[(label, selection dict)] of the cube's curves (one per combination of other axes)."""
-    from itertools import product
+    from pipeline.figures.sweep import series_selections
 
-    axes = json.loads(ds.attrs["axes"])
-    dims = list(axes)
-    if not dims:
-        return [("", {})]
-    out = []
-    for combo in product(*(ds[d].values.tolist() for d in dims)):
-        sel = dict(zip(dims, combo, strict=True))
-        out.append((", ".join(f"{d} = {v:g}" for d, v in sel.items()), sel))
-    return out
+    return [(", ".join(f"{d} = {v:g}" for d, v in sel.items()), sel)
+            for sel in series_selections(ds, list(json.loads(ds.attrs["axes"])))]
 
 
 def _ok(sub, pname):
@@ -75,8 +67,7 @@ def omega_hb_at(ds, sel: dict, p) -> np.ndarray:
     pname = alias(ds.attrs["curve_key"])
     pc, wc, _ = _ok(ds.sel(sel) if sel else ds, pname)
     p = np.asarray(p, float)
-    out = np.exp(np.interp(np.log(p), np.log(pc), np.log(wc), left=np.nan, right=np.nan))
-    return out
+    return np.exp(np.interp(np.log(p), np.log(pc), np.log(wc), left=np.nan, right=np.nan))
 
 
 def draw_state(ax, ds, study_dir=RESULTS) -> None:
@@ -86,12 +77,10 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
     key = ds.attrs["curve_key"]
     pname = alias(key)
     study = study_of(ds)
-    hopf = _open(Path(study_dir) / f"{study}-hopf.nc")
-    td = _open(Path(study_dir) / f"{study}.nc")
-    colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple"]
+    hopf, td = _study_cubes(ds, study_dir)
     for i, (label, sel) in enumerate(_curves(ds)):
-        c = colors[i % len(colors)]
-        sub = ds.sel(sel) if sel else ds
+        c = COLORS[i % len(COLORS)]
+        sub = _at(ds, sel)
         p, w, k = _ok(sub, pname)
         m, lo, hi = (float(sub[f"fit_{n}_{pname}"]) for n in ("m", "m_lo", "m_hi"))
         first = sub["rightmost"].values[k] == 1
@@ -137,14 +126,19 @@ def _sel_of(cube, sel: dict) -> dict:
     return {k: v for k, v in sel.items() if cube is not None and k in cube.dims}
 
 
+def _at(cube, sel: dict):
+    """The cube at the selection's values of its own dimensions (all of it for no selection)."""
+    return cube.sel(_sel_of(cube, sel)) if sel else cube
+
+
 def _draw_points(ax, hopf, td, sel, pname, color, first) -> None:
     """The pointwise Hopf points (diamonds) and the time-domain omega_c (circles, bars)."""
     if hopf is not None and pname in hopf.dims:
-        h = hopf.sel(_sel_of(hopf, sel)) if sel else hopf
+        h = _at(hopf, sel)
         ax.plot(h[pname].values, h["omega_hb"].values, "D", mfc="none", mec=color, ms=6,
                 label="pointwise Hopf cube" if first else None)
     if td is not None and pname in td.dims:
-        t = td.sel(_sel_of(td, sel)) if sel else td
+        t = _at(td, sel)
         x, y = t[pname].values, t["omega_c"].values
         err = np.array([y - t["omega_c_lo"].values, t["omega_c_hi"].values - y])
         ax.errorbar(x, y, yerr=err, fmt="o", color="k", ms=4, capsize=2,
@@ -158,7 +152,7 @@ def _save(fig, out: Path) -> list[Path]:
     for suffix in (".png", ".pdf"):
         p = out.with_suffix(suffix)
         tmp = p.with_name(f".{p.name}.tmp{suffix}")
-        fig.savefig(tmp, dpi=150, metadata=None if suffix == ".pdf" else None)
+        fig.savefig(tmp, dpi=150)
         tmp.replace(p)
         paths.append(p)
     return paths
@@ -175,21 +169,18 @@ def draw_ratio(ax, ds, study_dir=RESULTS) -> None:
     from pipeline.sweeps.spec import alias
 
     pname = alias(ds.attrs["curve_key"])
-    study = study_of(ds)
-    hopf = _open(Path(study_dir) / f"{study}-hopf.nc")
-    td = _open(Path(study_dir) / f"{study}.nc")
-    colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple"]
+    hopf, td = _study_cubes(ds, study_dir)
     for i, (_, sel) in enumerate(_curves(ds)):
-        c = colors[i % len(colors)]
+        c = COLORS[i % len(COLORS)]
         if td is not None and pname in td.dims:
-            t = td.sel(_sel_of(td, sel)) if sel else td
+            t = _at(td, sel)
             x = t[pname].values
             hb = omega_hb_at(ds, sel, x)
             y = t["omega_c"].values / hb
             err = np.array([y - t["omega_c_lo"].values / hb, t["omega_c_hi"].values / hb - y])
             ax.errorbar(x, y, yerr=err, fmt="o", color=c, ms=4, capsize=2)
         if hopf is not None and pname in hopf.dims:
-            h = hopf.sel(_sel_of(hopf, sel)) if sel else hopf
+            h = _at(hopf, sel)
             x = h[pname].values
             ax.plot(x, h["omega_hb"].values / omega_hb_at(ds, sel, x), "D", mfc="none", mec=c)
     ax.axhline(1.0, color="k", lw=0.8)
@@ -238,11 +229,16 @@ def panels_figure(name: str, cubes: list, out) -> list[Path]:
     return paths
 
 
+def _curve_cubes(results) -> dict:
+    """{study: its curve cube, or None where results/curve-<study>.nc is absent}."""
+    return {s: load_if_exists(Path(results) / f"curve-{s}.nc") for s in STUDIES}
+
+
 def write_all(results=RESULTS) -> list[Path]:
     """Every state diagram from the committed curve cubes (figures/state-<study>.*, and
     state-fig3/state-fig4 where all their studies have cubes)."""
     out = []
-    cubes = {s: _open(Path(results) / f"curve-{s}.nc") for s in STUDIES}
+    cubes = _curve_cubes(results)
     for s, ds in cubes.items():
         if ds is not None:
             out += state_figure(ds, Path(results) / "figures" / f"state-{s}.png")
@@ -288,13 +284,12 @@ def _first_summary(sub, pname) -> str:
     return f"{int(np.sum(r == 1))}/{r.size}; double Hopf in {', '.join(edges)}"
 
 
-def _omega_c_summary(ds, sel, pname, study_dir) -> str:
-    """omega_c / omega_HB(p) for the time-domain points of the study (inside the band below
-    HB when <= 1 within the bisection's bracket)."""
-    td = _open(Path(study_dir) / f"{study_of(ds)}.nc")
+def _omega_c_summary(ds, sel, pname, td) -> str:
+    """omega_c / omega_HB(p) for the time-domain points of the study (cube td; inside the band
+    below HB when <= 1 within the bisection's bracket)."""
     if td is None or pname not in td.dims:
         return "-"
-    t = td.sel(_sel_of(td, sel)) if sel else td
+    t = _at(td, sel)
     x, y = t[pname].values, t["omega_c"].values
     hb = omega_hb_at(ds, sel, x)
     r = y / hb
@@ -304,12 +299,11 @@ def _omega_c_summary(ds, sel, pname, study_dir) -> str:
     return s + (f"; bracket above HB at {', '.join(above)}" if above else "; all <= HB")
 
 
-def _max_diff_to_pointwise(ds, sel, pname, study_dir) -> float:
-    hopf = _open(Path(study_dir) / f"{study_of(ds)}-hopf.nc")
+def _max_diff_to_pointwise(ds, sel, pname, hopf) -> float:
     if hopf is None or pname not in hopf.dims:
         return math.nan
-    h = hopf.sel(_sel_of(hopf, sel)) if sel else hopf
-    sub = ds.sel(sel) if sel else ds
+    h = _at(hopf, sel)
+    sub = _at(ds, sel)
     p, w = sub[pname].values, sub["omega_hb"].values
     d = []
     for x, y in zip(h[pname].values, h["omega_hb"].values, strict=True):
@@ -321,18 +315,21 @@ def _max_diff_to_pointwise(ds, sel, pname, study_dir) -> float:
 
 def curve_rows(study: str, results=RESULTS) -> list[str]:
     """The table rows of one study's curves (empty when its cube is not there)."""
+    ds = load_if_exists(Path(results) / f"curve-{study}.nc")
+    return [] if ds is None else _rows(ds, study, results)
+
+
+def _rows(ds, study: str, results) -> list[str]:
+    """curve_rows of the study's curve cube ds."""
     from pipeline.sweeps.cube import fit_values
     from pipeline.sweeps.spec import PAPER_EXPONENTS, alias
 
-    ds = _open(Path(results) / f"curve-{study}.nc")
-    if ds is None:
-        return []
     key = ds.attrs["curve_key"]
     pname = alias(key)
-    hopf = _open(Path(results) / f"{study}-hopf.nc")
+    hopf, td = _study_cubes(ds, results)
     rows = []
     for label, sel in _curves(ds):
-        sub = ds.sel(sel) if sel else ds
+        sub = _at(ds, sel)
         f = [float(sub[f"fit_{n}_{pname}"]) for n in ("m", "m_lo", "m_hi")]
         fa = [float(sub[f"fit_{n}_all_{pname}"]) for n in ("m", "m_lo", "m_hi")]
         le = sub["local_exponent"].values
@@ -343,21 +340,19 @@ def curve_rows(study: str, results=RESULTS) -> list[str]:
             f"{p.min():.4g}-{p.max():.4g} ({p.size}) | {_fmt_fit(*f)} | {_fmt_fit(*pw)} | "
             f"{PAPER_EXPONENTS.get(key, math.nan):g} | {_fmt_fit(*fa)}; local "
             f"{np.nanmin(le):.3f} to {np.nanmax(le):.3f} | "
-            f"{_max_diff_to_pointwise(ds, sel, pname, results):.1e} | {_l1_summary(sub, pname)} | "
+            f"{_max_diff_to_pointwise(ds, sel, pname, hopf):.1e} | {_l1_summary(sub, pname)} | "
             f"{_first_summary(sub, pname)} | "
-            f"{_omega_c_summary(ds, sel, pname, results)} |")
+            f"{_omega_c_summary(ds, sel, pname, td)} |")
     return rows
 
 
 def reproduction_lines(results=RESULTS) -> list[str]:
     """The Markdown lines of the Hopf-curve section of REPRODUCTION.md (module doc)."""
-    rows = [r for s in STUDIES for r in curve_rows(s, results)]
+    cubes = {s: ds for s, ds in _curve_cubes(results).items() if ds is not None}
+    rows = [r for s, ds in cubes.items() for r in _rows(ds, s, results)]
     if not rows:
         return []
-    bautin = 0
-    for s in STUDIES:
-        ds = _open(Path(results) / f"curve-{s}.nc")
-        bautin += int(ds.attrs.get("bautin_points", 0)) if ds is not None else 0
+    bautin = sum(int(ds.attrs.get("bautin_points", 0)) for ds in cubes.values())
     return [
         "## Hopf curves omega_HB(p) (whirl map, results/curve-*.nc)",
         "",

@@ -76,9 +76,6 @@ class Curve:
     def to_dict(self) -> dict:
         return {k: v for k, v in vars(self).items() if v is not None}
 
-    def quantum_for(self, scene) -> float | None:
-        return scene.rod.ds if self.quantum == "ds" else self.quantum
-
 
 _CURVE_KEYS = ("key", "range", "anchors", "through", "guess", "scaling", "rtol", "step",
                "step_min", "step_max", "start", "quantum")
@@ -99,7 +96,7 @@ def _positive(v, where) -> float:
 
 def load_curve(doc: dict, mode: str, axes: dict, base_scene) -> Curve | None:
     """The [curve] table of a continuation sweep, validated (one ConfigError line each)."""
-    from pipeline.sweeps.spec import _check_key
+    from pipeline.sweeps.spec import _check_key, check_table_keys
 
     tab = doc.get("curve")
     if mode != "continuation":
@@ -108,12 +105,7 @@ def load_curve(doc: dict, mode: str, axes: dict, base_scene) -> Curve | None:
         return None
     if not isinstance(tab, dict):
         raise ConfigError("curve: missing [curve] table (key, range, guess)")
-    for k in tab:
-        if k not in _CURVE_KEYS:
-            raise ConfigError(f"curve.{k}: unknown key (known: {', '.join(_CURVE_KEYS)})")
-    for k in ("key", "range", "guess"):
-        if k not in tab:
-            raise ConfigError(f"curve.{k}: missing")
+    check_table_keys(tab, "curve", _CURVE_KEYS, required=("key", "range", "guess"))
     key = tab["key"]
     if not isinstance(key, str):
         raise ConfigError(f"curve.key: must be a scene key, got {key!r}")
@@ -186,11 +178,12 @@ def _check_scenes(c: Curve, axes: dict, base_scene) -> None:
 
 def _guess_at(sweep, scene) -> float:
     """The anchor's omega guess: curve.guess, scaled like omega ~ a / (mu L^2) on request."""
-    c, b = sweep.curve, sweep.base_scene
+    from pipeline.sweeps.spec import wolgemuth_scaled
+
+    c = sweep.curve
     g = c.guess
     if c.scaling == "wolgemuth":
-        g *= (scene.moduli.a / b.moduli.a) * (b.fluid.mu / scene.fluid.mu)
-        g *= (b.rod.filament_length / scene.rod.filament_length) ** 2
+        g = wolgemuth_scaled(g, scene, sweep.base_scene)
     return float(g)
 
 
@@ -204,12 +197,12 @@ def segments(sweep) -> list[dict]:
     fp = code_fingerprint()
     for ci, point in enumerate(sweep.points()):
         scene = sweep.scene_for(point)
+        toml = scene.to_toml()
         a = c.anchors
         legs = [(a[0], c.lo)] + list(zip(a[:-1], a[1:], strict=True)) + [(a[-1], c.hi)]
         for p0, p1 in legs:
             if p0 == p1:
                 continue
-            toml = scene.to_toml()
             guess = _guess_at(sweep, with_value(scene, c.key, p0))
             seg = {"curve": ci, "point": point, "p0": p0, "p_end": p1, "through": c.through,
                    "guess": guess, "toml": toml, "name": sweep.name, "opts": c.to_dict()}
@@ -227,7 +220,7 @@ def _point_dataset(pt, h_next: float, index: int, seg: dict):
     ss = pt.steady
     ds = xr.Dataset(_state_vars(ss.X, ss.D))
     ds.attrs.update(provenance(ss.scene))
-    ds.attrs.update({k: v for k, v in pt.as_dict().items()})
+    ds.attrs.update(pt.as_dict())
     ds.attrs.update({"h_next": float(h_next), "index": int(index), "segment": seg["hash"],
                      "curve_key": seg["opts"]["key"], "whirl_kind": "curve-point"})
     return ds
@@ -236,7 +229,7 @@ def _point_dataset(pt, h_next: float, index: int, seg: dict):
 def _load_points(folder: Path, scene, key: str):
     """The stored points of a segment (in order) as CurvePoints with their steady states."""
     from solver.bifurcation.frame import with_value
-    from solver.bifurcation.hopf_curve import CurvePoint
+    from solver.bifurcation.hopf_curve import FIGURES, CurvePoint
     from solver.bifurcation.steady import SteadyState
 
     pts = []
@@ -247,10 +240,7 @@ def _load_points(folder: Path, scene, key: str):
         sc = with_value(with_value(scene, key, a["p"]), "motor.frequency", a["omega_hb"])
         ss = SteadyState(scene=sc, X=X, D=D, omega_hz=a["omega_hb"], residual_u=a["residual"],
                          residual_w=0.0, iterations=0, wall_time_s=0.0)
-        kw = {k: a[k] for k in ("p", "omega_hb", "crossing_frequency", "precession_frequency",
-                                "growth_slope", "lyapunov", "lyapunov_fine", "lyapunov_error",
-                                "residual", "newton_iterations", "evaluations", "start",
-                                "predicted", "wall_time_s", "cpu_time_s")}
+        kw = {k: a[k] for k in FIGURES}
         pt = CurvePoint(rightmost=bool(a["rightmost"]),
                         eigenvalue=complex(a["eig_re"], a["eig_im"]), steady=ss, **kw)
         pt.h_next = float(a["h_next"])

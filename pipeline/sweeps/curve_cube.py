@@ -50,6 +50,7 @@ POINT_VARS = {  # name: (units, long_name, dtype)
     "wall_time": ("s", "wall time of the point", float),
     "cpu_time": ("s", "CPU time of the point (its worker process)", float),
 }
+SOURCE = {"wall_time": "wall_time_s", "cpu_time": "cpu_time_s"}  # POINT_VARS named otherwise
 FLAG_VARS = {
     "criticality": ("criticality of the Hopf bifurcation: sign of l1 where |l1| > 2 x its error",
                     CRIT_CODES),
@@ -99,7 +100,7 @@ def _fill(curves: list[list[dict]], shape: tuple, n: int, pname: str):
             at = (*idx, j)
             vals[pname][at] = q["p"]
             for k in POINT_VARS:
-                src = {"wall_time": "wall_time_s", "cpu_time": "cpu_time_s"}.get(k, k)
+                src = SOURCE.get(k, k)
                 if src in q:
                     vals[k][at] = q[src]
             err = q["lyapunov_error"]
@@ -126,9 +127,8 @@ def _flag_attrs(doc, codes) -> dict:
             "flag_meanings": " ".join(k for k, _ in items)}
 
 
-def _fit_vars(vals, pname, dims, shape, through, unit) -> dict:
+def _fit_vars(vals, pname, dims, shape, through, unit, paper_m) -> dict:
     from pipeline.sweeps.fit import fit_power_law
-    from pipeline.sweeps.spec import PAPER_EXPONENTS
 
     out = {}
     lo, hi = (min(through), max(through)) if len(through) >= 2 else (-np.inf, np.inf)
@@ -145,7 +145,7 @@ def _fit_vars(vals, pname, dims, shape, through, unit) -> dict:
             u = {"c": f"Hz / ({unit})^m", "n": "1"}.get(k, "1")
             out[f"fit_{k}_{tag}{pname}"] = xr.Variable(dims, v, {
                 "units": u, "long_name": f"power-law fit omega_HB = c {pname}^m over {span}: "
-                f"{k} (m_lo, m_hi: 95 % interval)", "paper_m": PAPER_EXPONENTS.get("", np.nan)})
+                f"{k} (m_lo, m_hi: 95 % interval)", "paper_m": paper_m})
     return out
 
 
@@ -187,20 +187,18 @@ def build_curve_cube(sweep, outcome: dict) -> xr.Dataset:
     data["anchor_agreement"] = xr.Variable(dims, np.reshape([m[1] for m in merged], shape), {
         "units": "1", "long_name": "largest |omega_HB(anchor, pointwise) - omega_HB(continued)| "
         "/ omega_HB where two segments meet"})
-    fits = _fit_vars(vals, pname, dims, shape, c.through, unit)
-    for v in fits.values():
-        v.attrs["paper_m"] = PAPER_EXPONENTS.get(c.key, np.nan)
-    data.update(fits)
+    data.update(_fit_vars(vals, pname, dims, shape, c.through, unit,
+                          PAPER_EXPONENTS.get(c.key, np.nan)))
     attrs = _sweep_attrs(sweep, "motor.frequency")
-    attrs.update(_outcome_attrs(sweep, outcome, curves))
+    attrs.update(_outcome_attrs(sweep, outcome, curves, pname))
     return xr.Dataset(data, coords=_axis_coords(sweep.axes), attrs=attrs)
 
 
-def _outcome_attrs(sweep, outcome, curves) -> dict:
+def _outcome_attrs(sweep, outcome, curves, pname) -> dict:
     segs = outcome["segments"]
     allp = [q for cu in curves for q in cu]
     return {
-        "title": f"whirl map {sweep.name}: Hopf curves omega_HB({alias_of(sweep)})",
+        "title": f"whirl map {sweep.name}: Hopf curves omega_HB({pname})",
         "format_version": FORMAT_VERSION,
         "curve_key": sweep.curve.key,
         "curve_json": json.dumps(sweep.curve.to_dict()),
@@ -218,9 +216,3 @@ def _outcome_attrs(sweep, outcome, curves) -> dict:
         "host": socket.gethostname(),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
-
-
-def alias_of(sweep) -> str:
-    from pipeline.sweeps.spec import alias
-
-    return alias(sweep.curve.key)

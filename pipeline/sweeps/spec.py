@@ -116,6 +116,14 @@ _TOP = {"sweep", "set", "axes", "bisect", "hopf", "curve", "horizon", "step", "c
 MODES = ("grid", "bisect", "hopf", "continuation")
 
 
+def wolgemuth_scaled(g: float, scene: Scene, base: Scene) -> float:
+    """A frequency g at the base scene scaled to ``scene`` like Wolgemuth's omega_c ~
+    a / (mu L^2)."""
+    g *= (scene.moduli.a / base.moduli.a) * (base.fluid.mu / scene.fluid.mu)
+    g *= (base.rod.filament_length / scene.rod.filament_length) ** 2
+    return g
+
+
 def alias(key: str) -> str:
     return ALIASES.get(key, key.replace(".", "_"))
 
@@ -145,6 +153,17 @@ def _check_key(key: str, where: str) -> None:
         raise ConfigError(f"{where}.{key}: unknown key (known in [{sec}]: {', '.join(names)})")
 
 
+def check_table_keys(tab: dict, where: str, known, required=(), why: str = "") -> None:
+    """One ConfigError line for the first key of ``tab`` not in ``known`` (listed in that
+    order), then for the first key of ``required`` missing (``why`` appended in brackets)."""
+    for k in tab:
+        if k not in known:
+            raise ConfigError(f"{where}.{k}: unknown key (known: {', '.join(known)})")
+    for k in required:
+        if k not in tab:
+            raise ConfigError(f"{where}.{k}: missing" + (f" ({why})" if why else ""))
+
+
 def _num(v, where, positive=False):
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise ConfigError(f"{where}: must be a number, got {v!r}")
@@ -159,13 +178,8 @@ def _axis_values(key, spec, where) -> list:
             raise ConfigError(f"{where}: must have at least one value")
         vals = spec
     elif isinstance(spec, dict):
-        known = {"start", "stop", "num", "spacing"}
-        for k in spec:
-            if k not in known:
-                raise ConfigError(f"{where}.{k}: unknown key (known: {', '.join(sorted(known))})")
-        for k in ("start", "stop", "num"):
-            if k not in spec:
-                raise ConfigError(f"{where}.{k}: missing (a range needs start, stop, num)")
+        check_table_keys(spec, where, ("num", "spacing", "start", "stop"),
+                         required=("start", "stop", "num"), why="a range needs start, stop, num")
         start = _num(spec["start"], f"{where}.start")
         stop = _num(spec["stop"], f"{where}.stop")
         num = spec["num"]
@@ -311,9 +325,7 @@ class Sweep:
         bs = self.hopf if self.mode == "hopf" else self.bisect
         g = bs.guess
         if bs.scaling == "wolgemuth" and bs.key == "motor.frequency":
-            s, b = self.scene_for(point), self.base_scene
-            g *= (s.moduli.a / b.moduli.a) * (b.fluid.mu / s.fluid.mu)
-            g *= (b.rod.filament_length / s.rod.filament_length) ** 2
+            g = wolgemuth_scaled(g, self.scene_for(point), self.base_scene)
         return g
 
     def points(self) -> list[dict]:
@@ -350,10 +362,7 @@ def _build_small(cls, data, where, checks):
 
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: must be a table")
-    names = [f.name for f in dataclasses.fields(cls)]
-    for k in data:
-        if k not in names:
-            raise ConfigError(f"{where}.{k}: unknown key (known: {', '.join(names)})")
+    check_table_keys(data, where, [f.name for f in dataclasses.fields(cls)])
     kw = {}
     for k, v in data.items():
         kw[k] = checks[k](v, f"{where}.{k}")
@@ -432,9 +441,7 @@ def load_sweep(path: str | Path, text: str | None = None) -> Sweep:
     sw = doc.get("sweep")
     if not isinstance(sw, dict):
         raise ConfigError("sweep: missing [sweep] table (with scene and mode)")
-    for k in sw:
-        if k not in {"name", "scene", "mode", "description"}:
-            raise ConfigError(f"sweep.{k}: unknown key (known: name, scene, mode, description)")
+    check_table_keys(sw, "sweep", ("name", "scene", "mode", "description"))
     name = sw.get("name", path.stem)
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
         raise ConfigError(f"sweep.name: must be letters, digits, - or _, got {name!r}")

@@ -89,7 +89,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config import Scene
-from .frame import MotorFrame, value_of, with_value
+from .frame import with_value
 from .hopf import HopfError, hopf_point, lyapunov_coefficient
 from .spectrum import nearest, spectrum
 from .steady import TAU0, SteadyState, SteadyStateError, predictor, steady_state, untilted_state
@@ -102,6 +102,9 @@ EASY, HARD = 2, 4  # corrector evaluations: at most EASY grows the step, above H
 GROW, SHRINK = 1.5, 0.7
 EXPONENT_GUESS = {"moduli.a": 1.0, "fluid.mu": -1.0, "rod.filament_length": -2.0}
 GEOMETRY_KEYS = ("rod.filament_length", "rod.ds", "rod.hook_length")  # change the point count
+FIGURES = ("p", "omega_hb", "crossing_frequency", "precession_frequency", "growth_slope",
+           "lyapunov", "lyapunov_fine", "lyapunov_error", "residual", "newton_iterations",
+           "evaluations", "start", "predicted", "wall_time_s", "cpu_time_s")  # CurvePoint's scalars
 
 
 class CurveError(RuntimeError):
@@ -138,10 +141,7 @@ class CurvePoint:
 
     def as_dict(self) -> dict:
         """The scalar figures (JSON-ready)."""
-        out = {k: getattr(self, k) for k in (
-            "p", "omega_hb", "crossing_frequency", "precession_frequency", "growth_slope",
-            "lyapunov", "lyapunov_fine", "lyapunov_error", "residual", "newton_iterations",
-            "evaluations", "start", "predicted", "wall_time_s", "cpu_time_s")}
+        out = {k: getattr(self, k) for k in FIGURES}
         out.update(rightmost=int(self.rightmost), eig_re=self.eigenvalue.real,
                    eig_im=self.eigenvalue.imag)
         return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in out.items()}
@@ -331,8 +331,7 @@ def _start_for(pts, p, how: str, scene_p, scene=None, key=None):
             or not _same_shape(pts[-2].steady, scene_p):
         return last
     tv = [math.log(pts[-2].p), math.log(pts[-1].p)]
-    X, D = predictor([pts[-2].steady, last], tv, math.log(p))
-    return X, D
+    return predictor([pts[-2].steady, last], tv, math.log(p))
 
 
 def follow(scene: Scene, key: str, p0: float, p_end: float, through=(), first=None,
@@ -488,13 +487,3 @@ def bautin(scene: Scene, key: str, pa: CurvePoint, pb: CurvePoint, rtol: float =
             side = 1
     best.start = "bautin"
     return best
-
-
-def scene_value(scene: Scene, key: str) -> float:
-    """The scene's own value of key (the default anchor of a curve)."""
-    return float(value_of(scene, key))
-
-
-def point_count(scene: Scene) -> int:
-    """Points of the rod (MotorFrame's state size / 1)."""
-    return MotorFrame(scene).initial_state()[0].shape[0]

@@ -500,7 +500,7 @@ def apply_overrides(data: dict, overrides: list[str] | None,
 
 
 def _short(value, limit: int = 60) -> str:
-    text = _toml_value(value) if not isinstance(value, type(None)) else "none"
+    text = "none" if value is None else _toml_value(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 

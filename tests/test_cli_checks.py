@@ -254,11 +254,11 @@ def test_set_that_replaces_the_scenes_schedule_says_so():
 def test_every_partner_replacement_is_announced(tmp_path):
     from solver.config import PARTNERS
 
+    value = {"schedule": "[{start = 0.0, frequency = 900.0, hook = 'loaded'}]",
+             "frequency": "900.0", "eps": "0.3", "pitch": "1.6", "helix_angle": "30.0",
+             "tilt_curvature": "0.05", "tilt_angle": "5.0", "eps_over_ds": "4.0"}
     for (sec, key), others in PARTNERS.items():
         for other in others:
-            value = {"schedule": "[{start = 0.0, frequency = 900.0, hook = 'loaded'}]",
-                     "frequency": "900.0", "eps": "0.3", "pitch": "1.6", "helix_angle": "30.0",
-                     "tilt_curvature": "0.05", "tilt_angle": "5.0", "eps_over_ds": "4.0"}
             f = tmp_path / f"{sec}-{other}.toml"
             f.write_text(f"[{sec}]\n{other} = {value[other]}\n")
             _, said = _notices(f, [f"{sec}.{key}={value[key]}"])

@@ -107,12 +107,14 @@ def test_sqrt_law_resume_and_floquet(start, tmp_path):
     # on r' = r (mu(p) + l1 r^2) the orbit at r^2 = -mu/l1 has the radial rate -2 mu, so
     # |m| = exp(-2 Re lambda(p) T) with Re lambda(p) = slope (p - p0), p0 the flow map's own
     # HB: predicted 1.000222 on this orbit, 0.2 Hz below HB; measured 1.000211 with the
-    # Floquet products of 9b3259a's parent, 1.000138 with 9b3259a's (fresh factors, started
-    # from the previous orbit's vectors): Arnoldi's accuracy at |m| - 1 ~ 2e-4 is some 1e-4,
-    # hence rel 0.5 (the multipliers of half a period, sqrt(m), give 0.69e-4: 69 % low)
+    # Floquet products of 9b3259a's parent and 1.000215 with the fresh-factor ones (3 % low;
+    # 1.000211 when all four orbits get multipliers, each Arnoldi run started from the
+    # previous orbit's vectors): the products' error floor is ~1e-5 (the trivial multiplier
+    # comes out 1.0000066), so rel 0.25 (the multipliers of half a period, sqrt(m), give
+    # 0.69e-4: 69 % low). An earlier "1.000138" did not reproduce, neither here nor at 80f47b0
     big = max(abs(m) for i, m in enumerate(o.multipliers) if i != o.trivial)
     predicted = np.exp(-2.0 * start.growth_slope * (o.value - fit["p0"]) * o.T)
-    assert predicted > 1.0 and (big - 1.0) == pytest.approx(predicted - 1.0, rel=0.5)
+    assert predicted > 1.0 and (big - 1.0) == pytest.approx(predicted - 1.0, rel=0.25)
     # unstable by |m| > 1, but by less than the multipliers' error floor (1e-3), so the code
     # must call it undetermined, not unstable
     assert big - 1.0 < 1e-3 and o.stable == "undetermined"

@@ -224,6 +224,14 @@ def test_no_start_converges_is_one_error_naming_each():
         assert f"{name}: " in msg
 
 
+def test_cli_start_names_are_the_solvers():
+    """pipeline/cli/bifurcation.py copies STARTS (importing steady would load the solver)."""
+    from pipeline.cli.bifurcation import STARTS as CLI_STARTS
+    from solver.bifurcation.steady import STARTS
+
+    assert CLI_STARTS == STARTS
+
+
 def test_schedule_entry_is_the_phase_in_force():
     from solver.bifurcation.steady import schedule_entry
     from solver.config import load_scene

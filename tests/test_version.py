@@ -50,3 +50,35 @@ def test_code_version_names_the_checkout_commit():
     if not head:
         pytest.skip("not a git checkout")
     assert f"+g{head}" in code_version()
+
+
+def test_code_version_suffixes(monkeypatch):
+    """.dirty for uncommitted changes outside results/ (git status is asked about those
+    only), .dirty.allow-dirty when WHIRL_ALLOW_DIRTY is set too (make ... ALLOW_DIRTY=1)."""
+    import subprocess
+
+    import solver.version as version
+
+    asked = []
+
+    def fake(dirty):
+        def run(cmd, **kw):
+            asked.append(cmd)
+            out = "abcdef123456" if "rev-parse" in cmd else (" M solver/rhs.py" if dirty else "")
+            return subprocess.CompletedProcess(cmd, 0, stdout=out, stderr="")
+        return run
+
+    try:
+        for dirty, allow, tail in ((False, False, ""), (True, False, ".dirty"),
+                                   (True, True, ".dirty.allow-dirty"), (False, True, "")):
+            monkeypatch.setattr(version.subprocess, "run", fake(dirty))
+            if allow:
+                monkeypatch.setenv("WHIRL_ALLOW_DIRTY", "1")
+            else:
+                monkeypatch.delenv("WHIRL_ALLOW_DIRTY", raising=False)
+            code_version.cache_clear()
+            assert code_version().endswith("+gabcdef123456" + tail)
+        assert any("status" in c and ":(exclude)results" in c for c in asked)
+    finally:
+        monkeypatch.undo()
+        code_version.cache_clear()

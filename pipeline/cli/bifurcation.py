@@ -38,8 +38,7 @@ def _load(args):
     from solver.config import load_scene
     from solver.reach import check_reach
 
-    if not (math.isfinite(args.at) and args.at >= 0.0):
-        raise ConfigError(f"--at {args.at}: must be a time >= 0 s")
+    checks.at_least(args.at, 0.0, "--at")  # a time (s)
     scene = load_scene(args.scene, args.set)
     if scene.motor.enabled and len(scene.motor.schedule) != 1:
         scene = schedule_entry(scene, args.at)

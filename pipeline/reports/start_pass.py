@@ -86,7 +86,7 @@ def run(only=(), with_hopf=False, every=1) -> Counter:
     tally: Counter = Counter()
     for f in _grids(only):
         sw = load_sweep(f)
-        shipped = load_scene(_scene_path(f), [])
+        shipped = load_scene(sw.scene_path, [])
         tilt = shipped.initial.tilt_curvature
         ref = _committed(f.stem)
         for i, p in enumerate(sw.points()):
@@ -121,12 +121,6 @@ def run(only=(), with_hopf=False, every=1) -> Counter:
                                 f"{cpu:.1f} s")
             print("; ".join(line), flush=True)
     return tally
-
-
-def _scene_path(sweep_file: Path) -> Path:
-    import tomllib
-
-    return sweep_file.parent / tomllib.loads(sweep_file.read_text())["sweep"]["scene"]
 
 
 def main(argv=None) -> int:

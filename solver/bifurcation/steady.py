@@ -71,6 +71,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..config import Scene
+from ..motor import MotorSchedule
 from .frame import MotorFrame, chart_difference, from_lab, value_of, with_value
 
 TOL_U = 1e-6  # um/s: rms |u - Omega x X| of a converged steady state
@@ -146,23 +147,20 @@ def schedule_entry(scene: Scene, t: float = 0.0) -> Scene:
     the linear analysis of a scheduled scene (vibrio.toml: CCW 570 Hz with the hook relaxed
     until 0.03 s, loaded after) is that of one phase of it. A scene without a motor or with
     one entry is returned as it is."""
-    if not scene.motor.enabled:
-        return scene
-    d = scene.to_dict()
-    sched = d["motor"].get("schedule") or []
-    if len(sched) <= 1:
+    sched = scene.motor.schedule
+    if not scene.motor.enabled or len(sched) <= 1:
         return scene
     if not math.isfinite(t) or t < 0.0:
         raise ValueError(f"schedule time {t}: must be >= 0 s")
-    entry = [e for e in sched if float(e["start"]) <= t][-1]
+    entry = sched[MotorSchedule(sched).index(t)]  # the run's rule for the entry in force
     return with_value(scene, "motor.schedule", [dict(entry, start=0.0)])
 
 
 def untilted_state(scene: Scene):
     """The scene's initial state with initial.tilt_curvature = 0 (its own when untilted)."""
-    if scene.initial.tilt_curvature == 0.0:
-        return MotorFrame(scene).initial_state()
-    return MotorFrame(with_value(scene, "initial.tilt_curvature", 0.0)).initial_state()
+    if scene.initial.tilt_curvature != 0.0:
+        scene = with_value(scene, "initial.tilt_curvature", 0.0)
+    return MotorFrame(scene).initial_state()
 
 
 def fast_run_scene(scene: Scene, run_time: float) -> Scene:

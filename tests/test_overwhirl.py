@@ -120,3 +120,18 @@ def test_from_run_bad_input(tmp_path, overwhirled):
     assert r.returncode == 2 and "outside the run" in r.stderr
     with pytest.raises(ConfigError, match="never overwhirled"):
         run_start(twirl)
+
+
+def test_branch_ends_where_the_flow_map_stops_resolving_the_orbit(overwhirled, tmp_path,
+                                                                   monkeypatch):
+    """An orbit whose trivial multiplier lies further than TRIVIAL_MAX from 1 ends the branch
+    (with the bound at 1e-9 the first orbit of the arclength part does; at the default 0.03
+    the same branch goes on, as the test above shows)."""
+    import solver.bifurcation.continuation as continuation
+
+    monkeypatch.setattr(continuation, "TRIVIAL_MAX", 1e-9)
+    start = run_start(overwhirled, steps=STEPS, direction=-1.0)
+    _, br = run_branch(start.scene, out=tmp_path / "ow.nc", start=start, steps=STEPS,
+                       max_orbits=6, stop_after_fold=2, floquet_every=1)
+    assert len(br.orbits) == 3 and "no longer resolves" in br.end_reason
+

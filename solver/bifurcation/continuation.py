@@ -41,10 +41,12 @@ is 1 + O(eps^2)). A change of the stability between neighbours is
 recorded with the type of the crossing multiplier (real > 0: fold; real < 0: period
 doubling; complex: torus).
 
-Ends. The parameter leaves its range; the orbit's largest axis angle passes 90 degrees
-(the overwhirling state); the chart's rotation vectors approach pi; the corrector fails
-at the smallest step; the flow diverges; max_orbits; a period doubling or torus crossing
-(stop_on_bifurcation). ``Branch.end_reason`` says which.
+Ends. The parameter leaves its range; the amplitude leaves ``angle_range``; a given number
+of orbits past a fold; the corrector fails at the smallest step; the flow diverges; an
+orbit's trivial multiplier further than TRIVIAL_MAX from 1 (the fixed-step flow map no
+longer resolves the orbit: more steps per period are needed); max_orbits; a period doubling
+or torus crossing. (The chart is re-based on the last orbit past REBASE_PHI, so it never
+reaches pi.) ``Branch.end_reason`` says which.
 
 Public API
 ----------
@@ -94,6 +96,12 @@ MU_ERR = 1e-3
 # triads by ~pi about the twirling state's near the tip
 REBASE_PHI = 1.0
 DP_START = 0.005  # an orbit start's first step: the parameter moved by this fraction
+# a branch ends once an orbit's trivial multiplier is further than this from 1: the fixed-step
+# flow map no longer resolves the orbit (measured on the hook branch at 256 steps per period:
+# 0.003 at 67.4 degree, 0.017 at 67.8, 0.045 at 67.86 and then a spurious multiplier 2.04,
+# with the correctors stalling at |r| 1e-6..1e-5; on the whirling and coarse branches <= 0.013,
+# the largest at the coarse fold, where the trivial multiplier and the fold's pair up)
+TRIVIAL_MAX = 0.03
 
 
 class BranchError(ConfigError):
@@ -559,6 +567,14 @@ class Branch:
                     len(self.orbits) - 1 - self.folds[-1].orbit_index >= self.stop_after_fold:
                 self.end_reason = (f"stopped {self.stop_after_fold} orbits past the fold at "
                                    f"{self.param} = {self.folds[-1].value:.7g}")
+                return
+            if orb.multipliers is not None and \
+                    abs(orb.multipliers[orb.trivial] - 1.0) > TRIVIAL_MAX:
+                err = abs(orb.multipliers[orb.trivial] - 1.0)
+                self.end_reason = (f"the flow map no longer resolves the orbit at {self.param} = "
+                                   f"{orb.value:.6g}: its trivial multiplier is {err:.3f} from 1 "
+                                   f"(> {TRIVIAL_MAX}) at {self.steps} steps per period; continue "
+                                   "with more --steps")
                 return
             ang = orb.measures["axis_angle_max"]
             lo, hi = self.angle_range or (None, None)

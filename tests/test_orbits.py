@@ -142,3 +142,32 @@ def test_bad_start_is_one_line(start, capsys, tmp_path):
     assert rc == 2
     assert err[-1].startswith("whirl: error: no Hopf point in [100, 200]")
     assert not (tmp_path / "x.nc").exists()
+
+
+def test_resume_continues_in_the_stored_chart(start, tmp_path, monkeypatch):
+    """A branch resumed after a chart re-base computes the orbit the uninterrupted run
+    computes: the chart it had reached is restored from the cube (X_chart), not re-based on
+    the last stored orbit (a different chart changes the secant and the corrector, so the
+    next orbit lands elsewhere on the branch)."""
+    from pipeline.studies.branch import run_branch
+    from solver.bifurcation import continuation
+
+    # re-base early. Largest rotations of orbits 0-5 about HB's state (measured): 0.035,
+    # 0.059, 0.105, 0.175, 0.279, 0.433 rad; of orbit 3 about orbit 2: 0.070. So the whole
+    # run re-bases on orbit 2 and keeps that chart for orbit 3; resumed after 4 orbits, the
+    # old rule re-based on orbit 3 instead (0.175 about HB's state)
+    monkeypatch.setattr(continuation, "REBASE_PHI", 0.1)
+    kw = dict(start=start, steps=STEPS, with_floquet=False, eps_start=(0.3, 0.5),
+              log=lambda s: None)
+    _, whole = run_branch(start.scene, out=tmp_path / "whole.nc", max_orbits=5, **kw)
+    assert whole.rebases >= 1
+    part = tmp_path / "part.nc"
+    _, first = run_branch(start.scene, out=part, max_orbits=4, **kw)
+    with xr.open_dataset(part) as ds:
+        assert np.abs(ds["X_chart"].values - first.ref[0]).max() == 0.0
+    _, resumed = run_branch(start.scene, out=part, max_orbits=5, **kw)
+    assert len(resumed.orbits) == 5
+    a, b = whole.orbits[-1], resumed.orbits[-1]
+    assert b.value == pytest.approx(a.value, rel=1e-12)
+    assert b.T == pytest.approx(a.T, rel=1e-12)
+    assert np.abs(b.X - a.X).max() < 1e-10

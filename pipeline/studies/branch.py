@@ -154,6 +154,11 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
           "um or rad",
           "chart coordinates of the start state about the reference (per point x y z phi0-2)",
           ("orbit", "dof")),
+        v("X_chart", branch.ref[0], "um", "the chart's current reference (the start's state "
+          "or the orbit it was last re-based on; a resume continues in it), positions",
+          ("point", "xyz")),
+        v("D_chart", branch.ref[1], "1", "the chart's current reference, triads",
+          ("point", "director", "xyz")),
         v("X_ref", st.X, "um", f"reference: {ref_name}, positions", ("point", "xyz")),
         v("D_ref", st.D, "1", f"reference: {ref_name}, triads",
           ("point", "director", "xyz")),
@@ -194,6 +199,21 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
                      band_percent=100.0 * abs(st.p_hb - f.value) / abs(st.p_hb))
     ds.attrs.update(attrs)
     return ds
+
+
+def _restore_chart(br: Branch, path: Path) -> None:
+    """A resumed branch continues in the chart the stored run had reached (X_chart, D_chart
+    and its re-base count), not one re-based on the last orbit: the arclength secant and
+    the corrector's unknowns are then those of the uninterrupted run. (Measured on the hook
+    branch at 256 steps: resumed after 40 orbits in a chart re-based on the last one, every
+    corrector stalled at |r| ~ 2e-7 down to the smallest step, where the uninterrupted run
+    went on for 4 more orbits.) Cubes written before X_chart existed keep the old rule."""
+    from pipeline.sweeps.query import load_if_exists
+
+    ds = load_if_exists(Path(path))
+    if ds is not None and "X_chart" in ds and ds["X_chart"].shape == br.ref[0].shape:
+        br.ref = (ds["X_chart"].values.copy(), ds["D_chart"].values.copy())
+        br.rebases = int(ds.attrs.get("chart_rebases", 0))
 
 
 def load_orbits(path: Path, start: BranchStart, steps: int | None = None
@@ -312,6 +332,8 @@ def run_branch(scene: Scene, param: str = "motor.frequency", lo: float | None = 
     br = Branch(start, steps=steps, max_orbits=max_orbits, p_range=p_range,
                 with_floquet=with_floquet, stop_after_fold=stop_after_fold, ds0=ds_next,
                 **branch_kw)
+    if stored:
+        _restore_chart(br, out)
 
     def store(b, orb):
         write_atomic(branch_dataset(b, _time.perf_counter() - t0), out)

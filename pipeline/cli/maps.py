@@ -8,6 +8,10 @@
   what is stored (an interrupted map's partial curves) without computing.
 - `whirl map-figure CUBE [--out F.png]`: the state diagram of a curve cube (omega_HB(p), the
   time-domain omega_c of the matching study, the fit; pipeline/studies/maps.py).
+- `whirl cf-curve STUDY [--scheduler ADDR] [--workers N] [--results DIR]`: the cyclic fold
+  CF continued in a second parameter from results/diagram-whirling.nc's fold
+  (pipeline/studies/cf_curve.py: STUDY bending or length), both segments as Dask tasks,
+  resumable point by point under results/cf-<study>/; writes results/cf-<study>.nc.
 
 Bad input (a bad file, option or output path) is one line on stderr, exit code 2, nothing
 written.
@@ -83,6 +87,28 @@ def cmd_map_figure(args) -> int:
     return 0
 
 
+def cmd_cf_curve(args) -> int:
+    from pipeline.studies.cf_curve import CURVES, run_curve
+
+    checks.at_least(args.workers, 1, "--workers")
+    results = checks.out_dir(args.results, "--results")
+    spec = CURVES.get(args.study)
+    if spec is None:
+        raise ConfigError(f"cf-curve {args.study}: no such study (one of {', '.join(CURVES)})")
+    checks.out_file(spec.out(results))
+    if not (results / f"diagram-{spec.diagram}.nc").is_file():
+        raise ConfigError(f"{results / f'diagram-{spec.diagram}.nc'}: missing (make diagram)")
+    out = run_curve(spec, scheduler=args.scheduler, workers=args.workers, results=results)
+    from pipeline.sweeps.query import load_if_exists
+
+    ds = load_if_exists(out)
+    a = ds.attrs
+    print(f"{out}: {ds.sizes['cf_point']} points, CF from {float(ds['omega_cf'].min()):.1f} to "
+          f"{float(ds['omega_cf'].max()):.1f} Hz, m = {a['fit_m']:.4f} [{a['fit_m_lo']:.4f}, "
+          f"{a['fit_m_hi']:.4f}], wall {a['wall_time_s']:.0f} s; ends {a['segment_ends_json']}")
+    return 0
+
+
 def register(sub) -> None:
     """Add this area's subcommands to the `whirl` parser's subparsers `sub`."""
     s = sub.add_parser("map", help="Hopf curves omega_HB(p) of a continuation sweep file on "
@@ -105,3 +131,13 @@ def register(sub) -> None:
     f.add_argument("cube")
     f.add_argument("--out")
     f.set_defaults(func=cmd_map_figure)
+    c = sub.add_parser("cf-curve", help="the cyclic fold CF(p) continued from the diagram's "
+                       "fold on Dask; writes results/cf-<study>.nc")
+    c.add_argument("study", help="bending (moduli.a) or length (rod.filament_length)")
+    c.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="address of an existing Dask scheduler (default: "
+                   "$DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
+    c.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="LocalCluster worker processes (default 2: one per segment)")
+    c.add_argument("--results", default="results", help="results folder (default results/)")
+    c.set_defaults(func=cmd_cf_curve)

@@ -1,0 +1,311 @@
+"""CF curves (issue 29, item 2): the cyclic fold of the overwhirling branch continued in a
+second parameter, from the fold of a computed diagram (`whirl cf-curve`, `make cf-curves`).
+
+A curve starts from the fold of results/diagram-<name>.nc (the whirling scene: CF =
+1200.6 Hz at a = 0.007 g um^3/s^2, L_f = 4.5 um): the fold orbit and the orbits HALF_WIDTH
+places on each side of it along the down segment are the first bracket. From there two
+segments, one towards each end of the range, run as Dask tasks on the sweep engine's client
+(LocalCluster by default, a scheduler address for a cluster); each re-locates the fold at
+its values in turn (solver.bifurcation.fold_curve.follow: the previous fold's bracket as
+Newton's starts, the frequencies scaled by the secant of ln CF against ln p). After every
+point a segment rewrites its store, results/cf-<study>/<segment>.nc (the points so far and
+the last bracket's states), so an interrupted curve resumes at its next value. The curve's
+first value is the diagram's own parameter: the fold re-located there must give the
+diagram's CF (a check of the re-location, reported).
+
+The cube results/cf-<study>.nc (dimension cf_point, in increasing p): p, omega_cf (Hz) with
+omega_cf_tol = max(parabola tolerance, |CF(2 x steps) - CF|), the fold orbit's period, axis
+angle and Floquet multipliers (the fold's, nearest +1, and the trivial one: at a fold of
+cycles they form a Jordan pair at +1, split by the flow's error, whose mean is well
+conditioned), the bracket moves and refinements, the cost; attrs: the HB curve's omega_HB at
+each p where the curve cube results/curve-<study>.nc covers it (band_percent = 100 (HB - CF)
+/ HB), the power-law fit of CF, provenance.
+
+Studies (CURVES): "bending" (moduli.a, the Fig. 3a grid 0.0025-0.02 on its values) and
+"length" (rod.filament_length, 3.5-6.5 um in steps of 8 ds: the point count changes with
+L_f, and the bracket's states are carried to each count by continuing the tip's helix,
+fold_curve.resample).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from solver.config import ConfigError
+
+RESULTS = Path("results")
+HALF_WIDTH = 2  # bracket: the fold orbit and the orbits this many places on each side
+SEGMENTS = ("down", "up")
+
+
+@dataclass(frozen=True)
+class CurveSpec:
+    """One CF curve: the parameter, its values on each side of the diagram's, the flow."""
+
+    study: str
+    key: str
+    down: tuple  # values below the diagram's (decreasing)
+    up: tuple  # values above (increasing)
+    diagram: str = "whirling"
+    steps: int = 256
+    quantum: float | None = None  # the key's grid (rod.filament_length: ds)
+
+    def out(self, results=RESULTS) -> Path:
+        return Path(results) / f"cf-{self.study}.nc"
+
+    def store(self, segment: str, results=RESULTS) -> Path:
+        return Path(results) / f"cf-{self.study}" / f"{segment}.nc"
+
+
+DS = 0.03125  # um: the whirling scene's ds
+CURVES = {
+    "bending": CurveSpec("bending", "moduli.a",
+                         down=(0.006, 0.005, 0.0042, 0.0035, 0.003, 0.0025),
+                         up=(0.008, 0.009, 0.01, 0.0115, 0.0132, 0.015, 0.0175, 0.02)),
+    "length": CurveSpec("length", "rod.filament_length",
+                        down=tuple(4.5 - k * 8 * DS for k in range(1, 5)),
+                        up=tuple(4.5 + k * 8 * DS for k in range(1, 9)), quantum=DS),
+}
+
+
+# ---- the first bracket ------------------------------------------------------------------------
+
+def diagram_seeds(path: Path, half: int = HALF_WIDTH):
+    """(scene, seeds, CF) from a diagram cube: the fold orbit of its down segment and the
+    orbits ``half`` places on each side of it there, in branch order."""
+    from pipeline.studies.diagram import _segments_in_order
+    from pipeline.sweeps.query import load_if_exists
+    from solver.bifurcation.fold_curve import FoldSeed
+    from solver.config import scene_from_toml
+
+    ds = load_if_exists(Path(path))
+    if ds is None:
+        raise ConfigError(f"{path}: no diagram cube (make diagram)")
+    if "is_fold" not in ds or "segment" not in ds:
+        raise ConfigError(f"{path}: not a diagram cube (no is_fold / segment)")
+    order = _segments_in_order(ds).get("down")
+    fold = [k for k, i in enumerate(order if order is not None else []) if ds["is_fold"][i]]
+    if not fold:
+        raise ConfigError(f"{path}: its down segment has no fold (CF)")
+    j = fold[0]
+    if j - half < 0 or j + half >= len(order):
+        raise ConfigError(f"{path}: fewer than {half} orbits on a side of the fold")
+    seeds = [FoldSeed(X=ds["X"].values[i], D=ds["D"].values[i],
+                      T=float(ds["period"].values[i]), omega=float(ds["omega"].values[i]))
+             for i in (order[j - half], order[j], order[j + half])]
+    scene = scene_from_toml(ds.attrs["config_toml"])
+    return scene, seeds, float(ds.attrs["cf"])
+
+
+# ---- one segment (a Dask task) ----------------------------------------------------------------
+
+def _point_row(fp) -> dict:
+    mu, triv = fp.multiplier, complex(math.nan, math.nan)
+    if fp.multipliers is not None and 0 <= fp.trivial < len(fp.multipliers):
+        triv = complex(fp.multipliers[fp.trivial])
+    return {"p": fp.p, "omega_cf": fp.cf, "omega_cf_tol": fp.tol,
+            "omega_cf_tol_parabola": fp.tol_parabola, "omega_cf_2n": fp.cf_2n, "period": fp.T,
+            "axis_angle_max": fp.amplitude, "fold_multiplier_re": mu.real,
+            "fold_multiplier_im": mu.imag, "trivial_multiplier": triv.real,
+            "pair_mean": 0.5 * (mu.real + triv.real), "shifts": fp.shifts,
+            "refinements": fp.refinements, "newton": fp.newton, "flows": fp.flows,
+            "wall_time": fp.wall_s}
+
+
+def _write_store(path: Path, rows: list, seeds, attrs: dict) -> None:
+    import xarray as xr
+
+    from pipeline.sweeps.store import write_atomic
+
+    ds = xr.Dataset({k: ("cf_point", np.array([r[k] for r in rows], float)) for k in rows[0]})
+    for name in ("X", "D"):
+        arr = np.array([getattr(s, name) for s in seeds])
+        dims = ("seed", "point", "xyz") if name == "X" else ("seed", "point", "director", "xyz")
+        ds[f"seed_{name}"] = (dims, arr)
+    ds["seed_T"] = ("seed", np.array([s.T for s in seeds]))
+    ds["seed_omega"] = ("seed", np.array([s.omega for s in seeds]))
+    ds.attrs.update(attrs)
+    write_atomic(ds, path)
+
+
+def _read_store(path: Path, spec: CurveSpec, segment: str):
+    """(rows, seeds) of a segment's store written with the same spec, else ([], None)."""
+    from pipeline.sweeps.query import load_if_exists
+    from solver.bifurcation.fold_curve import FoldSeed
+
+    ds = load_if_exists(path)
+    if ds is None or ds.attrs.get("spec_json") != _spec_json(spec, segment):
+        return [], None
+    rows = [{k: float(ds[k].values[i]) for k in ds.data_vars if ds[k].dims == ("cf_point",)}
+            for i in range(ds.sizes["cf_point"])]
+    seeds = [FoldSeed(ds["seed_X"].values[s], ds["seed_D"].values[s],
+                      float(ds["seed_T"].values[s]), float(ds["seed_omega"].values[s]))
+             for s in range(ds.sizes["seed"])]
+    return rows, seeds
+
+
+def _spec_json(spec: CurveSpec, segment: str) -> str:
+    return json.dumps({"key": spec.key, "values": list(getattr(spec, segment)),
+                       "diagram": spec.diagram, "steps": spec.steps, "segment": segment})
+
+
+def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dict:
+    """One segment of a CF curve (module doc), resumable; returns its rows and end."""
+    from solver.bifurcation.fold_curve import follow
+    from solver.bifurcation.frame import value_of
+    from solver.version import code_version
+
+    spec = CurveSpec(**spec_d)
+
+    def say(s):
+        sys.stderr.write(f"[cf-{spec.study} {segment}] {s}\n")
+
+    t0 = _time.perf_counter()
+    scene, seeds, cf0 = diagram_seeds(Path(results) / f"diagram-{spec.diagram}.nc")
+    p0 = float(value_of(scene, spec.key))
+    values = list(getattr(spec, segment))
+    if segment == "down":
+        values = [p0, *values]  # the diagram's own value first: the re-location's check
+    store = spec.store(segment, results)
+    rows, stored = _read_store(store, spec, segment)
+    p_start = p0
+    if rows:
+        say(f"resuming after {len(rows)} stored points")
+        seeds, p_start = stored, rows[-1]["p"]
+        values = values[len(rows):]
+    attrs = {"spec_json": _spec_json(spec, segment), "code_version": code_version(),
+             "cf_diagram": cf0}
+
+    def on_point(fp):
+        rows.append(_point_row(fp))
+        _write_store(store, rows, fp.seeds, attrs)
+
+    pts, end = follow(scene, spec.key, seeds, p_start, values, quantum=spec.quantum,
+                      steps=spec.steps, on_point=on_point, log=say)
+    return {"rows": rows, "end": end, "wall_s": _time.perf_counter() - t0, "p0": p0,
+            "cf_diagram": cf0, "config_toml": scene.to_toml(), "scene_name": scene.name}
+
+
+# ---- the curve ----------------------------------------------------------------------------
+
+def run_curve(spec: CurveSpec, scheduler: str | None = None, workers: int | None = None,
+              results=RESULTS, log=None) -> Path:
+    """Both segments as Dask tasks, then the cube (module doc)."""
+    import dataclasses
+
+    from pipeline.sweeps.execute import open_client
+
+    say = log or (lambda s: sys.stderr.write(s + "\n"))
+    t0 = _time.perf_counter()
+    load0 = list(os.getloadavg())
+    spec_d = dataclasses.asdict(spec)
+    out = {}
+    with open_client(scheduler, workers or 2) as client:
+        futs = {w: client.submit(segment_task, spec_d, w, str(results),
+                                 key=f"cf-{spec.study}-{w}", pure=False) for w in SEGMENTS}
+        for w, f in futs.items():
+            try:
+                out[w] = f.result()
+            except ConfigError as exc:
+                raise ConfigError(f"cf curve {spec.study} segment {w}: {exc}") from None
+            say(f"cf-{spec.study}: segment {w} done in {out[w]['wall_s']:.0f} s "
+                f"({len(out[w]['rows'])} points{'; ' + out[w]['end'] if out[w]['end'] else ''})")
+    return write_cube(spec, out, _time.perf_counter() - t0, [load0, list(os.getloadavg())],
+                      results)
+
+
+def _fit(p, w) -> tuple:
+    """omega_cf = c p^m by least squares in logs: (m, m_lo, m_hi, c), 95 % interval on m."""
+    from scipy import stats
+
+    if len(p) < 3:
+        return (math.nan,) * 4
+    r = stats.linregress(np.log(p), np.log(w))
+    t = stats.t.ppf(0.975, len(p) - 2)
+    return r.slope, r.slope - t * r.stderr, r.slope + t * r.stderr, math.exp(r.intercept)
+
+
+def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
+               results=RESULTS) -> Path:
+    """results/cf-<study>.nc from the segments' rows (increasing p)."""
+    import xarray as xr
+
+    from pipeline.studies.maps import omega_hb_at
+    from pipeline.sweeps.query import load_if_exists
+    from pipeline.sweeps.spec import alias, key_meta
+    from pipeline.sweeps.store import provenance, write_atomic
+    from solver.config import scene_from_toml
+
+    rows = [(w, r) for w in SEGMENTS for r in segs[w]["rows"]]
+    if not rows:
+        raise ConfigError(f"cf curve {spec.study}: no point was re-located")
+    rows.sort(key=lambda wr: wr[1]["p"])
+    pname = alias(spec.key)
+    unit, doc = key_meta(spec.key)
+    meta = {
+        "omega_cf": ("Hz", "cyclic fold CF: least motor frequency of the overwhirling branch"),
+        "omega_cf_tol": ("Hz", "CF tolerance: max(parabola refinement, |CF(2 x steps) - CF|)"),
+        "omega_cf_tol_parabola": ("Hz", "CF tolerance of the parabola refinement alone"),
+        "omega_cf_2n": ("Hz", "CF of the fold orbit re-solved with twice the flow steps"),
+        "period": ("s", "period of the fold orbit in the motor's frame"),
+        "axis_angle_max": ("degree", "largest angle between z and the helical axis along "
+                                     "the fold orbit"),
+        "fold_multiplier_re": ("1", "the fold orbit's non-trivial Floquet multiplier nearest "
+                                    "+1, real part"),
+        "fold_multiplier_im": ("1", "the same, imaginary part"),
+        "trivial_multiplier": ("1", "the trivial Floquet multiplier (phase shift; exactly 1 "
+                                    "for the exact flow), real part"),
+        "pair_mean": ("1", "mean of the fold and trivial multipliers (a Jordan pair at +1 at a "
+                           "fold of cycles; its mean is well conditioned)"),
+        "shifts": ("1", "bracket moves before the fold lay inside it"),
+        "refinements": ("1", "parabola refinements"),
+        "newton": ("1", "Newton iterations of the point's orbit solves"),
+        "flows": ("1", "flow maps computed (shooting and Floquet)"),
+        "wall_time": ("s", "wall time of the point"),
+    }
+    vars_ = {pname: ("cf_point", np.array([r["p"] for _, r in rows]),
+                     {"units": unit, "long_name": doc})}
+    for k, (u, ln) in meta.items():
+        vars_[k] = ("cf_point", np.array([r[k] for _, r in rows]), {"units": u, "long_name": ln})
+    vars_["segment"] = ("cf_point", np.array([SEGMENTS.index(w) for w, _ in rows], np.int8),
+                        {"units": "1", "long_name": "curve segment (from the diagram's value)",
+                         "flag_values": np.arange(len(SEGMENTS), dtype=np.int8),
+                         "flag_meanings": " ".join(SEGMENTS)})
+    p = vars_[pname][1]
+    w = vars_["omega_cf"][1]
+    curve = load_if_exists(Path(results) / f"curve-{spec.study}.nc")
+    hb = np.full_like(w, np.nan)
+    if curve is not None:
+        hb = omega_hb_at(curve, {}, p)
+    vars_["omega_hb"] = ("cf_point", hb, {"units": "Hz", "long_name": "HB at the same p, from "
+                                          f"the HB curve (curve-{spec.study}.nc, interpolated)"})
+    vars_["band_percent"] = ("cf_point", 100.0 * (hb - w) / hb,
+                             {"units": "percent", "long_name": "bistable band (HB - CF) / HB"})
+    ds = xr.Dataset({k: (d, v, a) for k, (d, v, a) in vars_.items()})
+    m, lo, hi, c = _fit(p, w)
+    first = segs["down"] if "down" in segs else next(iter(segs.values()))
+    scene = scene_from_toml(first["config_toml"])
+    ds.attrs.update(provenance(scene))
+    ds.attrs.update({
+        "title": f"cyclic fold CF continued in {spec.key} (whirl cf-curve {spec.study})",
+        "curve_key": spec.key, "study": spec.study, "diagram": spec.diagram,
+        "steps_per_period": spec.steps, "p0": first["p0"],
+        "cf_diagram": first["cf_diagram"],
+        "fit_m": m, "fit_m_lo": lo, "fit_m_hi": hi, "fit_c": c,
+        "fit_note": "omega_cf = c p^m, least squares in logs, 95 % interval of m",
+        "segment_ends_json": json.dumps({w: s["end"] for w, s in segs.items()}),
+        "segment_wall_s_json": json.dumps({w: s["wall_s"] for w, s in segs.items()}),
+        "wall_time_s": wall_s,
+        "load_average_start_end": json.dumps(load) if load else "",
+    })
+    out = spec.out(results)
+    write_atomic(ds, out)
+    return out

@@ -12,6 +12,8 @@
   CF continued in a second parameter from results/diagram-whirling.nc's fold
   (pipeline/studies/cf_curve.py: STUDY bending or length), both segments as Dask tasks,
   resumable point by point under results/cf-<study>/; writes results/cf-<study>.nc.
+- `whirl cf-check STUDY --at P`: ramp-down runs at CF(P) x 1.01 and x 0.99 (the paper's
+  procedure carried to P on HB's time scale): results/cf-<study>-rampdown-<P>.nc.
 
 Bad input (a bad file, option or output path) is one line on stderr, exit code 2, nothing
 written.
@@ -109,6 +111,29 @@ def cmd_cf_curve(args) -> int:
     return 0
 
 
+def cmd_cf_check(args) -> int:
+    from pipeline.studies.cf_curve import CURVES, ramp_check
+    from pipeline.sweeps.query import load_if_exists
+
+    checks.at_least(args.workers, 1, "--workers")
+    results = checks.out_dir(args.results, "--results")
+    spec = CURVES.get(args.study)
+    if spec is None:
+        raise ConfigError(f"cf-check {args.study}: no such study (one of {', '.join(CURVES)})")
+    checks.positive(args.at, "--at")
+    out = ramp_check(spec, args.at, scheduler=args.scheduler, workers=args.workers,
+                     results=results)
+    ds = load_if_exists(out)
+    names = dict(zip(ds["outcome"].attrs["flag_meanings"].split(),
+                     ds["outcome"].attrs["flag_values"], strict=True))
+    codes = {int(v): k for k, v in names.items()}
+    for i in range(ds.sizes["run"]):
+        print(f"{out}: {float(ds['omega_after'][i]):.6g} Hz -> "
+              f"{codes[int(ds['outcome'][i])]} (decided {float(ds['t_decided'][i]):.3g} s after "
+              f"the switch, ran {float(ds['run_length'][i]):.3g} s)")
+    return 0
+
+
 def register(sub) -> None:
     """Add this area's subcommands to the `whirl` parser's subparsers `sub`."""
     s = sub.add_parser("map", help="Hopf curves omega_HB(p) of a continuation sweep file on "
@@ -141,3 +166,14 @@ def register(sub) -> None:
                    help="LocalCluster worker processes (default 2: one per segment)")
     c.add_argument("--results", default="results", help="results folder (default results/)")
     c.set_defaults(func=cmd_cf_curve)
+    k = sub.add_parser("cf-check", help="ramp-down runs at CF(p) x 1.01 and x 0.99 at a point "
+                       "of a CF curve; writes results/cf-<study>-rampdown-<p>.nc")
+    k.add_argument("study", help="bending or length")
+    k.add_argument("--at", type=float, required=True, metavar="P",
+                   help="the parameter value (a point of results/cf-<study>.nc)")
+    k.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="address of an existing Dask scheduler")
+    k.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="LocalCluster worker processes (default: one per core)")
+    k.add_argument("--results", default="results", help="results folder (default results/)")
+    k.set_defaults(func=cmd_cf_check)

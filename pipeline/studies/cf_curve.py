@@ -309,3 +309,53 @@ def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
     out = spec.out(results)
     write_atomic(ds, out)
     return out
+
+
+# ---- time-domain check: ramp-down runs at CF(p) +- 1 % ----------------------------------------
+
+def ramp_out(spec: CurveSpec, p: float, results=RESULTS) -> Path:
+    return Path(results) / f"cf-{spec.study}-rampdown-{p:g}.nc"
+
+
+def ramp_check(spec: CurveSpec, p: float, scheduler=None, workers=None, results=RESULTS,
+               log=None) -> Path:
+    """The paper's procedure at a point of the CF curve: overwhirl above HB(p), then switch to
+    CF(p) x 1.01 (must stay overwhirled) and CF(p) x 0.99 (must return to twirling).
+
+    The diagram's schedule (sweeps/diagrams/<diagram>.toml: 1500 Hz, 1.5 % above HB, until
+    0.3 s) is carried to p on HB's time scale: r = HB(p) / HB(diagram), the overwhirling
+    frequency 1.03 HB(p) (a margin for the scaling's inexactness), switch at 0.3 / r s,
+    holds of 0.4 / r s (the same number of motor turns). HB(p) and CF(p) from
+    results/cf-<study>.nc; p must be one of its points."""
+    import dataclasses
+
+    from pipeline.studies.diagram import DiagramSpec, ramp_down
+    from pipeline.sweeps.query import load_if_exists
+
+    cube = load_if_exists(spec.out(results))
+    if cube is None:
+        raise ConfigError(f"{spec.out(results)}: no CF curve (whirl cf-curve {spec.study})")
+    from pipeline.sweeps.spec import alias
+
+    ps = cube[alias(spec.key)].values
+    j = np.nonzero(np.isclose(ps, p, rtol=1e-9))[0]
+    if not j.size:
+        raise ConfigError(f"--at {p:g}: not a point of {spec.out(results)} "
+                          f"({', '.join(f'{x:g}' for x in ps)})")
+    cf, hb = float(cube["omega_cf"].values[j[0]]), float(cube["omega_hb"].values[j[0]])
+    if not math.isfinite(hb):
+        raise ConfigError(f"--at {p:g}: no HB there (the HB curve curve-{spec.study}.nc "
+                          "does not cover it)")
+    base = DiagramSpec.from_toml(Path("sweeps/diagrams") / f"{spec.diagram}.toml")
+    with load_if_exists(Path(results) / f"diagram-{spec.diagram}.nc") as d:
+        r = hb / float(d.attrs["p_hb"])
+    t_switch = float(base.run_schedule[1]["start"]) / r
+    dspec = dataclasses.replace(
+        base, run_sets=[*base.run_sets, f"{spec.key}={p!r}"],
+        run_schedule=[{"start": 0.0, "frequency": 1.03 * hb},
+                      {"start": t_switch, "frequency": cf}])
+    hold = 0.4 / r
+    plan = [(1.01 * cf, "cf_above", hold), (0.99 * cf, "cf_below", hold)]
+    return ramp_down(dspec, plan, out=ramp_out(spec, p, results), scheduler=scheduler,
+                     workers=workers, log=log, cf=cf)
+

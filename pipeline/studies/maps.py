@@ -6,8 +6,9 @@ the pointwise Hopf points of results/<study>-hopf.nc (diamonds), the time-domain
 frequencies omega_c of results/<study>.nc (the bisection's bracket as the error bar), the
 power-law fit of HB over the pointwise range with its 95 % interval, Bautin, fold and
 double-Hopf points where the curve has them (dotted: where another pair crosses first).
-CF(p) (the fold of the overwhirling branch, issue 29 item 2) is drawn where the cube has a
-variable ``omega_cf`` (over ``cf_point``), else not at all.
+CF(p) (the fold of the overwhirling branch, issue 29 item 2) is drawn where
+results/cf-<study>.nc exists (pipeline/studies/cf_curve.py), with the bistable band between
+CF and HB shaded and CF / HB in the lower panel.
 
 ``reproduction_lines()`` returns the Markdown of the curves' section of REPRODUCTION.md
 (exponents beside the paper's and the pointwise cubes', subcriticality along each curve,
@@ -97,9 +98,8 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
             if np.any(spec == code):
                 ax.plot(p[spec == code], w[spec == code], mk, color="k", ms=9, label=name)
         _draw_points(ax, hopf, td, sel, pname, c, i == 0)
-        if "omega_cf" in sub:
-            pc, wc = sub[f"{pname}_cf"].values, sub["omega_cf"].values
-            ax.plot(pc, wc, "--", color=c, label=f"CF {label}".strip())
+        if i == 0:
+            _draw_cf(ax, ds, load_if_exists(Path(study_dir) / f"cf-{study}.nc"), pname, c)
     unit = key_meta(key)[0]
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -112,6 +112,22 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
     ax.set_xlim(p_all.min() / 1.1, p_all.max() * 1.1)
     ax.set_ylim(w_all.min() / 2.0, w_all.max() * 2.0)
     ax.legend(fontsize=6, loc="best")
+
+
+def _draw_cf(ax, ds, cf, pname, color) -> None:
+    """CF(p) of results/cf-<study>.nc (pipeline/studies/cf_curve.py): the cyclic fold as a
+    dashed line through its points (bars: its tolerance), the bistable band between CF and
+    HB shaded, the CF fit in the legend."""
+    if cf is None or pname not in cf:
+        return
+    p, w, tol = cf[pname].values, cf["omega_cf"].values, cf["omega_cf_tol"].values
+    a = cf.attrs
+    ax.errorbar(p, w, yerr=tol, fmt="v--", color=color, ms=4, lw=1.2, capsize=2,
+                label=f"CF (m = {a['fit_m']:.3f} [{a['fit_m_lo']:.3f}, {a['fit_m_hi']:.3f}])")
+    hb = omega_hb_at(ds, {}, p)
+    ok = np.isfinite(hb)
+    ax.fill_between(p[ok], w[ok], hb[ok], color=color, alpha=0.25, lw=0,
+                    label="bistable band: twirling or overwhirling (CF to HB)")
 
 
 def _plain_minor(ax) -> None:
@@ -183,6 +199,11 @@ def draw_ratio(ax, ds, study_dir=RESULTS) -> None:
             h = _at(hopf, sel)
             x = h[pname].values
             ax.plot(x, h["omega_hb"].values / omega_hb_at(ds, sel, x), "D", mfc="none", mec=c)
+    cf = load_if_exists(Path(study_dir) / f"cf-{study_of(ds)}.nc")
+    if cf is not None and pname in cf:
+        ax.plot(cf[pname].values, 1.0 - cf["band_percent"].values / 100.0, "v--", color="k",
+                ms=4, lw=1.0, label="CF / HB (the band's lower edge)")
+        ax.legend(fontsize=6, loc="best")
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xscale("log")
     _plain_minor(ax)

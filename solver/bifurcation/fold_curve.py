@@ -282,6 +282,9 @@ def follow(scene: Scene, key: str, seeds, p0: float, values, *, m0: float | None
         if on_point is not None:
             on_point(fp)
         queue.pop(0)
-        hist.append((math.log(p), math.log(fp.cf)))
+        if math.log(p) == hist[-1][0]:  # the start's own value (a check): no secant from it
+            hist[-1] = (math.log(p), math.log(fp.cf))
+        else:
+            hist.append((math.log(p), math.log(fp.cf)))
         cur, p_prev = fp.seeds, p
     return points, end

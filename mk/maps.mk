@@ -20,3 +20,26 @@ map-figures: $(STAMP) | clean-tree
 ## make maps: every Hopf curve and the state diagrams.
 maps: $(addprefix map-,$(MAP_STUDIES))
 	$(MAKE) map-figures
+
+# CF curves (issue 29 item 2): the cyclic fold of the overwhirling branch continued in a
+# second parameter from results/diagram-whirling.nc's fold (pipeline/studies/cf_curve.py),
+# both segments as Dask tasks, each point stored under results/cf-<study>/ (a rerun resumes):
+#   make cf-curves                 # bending (moduli.a) and length (rod.filament_length)
+#   make cf-curve-bending          # one
+#   make cf-checks                 # ramp-down runs at CF(p) +- 1 % at a = 0.0035 and 0.015
+CF_STUDIES := bending length
+
+.PHONY: cf-curves cf-checks $(addprefix cf-curve-,$(CF_STUDIES))
+
+$(addprefix cf-curve-,$(CF_STUDIES)): cf-curve-%: $(STAMP) | clean-tree
+	$(WHIRL) cf-curve $* $(SWEEP_OPTS)
+
+## make cf-curves: every CF curve, then the state diagrams and REPRODUCTION.md.
+cf-curves: $(addprefix cf-curve-,$(CF_STUDIES))
+	$(MAKE) map-figures
+	$(WHIRL) reproduction-report
+
+## make cf-checks: the time-domain check of two CF points (about 10 min on 2 cores).
+cf-checks: $(STAMP) | clean-tree
+	$(WHIRL) cf-check bending --at 0.0035 $(SWEEP_OPTS)
+	$(WHIRL) cf-check bending --at 0.015 $(SWEEP_OPTS)

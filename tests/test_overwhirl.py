@@ -56,14 +56,22 @@ def test_motor_frame_state_puts_the_motor_triad_at_angle_zero(overwhirled):
     assert one.motor.schedule == [dict(sc.motor.schedule[1], start=0.0)]
 
 
-def test_overwhirling_orbit_from_a_run_and_its_fold(overwhirled, tmp_path):
+@pytest.fixture(scope="module")
+def coarse_fold(overwhirled, tmp_path_factory):
+    """The overwhirling branch from the run, followed down through its fold (CF)."""
+    start = run_start(overwhirled, steps=STEPS, direction=-1.0)
+    assert start.kind == "orbit" and start.p_ref == pytest.approx(990.0)
+    path, br = run_branch(start.scene, out=tmp_path_factory.mktemp("ow") / "ow.nc",
+                          start=start, steps=STEPS, max_orbits=12, stop_after_fold=2,
+                          floquet_every=2)
+    return path, br
+
+
+def test_overwhirling_orbit_from_a_run_and_its_fold(coarse_fold):
     """From the run: a stable orbit past 90 degrees (the tip below the motor); followed down
     in omega, a fold (CF) where the branch turns, a real multiplier passing 1 there (below 1
     before, above 1 after), unstable orbits past it with falling amplitude."""
-    start = run_start(overwhirled, steps=STEPS, direction=-1.0)
-    assert start.kind == "orbit" and start.p_ref == pytest.approx(990.0)
-    path, br = run_branch(start.scene, out=tmp_path / "ow.nc", start=start, steps=STEPS,
-                          max_orbits=12, stop_after_fold=2, floquet_every=2)
+    path, br = coarse_fold
     o0 = br.orbits[0]
     assert o0.special == "RUN" and o0.residual <= 1e-9
     assert o0.measures["axis_angle_max"] > 120.0 and o0.measures["tip_z_min"] < 0.0
@@ -135,3 +143,117 @@ def test_branch_ends_where_the_flow_map_stops_resolving_the_orbit(overwhirled, t
                        max_orbits=6, stop_after_fold=2, floquet_every=1)
     assert len(br.orbits) == 3 and "no longer resolves" in br.end_reason
 
+
+
+# ---- CF re-located in a second parameter (solver.bifurcation.fold_curve) ----------------------
+
+def _bracket(br):
+    from solver.bifurcation.fold_curve import seed_of
+
+    i = br.folds[0].orbit_index
+    return [seed_of(br.orbits[k]) for k in (i - 1, i, i + 1)]
+
+
+def test_fold_at_a_scaled_viscosity_is_the_scaled_fold(coarse_fold):
+    """mu -> 1.1 mu is the same dynamics on a time axis stretched 1.1 times (elastic forces,
+    drag mu x rate), and with a fixed number of flow steps per period the same flow map: CF
+    must come out CF / 1.1 and the fold orbit's period 1.1 T. The bracket starts at the old
+    frequencies (10 % off), so Newton must find the new ones."""
+    from solver.bifurcation.fold_curve import relocate
+    from solver.bifurcation.frame import with_value
+
+    _, br = coarse_fold
+    f = br.folds[0]
+    sc = with_value(br.scene, "fluid.mu", 1.1 * br.scene.fluid.mu)
+    fp = relocate(sc, _bracket(br), steps=STEPS, fold_check=0)
+    # measured 1.7e-10 relative; the refinement's own tolerance is ~1e-8 relative here
+    assert fp.cf * 1.1 == pytest.approx(f.value, rel=1e-6)
+    # T is not an extremum at the fold: it moves linearly with where along the branch the
+    # refined orbit lands (the vertex's sigma, found to ~sqrt of the value's tolerance), so
+    # its agreement is coarser (measured 3.5e-6) than CF's, which is quadratic there
+    assert fp.T == pytest.approx(1.1 * f.T, rel=1e-4)
+    assert fp.tol_parabola < 1e-3
+    assert fp.amplitude == pytest.approx(f.amplitude, abs=0.05)
+
+
+def test_cf_curve_in_the_bending_modulus(coarse_fold):
+    """Two steps of the CF curve in moduli.a: at each value a fold (the bracket's outer orbits
+    lie above CF in omega, a Jordan pair of multipliers at +1 whose mean is ~1), CF rising
+    with the stiffness (d ln CF / d ln a between 0.7 and 1.3: Wolgemuth's scaling gives 1),
+    and the 2 x steps check within the flow's error (~1 Hz at 128 steps)."""
+    from solver.bifurcation.fold_curve import follow
+
+    _, br = coarse_fold
+    a0 = br.scene.moduli.a
+    pts, end = follow(br.scene, "moduli.a", _bracket(br), a0, [1.1 * a0, 1.2 * a0], steps=STEPS)
+    assert end == "" and [p.p for p in pts] == pytest.approx([1.1 * a0, 1.2 * a0])
+    cf = [br.folds[0].value] + [p.cf for p in pts]
+    slopes = np.diff(np.log(cf)) / np.diff(np.log([a0, 1.1 * a0, 1.2 * a0]))
+    assert np.all((slopes > 0.7) & (slopes < 1.3)), slopes
+    for p in pts:
+        assert p.seeds[0].omega > p.cf and p.seeds[2].omega > p.cf
+        triv = p.multipliers[p.trivial].real
+        assert abs(0.5 * (p.multiplier.real + triv) - 1.0) < 0.05
+        assert abs(p.multiplier.imag) < 1e-9
+        assert 0.0 < abs(p.cf_2n - p.cf) < 3.0 and p.tol == abs(p.cf_2n - p.cf)
+
+
+def test_resample_continues_a_helix_exactly():
+    """Points added at the free end by the last segment's screw motion continue a uniform
+    helix: the whirling scene's initial helix carried from 4.5 um to 4.5 um + 5 ds equals
+    the longer scene's own initial helix (and back, by dropping the points)."""
+    from solver.bifurcation.fold_curve import FoldSeed, resample
+    from solver.bifurcation.orbits import MotorFlow
+
+    sets = {"initial.tilt_curvature": 0.0}
+    short = MotorFlow(api.scene("sweeps/scenes/whirling.toml", sets)).initial_state()
+    sc = api.scene("sweeps/scenes/whirling.toml", {**sets, "rod.filament_length": 4.65625})
+    long_ = MotorFlow(sc).initial_state()
+    up = resample(FoldSeed(*short, 1.0, 1.0), long_[0].shape[0])
+    assert long_[0].shape[0] == short[0].shape[0] + 5
+    assert np.abs(up.X - long_[0]).max() < 1e-12 and np.abs(up.D - long_[1]).max() < 1e-12
+    down = resample(FoldSeed(*long_, 1.0, 1.0), short[0].shape[0])
+    assert np.abs(down.X - short[0]).max() == 0.0
+
+
+def test_cf_curve_segment_resumes_and_cube(coarse_fold, tmp_path):
+    """A CF-curve segment from a diagram cube's fold (here the coarse branch, labelled as a
+    diagram's down segment): the diagram's own value first (the diagram's CF again), then
+    mu x 0.95, whose CF is CF / 0.95 (the viscosity scaling); a rerun resumes with nothing
+    left to do; the cube has units, the CF fit and reads with whirl query."""
+    import dataclasses
+
+    from pipeline.studies.cf_curve import CurveSpec, segment_task, write_cube
+
+    path, br = coarse_fold
+    with xr.open_dataset(path) as ds:
+        d = ds.load()
+    d["segment"] = ("orbit", np.ones(d.sizes["orbit"], np.int8))
+    d.attrs["cf"] = br.folds[0].value
+    write_atomic(d, tmp_path / "diagram-coarse.nc")
+    mu0 = br.scene.fluid.mu
+    spec = CurveSpec("coarse", "fluid.mu", down=(0.95 * mu0,), up=(), diagram="coarse",
+                     steps=STEPS)
+    seg = segment_task(dataclasses.asdict(spec), "down", str(tmp_path))
+    assert seg["end"] == "" and len(seg["rows"]) == 2
+    cf0, cf1 = (r["omega_cf"] for r in seg["rows"])
+    assert cf0 == pytest.approx(br.folds[0].value, rel=1e-6)
+    assert cf1 * 0.95 == pytest.approx(cf0, rel=1e-6)
+    again = segment_task(dataclasses.asdict(spec), "down", str(tmp_path))
+    assert again["rows"] == seg["rows"]
+    out = write_cube(spec, {"down": seg, "up": {**seg, "rows": []}}, results=tmp_path)
+    with xr.open_dataset(out) as ds:
+        assert ds["omega_cf"].attrs["units"] == "Hz" and ds["mu"].attrs["units"]
+        assert list(ds["mu"].values) == pytest.approx([0.95 * mu0, mu0])
+        assert ds.attrs["fit_m"] != ds.attrs["fit_m"]  # two points: no fit (nan)
+    r = _whirl("query", str(out), "--var", "mu", "--var", "omega_cf")
+    assert r.returncode == 0 and f"{cf1:.6g}"[:6] in r.stdout, r.stdout + r.stderr
+
+
+def test_cf_curve_bad_input(tmp_path):
+    r = _whirl("cf-curve", "nope")
+    assert r.returncode == 2 and "no such study" in r.stderr
+    r = _whirl("cf-curve", "bending", "--results", str(tmp_path))
+    assert r.returncode == 2 and "diagram-whirling.nc" in r.stderr and "Traceback" not in r.stderr
+    r = _whirl("cf-check", "bending", "--at", "0.0035", "--results", str(tmp_path))
+    assert r.returncode == 2 and "cf-bending.nc" in r.stderr and "Traceback" not in r.stderr

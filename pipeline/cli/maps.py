@@ -105,7 +105,7 @@ def cmd_cf_curve(args) -> int:
 
     ds = load_if_exists(out)
     a = ds.attrs
-    print(f"{out}: {ds.sizes['cf_point']} points, CF from {float(ds['omega_cf'].min()):.1f} to "
+    print(f"{out}: {ds.sizes['point']} points, CF from {float(ds['omega_cf'].min()):.1f} to "
           f"{float(ds['omega_cf'].max()):.1f} Hz, m = {a['fit_m']:.4f} [{a['fit_m_lo']:.4f}, "
           f"{a['fit_m_hi']:.4f}], wall {a['wall_time_s']:.0f} s; ends {a['segment_ends_json']}")
     return 0

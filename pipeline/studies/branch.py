@@ -207,7 +207,8 @@ def _restore_chart(br: Branch, path: Path) -> None:
     the corrector's unknowns are then those of the uninterrupted run. (Measured on the hook
     branch at 256 steps: resumed after 40 orbits in a chart re-based on the last one, every
     corrector stalled at |r| ~ 2e-7 down to the smallest step, where the uninterrupted run
-    went on for 4 more orbits.) Cubes written before X_chart existed keep the old rule."""
+    went on for 5 more orbits, to 67.9 degrees and the TRIVIAL_MAX end.) Cubes written
+    before X_chart existed keep the old rule."""
     from pipeline.sweeps.query import load_if_exists
 
     ds = load_if_exists(Path(path))

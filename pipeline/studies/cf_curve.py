@@ -13,13 +13,13 @@ the last bracket's states), so an interrupted curve resumes at its next value. T
 first value is the diagram's own parameter: the fold re-located there must give the
 diagram's CF (a check of the re-location, reported).
 
-The cube results/cf-<study>.nc (dimension cf_point, in increasing p): p, omega_cf (Hz) with
-omega_cf_tol = max(parabola tolerance, |CF(2 x steps) - CF|), the fold orbit's period, axis
-angle and Floquet multipliers (the fold's, nearest +1, and the trivial one: at a fold of
-cycles they form a Jordan pair at +1, split by the flow's error, whose mean is well
-conditioned), the bracket moves and refinements, the cost; attrs: the HB curve's omega_HB at
-each p where the curve cube results/curve-<study>.nc covers it (band_percent = 100 (HB - CF)
-/ HB), the power-law fit of CF, provenance.
+The cube results/cf-<study>.nc (dimension point, in increasing p; `whirl query` reads it):
+p, omega_cf (Hz) with omega_cf_tol = max(parabola tolerance, |CF(2 x steps) - CF|), the fold
+orbit's period, axis angle and Floquet multipliers (the fold's, nearest +1, and the trivial
+one: at a fold of cycles they form a Jordan pair at +1, split by the flow's error, whose
+mean is well conditioned), the bracket moves and refinements, the cost; attrs: the HB
+curve's omega_HB at each p where the curve cube results/curve-<study>.nc covers it
+(band_percent = 100 (HB - CF) / HB), the power-law fit of CF, provenance.
 
 Studies (CURVES): "bending" (moduli.a, the Fig. 3a grid 0.0025-0.02 on its values) and
 "length" (rod.filament_length, 3.5-6.5 um in steps of 8 ds: the point count changes with
@@ -157,6 +157,14 @@ def _spec_json(spec: CurveSpec, segment: str) -> str:
                        "diagram": spec.diagram, "steps": spec.steps, "segment": segment})
 
 
+def _stored_version(store: Path) -> str:
+    """The code version that wrote a segment's stored points ("" when none are stored)."""
+    from pipeline.sweeps.query import load_if_exists
+
+    ds = load_if_exists(store)
+    return "" if ds is None else str(ds.attrs.get("code_version", ""))
+
+
 def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dict:
     """One segment of a CF curve (module doc), resumable; returns its rows and end."""
     from solver.bifurcation.fold_curve import follow
@@ -188,9 +196,14 @@ def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dic
         rows.append(_point_row(fp))
         _write_store(store, rows, fp.seeds, attrs)
 
+    made_by = _stored_version(store)
     pts, end = follow(scene, spec.key, seeds, p_start, values, quantum=spec.quantum,
                       steps=spec.steps, on_point=on_point, log=say)
+    if pts:
+        made_by = code_version() if not made_by or made_by == code_version() else \
+            f"{made_by} then {code_version()}"
     return {"rows": rows, "end": end, "wall_s": _time.perf_counter() - t0, "p0": p0,
+            "code_version": made_by or code_version(),
             "cf_diagram": cf0, "config_toml": scene.to_toml(), "scene_name": scene.name}
 
 
@@ -271,11 +284,11 @@ def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
         "flows": ("1", "flow maps computed (shooting and Floquet)"),
         "wall_time": ("s", "wall time of the point"),
     }
-    vars_ = {pname: ("cf_point", np.array([r["p"] for _, r in rows]),
+    vars_ = {pname: ("point", np.array([r["p"] for _, r in rows]),
                      {"units": unit, "long_name": doc})}
     for k, (u, ln) in meta.items():
-        vars_[k] = ("cf_point", np.array([r[k] for _, r in rows]), {"units": u, "long_name": ln})
-    vars_["segment"] = ("cf_point", np.array([SEGMENTS.index(w) for w, _ in rows], np.int8),
+        vars_[k] = ("point", np.array([r[k] for _, r in rows]), {"units": u, "long_name": ln})
+    vars_["segment"] = ("point", np.array([SEGMENTS.index(w) for w, _ in rows], np.int8),
                         {"units": "1", "long_name": "curve segment (from the diagram's value)",
                          "flag_values": np.arange(len(SEGMENTS), dtype=np.int8),
                          "flag_meanings": " ".join(SEGMENTS)})
@@ -285,9 +298,9 @@ def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
     hb = np.full_like(w, np.nan)
     if curve is not None:
         hb = omega_hb_at(curve, {}, p)
-    vars_["omega_hb"] = ("cf_point", hb, {"units": "Hz", "long_name": "HB at the same p, from "
+    vars_["omega_hb"] = ("point", hb, {"units": "Hz", "long_name": "HB at the same p, from "
                                           f"the HB curve (curve-{spec.study}.nc, interpolated)"})
-    vars_["band_percent"] = ("cf_point", 100.0 * (hb - w) / hb,
+    vars_["band_percent"] = ("point", 100.0 * (hb - w) / hb,
                              {"units": "percent", "long_name": "bistable band (HB - CF) / HB"})
     ds = xr.Dataset({k: (d, v, a) for k, (d, v, a) in vars_.items()})
     m, lo, hi, c = _fit(p, w)
@@ -296,6 +309,7 @@ def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
     ds.attrs.update(provenance(scene))
     ds.attrs.update({
         "title": f"cyclic fold CF continued in {spec.key} (whirl cf-curve {spec.study})",
+        "sweep_name": f"cf-{spec.study}",
         "curve_key": spec.key, "study": spec.study, "diagram": spec.diagram,
         "steps_per_period": spec.steps, "p0": first["p0"],
         "cf_diagram": first["cf_diagram"],
@@ -303,6 +317,8 @@ def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
         "fit_note": "omega_cf = c p^m, least squares in logs, 95 % interval of m",
         "segment_ends_json": json.dumps({w: s["end"] for w, s in segs.items()}),
         "segment_wall_s_json": json.dumps({w: s["wall_s"] for w, s in segs.items()}),
+        "segment_code_versions_json": json.dumps({w: s.get("code_version", "")
+                                                  for w, s in segs.items()}),
         "wall_time_s": wall_s,
         "load_average_start_end": json.dumps(load) if load else "",
     })
@@ -359,3 +375,92 @@ def ramp_check(spec: CurveSpec, p: float, scheduler=None, workers=None, results=
     return ramp_down(dspec, plan, out=ramp_out(spec, p, results), scheduler=scheduler,
                      workers=workers, log=log, cf=cf)
 
+
+
+# ---- REPRODUCTION.md lines --------------------------------------------------------------------
+
+def _in_band(cube, pname: str, td) -> str:
+    """Where the time-domain omega_c (tilt 0.1 1/um) of results/<study>.nc lies in the band:
+    (omega_c - CF) / (HB - CF) at each of its grid points the CF curve covers (0: at CF,
+    1: at HB; outside [0, 1]: outside the band)."""
+    if td is None or pname not in td.dims:
+        return "-"
+    p, w = cube[pname].values, cube["omega_cf"].values
+    out = []
+    for x, oc in zip(td[pname].values, td["omega_c"].values, strict=True):
+        if not (p.min() <= x <= p.max()) or not np.isfinite(oc):
+            continue
+        cf = math.exp(np.interp(math.log(x), np.log(p), np.log(w)))
+        hb = math.exp(np.interp(math.log(x), np.log(p), np.log(cube["omega_hb"].values)))
+        out.append(f"{x:g}: {(oc - cf) / (hb - cf):.2f}")
+    return ", ".join(out) or "-"
+
+
+def _ramp_lines(spec: CurveSpec, results) -> list[str]:
+    from pipeline.sweeps.query import load_if_exists
+
+    lines = []
+    for path in sorted(Path(results).glob(f"cf-{spec.study}-rampdown-*.nc")):
+        ds = load_if_exists(path)
+        names = {int(v): k for k, v in zip(ds["outcome"].attrs["flag_meanings"].split(),
+                                           ds["outcome"].attrs["flag_values"], strict=True)}
+        cf = float(ds.attrs["cf_checked_hz"])
+        runs = "; ".join(
+            f"{float(ds['omega_after'][i]):.1f} Hz (CF x {float(ds['omega_after'][i]) / cf:.2f})"
+            f" {names[int(ds['outcome'][i])]}, decided {float(ds['t_decided'][i]):.3g} s after "
+            f"the switch, ran {float(ds['run_length'][i]):.3g} s"
+            for i in range(ds.sizes["run"]))
+        lines.append(f"- `{path.name}` ({ds.attrs['code_version']}): {runs}.")
+    return lines
+
+
+def reproduction_lines(results=RESULTS) -> list[str]:
+    """The CF-curve section of REPRODUCTION.md (empty without a results/cf-*.nc)."""
+    from pipeline.sweeps.query import load_if_exists
+    from pipeline.sweeps.spec import alias
+
+    rows, ramps = [], []
+    for study, spec in CURVES.items():
+        cube = load_if_exists(spec.out(results))
+        if cube is None:
+            continue
+        pname = alias(spec.key)
+        p, w, hb = (cube[v].values for v in (pname, "omega_cf", "omega_hb"))
+        a = cube.attrs
+        ok = np.isfinite(hb)
+        mh = _fit(p[ok], hb[ok])
+        band = cube["band_percent"].values[ok]
+        pm = cube["pair_mean"].values
+        td = load_if_exists(Path(results) / f"{study}.nc")
+        ends = json.loads(a["segment_ends_json"])
+        rows.append(
+            f"| {study} ({pname}) | {p.min():.4g}-{p.max():.4g} ({p.size}) | {w.min():.1f}-"
+            f"{w.max():.1f} | {a['fit_m']:.4f} [{a['fit_m_lo']:.4f}, {a['fit_m_hi']:.4f}] | "
+            f"{mh[0]:.4f} [{mh[1]:.4f}, {mh[2]:.4f}] | {band.min():.2f}-{band.max():.2f} | "
+            f"{np.nanmax(cube['omega_cf_tol'].values):.2g} | {np.nanmin(pm):.3f}-"
+            f"{np.nanmax(pm):.3f} | {_in_band(cube, pname, td)} | "
+            f"{'; '.join(f'{k}: {v}' for k, v in ends.items() if v) or 'all values reached'} |")
+        ramps += _ramp_lines(spec, results)
+    if not rows:
+        return []
+    return [
+        "## CF curves omega_CF(p) (whirl cf-curve, results/cf-*.nc)",
+        "",
+        "The cyclic fold of the overwhirling branch re-located at each p from the previous p's "
+        "fold (solver/bifurcation/fold_curve.py: three orbits about the fold at fixed shape "
+        "coordinate, omega free, the parabola refinement, the fold orbit re-solved with twice "
+        "the flow steps), from the fold of results/diagram-whirling.nc (256 steps per period). "
+        "m: omega_CF = c p^m (95 % interval); HB's exponent over the same p beside it (the HB "
+        "curve interpolated). Band: (HB - CF) / HB. tol: the largest CF tolerance, max(parabola, "
+        "|CF(2 x steps) - CF|). Fold pair: the mean of the fold and trivial Floquet multipliers "
+        "(a Jordan pair at +1 for the exact flow map). omega_c in the band: (omega_c - CF) / "
+        "(HB - CF) of the time-domain critical frequency (tilt 0.1 1/um) at the grid's p.",
+        "",
+        "| curve | p range (points) | CF (Hz) | m (CF) | m (HB, same p) | band (% of HB) | "
+        "tol (Hz) | fold pair | omega_c in the band | ends |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+        *rows,
+        *([""] + ["Ramp-down checks at CF(p) +- 1 % (the paper's procedure carried to p on HB's "
+                  "time scale: overwhirled at 1.03 HB(p), then switched):"] + ramps
+          if ramps else []),
+    ]

@@ -680,6 +680,11 @@ def write_reproduction(path=None) -> Path:
     if curves:
         parts += ["", "## HB curves in (parameter, omega): the critical frequency as a bifurcation "
                   "curve (`make maps`)", "", *curves]
+    from pipeline.studies.cf_curve import reproduction_lines as cf_lines
+
+    cf = cf_lines()
+    if cf:
+        parts += ["", *cf]
     from pipeline.studies.sensitivity import section as sensitivity_section
 
     parts.append(sensitivity_section())

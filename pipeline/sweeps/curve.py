@@ -30,8 +30,8 @@ The cube (``build_curve_cube``) has dimensions (the other axes..., ``point``): p
 variable named by its short name (``a``, ``r0``, ...), omega_hb, the figures along the curve,
 the criticality with its confidence, the start used, ``special`` (anchor / Bautin / fold?),
 the power-law fit of omega_hb over p within the pointwise range and over the whole curve.
-A CF curve (the fold of the periodic orbits, not computed here) would add its own
-dimension ``cf_point`` with ``<p>_cf`` and ``omega_cf`` over the same parameter axis.
+CF curves (the fold of the periodic orbits) are cubes of their own, results/cf-<study>.nc
+(pipeline/studies/cf_curve.py), read beside this one by the state diagrams.
 """
 
 from __future__ import annotations

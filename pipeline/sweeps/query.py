@@ -14,6 +14,9 @@ DEFAULT_VARS = (
     "label",
     "omega_c",
     "omega_hb",
+    "omega_cf",
+    "omega_cf_tol",
+    "band_percent",
     "omega_hb_status",
     "criticality",
     "crossing_frequency",
@@ -128,6 +131,13 @@ def query(path, where=None, variables=None, fmt="table") -> str:
             from pipeline.sweeps.spec import alias
 
             names.insert(0, alias(ds.attrs["critical_key"]))
+    if ds.attrs.get("curve_key") and not variables:
+        # a curve cube (HB or CF): its parameter first, the variable named by its short name
+        from pipeline.sweeps.spec import alias
+
+        p = alias(ds.attrs["curve_key"])
+        if p in sub.data_vars and p not in names:
+            names.insert(0, p)
     for n in names:
         if n not in sub.data_vars:
             raise ConfigError(

@@ -27,6 +27,7 @@ maps: $(addprefix map-,$(MAP_STUDIES))
 #   make cf-curves                 # bending (moduli.a) and length (rod.filament_length)
 #   make cf-curve-bending          # one
 #   make cf-checks                 # ramp-down runs at CF(p) +- 1 % at a = 0.0035 and 0.015
+#                                  # (at 0.0035 also about CF with 2 x steps: its tol is 1.4 %)
 CF_STUDIES := bending length
 
 .PHONY: cf-curves cf-checks $(addprefix cf-curve-,$(CF_STUDIES))
@@ -42,4 +43,5 @@ cf-curves: $(addprefix cf-curve-,$(CF_STUDIES))
 ## make cf-checks: the time-domain check of two CF points (about 10 min on 2 cores).
 cf-checks: $(STAMP) | clean-tree
 	$(WHIRL) cf-check bending --at 0.0035 $(SWEEP_OPTS)
+	$(WHIRL) cf-check bending --at 0.0035 --cf 601.6989 $(SWEEP_OPTS)
 	$(WHIRL) cf-check bending --at 0.015 $(SWEEP_OPTS)

@@ -12,7 +12,7 @@
   CF continued in a second parameter from results/diagram-whirling.nc's fold
   (pipeline/studies/cf_curve.py: STUDY bending or length), both segments as Dask tasks,
   resumable point by point under results/cf-<study>/; writes results/cf-<study>.nc.
-- `whirl cf-check STUDY --at P`: ramp-down runs at CF(P) x 1.01 and x 0.99 (the paper's
+- `whirl cf-check STUDY --at P [--cf HZ]`: ramp-down runs at CF(P) x 1.01 and x 0.99 (the paper's
   procedure carried to P on HB's time scale): results/cf-<study>-rampdown-<P>.nc.
 
 Bad input (a bad file, option or output path) is one line on stderr, exit code 2, nothing
@@ -121,8 +121,10 @@ def cmd_cf_check(args) -> int:
     if spec is None:
         raise ConfigError(f"cf-check {args.study}: no such study (one of {', '.join(CURVES)})")
     checks.positive(args.at, "--at")
+    if args.cf is not None:
+        checks.positive(args.cf, "--cf")
     out = ramp_check(spec, args.at, scheduler=args.scheduler, workers=args.workers,
-                     results=results)
+                     results=results, cf=args.cf)
     ds = load_if_exists(out)
     names = dict(zip(ds["outcome"].attrs["flag_meanings"].split(),
                      ds["outcome"].attrs["flag_values"], strict=True))
@@ -171,6 +173,9 @@ def register(sub) -> None:
     k.add_argument("study", help="bending or length")
     k.add_argument("--at", type=float, required=True, metavar="P",
                    help="the parameter value (a point of results/cf-<study>.nc)")
+    k.add_argument("--cf", type=float, default=None, metavar="HZ",
+                   help="check about this CF instead of the cube's (e.g. its omega_cf_2n "
+                   "where the tolerance is above 1 %%); the file name gets -cf<HZ>")
     k.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="address of an existing Dask scheduler")
     k.add_argument("--workers", type=int, default=None, metavar="N",

@@ -329,12 +329,13 @@ def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
 
 # ---- time-domain check: ramp-down runs at CF(p) +- 1 % ----------------------------------------
 
-def ramp_out(spec: CurveSpec, p: float, results=RESULTS) -> Path:
-    return Path(results) / f"cf-{spec.study}-rampdown-{p:g}.nc"
+def ramp_out(spec: CurveSpec, p: float, results=RESULTS, cf: float | None = None) -> Path:
+    tag = "" if cf is None else f"-cf{cf:g}"
+    return Path(results) / f"cf-{spec.study}-rampdown-{p:g}{tag}.nc"
 
 
 def ramp_check(spec: CurveSpec, p: float, scheduler=None, workers=None, results=RESULTS,
-               log=None) -> Path:
+               log=None, cf: float | None = None) -> Path:
     """The paper's procedure at a point of the CF curve: overwhirl above HB(p), then switch to
     CF(p) x 1.01 (must stay overwhirled) and CF(p) x 0.99 (must return to twirling).
 
@@ -342,7 +343,8 @@ def ramp_check(spec: CurveSpec, p: float, scheduler=None, workers=None, results=
     0.3 s) is carried to p on HB's time scale: r = HB(p) / HB(diagram), the overwhirling
     frequency 1.03 HB(p) (a margin for the scaling's inexactness), switch at 0.3 / r s,
     holds of 0.4 / r s (the same number of motor turns). HB(p) and CF(p) from
-    results/cf-<study>.nc; p must be one of its points."""
+    results/cf-<study>.nc; p must be one of its points. cf (Hz): check about this value
+    instead of the cube's (e.g. its 2 x steps value where the tolerance exceeds 1 %)."""
     import dataclasses
 
     from pipeline.studies.diagram import DiagramSpec, ramp_down
@@ -358,7 +360,9 @@ def ramp_check(spec: CurveSpec, p: float, scheduler=None, workers=None, results=
     if not j.size:
         raise ConfigError(f"--at {p:g}: not a point of {spec.out(results)} "
                           f"({', '.join(f'{x:g}' for x in ps)})")
+    given = cf
     cf, hb = float(cube["omega_cf"].values[j[0]]), float(cube["omega_hb"].values[j[0]])
+    cf = cf if given is None else float(given)
     if not math.isfinite(hb):
         raise ConfigError(f"--at {p:g}: no HB there (the HB curve curve-{spec.study}.nc "
                           "does not cover it)")
@@ -372,7 +376,7 @@ def ramp_check(spec: CurveSpec, p: float, scheduler=None, workers=None, results=
                       {"start": t_switch, "frequency": cf}])
     hold = 0.4 / r
     plan = [(1.01 * cf, "cf_above", hold), (0.99 * cf, "cf_below", hold)]
-    return ramp_down(dspec, plan, out=ramp_out(spec, p, results), scheduler=scheduler,
+    return ramp_down(dspec, plan, out=ramp_out(spec, p, results, given), scheduler=scheduler,
                      workers=workers, log=log, cf=cf)
 
 

@@ -414,7 +414,8 @@ def _ramp_lines(spec: CurveSpec, results) -> list[str]:
             f" {names[int(ds['outcome'][i])]}, decided {float(ds['t_decided'][i]):.3g} s after "
             f"the switch, ran {float(ds['run_length'][i]):.3g} s"
             for i in range(ds.sizes["run"]))
-        lines.append(f"- `{path.name}` ({ds.attrs['code_version']}): {runs}.")
+        lines.append(f"- `{path.name}` ({ds.attrs['code_version']}), about CF = {cf:.2f} Hz: "
+                     f"{runs}.")
     return lines
 
 

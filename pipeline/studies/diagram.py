@@ -529,7 +529,8 @@ def diagram_figure(path, out=None, rampdown=None, tilt_cube=None) -> Path:
     twirling solid below HB and dashed above; orbits stable solid, unstable dashed; HB, CF
     marked; the bistable band [CF, HB] shaded; on top the time domain: ramp-down runs'
     settled amplitudes (filled circles: stayed overwhirled; crosses: returned to twirling)
-    and the critical initial tilts of results/bifurcation.nc (open circles)."""
+    and the critical initial tilts of results/bifurcation.nc (open circles) and
+    results/bifurcation-band.nc (open squares)."""
     from pipeline.figures.rod import save
     from pipeline.studies.whirling import _plt
     from solver.bifurcation.orbits import MotorFlow
@@ -602,8 +603,14 @@ def diagram_figure(path, out=None, rampdown=None, tilt_cube=None) -> Path:
                 ax.plot(om[back], np.full(back.sum(), ss_vals[0] if key.startswith("angle")
                                           else ss_vals[1]), "kx", ms=8,
                         label="time domain: ramp-down returned to twirling")
-    tc = Path(tilt_cube) if tilt_cube else RESULTS / "bifurcation.nc"
-    if tc.is_file():
+    # critical initial tilts: the fixed-range sweep (bifurcation.nc, tilts up to 0.25 1/um)
+    # and the band sweep (bifurcation-band.nc, up to 0.9: above the unstable orbit's
+    # curvature at every frequency of the band)
+    tilt_cubes = [Path(tilt_cube)] if tilt_cube else [RESULTS / "bifurcation.nc",
+                                                      RESULTS / "bifurcation-band.nc"]
+    for tc, mk in zip(tilt_cubes, ("o", "s"), strict=False):
+        if not tc.is_file():
+            continue
         from pipeline.studies.whirling import bifurcation_summary
 
         s = bifurcation_summary(tc, RESULTS / "__none__.nc")
@@ -613,8 +620,8 @@ def diagram_figure(path, out=None, rampdown=None, tilt_cube=None) -> Path:
             ok = np.isfinite(c)
             axes[1].errorbar(om[ok], c[ok], yerr=[c[ok] - np.array(s["tilt_lo"])[ok],
                                                   np.array(s["tilt_hi"])[ok] - c[ok]],
-                             fmt="o", mfc="white", mec="k", ecolor="k", capsize=3,
-                             label="time domain: critical initial tilt (results/bifurcation.nc)")
+                             fmt=mk, mfc="white", mec="k", ecolor="k", capsize=3,
+                             label=f"time domain: critical initial tilt (results/{tc.name})")
     from matplotlib.lines import Line2D
 
     seg_handles = [Line2D([], [], color=colours["hopf"], lw=2, label="orbits from HB"),

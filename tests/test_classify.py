@@ -54,6 +54,21 @@ def test_start_beyond_theta_over_must_tilt_further():
     assert jump["label"] == "overwhirling" and "passed 85" in jump["label_reason"]
 
 
+def test_start_past_the_tip_that_settles_there_is_overwhirling():
+    """A start at 149 degrees that relaxes to 114 and settles near 143 (the overwhirled state,
+    the tip below the motor) is overwhirling; one that falls through 90 degrees towards the
+    floor is not (rule 4e needs the whole window above 90 and no significant fall)."""
+    # 149 -> 114 degrees in 6 ms, then back up towards 143 (time constant 2 ms), beating
+    settle = np.where(T < 0.006, 149 - 35 * np.sin(np.pi * T / 0.012),
+                      143 - 29 * np.exp(-(T - 0.006) / 0.002)) + np.sin(2 * np.pi * 300 * T)
+    s = classify_series(T, noisy(settle))
+    assert s["label"] == "overwhirling" and "tip below the motor" in s["label_reason"]
+    fall = classify_series(T, noisy(2 + 147 * np.exp(-T / 0.006)))
+    assert fall["label"] != "overwhirling"
+    slow = classify_series(T, noisy(149 - 1500 * T))  # 149 -> 104 degrees, falling steadily
+    assert slow["label"] != "overwhirling"
+
+
 def test_flat_noise_is_undecided_with_leaning_recorded():
     s = classify_series(T, noisy(3 + 0 * T, noise=0.3))
     assert s["label"] == "undecided"

@@ -608,6 +608,7 @@ def diagram_figure(path, out=None, rampdown=None, tilt_cube=None) -> Path:
     # curvature at every frequency of the band)
     tilt_cubes = [Path(tilt_cube)] if tilt_cube else [RESULTS / "bifurcation.nc",
                                                       RESULTS / "bifurcation-band.nc"]
+    mk_grey = {"o": "0.55", "s": "k"}
     for tc, mk in zip(tilt_cubes, ("o", "s"), strict=False):
         if not tc.is_file():
             continue
@@ -622,6 +623,15 @@ def diagram_figure(path, out=None, rampdown=None, tilt_cube=None) -> Path:
                                                   np.array(s["tilt_hi"])[ok] - c[ok]],
                              fmt=mk, mfc="white", mec="k", ecolor="k", capsize=3,
                              label=f"time domain: critical initial tilt (results/{tc.name})")
+            up = np.array(s["status"]) == "above_upper"
+            if up.any() and s.get("upper") is not None:
+                # every tilt up to the range's end twirls: the basin edge lies above it
+                top = float(s["upper"])
+                axes[1].plot(om[up], np.full(up.sum(), top), "^", mfc="white", mec=mk_grey[mk],
+                             ms=6, label=f"time domain: twirls from every tilt up to {top:g} "
+                             f"um^-1 ({tc.name})")
+                lo_, hi_ = axes[1].get_ylim()
+                axes[1].set_ylim(lo_, max(hi_, 1.04 * top))
     from matplotlib.lines import Line2D
 
     seg_handles = [Line2D([], [], color=colours["hopf"], lw=2, label="orbits from HB"),
@@ -633,7 +643,8 @@ def diagram_figure(path, out=None, rampdown=None, tilt_cube=None) -> Path:
     h1, l1 = axes[1].get_legend_handles_labels()
     keep = [(h, lab) for h, lab in zip(h1, l1) if lab.startswith("time domain")]
     if keep:
-        axes[1].legend(*zip(*keep), fontsize=6.5, loc="center right")
+        # lower left: clear of the branches and of the critical tilts (upper right)
+        axes[1].legend(*zip(*keep), fontsize=5.5, loc="lower left", bbox_to_anchor=(0.0, 0.05))
     band = ds.attrs.get("band_percent")
     fig.suptitle(
         f"Fig. 5 computed: M = {sc.n_points}, a = {sc.moduli.a:g}, "

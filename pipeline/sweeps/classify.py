@@ -58,6 +58,12 @@ Rules, checked at every output time (defaults in ``Thresholds``):
    offset), above its inverse with a rising maximum -> overwhirling candidate.
 4d. settled: the range over a full window below ``settle_band`` with the tilt below
    floor + twirl_band and no significant rise -> twirling candidate.
+4e. beyond the tip: the tilt above ``theta_tip_below`` (90 degrees, the helix pointing below
+   the motor) over a whole window and its slope not significantly negative -> overwhirling
+   candidate. Only a start tilted past theta_over can meet it before rule 2 (a start at 149
+   degrees must reach 169 for rule 2): such a start first relaxes (to 114 degrees within
+   6 ms at 1280 Hz on the whirling scene), then settles at 141-145 degrees (overwhirled,
+   0.3 s) or falls through to twirling; without 4e the settled one ended "undecided".
    All trend rules need a full window past the transient.
 5. a candidate that holds for ``persist`` consecutive checks and ``hold_frac`` of a
    window is certain: the run is stopped and the reason (rule, sigma with its
@@ -162,6 +168,14 @@ class Thresholds:
             "doc": "range of the tilt in the last window over the range in the window before: "
             "below it the "
             "tilt's excursions decay (twirling), above its inverse they grow (overwhirling)",
+        },
+    )
+    theta_tip_below: float = field(
+        default=90.0,
+        metadata={
+            "unit": "degree",
+            "doc": "a tilt above this over a whole window, without a significant fall, is "
+            "overwhirled (the helix points below the motor; for starts tilted past theta_over)",
         },
     )
     settle_band: float = field(
@@ -444,6 +458,11 @@ class Classifier:
                 return TWIRLING, f"excursions decay: {env} (ratio {ratio:.3g}); {desc}"
             if ratio > 1 / th.envelope_ratio and yw.max() > yp.max() and rng_last > th.settle_band:
                 return OVERWHIRLING, f"excursions grow: {env} (ratio {ratio:.3g}); {desc}"
+        if yw.min() > th.theta_tip_below and not tr.slope_hi < 0:
+            # the tip below the motor for a whole window, not falling: overwhirled (a start
+            # tilted past 90 degrees first relaxes, then settles there or falls through)
+            return OVERWHIRLING, (f"tilt stays above {th.theta_tip_below:g} deg (the tip below "
+                                  f"the motor) over the last window, not falling: {lin}")
         if (
             rng_last < th.settle_band
             and theta_now < self.twirl_max

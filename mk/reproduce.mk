@@ -18,6 +18,7 @@ fig4: sweep-radius hopf-fig4
 ##   complete diagram of periodic orbits and its ramp-down check).
 bifurcation: $(STAMP) | clean-tree hopf-bifurcation
 	$(VENV)/bin/whirl sweep sweeps/bifurcation.toml $(SWEEP_OPTS) --no-figure
+	$(VENV)/bin/whirl sweep sweeps/bifurcation-band.toml $(SWEEP_OPTS) --no-figure
 	$(VENV)/bin/whirl sweep sweeps/bifurcation-branch.toml $(SWEEP_OPTS) --no-figure
 	$(MAKE) diagram diagram-check
 	$(VENV)/bin/whirl figures

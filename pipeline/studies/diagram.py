@@ -658,6 +658,41 @@ def diagram_figure(path, out=None, rampdown=None, tilt_cube=None) -> Path:
 
 # ---- REPRODUCTION.md ----------------------------------------------------------------------------
 
+def _band_tilt_lines(ds, path: Path = RESULTS / "bifurcation-band.nc") -> list[str]:
+    """The critical initial tilts over the band (sweeps/bifurcation-band.toml) against the
+    unstable orbit's largest mean axis curvature at the same frequency (the orbits below the
+    fold's amplitude, interpolated in omega)."""
+    if not path.is_file():
+        return []
+    from pipeline.studies.whirling import bifurcation_summary
+
+    s = bifurcation_summary(path, RESULTS / "__none__.nc")
+    if s is None:
+        return []
+    amp = ds["axis_angle_max"].values
+    unstable = amp < float(ds.attrs.get("cf_axis_angle", 180.0))
+    v, c = ds["value"].values[unstable], ds["axis_curvature_max"].values[unstable]
+    order = np.argsort(v)
+    parts, none = [], []
+    for f, tc, lo, hi, st in zip(s["omega"], s["tilt_c"], s["tilt_lo"], s["tilt_hi"],
+                                 s["status"], strict=True):
+        orb = float(np.interp(f, v[order], c[order]))
+        if math.isfinite(tc):
+            parts.append(f"{f:g} Hz: {tc:.3f} [{lo:.3f}, {hi:.3f}] (orbit {orb:.2f})")
+        elif st == "above_upper":
+            none.append(f"{f:g}")
+    out = [f"- Critical initial tilt over the band (`{path}`, bisection on the tilted-helix "
+           f"start from {s['lower']:g} to {s['upper']:g} 1/um, above the unstable orbit's "
+           "curvature everywhere), against the unstable orbit's largest mean axis curvature at "
+           "the same frequency: " + "; ".join(parts) + "."]
+    if none:
+        out.append(f"- At {', '.join(none)} Hz every start up to {s['upper']:g} 1/um (the "
+                   "axis at ~149 degrees) twirls: the overwhirled state, stable there, is not "
+                   "reached from a tilted helix at rest (the ramp-down reaches it), because "
+                   "the tilted-helix start is not the orbit's shape.")
+    return out
+
+
 def reproduction_lines(name: str = "whirling") -> list[str]:
     """The Fig. 5 lines of results/REPRODUCTION.md from the diagram cube and its ramp-down
     runs (empty when no diagram is stored)."""
@@ -752,6 +787,7 @@ def reproduction_lines(name: str = "whirling") -> list[str]:
                 f"{float(r['angle_max_last'].values[ok].min()):.1f}-"
                 f"{float(r['angle_max_last'].values[ok].max()):.1f} degree over their last 20 ms "
                 "(filled circles of figures/fig5-branch, on the stable overwhirling branch).")
+    lines += _band_tilt_lines(ds)
     segs = json.loads(a.get("segments_json", "{}"))
     if segs:
         load = json.loads(a.get("load_average_start_end", "null") or "null")

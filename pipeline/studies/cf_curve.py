@@ -419,6 +419,21 @@ def _ramp_lines(spec: CurveSpec, results) -> list[str]:
     return lines
 
 
+PAIR_OK = 0.05  # |pair mean - 1| beyond this: the fold orbit's multipliers are not resolved
+
+
+def _pair_summary(p, pm) -> str:
+    """The fold pair's mean where it is within PAIR_OK of 1, and the points where it is not
+    (there the flow map at this many steps does not resolve the fold orbit's multipliers,
+    though CF itself carries its 2 x steps tolerance)."""
+    ok = np.abs(pm - 1.0) <= PAIR_OK
+    out = f"{np.nanmin(pm[ok]):.3f}-{np.nanmax(pm[ok]):.3f}" if ok.any() else "-"
+    if not ok.all():
+        out += "; not resolved at " + ", ".join(f"{x:g} ({y:.3g})"
+                                                for x, y in zip(p[~ok], pm[~ok], strict=True))
+    return out
+
+
 def reproduction_lines(results=RESULTS) -> list[str]:
     """The CF-curve section of REPRODUCTION.md (empty without a results/cf-*.nc)."""
     from pipeline.sweeps.query import load_if_exists
@@ -442,8 +457,8 @@ def reproduction_lines(results=RESULTS) -> list[str]:
             f"| {study} ({pname}) | {p.min():.4g}-{p.max():.4g} ({p.size}) | {w.min():.1f}-"
             f"{w.max():.1f} | {a['fit_m']:.4f} [{a['fit_m_lo']:.4f}, {a['fit_m_hi']:.4f}] | "
             f"{mh[0]:.4f} [{mh[1]:.4f}, {mh[2]:.4f}] | {band.min():.2f}-{band.max():.2f} | "
-            f"{np.nanmax(cube['omega_cf_tol'].values):.2g} | {np.nanmin(pm):.3f}-"
-            f"{np.nanmax(pm):.3f} | {_in_band(cube, pname, td)} | "
+            f"{np.nanmax(cube['omega_cf_tol'].values):.2g} | {_pair_summary(p, pm)} | "
+            f"{_in_band(cube, pname, td)} | "
             f"{'; '.join(f'{k}: {v}' for k, v in ends.items() if v) or 'all values reached'} |")
         ramps += _ramp_lines(spec, results)
     if not rows:
@@ -458,7 +473,8 @@ def reproduction_lines(results=RESULTS) -> list[str]:
         "m: omega_CF = c p^m (95 % interval); HB's exponent over the same p beside it (the HB "
         "curve interpolated). Band: (HB - CF) / HB. tol: the largest CF tolerance, max(parabola, "
         "|CF(2 x steps) - CF|). Fold pair: the mean of the fold and trivial Floquet multipliers "
-        "(a Jordan pair at +1 for the exact flow map). omega_c in the band: (omega_c - CF) / "
+        "(a Jordan pair at +1 for the exact flow map; beyond 0.05 from 1 the fixed-step map "
+        "does not resolve the fold orbit's multipliers: more steps are needed there). omega_c in the band: (omega_c - CF) / "
         "(HB - CF) of the time-domain critical frequency (tilt 0.1 1/um) at the grid's p.",
         "",
         "| curve | p range (points) | CF (Hz) | m (CF) | m (HB, same p) | band (% of HB) | "

@@ -475,7 +475,8 @@ def reproduction_lines(results=RESULTS) -> list[str]:
         "|CF(2 x steps) - CF|). Fold pair: the mean of the fold and trivial Floquet multipliers "
         "(a Jordan pair at +1 for the exact flow map; beyond 0.05 from 1 the fixed-step map "
         "does not resolve the fold orbit's multipliers: more steps are needed there). omega_c "
-        "in the band: (omega_c - CF) / (HB - CF) of the time-domain critical frequency (tilt 0.1 1/um) at the grid's p.",
+        "in the band: (omega_c - CF) / (HB - CF) of the time-domain critical frequency (tilt "
+        "0.1 1/um) at the grid's p.",
         "",
         "| curve | p range (points) | CF (Hz) | m (CF) | m (HB, same p) | band (% of HB) | "
         "tol (Hz) | fold pair | omega_c in the band | ends |",

@@ -485,4 +485,5 @@ def reproduction_lines(results=RESULTS) -> list[str]:
         *([""] + ["Ramp-down checks at CF(p) +- 1 % (the paper's procedure carried to p on HB's "
                   "time scale: overwhirled at 1.03 HB(p), then switched):"] + ramps
           if ramps else []),
+        "",
     ]

@@ -146,6 +146,13 @@ BAD = [
     (["diagram", "sweeps/scenes/whirling.toml"], "[diagram]"),
     (["diagram-check", "sweeps/diagrams/whirling.toml", "--hold", "0"], "--hold"),
     (["diagram-check", "sweeps/diagrams/whirling.toml", "--cf", "-1"], "--cf"),
+    (["cf-curve", "bending", "--workers", "0"], "--workers"),
+    (["cf-curve", "nope"], "no such study"),
+    (["cf-curve", "bending", "--results", "README.md"], "--results"),
+    (["cf-check", "bending", "--at", "-1"], "--at"),
+    (["cf-check", "bending", "--at", "0.0035", "--cf", "0"], "--cf"),
+    (["cf-check", "bending", "--at", "0.0043"], "not a point"),
+    (["cf-check", "nope", "--at", "0.0035"], "no such study"),
     # a command that does not exist
     (["bogus"], "bogus"),
 ]
@@ -185,6 +192,12 @@ def no_work(monkeypatch):
                       (branch, "branch_figure"), (continuation, "hopf_start"),
                       (from_run, "orbit_from_state"), (diagram, "run_diagram"),
                       (diagram, "ramp_down"), (diagram, "diagram_figure")):
+        monkeypatch.setattr(mod, name, started)
+    import pipeline.studies.cf_curve as cf_curve
+    import solver.bifurcation.fold_curve as fold_curve
+
+    for mod, name in ((cf_curve, "run_curve"), (fold_curve, "follow"),
+                      (fold_curve, "relocate")):
         monkeypatch.setattr(mod, name, started)
 
 

@@ -89,14 +89,22 @@ def cmd_map_figure(args) -> int:
     return 0
 
 
-def cmd_cf_curve(args) -> int:
-    from pipeline.studies.cf_curve import CURVES, run_curve
+def _cf_study(args, command: str):
+    """(CurveSpec, results folder) of a cf-curve / cf-check command line, checked."""
+    from pipeline.studies.cf_curve import CURVES
 
     checks.at_least(args.workers, 1, "--workers")
     results = checks.out_dir(args.results, "--results")
     spec = CURVES.get(args.study)
     if spec is None:
-        raise ConfigError(f"cf-curve {args.study}: no such study (one of {', '.join(CURVES)})")
+        raise ConfigError(f"{command} {args.study}: no such study (one of {', '.join(CURVES)})")
+    return spec, results
+
+
+def cmd_cf_curve(args) -> int:
+    from pipeline.studies.cf_curve import run_curve
+
+    spec, results = _cf_study(args, "cf-curve")
     checks.out_file(spec.out(results))
     if not (results / f"diagram-{spec.diagram}.nc").is_file():
         raise ConfigError(f"{results / f'diagram-{spec.diagram}.nc'}: missing (make diagram)")
@@ -112,14 +120,10 @@ def cmd_cf_curve(args) -> int:
 
 
 def cmd_cf_check(args) -> int:
-    from pipeline.studies.cf_curve import CURVES, ramp_check
+    from pipeline.studies.cf_curve import ramp_check
     from pipeline.sweeps.query import load_if_exists
 
-    checks.at_least(args.workers, 1, "--workers")
-    results = checks.out_dir(args.results, "--results")
-    spec = CURVES.get(args.study)
-    if spec is None:
-        raise ConfigError(f"cf-check {args.study}: no such study (one of {', '.join(CURVES)})")
+    spec, results = _cf_study(args, "cf-check")
     checks.positive(args.at, "--at")
     if args.cf is not None:
         checks.positive(args.cf, "--cf")

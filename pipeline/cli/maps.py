@@ -10,7 +10,7 @@
   time-domain omega_c of the matching study, the fit; pipeline/studies/maps.py).
 - `whirl cf-curve STUDY [--scheduler ADDR] [--workers N] [--results DIR]`: the cyclic fold
   CF continued in a second parameter from results/diagram-whirling.nc's fold
-  (pipeline/studies/cf_curve.py: STUDY bending or length), both segments as Dask tasks,
+  (pipeline/studies/cf_curve.py: STUDY bending, twist or length), both segments as Dask tasks,
   resumable point by point under results/cf-<study>/; writes results/cf-<study>.nc.
 - `whirl cf-check STUDY --at P [--cf HZ]`: ramp-down runs at CF(P) x 1.01 and x 0.99 (the paper's
   procedure carried to P on HB's time scale): results/cf-<study>-rampdown-<P>.nc.
@@ -164,7 +164,8 @@ def register(sub) -> None:
     f.set_defaults(func=cmd_map_figure)
     c = sub.add_parser("cf-curve", help="the cyclic fold CF(p) continued from the diagram's "
                        "fold on Dask; writes results/cf-<study>.nc")
-    c.add_argument("study", help="bending (moduli.a) or length (rod.filament_length)")
+    c.add_argument("study", help="bending (moduli.a), twist (moduli.a3) or length "
+                   "(rod.filament_length)")
     c.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="address of an existing Dask scheduler (default: "
                    "$DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
@@ -174,7 +175,7 @@ def register(sub) -> None:
     c.set_defaults(func=cmd_cf_curve)
     k = sub.add_parser("cf-check", help="ramp-down runs at CF(p) x 1.01 and x 0.99 at a point "
                        "of a CF curve; writes results/cf-<study>-rampdown-<p>.nc")
-    k.add_argument("study", help="bending or length")
+    k.add_argument("study", help="bending, twist or length")
     k.add_argument("--at", type=float, required=True, metavar="P",
                    help="the parameter value (a point of results/cf-<study>.nc)")
     k.add_argument("--cf", type=float, default=None, metavar="HZ",

@@ -21,10 +21,10 @@ mean is well conditioned), the bracket moves and refinements, the cost; attrs: t
 curve's omega_HB at each p where the curve cube results/curve-<study>.nc covers it
 (band_percent = 100 (HB - CF) / HB), the power-law fit of CF, provenance.
 
-Studies (CURVES): "bending" (moduli.a, the Fig. 3a grid 0.0025-0.02 on its values) and
-"length" (rod.filament_length, 3.5-6.5 um in steps of 8 ds: the point count changes with
-L_f, and the bracket's states are carried to each count by continuing the tip's helix,
-fold_curve.resample).
+Studies (CURVES): "bending" (moduli.a, the Fig. 3a grid 0.0025-0.02 on its values), "twist"
+(moduli.a3, the Fig. 3b grid 0.0125-0.1 on its values) and "length" (rod.filament_length,
+3.5-6.5 um in steps of 8 ds: the point count changes with L_f, and the bracket's states are
+carried to each count by continuing the tip's helix, fold_curve.resample).
 """
 
 from __future__ import annotations
@@ -70,6 +70,8 @@ CURVES = {
     "bending": CurveSpec("bending", "moduli.a",
                          down=(0.006, 0.005, 0.0042, 0.0035, 0.003, 0.0025),
                          up=(0.008, 0.009, 0.01, 0.0115, 0.0132, 0.015, 0.0175, 0.02)),
+    "twist": CurveSpec("twist", "moduli.a3",
+                       down=(0.04, 0.032, 0.025, 0.02, 0.016, 0.0125), up=(0.0625, 0.078, 0.1)),
     "length": CurveSpec("length", "rod.filament_length",
                         down=tuple(4.5 - k * 8 * DS for k in range(1, 5)),
                         up=tuple(4.5 + k * 8 * DS for k in range(1, 9)), quantum=DS),

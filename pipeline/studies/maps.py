@@ -99,7 +99,10 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
                 ax.plot(p[spec == code], w[spec == code], mk, color="k", ms=9, label=name)
         _draw_points(ax, hopf, td, sel, pname, c, i == 0)
         if i == 0:
-            _draw_cf(ax, ds, load_if_exists(Path(study_dir) / f"cf-{study}.nc"), pname, c)
+            cf = load_if_exists(Path(study_dir) / f"cf-{study}.nc")
+            if cf is None and key == "fluid.mu":
+                cf = _cf_by_viscosity_scaling(ds, pname, study_dir)
+            _draw_cf(ax, ds, cf, pname, c)
     unit = key_meta(key)[0]
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -114,6 +117,31 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
     ax.legend(fontsize=6, loc="best")
 
 
+def _cf_by_viscosity_scaling(ds, pname: str, study_dir):
+    """CF(mu) from the diagram's CF by the exact viscosity scaling (CF mu = const: the drag is
+    mu times a rate, every other force elastic; tests/test_overwhirl.py checks it on the
+    re-located fold to 1e-6) at the pointwise grid's mu, as a small CF cube, or None."""
+    import xarray as xr
+
+    from solver.config import scene_from_toml
+
+    dg = load_if_exists(Path(study_dir) / "diagram-whirling.nc")
+    same_scene = Path(ds.attrs.get("base_scene_file", "")).name == "whirling.toml"
+    if dg is None or "cf" not in dg.attrs or not same_scene:
+        return None
+    mu0 = scene_from_toml(dg.attrs["config_toml"]).fluid.mu
+    p = np.array(sorted(json.loads(ds.attrs.get("curve_json", "{}")).get("through") or [mu0]),
+                 float)
+    w = float(dg.attrs["cf"]) * mu0 / p
+    hb = omega_hb_at(ds, {}, p)
+    tol = np.full_like(p, float(dg.attrs.get("cf_tol", 0.0))) * mu0 / p
+    out = xr.Dataset({pname: ("point", p), "omega_cf": ("point", w),
+                      "omega_cf_tol": ("point", tol),
+                      "band_percent": ("point", 100.0 * (hb - w) / hb)})
+    out.attrs.update(fit_m=-1.0, fit_m_lo=-1.0, fit_m_hi=-1.0, by_scaling=1, mu0=mu0)
+    return out
+
+
 def _draw_cf(ax, ds, cf, pname, color) -> None:
     """CF(p) of results/cf-<study>.nc (pipeline/studies/cf_curve.py): the cyclic fold as a
     dashed line through its points (bars: its tolerance), the bistable band between CF and
@@ -122,8 +150,10 @@ def _draw_cf(ax, ds, cf, pname, color) -> None:
         return
     p, w, tol = cf[pname].values, cf["omega_cf"].values, cf["omega_cf_tol"].values
     a = cf.attrs
-    ax.errorbar(p, w, yerr=tol, fmt="v--", color=color, ms=4, lw=1.2, capsize=2,
-                label=f"CF (m = {a['fit_m']:.3f} [{a['fit_m_lo']:.3f}, {a['fit_m_hi']:.3f}])")
+    label = (f"CF (m = {a['fit_m']:.3f} [{a['fit_m_lo']:.3f}, {a['fit_m_hi']:.3f}])"
+             if not a.get("by_scaling") else
+             f"CF = CF({a['mu0']:g}) x {a['mu0']:g} / mu (exact scaling, the diagram's CF)")
+    ax.errorbar(p, w, yerr=tol, fmt="v--", color=color, ms=4, lw=1.2, capsize=2, label=label)
     hb = omega_hb_at(ds, {}, p)
     ok = np.isfinite(hb)
     ax.fill_between(p[ok], w[ok], hb[ok], color=color, alpha=0.25, lw=0,
@@ -200,6 +230,8 @@ def draw_ratio(ax, ds, study_dir=RESULTS) -> None:
             x = h[pname].values
             ax.plot(x, h["omega_hb"].values / omega_hb_at(ds, sel, x), "D", mfc="none", mec=c)
     cf = load_if_exists(Path(study_dir) / f"cf-{study_of(ds)}.nc")
+    if cf is None and ds.attrs.get("curve_key") == "fluid.mu":
+        cf = _cf_by_viscosity_scaling(ds, pname, study_dir)
     if cf is not None and pname in cf:
         ax.plot(cf[pname].values, 1.0 - cf["band_percent"].values / 100.0, "v--", color="k",
                 ms=4, lw=1.0, label="CF / HB (the band's lower edge)")

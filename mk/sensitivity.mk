@@ -7,7 +7,8 @@ SENS_HOPF := ramp-length ramp-radius ramp05-bending arclength-length arclength-r
 SENS_TD := td-tiltangle-length td-ramp8-length td-ramp05-length td-helixangle-radius
 .PHONY: sensitivity sensitivity-hopf sensitivity-time-domain
 
-## make sensitivity: the whole study (about an hour on 2 cores), then REPRODUCTION.md.
+## make sensitivity: the whole study (18 min measured on 2 cores, shared with another
+##   computation; 5 min of it the 4 time-domain sweeps), then REPRODUCTION.md.
 sensitivity: sensitivity-hopf sensitivity-time-domain
 	$(VENV)/bin/whirl reproduction-report
 

@@ -1,8 +1,9 @@
-"""The figures README.md quotes, read from the committed results they come from (issue 31), so
-that a regenerated result cannot leave the README behind: each row of FIGURES is (the README's
-text with the figure, the results file, how to compute the text from it). The complete diagram's
+"""The figures README.md quotes, read from the committed results they come from (issue 31), so that
+a regenerated result cannot leave the README behind: each row of FIGURES is (the README's text
+with the figure, the results file, how to compute the text from it). The complete diagram's
 figures (CF, the band, HB, the connection, the ramp-down check) come from
-results/diagram-whirling*.nc. Also: the scene-key table is `whirl schema`'s.
+results/diagram-whirling*.nc, the CF curves' from results/cf-*.nc. Also: the scene-key table is
+`whirl schema`'s.
 """
 
 import re
@@ -77,7 +78,53 @@ def _diagram(what):
                 f"twirling, decided {float(r['t_decided'].values[k]):.3f} s")
 
 
+def _cf(study, what):
+    """Figures of the CF curves (results/cf-<study>.nc, pipeline/studies/cf_curve.py)."""
+    from pipeline.studies.cf_curve import _fit
+
+    with xr.open_dataset(ROOT / "results" / f"cf-{study}.nc") as ds:
+        p = ds[{"bending": "a", "length": "L_f", "twist": "a3"}[study]].values
+        w, hb, band = (ds[v].values for v in ("omega_cf", "omega_hb", "band_percent"))
+        a = ds.attrs
+    m = f"{a['fit_m']:.3f} [{a['fit_m_lo']:.3f}, {a['fit_m_hi']:.3f}]"
+    if what == "range":
+        return f"CF = {w.min():.0f}-{w.max():.0f} Hz"
+    if what == "range-down":
+        return f"CF = {w.max():.0f}-{w.min():.0f} Hz, m =\n{m} against HB's {_fit(p, hb)[0]:.3f}"
+    if what == "m":
+        return f"m = {m} against HB's {_fit(p, hb)[0]:.3f}"
+    if what == "band":
+        return f"the band {band.min():.1f}-{band.max():.1f} % of HB"
+    if what == "band-length":
+        return f"{band[0]:.1f} % at\n{p[0]:g} um to {band.max():.1f} %"
+    if what == "flat":
+        return f"{w.min():.1f}-{w.max():.1f} Hz (m = {a['fit_m']:.4f}"
+    return (f"from {hb.min():.1f} to {hb.max():.1f} Hz, so the band grows from {band.min():.1f} "
+            f"to {band.max():.1f} %")
+
+
+def _cf_bracket():
+    """The a = 0.0035 ramp-down bracket: the -1 % run that twirled (about the 512-step CF) and
+    the one that stayed overwhirled (about the 256-step CF)."""
+    vals = []
+    for name in ("cf-bending-rampdown-0.0035-cf601.699.nc", "cf-bending-rampdown-0.0035.nc"):
+        with xr.open_dataset(ROOT / "results" / name) as r:
+            k = int(np.nonzero(r["role"].values == 2)[0][0])  # cf_below
+            vals.append(float(r["omega_after"].values[k]))
+    return f"bracket CF in [{vals[0]:.1f}, {vals[1]:.1f}] Hz"
+
+
 FIGURES = [
+    ("CF = 446-3420 Hz", "cf-bending.nc", lambda: _cf("bending", "range")),
+    ("m = 0.984 [0.978, 0.990] against HB's 0.989", "cf-bending.nc", lambda: _cf("bending", "m")),
+    ("the band 16.2-18.8 % of HB", "cf-bending.nc", lambda: _cf("bending", "band")),
+    ("CF = 2054-580 Hz, m =\n-2.036 [-2.063, -2.009] against HB's -1.948", "cf-length.nc",
+     lambda: _cf("length", "range-down")),
+    ("15.2 % at\n3.5 um to 20.0 %", "cf-length.nc", lambda: _cf("length", "band-length")),
+    ("1199.4-1200.9 Hz (m = 0.0006", "cf-twist.nc", lambda: _cf("twist", "flat")),
+    ("from 1446.5 to 1487.8 Hz, so the band grows from 17.1 to 19.3 %", "cf-twist.nc",
+     lambda: _cf("twist", "hb")),
+    ("bracket CF in [595.7, 604.3] Hz", "cf-bending-rampdown-0.0035*.nc", _cf_bracket),
     ("CF = 1200.6 +- 1.4 Hz", "diagram-whirling.nc", lambda: _diagram("cf")),
     ("The bistable band HB - CF is 18.8 % of HB", "diagram-whirling.nc",
      lambda: _diagram("band")),

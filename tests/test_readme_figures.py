@@ -114,7 +114,21 @@ def _cf_bracket():
     return f"bracket CF in [{vals[0]:.1f}, {vals[1]:.1f}] Hz"
 
 
+def _band_tilt(omega):
+    """A critical tilt of results/bifurcation-band.nc against the unstable orbit's largest mean
+    axis curvature at its frequency (the diagram's orbits below the fold, interpolated)."""
+    with xr.open_dataset(ROOT / "results" / "bifurcation-band.nc") as b:
+        c = float(b["tilt_c"].sel(omega=omega))
+    with xr.open_dataset(ROOT / "results" / "diagram-whirling.nc") as d:
+        low = d["axis_angle_max"].values < float(d.attrs["cf_axis_angle"])
+        v, k = d["value"].values[low], d["axis_curvature_max"].values[low]
+    o = float(np.interp(omega, v[np.argsort(v)], k[np.argsort(v)]))
+    return f"{c:.3f} vs {o:.2f} at {omega:g}"
+
+
 FIGURES = [
+    ("0.171 vs 0.19 at 1465", "bifurcation-band.nc", lambda: _band_tilt(1465.0)),
+    ("0.754 vs 0.56 at 1280", "bifurcation-band.nc", lambda: _band_tilt(1280.0)),
     ("CF = 446-3420 Hz", "cf-bending.nc", lambda: _cf("bending", "range")),
     ("m = 0.984 [0.978, 0.990] against HB's 0.989", "cf-bending.nc", lambda: _cf("bending", "m")),
     ("the band 16.2-18.8 % of HB", "cf-bending.nc", lambda: _cf("bending", "band")),

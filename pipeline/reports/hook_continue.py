@@ -1,0 +1,77 @@
+"""The hook's buckled branch continued past where 256 flow steps per period stop resolving it
+(issue 30): one orbit of results/hook-branch.nc re-solved with more steps (a_relax fixed),
+then the branch followed up in a_relax from it (pipeline.studies.branch.run_branch, an orbit
+start) until a fold, the axis angle 100 degrees, the range's end or max_orbits.
+
+    python -m pipeline.reports.hook_continue [--orbit 40] [--steps 512] [--out FILE.nc]
+
+Why: `make hook-branch` (256 steps) ends at 67.86 degrees, where the trivial multiplier
+leaves 1 by more than TRIVIAL_MAX; whether the branch folds beyond needs a finer map. This
+is the exploration behind issue 30's note, not a make target: its cube is not committed.
+
+Measured (orbit 40, 512 steps, 5aacb08's code, 686 s on a quiet 2-core host: shooting 463 s,
+Floquet 222 s): orbit 40 (a_relax = 1.65979e-4) re-solved at 512 steps has a largest axis
+angle of 67.99 degrees (67.41 at 256) and |mu| 1.042 (1.056 at 256). Followed up in a_relax,
+29 orbits to 100.65 degrees at a_relax = 2.4779e-4 (the end: angle 100): the branch grows
+smoothly, every orbit unstable (largest non-trivial |mu| 1.042-1.186, rising), no fold; the
+trivial multiplier stays within 0.004 of 1 (resolved). At the paper's a_relax = 2e-4 the
+unstable buckled orbit has 84.0 degrees (84.4 at 2.010e-4).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+
+def continue_branch(orbit: int = 40, steps: int = 512, out: str = "results/scratch/hook-512.nc",
+                    cube: str = "results/hook-branch.nc", max_orbits: int = 30, log=print):
+    import xarray as xr
+
+    from pipeline.studies.branch import run_branch
+    from pipeline.studies.hook_bifurcation import BRANCH_RANGE, KEY, hook_scene
+    from solver.bifurcation.continuation import orbit_start
+    from solver.bifurcation.from_run import OrbitSeed
+    from solver.bifurcation.orbits import FrameCache, fixed_parameter, scene_with, shoot_from
+
+    with xr.open_dataset(cube) as ds:
+        X, D = ds["X"].values[orbit], ds["D"].values[orbit]
+        T, p = float(ds["period"].values[orbit]), float(ds["value"].values[orbit])
+    sc = scene_with(hook_scene(), KEY, p)
+    frames = FrameCache(sc, KEY, steps)
+    mf = frames.own()
+    n6 = 6 * mf.n
+    t0 = time.perf_counter()
+    # the stored orbit as Newton's start, a_relax fixed: the same orbit at the finer map
+    z, info, traj = shoot_from(frames, np.concatenate([np.zeros(n6), [T, p]]), (X, D),
+                               fixed_parameter(n6), p, steps=steps, tol=1e-9, log=log)
+    log(f"orbit {orbit} at {steps} steps: T = {z[-2]:.8g} s, residual {info.residuals[-1]:.2g}, "
+        f"{time.perf_counter() - t0:.0f} s")
+    seed = OrbitSeed(scene=sc, mf=mf, ref=(X, D), z=z, info=info, traj=traj, T_return=T,
+                     d_return=0.0, d_max=float("nan"), t_run=0.0,
+                     source=f"{cube} orbit {orbit} at {steps} steps")
+    start = orbit_start(seed, direction=1.0, param=KEY)
+    return run_branch(sc, KEY, lo=BRANCH_RANGE[0], hi=BRANCH_RANGE[1], out=out, start=start,
+                      steps=steps, max_orbits=max_orbits, stop_after_fold=3, floquet_every=2,
+                      angle_range=(0.0, 100.0), resume=False, log=log)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pipeline.reports.hook_continue",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("--orbit", type=int, default=40, help="orbit index in the cube")
+    ap.add_argument("--steps", type=int, default=512, help="flow steps per period")
+    ap.add_argument("--out", default="results/scratch/hook-512.nc", help="branch cube")
+    ap.add_argument("--max-orbits", type=int, default=30, help="orbits at most")
+    a = ap.parse_args(argv)
+    _, br = continue_branch(a.orbit, a.steps, a.out, max_orbits=a.max_orbits,
+                            log=lambda s: print(s, flush=True))
+    print(f"end: {br.end_reason}; folds: {[f.value for f in br.folds]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

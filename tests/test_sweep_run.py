@@ -333,3 +333,38 @@ def test_run_that_kills_workers_repeatedly_is_labelled_failed(tmp_path):
     assert kills >= 3
     (f,) = (tmp_path / "results" / "tiny" / "runs").glob("*.nc")
     assert read_summary(f)["label"] == "failed"
+
+
+def test_gather_named_keeps_the_order_and_names_a_failing_task():
+    """gather_named (the diagram's and the CF curve's segment tasks): results by name in the
+    order given, each task called as fn(first, name, *rest) under key '<key>-<name>', on_done
+    after each, and a task's ConfigError re-raised as one line naming the task."""
+    from pipeline.sweeps.execute import gather_named
+    from solver.config import ConfigError
+
+    class Done:
+        def __init__(self, fn, args):
+            self.fn, self.args = fn, args
+
+        def result(self):
+            return self.fn(*self.args)
+
+    class Client:
+        keys = []
+
+        def submit(self, fn, *args, key, pure):
+            self.keys.append((key, pure))
+            return Done(fn, args)
+
+    def task(spec, name, extra):
+        if name == "bad":
+            raise ConfigError("no fold")
+        return f"{spec}/{name}/{extra}"
+
+    seen = []
+    out = gather_named(Client(), task, ("down", "up"), ("s", 7), key="cf-x", label="seg",
+                       on_done=lambda n, r: seen.append(n))
+    assert list(out) == ["down", "up"] and out["up"] == "s/up/7" and seen == ["down", "up"]
+    assert Client.keys == [("cf-x-down", False), ("cf-x-up", False)]
+    with pytest.raises(ConfigError, match="^seg bad: no fold$"):
+        gather_named(Client(), task, ("down", "bad"), ("s", 7), key="k", label="seg")

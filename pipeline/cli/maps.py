@@ -140,17 +140,23 @@ def cmd_cf_check(args) -> int:
     return 0
 
 
+def _cluster_options(parser, workers_default: str) -> None:
+    """--scheduler, --workers and --results, as every command here that runs on Dask has."""
+    parser.add_argument("--scheduler", default=None, metavar="ADDR",
+                        help="address of an existing Dask scheduler (default: "
+                        "$DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help=f"LocalCluster worker processes (default: {workers_default})")
+    parser.add_argument("--results", default="results",
+                        help="results folder (default results/)")
+
+
 def register(sub) -> None:
     """Add this area's subcommands to the `whirl` parser's subparsers `sub`."""
     s = sub.add_parser("map", help="Hopf curves omega_HB(p) of a continuation sweep file on "
                        "Dask; writes results/<sweep>.nc and the state diagram")
     s.add_argument("file", help='sweep TOML file with mode = "continuation" (sweeps/curve-*.toml)')
-    s.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="address of an existing Dask scheduler (default: "
-                   "$DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
-    s.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="LocalCluster worker processes (default: one per core)")
-    s.add_argument("--results", default="results", help="results folder (default results/)")
+    _cluster_options(s, "one per core")
     s.add_argument("--out", help="cube file (default results/<sweep>.nc)")
     s.add_argument("--figure", help="figure file (default: the cube's name with .png)")
     s.add_argument("--no-figure", action="store_true", help="do not draw the state diagram")
@@ -166,12 +172,7 @@ def register(sub) -> None:
                        "fold on Dask; writes results/cf-<study>.nc")
     c.add_argument("study", help="bending (moduli.a), twist (moduli.a3) or length "
                    "(rod.filament_length)")
-    c.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="address of an existing Dask scheduler (default: "
-                   "$DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
-    c.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="LocalCluster worker processes (default 2: one per segment)")
-    c.add_argument("--results", default="results", help="results folder (default results/)")
+    _cluster_options(c, "2, one per segment")
     c.set_defaults(func=cmd_cf_curve)
     k = sub.add_parser("cf-check", help="ramp-down runs at CF(p) x 1.01 and x 0.99 at a point "
                        "of a CF curve; writes results/cf-<study>-rampdown-<p>.nc")
@@ -181,9 +182,5 @@ def register(sub) -> None:
     k.add_argument("--cf", type=float, default=None, metavar="HZ",
                    help="check about this CF instead of the cube's (e.g. its omega_cf_2n "
                    "where the tolerance is above 1 %%); the file name gets -cf<HZ>")
-    k.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="address of an existing Dask scheduler")
-    k.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="LocalCluster worker processes (default: one per core)")
-    k.add_argument("--results", default="results", help="results folder (default results/)")
+    _cluster_options(k, "one per core")
     k.set_defaults(func=cmd_cf_check)

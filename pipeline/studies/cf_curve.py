@@ -139,32 +139,25 @@ def _write_store(path: Path, rows: list, seeds, attrs: dict) -> None:
 
 
 def _read_store(path: Path, spec: CurveSpec, segment: str):
-    """(rows, seeds) of a segment's store written with the same spec, else ([], None)."""
+    """(rows, seeds, code version) of a segment's store written with the same spec, else
+    ([], None, "")."""
     from pipeline.sweeps.query import load_if_exists
     from solver.bifurcation.fold_curve import FoldSeed
 
     ds = load_if_exists(path)
     if ds is None or ds.attrs.get("spec_json") != _spec_json(spec, segment):
-        return [], None
+        return [], None, ""
     rows = [{k: float(ds[k].values[i]) for k in ds.data_vars if ds[k].dims == ("cf_point",)}
             for i in range(ds.sizes["cf_point"])]
     seeds = [FoldSeed(ds["seed_X"].values[s], ds["seed_D"].values[s],
                       float(ds["seed_T"].values[s]), float(ds["seed_omega"].values[s]))
              for s in range(ds.sizes["seed"])]
-    return rows, seeds
+    return rows, seeds, str(ds.attrs.get("code_version", ""))
 
 
 def _spec_json(spec: CurveSpec, segment: str) -> str:
     return json.dumps({"key": spec.key, "values": list(getattr(spec, segment)),
                        "diagram": spec.diagram, "steps": spec.steps, "segment": segment})
-
-
-def _stored_version(store: Path) -> str:
-    """The code version that wrote a segment's stored points ("" when none are stored)."""
-    from pipeline.sweeps.query import load_if_exists
-
-    ds = load_if_exists(store)
-    return "" if ds is None else str(ds.attrs.get("code_version", ""))
 
 
 def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dict:
@@ -185,7 +178,7 @@ def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dic
     if segment == "down":
         values = [p0, *values]  # the diagram's own value first: the re-location's check
     store = spec.store(segment, results)
-    rows, stored = _read_store(store, spec, segment)
+    rows, stored, made_by = _read_store(store, spec, segment)
     p_start = p0
     if rows:
         say(f"resuming after {len(rows)} stored points")
@@ -198,7 +191,6 @@ def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dic
         rows.append(_point_row(fp))
         _write_store(store, rows, fp.seeds, attrs)
 
-    made_by = _stored_version(store)
     pts, end = follow(scene, spec.key, seeds, p_start, values, quantum=spec.quantum,
                       steps=spec.steps, on_point=on_point, log=say)
     if pts:
@@ -216,23 +208,21 @@ def run_curve(spec: CurveSpec, scheduler: str | None = None, workers: int | None
     """Both segments as Dask tasks, then the cube (module doc)."""
     import dataclasses
 
-    from pipeline.sweeps.execute import open_client
+    from pipeline.sweeps.execute import gather_named, open_client
 
     say = log or (lambda s: sys.stderr.write(s + "\n"))
     t0 = _time.perf_counter()
     load0 = list(os.getloadavg())
     spec_d = dataclasses.asdict(spec)
-    out = {}
+
+    def done(w, r):
+        say(f"cf-{spec.study}: segment {w} done in {r['wall_s']:.0f} s "
+            f"({len(r['rows'])} points{'; ' + r['end'] if r['end'] else ''})")
+
     with open_client(scheduler, workers or 2) as client:
-        futs = {w: client.submit(segment_task, spec_d, w, str(results),
-                                 key=f"cf-{spec.study}-{w}", pure=False) for w in SEGMENTS}
-        for w, f in futs.items():
-            try:
-                out[w] = f.result()
-            except ConfigError as exc:
-                raise ConfigError(f"cf curve {spec.study} segment {w}: {exc}") from None
-            say(f"cf-{spec.study}: segment {w} done in {out[w]['wall_s']:.0f} s "
-                f"({len(out[w]['rows'])} points{'; ' + out[w]['end'] if out[w]['end'] else ''})")
+        out = gather_named(client, segment_task, SEGMENTS, (spec_d, str(results)),
+                           key=f"cf-{spec.study}", label=f"cf curve {spec.study} segment",
+                           on_done=done)
     return write_cube(spec, out, _time.perf_counter() - t0, [load0, list(os.getloadavg())],
                       results)
 

@@ -180,7 +180,7 @@ def run_diagram(spec: DiagramSpec, scheduler: str | None = None, workers: int | 
     """The overwhirling run, the segments as Dask tasks, the diagram cube (module doc)."""
     import dataclasses
 
-    from pipeline.sweeps.execute import open_client
+    from pipeline.sweeps.execute import gather_named, open_client
 
     say = log or (lambda s: sys.stderr.write(s + "\n"))
     t0 = _time.perf_counter()
@@ -192,17 +192,15 @@ def run_diagram(spec: DiagramSpec, scheduler: str | None = None, workers: int | 
         run_path = str(overwhirl_run(spec, log=say))
         run_s = _time.perf_counter() - t1
     spec_d = dataclasses.asdict(spec)
-    summaries = {}
+
+    def done(w, s):
+        say(f"diagram: segment {w} done in {s['wall_s']:.0f} s ({s['orbits']} orbits; "
+            f"{s['end_reason']})")
+
     with open_client(scheduler, workers or min(len(only), 2)) as client:
-        futs = {w: client.submit(segment_task, spec_d, w, run_path, key=f"diagram-{spec.name}-{w}",
-                                 pure=False) for w in only}
-        for w, f in futs.items():
-            try:
-                summaries[w] = f.result()
-            except ConfigError as exc:
-                raise ConfigError(f"diagram segment {w}: {exc}") from None
-            say(f"diagram: segment {w} done in {summaries[w]['wall_s']:.0f} s "
-                f"({summaries[w]['orbits']} orbits; {summaries[w]['end_reason']})")
+        summaries = gather_named(client, segment_task, only, (spec_d, run_path),
+                                 key=f"diagram-{spec.name}", label="diagram segment",
+                                 on_done=done)
     wall = _time.perf_counter() - t0
     return combine(spec, summaries, wall_s=wall, run_s=run_s,
                    load=[load0, list(os.getloadavg())])

@@ -99,10 +99,7 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
                 ax.plot(p[spec == code], w[spec == code], mk, color="k", ms=9, label=name)
         _draw_points(ax, hopf, td, sel, pname, c, i == 0)
         if i == 0:
-            cf = load_if_exists(Path(study_dir) / f"cf-{study}.nc")
-            if cf is None and key == "fluid.mu":
-                cf = _cf_by_viscosity_scaling(ds, pname, study_dir)
-            _draw_cf(ax, ds, cf, pname, c)
+            _draw_cf(ax, ds, cf_cube(ds, study_dir), pname, c)
     unit = key_meta(key)[0]
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -115,6 +112,17 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
     ax.set_xlim(p_all.min() / 1.1, p_all.max() * 1.1)
     ax.set_ylim(w_all.min() / 2.0, w_all.max() * 2.0)
     ax.legend(fontsize=6, loc="best")
+
+
+def cf_cube(ds, study_dir=RESULTS):
+    """The CF curve beside a curve cube ds: results/cf-<study>.nc, or for the viscosity curve
+    the diagram's CF carried by the exact scaling; None where there is neither."""
+    from pipeline.sweeps.spec import alias
+
+    cf = load_if_exists(Path(study_dir) / f"cf-{study_of(ds)}.nc")
+    if cf is None and ds.attrs.get("curve_key") == "fluid.mu":
+        cf = _cf_by_viscosity_scaling(ds, alias("fluid.mu"), study_dir)
+    return cf
 
 
 def _cf_by_viscosity_scaling(ds, pname: str, study_dir):
@@ -229,9 +237,7 @@ def draw_ratio(ax, ds, study_dir=RESULTS) -> None:
             h = _at(hopf, sel)
             x = h[pname].values
             ax.plot(x, h["omega_hb"].values / omega_hb_at(ds, sel, x), "D", mfc="none", mec=c)
-    cf = load_if_exists(Path(study_dir) / f"cf-{study_of(ds)}.nc")
-    if cf is None and ds.attrs.get("curve_key") == "fluid.mu":
-        cf = _cf_by_viscosity_scaling(ds, pname, study_dir)
+    cf = cf_cube(ds, study_dir)
     if cf is not None and pname in cf:
         ax.plot(cf[pname].values, 1.0 - cf["band_percent"].values / 100.0, "v--", color="k",
                 ms=4, lw=1.0, label="CF / HB (the band's lower edge)")

@@ -295,6 +295,25 @@ def read_summary(path: str | Path) -> dict | None:
 # ---- the cluster ---------------------------------------------------------------------------
 
 
+def gather_named(client, fn, names, args: tuple, key: str, label: str, on_done=None) -> dict:
+    """fn(args[0], name, *args[1:]) for each name as one Dask task (key "<key>-<name>"),
+    gathered in the order given: {name: result}. on_done(name, result) after each; a task's
+    ConfigError comes back as one line "<label> <name>: <message>"."""
+    from solver.config import ConfigError
+
+    futs = {n: client.submit(fn, args[0], n, *args[1:], key=f"{key}-{n}", pure=False)
+            for n in names}
+    out = {}
+    for n, f in futs.items():
+        try:
+            out[n] = f.result()
+        except ConfigError as exc:
+            raise ConfigError(f"{label} {n}: {exc}") from None
+        if on_done is not None:
+            on_done(n, out[n])
+    return out
+
+
 @contextlib.contextmanager
 def open_client(scheduler: str | None = None, workers: int | None = None, progress=None):
     """A distributed.Client: to `scheduler` (or $DASK_SCHEDULER_ADDRESS), else a LocalCluster."""

@@ -146,14 +146,24 @@ def orbit_start(seed, direction: float = -1.0, param: str = "motor.frequency") -
     """A branch's start from a converged orbit (solver.bifurcation.from_run.OrbitSeed): its
     settled state is the chart's first reference; the first step moves the parameter in
     ``direction`` (+1 up, -1 down)."""
+    return reference_start(seed.scene, seed.ref, (seed.z, seed.info, seed.traj), param=param,
+                           direction=direction, source=seed.source,
+                           wall_s=float(seed.info.wall_s))
+
+
+def reference_start(scene: Scene, ref, orbit: tuple, param: str = "motor.frequency",
+                    direction: float = -1.0, source: str = "", wall_s: float = 0.0
+                    ) -> BranchStart:
+    """A BranchStart of kind "orbit": the chart reference ref = (X, D), orbit = (z, info,
+    traj) of the first orbit (its z = (y, T, p) sets the scales T0 and p_ref; info and traj
+    may be None where only the reference and the scales are used, fold_curve.relocate)."""
     nan = math.nan
-    n6 = seed.z.size - 2
-    return BranchStart(scene=seed.scene, param=param, p_hb=nan, lam=complex(nan, nan),
-                       lyapunov=nan, criticality="", growth_slope=nan, X=seed.ref[0].copy(),
-                       D=seed.ref[1].copy(), e=np.zeros(n6), g=np.zeros(n6),
-                       wall_s=float(seed.info.wall_s), kind="orbit",
-                       orbit=(seed.z, seed.info, seed.traj),
-                       direction=1.0 if direction > 0 else -1.0, source=seed.source)
+    n6 = orbit[0].size - 2
+    return BranchStart(scene=scene, param=param, p_hb=nan, lam=complex(nan, nan),
+                       lyapunov=nan, criticality="", growth_slope=nan, X=ref[0].copy(),
+                       D=ref[1].copy(), e=np.zeros(n6), g=np.zeros(n6), wall_s=wall_s,
+                       kind="orbit", orbit=orbit, direction=1.0 if direction > 0 else -1.0,
+                       source=source)
 
 
 def _normalised_mode(q: np.ndarray):

@@ -53,7 +53,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config import ConfigError, Scene
-from .continuation import FOLD_TOL, ORBIT_TOL, Branch, BranchStart
+from .continuation import FOLD_TOL, ORBIT_TOL, Branch, reference_start
 from .frame import with_value
 from .orbits import STEPS_PER_PERIOD, OrbitError, PeriodicOrbit
 
@@ -85,7 +85,6 @@ class FoldPoint:
     cf_2n: float  # Hz: the fold orbit with twice the flow steps (nan: not checked)
     T: float  # s, motor frame
     amplitude: float  # largest axis angle along the fold orbit, degree
-    multiplier: complex  # the non-trivial Floquet multiplier nearest +1 at the fold orbit
     seeds: list  # FoldSeed x 3 (the bracket's outer two and the fold orbit) for the next p
     multipliers: np.ndarray | None = None  # all computed at the fold orbit (by |mu|)
     trivial: int = -1  # index of the trivial one (the phase shift) among them
@@ -95,6 +94,14 @@ class FoldPoint:
     flows: int = 0
     wall_s: float = 0.0
     timings: dict = field(default_factory=dict)
+
+    @property
+    def multiplier(self) -> complex:
+        """The fold orbit's non-trivial Floquet multiplier nearest +1 (nan without them)."""
+        if self.multipliers is None:
+            return complex(math.nan, math.nan)
+        others = [complex(x) for i, x in enumerate(self.multipliers) if i != self.trivial]
+        return min(others, key=lambda x: abs(x - 1.0)) if others else complex(math.nan, math.nan)
 
     @property
     def tol(self) -> float:
@@ -125,17 +132,6 @@ def resample(seed: FoldSeed, m_new: int) -> FoldSeed:
     return FoldSeed(np.array(Xn), np.array(Dn), seed.T, seed.omega)
 
 
-def _start(scene: Scene, mid: FoldSeed) -> BranchStart:
-    """A BranchStart of kind "orbit" carrying only the chart reference and the scales."""
-    nan = math.nan
-    n6 = 6 * (mid.X.shape[0] - 1)
-    z = np.concatenate([np.zeros(n6), [mid.T, mid.omega]])
-    return BranchStart(scene=scene, param="motor.frequency", p_hb=nan, lam=complex(nan, nan),
-                       lyapunov=nan, criticality="", growth_slope=nan, X=mid.X.copy(),
-                       D=mid.D.copy(), e=np.zeros(n6), g=np.zeros(n6), kind="orbit",
-                       orbit=(z, None, None), source="fold seed")
-
-
 def relocate(scene: Scene, seeds, *, steps: int = STEPS_PER_PERIOD, tol: float = ORBIT_TOL,
              fold_tol: float = FOLD_TOL, fold_check: int = 2, log=None) -> FoldPoint:
     """CF of ``scene`` (its motor frequency free) from three orbits about a fold (module doc).
@@ -150,9 +146,13 @@ def relocate(scene: Scene, seeds, *, steps: int = STEPS_PER_PERIOD, tol: float =
     m = {s.X.shape[0] for s in seeds}
     if m != {scene.n_points}:
         raise FoldCurveError(f"seed states have {sorted(m)} points, the scene {scene.n_points}")
-    br = Branch(_start(scene, seeds[1]), steps=steps, tol=tol, fold_tol=fold_tol,
-                with_floquet=False, rebase=False, fold_check=fold_check)
     n6 = 6 * (scene.n_points - 1)
+    mid = seeds[1]  # the chart's reference and the scales T0, p_ref
+    start = reference_start(scene, (mid.X, mid.D),
+                            (np.concatenate([np.zeros(n6), [mid.T, mid.omega]]), None, None),
+                            source="fold seed")
+    br = Branch(start, steps=steps, tol=tol, fold_tol=fold_tol, with_floquet=False,
+                rebase=False, fold_check=fold_check)
     br.w = w = br._weights(n6)
     zs = [np.concatenate([br.chart_of(s.X, s.D), [s.T, s.omega]]) for s in seeds]
     chord = (zs[2] - zs[0]) * w
@@ -192,11 +192,6 @@ def relocate(scene: Scene, seeds, *, steps: int = STEPS_PER_PERIOD, tol: float =
         raise FoldCurveError("no fold refined in the bracket")
     f = br.folds[-1]
     fo = br.orbits[f.orbit_index]
-    mu = complex(math.nan, math.nan)
-    if fo.multipliers is not None:
-        others = [complex(x) for i, x in enumerate(fo.multipliers) if i != fo.trivial]
-        if others:
-            mu = min(others, key=lambda x: abs(x - 1.0))
     # the next p's bracket: the fold orbit and the outermost orbit on each side in sigma
     # (the refinement narrows the bracket; the widest one keeps the next fold inside it)
     rest = [o for k, o in enumerate(br.orbits) if k != f.orbit_index]
@@ -205,7 +200,7 @@ def relocate(scene: Scene, seeds, *, steps: int = STEPS_PER_PERIOD, tol: float =
     tm = br.timings
     return FoldPoint(p=math.nan, cf=float(f.value), tol_parabola=float(f.tol),
                      cf_2n=float(f.value_2n), T=float(f.T), amplitude=float(f.amplitude),
-                     multiplier=mu, seeds=[seed_of(outer[0]), seed_of(fo), seed_of(outer[1])],
+                     seeds=[seed_of(outer[0]), seed_of(fo), seed_of(outer[1])],
                      multipliers=fo.multipliers, trivial=int(fo.trivial),
                      shifts=shifts, refinements=int(f.refinements), newton=int(tm["newton"]),
                      flows=int(tm["flows"] + tm["floquet_flows"]),

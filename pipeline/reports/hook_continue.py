@@ -1,9 +1,11 @@
 """The hook's buckled branch continued past where 256 flow steps per period stop resolving it
 (issue 30): one orbit of results/hook-branch.nc re-solved with more steps (a_relax fixed),
 then the branch followed up in a_relax from it (pipeline.studies.branch.run_branch, an orbit
-start) until a fold, the axis angle 100 degrees, the range's end or max_orbits.
+start) until three orbits past a fold, the axis angle --angle-max, a_relax = --hi or
+--max-orbits. A rerun with the same --out resumes (in the stored chart).
 
     python -m pipeline.reports.hook_continue [--orbit 40] [--steps 512] [--out FILE.nc]
+        [--hi 4e-4] [--angle-max 170] [--max-orbits 80]
 
 Why: `make hook-branch` (256 steps) ends at 67.86 degrees, where the trivial multiplier
 leaves 1 by more than TRIVIAL_MAX; whether the branch folds beyond needs a finer map. This
@@ -28,7 +30,8 @@ import numpy as np
 
 
 def continue_branch(orbit: int = 40, steps: int = 512, out: str = "results/scratch/hook-512.nc",
-                    cube: str = "results/hook-branch.nc", max_orbits: int = 30, log=print):
+                    cube: str = "results/hook-branch.nc", max_orbits: int = 80,
+                    hi: float = 4e-4, angle_max: float = 170.0, log=print):
     import xarray as xr
 
     from pipeline.studies.branch import run_branch
@@ -54,9 +57,10 @@ def continue_branch(orbit: int = 40, steps: int = 512, out: str = "results/scrat
                      d_return=0.0, d_max=float("nan"), t_run=0.0,
                      source=f"{cube} orbit {orbit} at {steps} steps")
     start = orbit_start(seed, direction=1.0, param=KEY)
-    return run_branch(sc, KEY, lo=BRANCH_RANGE[0], hi=BRANCH_RANGE[1], out=out, start=start,
+    # hi beyond BRANCH_RANGE: the 512-step branch reached 2.48e-4 (the old end) unfolded
+    return run_branch(sc, KEY, lo=BRANCH_RANGE[0], hi=hi, out=out, start=start,
                       steps=steps, max_orbits=max_orbits, stop_after_fold=3, floquet_every=2,
-                      angle_range=(0.0, 100.0), resume=False, log=log)
+                      angle_range=(0.0, angle_max), resume=True, log=log)
 
 
 def main(argv=None) -> int:
@@ -65,10 +69,15 @@ def main(argv=None) -> int:
     ap.add_argument("--orbit", type=int, default=40, help="orbit index in the cube")
     ap.add_argument("--steps", type=int, default=512, help="flow steps per period")
     ap.add_argument("--out", default="results/scratch/hook-512.nc", help="branch cube")
-    ap.add_argument("--max-orbits", type=int, default=30, help="orbits at most")
+    ap.add_argument("--max-orbits", type=int, default=80, help="orbits at most")
+    ap.add_argument("--hi", type=float, default=4e-4, help="a_relax's upper end (g um^3/s^2)")
+    ap.add_argument("--angle-max", type=float, default=170.0,
+                    help="end at this largest axis angle (degrees)")
     a = ap.parse_args(argv)
-    _, br = continue_branch(a.orbit, a.steps, a.out, max_orbits=a.max_orbits,
-                            log=lambda s: print(s, flush=True))
+    if not (a.steps > 0 and a.max_orbits > 0 and a.hi > 0 and 0 < a.angle_max <= 180):
+        ap.error("--steps, --max-orbits and --hi must be positive, --angle-max in (0, 180]")
+    _, br = continue_branch(a.orbit, a.steps, a.out, max_orbits=a.max_orbits, hi=a.hi,
+                            angle_max=a.angle_max, log=lambda s: print(s, flush=True))
     print(f"end: {br.end_reason}; folds: {[f.value for f in br.folds]}")
     return 0
 

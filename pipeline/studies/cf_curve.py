@@ -57,6 +57,9 @@ class CurveSpec:
     diagram: str = "whirling"
     steps: int = 256
     quantum: float | None = None  # the key's grid (rod.filament_length: ds)
+    via: tuple = ()  # ((key, value), ...): the diagram's fold carried to the curve's scene
+    hb_curve: str = ""  # the HB curve's study (results/curve-<hb_curve>.nc; default: study)
+    hb_sel: tuple = ()  # ((dimension, value), ...): which of that cube's curves
 
     def out(self, results=RESULTS) -> Path:
         return Path(results) / f"cf-{self.study}.nc"
@@ -66,6 +69,9 @@ class CurveSpec:
 
 
 DS = 0.03125  # um: the whirling scene's ds
+R0_DOWN = (0.12, 0.1, 0.085, 0.07)  # um: Fig. 4's grid (0.07, 0.1, 0.14, 0.2) and between
+R0_UP = (0.17, 0.2)
+TO_FIG4 = (("moduli.a", 0.006), ("moduli.a", 0.005), ("rod.pitch", 1.5))  # Fig. 4's a, pitch
 CURVES = {
     "bending": CurveSpec("bending", "moduli.a",
                          down=(0.006, 0.005, 0.0042, 0.0035, 0.003, 0.0025),
@@ -75,7 +81,18 @@ CURVES = {
     "length": CurveSpec("length", "rod.filament_length",
                         down=tuple(4.5 - k * 8 * DS for k in range(1, 5)),
                         up=tuple(4.5 + k * 8 * DS for k in range(1, 9)), quantum=DS),
+    # Fig. 4a (r0 at L_f = 4.5 um, a = 0.005 and 0.01, pitch 1.5 um); the first is also
+    # Fig. 4b's L_f = 4.5 um curve (the same scene)
+    "radius-a-0.005": CurveSpec("radius-a-0.005", "rod.radius", down=R0_DOWN, up=R0_UP,
+                                via=TO_FIG4, hb_curve="radius-a", hb_sel=(("a", 0.005),)),
+    "radius-a-0.01": CurveSpec("radius-a-0.01", "rod.radius", down=R0_DOWN, up=R0_UP,
+                               via=(("moduli.a", 0.0085), ("moduli.a", 0.01),
+                                    ("rod.pitch", 1.5)),
+                               hb_curve="radius-a", hb_sel=(("a", 0.01),)),
 }
+# the CF curve drawn with each curve of an HB curve cube: (HB study, its selection) -> CF study
+CF_OF_HB = {(c.hb_curve or c.study, c.hb_sel): c.study for c in CURVES.values()}
+CF_OF_HB[("radius-length", (("L_f", 4.5),))] = "radius-a-0.005"
 
 
 # ---- the first bracket ------------------------------------------------------------------------
@@ -156,8 +173,59 @@ def _read_store(path: Path, spec: CurveSpec, segment: str):
 
 
 def _spec_json(spec: CurveSpec, segment: str) -> str:
-    return json.dumps({"key": spec.key, "values": list(getattr(spec, segment)),
-                       "diagram": spec.diagram, "steps": spec.steps, "segment": segment})
+    values = [list(v) for v in spec.via] if segment == "base" else list(getattr(spec, segment))
+    d = {"key": spec.key, "values": values, "diagram": spec.diagram, "steps": spec.steps,
+         "segment": segment}
+    if spec.via:
+        d["via"] = [list(v) for v in spec.via]
+    return json.dumps(d)
+
+
+def _via_scene(scene, via):
+    from solver.bifurcation.frame import with_value
+
+    for key, value in via:
+        scene = with_value(scene, key, value)
+    return scene
+
+
+def base_task(spec_d: dict, results: str = str(RESULTS)) -> dict:
+    """The diagram's fold carried to a curve's own scene along spec.via, one re-location per
+    step (fold_curve.follow with one value), stored in results/cf-<study>/base.nc after each
+    (a rerun resumes); returns the steps' rows."""
+    from solver.bifurcation.fold_curve import POINT_KEYS, FoldCurveError, follow
+    from solver.bifurcation.frame import value_of
+    from solver.version import code_version
+
+    spec = CurveSpec(**spec_d)
+
+    def say(s):
+        sys.stderr.write(f"[cf-{spec.study} base] {s}\n")
+
+    t0 = _time.perf_counter()
+    scene, seeds, cf0 = diagram_seeds(Path(results) / f"diagram-{spec.diagram}.nc")
+    store = spec.store("base", results)
+    rows, stored, made_by = _read_store(store, spec, "base")
+    if rows:
+        say(f"resuming after {len(rows)} of {len(spec.via)} steps")
+        scene, seeds = _via_scene(scene, spec.via[:len(rows)]), stored
+    attrs = {"spec_json": _spec_json(spec, "base"), "code_version": code_version(),
+             "cf_diagram": cf0}
+    for key, value in spec.via[len(rows):]:
+        def on_point(fp, key=key, value=value):
+            if fp.p == value:  # not a midpoint that follow inserted after a failed step
+                rows.append({**_point_row(fp), "via_step": float(len(rows))})
+                _write_store(store, rows, fp.seeds, attrs)
+
+        pts, end = follow(scene, key, seeds, float(value_of(scene, key)), [value],
+                          quantum=DS if key in POINT_KEYS else None, steps=spec.steps,
+                          on_point=on_point, log=say)
+        if end:
+            raise FoldCurveError(f"cf curve {spec.study}: carrying the fold to {key} = "
+                                 f"{value:g} failed ({end})")
+        scene, seeds = _via_scene(scene, [(key, value)]), pts[-1].seeds
+    return {"rows": rows, "wall_s": _time.perf_counter() - t0,
+            "code_version": made_by or code_version()}
 
 
 def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dict:
@@ -173,12 +241,22 @@ def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dic
 
     t0 = _time.perf_counter()
     scene, seeds, cf0 = diagram_seeds(Path(results) / f"diagram-{spec.diagram}.nc")
+    base = []
+    if spec.via:  # start from the fold carried to the curve's scene (base_task, run first)
+        base, seeds, _ = _read_store(spec.store("base", results), spec, "base")
+        if len(base) != len(spec.via):
+            raise ConfigError(f"cf curve {spec.study}: its base ({spec.store('base', results)})"
+                              f" has {len(base)} of {len(spec.via)} steps")
+        scene = _via_scene(scene, spec.via)
     p0 = float(value_of(scene, spec.key))
     values = list(getattr(spec, segment))
     if segment == "down":
         values = [p0, *values]  # the diagram's own value first: the re-location's check
     store = spec.store(segment, results)
     rows, stored, made_by = _read_store(store, spec, segment)
+    if base and segment == "down" and not rows:  # p0's point is the base's last step
+        rows = [{k: v for k, v in {**base[-1], "p": p0}.items() if k != "via_step"}]
+        stored = seeds
     p_start = p0
     if rows:
         say(f"resuming after {len(rows)} stored points")
@@ -220,6 +298,11 @@ def run_curve(spec: CurveSpec, scheduler: str | None = None, workers: int | None
             f"({len(r['rows'])} points{'; ' + r['end'] if r['end'] else ''})")
 
     with open_client(scheduler, workers or 2) as client:
+        if spec.via:
+            say(f"cf-{spec.study}: the fold carried along {spec.via} first")
+            base = client.submit(base_task, spec_d, str(results), key=f"cf-{spec.study}-base",
+                                 pure=False).result()
+            say(f"cf-{spec.study}: base done in {base['wall_s']:.0f} s")
         out = gather_named(client, segment_task, SEGMENTS, (spec_d, str(results)),
                            key=f"cf-{spec.study}", label=f"cf curve {spec.study} segment",
                            on_done=done)
@@ -286,12 +369,14 @@ def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
                          "flag_meanings": " ".join(SEGMENTS)})
     p = vars_[pname][1]
     w = vars_["omega_cf"][1]
-    curve = load_if_exists(Path(results) / f"curve-{spec.study}.nc")
+    hb_name = f"curve-{spec.hb_curve or spec.study}.nc"
+    curve = load_if_exists(Path(results) / hb_name)
     hb = np.full_like(w, np.nan)
     if curve is not None:
-        hb = omega_hb_at(curve, {}, p)
+        hb = omega_hb_at(curve, dict(spec.hb_sel), p)
+    where = "".join(f", {k} = {v:g}" for k, v in spec.hb_sel)
     vars_["omega_hb"] = ("point", hb, {"units": "Hz", "long_name": "HB at the same p, from "
-                                          f"the HB curve (curve-{spec.study}.nc, interpolated)"})
+                                          f"the HB curve ({hb_name}{where}, interpolated)"})
     vars_["band_percent"] = ("point", 100.0 * (hb - w) / hb,
                              {"units": "percent", "long_name": "bistable band (HB - CF) / HB"})
     ds = xr.Dataset({k: (d, v, a) for k, (d, v, a) in vars_.items()})
@@ -307,6 +392,7 @@ def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
         "cf_diagram": first["cf_diagram"],
         "fit_m": m, "fit_m_lo": lo, "fit_m_hi": hi, "fit_c": c,
         "fit_note": "omega_cf = c p^m, least squares in logs, 95 % interval of m",
+        "via_json": json.dumps(_via_rows(spec, results)),
         "segment_ends_json": json.dumps({w: s["end"] for w, s in segs.items()}),
         "segment_wall_s_json": json.dumps({w: s["wall_s"] for w, s in segs.items()}),
         "segment_code_versions_json": json.dumps({w: s.get("code_version", "")
@@ -317,6 +403,15 @@ def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
     out = spec.out(results)
     write_atomic(ds, out)
     return out
+
+
+def _via_rows(spec: CurveSpec, results) -> list:
+    """[[key, value, CF (Hz), tolerance (Hz)], ...]: the fold carried to the curve's scene."""
+    if not spec.via:
+        return []
+    rows, _, _ = _read_store(spec.store("base", results), spec, "base")
+    return [[k, v, r["omega_cf"], r["omega_cf_tol"]]
+            for (k, v), r in zip(spec.via, rows, strict=False)]
 
 
 # ---- time-domain check: ramp-down runs at CF(p) +- 1 % ----------------------------------------

@@ -59,6 +59,8 @@ from .orbits import STEPS_PER_PERIOD, OrbitError, PeriodicOrbit
 
 MAX_SHIFTS = 3  # bracket moves before the fold counts as lost
 POINT_KEYS = ("rod.filament_length",)  # keys that change the point count (quantum ds)
+SHAPE_KEYS = ("rod.radius", "rod.pitch")  # keys that change the rest helix (``reshape``)
+FIRST_EXPONENT = {"rod.radius": -0.6}  # d ln CF / d ln p for a curve's first step: HB's r0 slope
 
 
 class FoldCurveError(ConfigError):
@@ -130,6 +132,43 @@ def resample(seed: FoldSeed, m_new: int) -> FoldSeed:
         Xn.append(Xn[-1] + R @ (Xn[-1] - Xn[-2]))
         Dn.append(Dn[-1] @ R.T)
     return FoldSeed(np.array(Xn), np.array(Dn), seed.T, seed.omega)
+
+
+def _links(X: np.ndarray, D: np.ndarray):
+    """(C, v): per segment i, C_i = D_i D_{i+1}^T (the turn from triad i to i+1 in triad i's
+    own axes) and v_i = D_i (X_{i+1} - X_i) (the segment in triad i's axes, um)."""
+    C = D[:-1] @ np.transpose(D[1:], (0, 2, 1))
+    v = np.einsum("nij,nj->ni", D[:-1], X[1:] - X[:-1])
+    return C, v
+
+
+def reshape(seed: FoldSeed, old: Scene, new: Scene) -> FoldSeed:
+    """The seed carried from the rest helix of ``old`` to that of ``new`` (rod.radius,
+    rod.pitch): the same deformation in the material frame. Each segment's turn and vector
+    in its own triad's axes (``_links``) keep their departure from the old helix's,
+    C_i' = (C_i C_H,i^T) C_H',i and v_i' = v_i - v_H,i + v_H',i, and the rod is rebuilt from
+    the motor's end (X_0, D_0 moved as the helices' first point). So the old helix goes to
+    the new one exactly, and new -> old undoes old -> new (both tested); a large deformation
+    (the overwhirled fold orbit) keeps its shape, which a shift in the lab would not."""
+    from .steady import untilted_state
+
+    (XA, DA), (XB, DB) = untilted_state(old), untilted_state(new)
+    if XA.shape != seed.X.shape or XB.shape != seed.X.shape:
+        raise FoldCurveError(f"reshape: seed of {seed.X.shape[0]} points, helices of "
+                             f"{XA.shape[0]} and {XB.shape[0]}")
+    C, v = _links(seed.X, seed.D)
+    CA, vA = _links(XA, DA)
+    CB, vB = _links(XB, DB)
+    Cn = C @ np.transpose(CA, (0, 2, 1)) @ CB
+    vn = v - vA + vB
+    X = np.empty_like(seed.X)
+    D = np.empty_like(seed.D)
+    X[0] = seed.X[0] + XB[0] - XA[0]
+    D[0] = DB[0] @ DA[0].T @ seed.D[0]
+    for i in range(len(vn)):  # rebuilt along the rod (M ~ 150: not a hot loop)
+        X[i + 1] = X[i] + D[i].T @ vn[i]
+        D[i + 1] = Cn[i].T @ D[i]
+    return FoldSeed(X, D, seed.T, seed.omega)
 
 
 def relocate(scene: Scene, seeds, *, steps: int = STEPS_PER_PERIOD, tol: float = ORBIT_TOL,
@@ -207,12 +246,15 @@ def relocate(scene: Scene, seeds, *, steps: int = STEPS_PER_PERIOD, tol: float =
                      wall_s=_time.perf_counter() - t0, timings=dict(tm))
 
 
-def _carried(seeds, scene: Scene, key: str, scale: float):
+def _carried(seeds, scene: Scene, key: str, scale: float, prev: Scene | None = None):
     """The previous p's bracket as starts at this scene: frequencies times scale, periods
-    divided by it, states resampled to the scene's point count for a point-count key."""
+    divided by it, states resampled to the scene's point count for a point-count key and
+    carried to the new rest helix (from prev's) for a helix key."""
     out = [FoldSeed(s.X, s.D, s.T / scale, s.omega * scale) for s in seeds]
     if key in POINT_KEYS:
         out = [resample(s, scene.n_points) for s in out]
+    if key in SHAPE_KEYS and prev is not None:
+        out = [reshape(s, prev, scene) for s in out]
     return out
 
 
@@ -242,7 +284,7 @@ def follow(scene: Scene, key: str, seeds, p0: float, values, *, m0: float | None
     from .hopf_curve import EXPONENT_GUESS
 
     say = log or (lambda s: None)
-    m0 = EXPONENT_GUESS.get(key, 0.0) if m0 is None else float(m0)
+    m0 = FIRST_EXPONENT.get(key, EXPONENT_GUESS.get(key, 0.0)) if m0 is None else float(m0)
     hist = [(math.log(p0), math.log(seeds[1].omega))]
     cur, p_prev = list(seeds), float(p0)
     queue = [float(v) for v in values]
@@ -257,7 +299,8 @@ def follow(scene: Scene, key: str, seeds, p0: float, values, *, m0: float | None
             break
         say(f"CF at {key} = {p:.6g} (omega scaled by {(p / p_prev) ** m:.4f}) ...")
         try:
-            fp = relocate(sc, _carried(cur, sc, key, (p / p_prev) ** m), steps=steps,
+            fp = relocate(sc, _carried(cur, sc, key, (p / p_prev) ** m,
+                                       with_value(scene, key, p_prev)), steps=steps,
                           fold_check=fold_check, log=say)
         except FoldCurveError as exc:
             mid = _between(p_prev, p, quantum)

@@ -36,7 +36,7 @@ hook-studies: fig6 hook-bending hook-twist hook-length
 
 # The hook's instability as a bifurcation diagram (issue 30, pipeline/studies/hook_bifurcation.py),
 # in the frame turning with the motor (570 Hz, hook relaxed: the schedule's first entry).
-.PHONY: hook-thresholds hook-branch hook-diagram hook-validate
+.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol
 
 ## make hook-thresholds: Hopf points of twirling in a_relax at L_h = 2..13 ds, in omega at
 ## a_relax = 2e-4 (3 ds), the ds/2 check with eps held; Greenhill's M_t L_h / 2 pi beside each
@@ -58,3 +58,19 @@ hook-diagram: hook-thresholds hook-branch | clean-tree
 ## at 1024 steps per period first; rosw rtol 1e-6 in the lab; results/hook-branch-validation.json).
 hook-validate: $(STAMP) | clean-tree
 	$(HOOK) hook-validate --out results/hook-branch-validation.json
+
+## make hook-branch-512: the buckled branch continued from orbit 40 of results/hook-branch.nc
+## at 512 steps per period (where 256 stop resolving it), up to a fold (+3 orbits), 170 degree
+## or a_relax 4e-4 (results/hook-branch-512.nc; resumes; ~25-40 min on 2 cores).
+hook-branch-512: $(STAMP) | clean-tree
+	$(VENV)/bin/python -m pipeline.reports.hook_continue --orbit 40 --steps 512 --out results/hook-branch-512.nc
+
+## make hook-length-branches: the buckled branch at L_h = 2, 4-8 ds from each threshold up to
+## 40 degree (Dask tasks; results/hook-branches/L<n>.nc, summary results/hook-length-branches.nc).
+hook-length-branches: $(STAMP) | clean-tree
+	$(HOOK) hook-length-branches $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
+
+## make hook-protocol: the Fig. 6 run's relaxed phase against twirling's basin edge at 2e-4
+## (needs results/fig6.nc and results/hook-branch-512.nc; results/hook-protocol.json, seconds).
+hook-protocol: $(STAMP) | clean-tree
+	$(HOOK) hook-protocol

@@ -24,11 +24,14 @@ maps: $(addprefix map-,$(MAP_STUDIES))
 # CF curves (issue 29 item 2): the cyclic fold of the overwhirling branch continued in a
 # second parameter from results/diagram-whirling.nc's fold (pipeline/studies/cf_curve.py),
 # both segments as Dask tasks, each point stored under results/cf-<study>/ (a rerun resumes):
-#   make cf-curves                 # bending (moduli.a), twist (moduli.a3), length (rod.filament_length)
+#   make cf-curves                 # bending (moduli.a), twist (moduli.a3), length (rod.filament_length),
+#                                  # r0 for Fig. 4: radius-a-0.005 (also Fig. 4b's 4.5 um), radius-a-0.01,
+#                                  # radius-length-5.5, radius-length-6.5 (each carries the diagram's
+#                                  # fold to its scene first: results/cf-<study>/base.nc)
 #   make cf-curve-bending          # one
 #   make cf-checks                 # ramp-down runs at CF(p) +- 1 % at a = 0.0035 and 0.015
 #                                  # (at 0.0035 also about CF with 2 x steps: its tol is 1.4 %)
-CF_STUDIES := bending twist length
+CF_STUDIES := bending twist length radius-a-0.005 radius-a-0.01 radius-length-5.5 radius-length-6.5
 
 .PHONY: cf-curves cf-checks $(addprefix cf-curve-,$(CF_STUDIES))
 

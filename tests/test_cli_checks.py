@@ -114,6 +114,13 @@ BAD = [
     (["hook-fig6", "--figure-only", "--out", "results/none.nc"], "--out"),
     (["hook-figure", "fig9"], "fig9"),
     (["hook-figure", "fig7", "--results", "results/none"], "--results"),
+    (["hook-length-branches", "--workers", "0"], "--workers"),
+    (["hook-length-branches", "--lengths", "0"], "--lengths"),
+    (["hook-length-branches", "--results", "results/none"], "--results"),
+    (["hook-length-branches", "--results", "sweeps"], "hook-thresholds.nc"),
+    (["hook-protocol", "--run", "results/none.nc"], "--run"),
+    (["hook-protocol", "--branch", "results/none.nc"], "--branch"),
+    (["hook-protocol", "--out", "README.md/x.json"], "--out"),
     # the branch commands
     (["branch", BRANCH, "--steps", "4"], "--steps"),
     (["branch", BRANCH, "--range", "1000", "1000"], "--range"),

@@ -119,3 +119,70 @@ def test_thresholds_cube_has_units_and_long_names(tmp_path):
     assert "code_version" in ds.attrs
     assert ds["paper_margin"].values.tolist() == [0.5, 0.85]
     assert hb.reproduction_lines(tmp_path) == []
+
+
+def test_edge_angles_interpolate_up_to_the_branch_turn():
+    """The basin-edge angles of a branch: linear in a_relax between orbits, on the branch
+    only up to its first turn in a_relax (a fold), nan outside what it reached."""
+    import xarray as xr
+
+    b = xr.Dataset({"value": ("orbit", [1e-4, 1.5e-4, 2.2e-4, 2.1e-4]),
+                    "axis_angle_max": ("orbit", [1.0, 11.0, 25.0, 40.0])})
+    e = hb.edge_angles(b, 1e-4)
+    assert e["angle_edge"] == pytest.approx(1.0 + 10.0 * 0.1 / 0.5)  # at 1.1e-4
+    assert e["angle_paper"] == pytest.approx(11.0 + 14.0 * 0.5 / 0.7)  # at 2e-4
+    assert e["p_reached"] == 2.2e-4 and e["angle_reached"] == 25.0
+    short = hb.edge_angles(b.isel(orbit=[0, 1]), 1e-4)
+    assert math.isnan(short["angle_paper"])
+
+
+def test_length_branch_task_from_its_threshold_and_resumes(hopf, tmp_path):
+    """One length's branch (the small scene's 3-segment hook): it starts at that length's HB
+    (the threshold's value to 1e-3), grows in amplitude to larger a_relax (subcritical), and
+    a rerun resumes from the stored orbits (nothing recomputed: same summary)."""
+    args = (str(hb.SCENE), 3, hopf["value"], str(tmp_path))
+    kw = {"steps": 64, "sets": SETS, "max_orbits": 3}
+    r = hb.length_branch_task(*args, **kw)
+    assert r["a_hb"] == pytest.approx(hopf["value"], rel=1e-3)
+    # (the 64-step map puts the first orbits ~0.3 % below the eigenvalue's HB)
+    assert r["orbits"] == 3 and r["p_reached"] > r["p_start"] and r["angle_reached"] > 0.0
+    assert abs(r["p_reached"] / r["a_hb"] - 1.0) < 0.01
+    assert (tmp_path / "hook-branches" / "L3.nc").is_file()
+    again = hb.length_branch_task(*args, **kw)
+    assert again["orbits"] == 3 and again["p_reached"] == r["p_reached"]
+    assert again["wall_s"] < r["wall_s"]
+
+
+def test_protocol_distance_in_the_motor_frame(tmp_path):
+    """The Fig. 6 placement measures the run in the motor's frame: a short run of the small
+    scene, CW loaded then CCW relaxed (a_relax 1e-3, well above its threshold: twirling
+    stable), must approach the relaxed phase's twirling state there (the lab state turned by
+    the schedule's angle; with that angle's sign wrong, the rod spinning at 570 Hz would
+    stay ~ its radius away); a branch cube without an orbit at the run's a_relax is refused
+    in one line."""
+    import json
+
+    import xarray as xr
+
+    from pipeline import api
+    from pipeline.sweeps.store import write_atomic
+
+    sched = [{"start": 0.0, "frequency": -570.0, "hook": "loaded"},
+             {"start": 0.004, "frequency": 570.0, "hook": "relaxed"}]
+    over = dict(s.split("=") for s in SETS)
+    sc = api.scene(hb.SCENE, {**{k: float(v) for k, v in over.items()},
+                              "moduli.hook_a_relaxed": 1e-3, "motor.schedule": sched,
+                              "time.t_end": 0.03, "time.output_interval": 1e-3,
+                              "output.full": True})
+    run = tmp_path / "fig6.nc"
+    write_atomic(api.run(sc), run)
+    out = hb.protocol_study(run, tmp_path / "none.nc", tmp_path / "p.json")
+    r = json.loads(out.read_text())
+    assert r["t_switch_s"] == 0.004 and r["a_relax"] == 1e-3
+    assert r["distance_at_switch_um"] > 1e-3
+    assert r["distance_end_um"] < 0.3 * r["distance_max_um"]
+    b = xr.Dataset({"value": ("orbit", [4e-4, 5e-4]), "axis_angle_max": ("orbit", [5.0, 9.0])})
+    write_atomic(b, tmp_path / "b.nc")
+    with pytest.raises(hb.HookBifurcationError, match="no orbit within 1 %"):
+        hb.protocol_study(run, tmp_path / "b.nc", tmp_path / "p2.json")
+    assert not (tmp_path / "p2.json").exists()

@@ -216,6 +216,77 @@ def test_resample_continues_a_helix_exactly():
     assert np.abs(down.X - short[0]).max() == 0.0
 
 
+def test_reshape_carries_a_helix_to_another_helix_and_back():
+    """The material-frame carry (rod.radius, rod.pitch): the whirling scene's helix at r0 =
+    0.14 um goes exactly to the helix at 0.1 um (and pitch 1.49 to 1.5 um); the same helix
+    turned rigidly about the motor by 120 degrees goes to the new helix turned the same way
+    (a shift in the lab would bend it instead); and new -> old undoes old -> new for a
+    deformed state (a tilted start)."""
+    from scipy.spatial.transform import Rotation
+
+    from solver.bifurcation.fold_curve import FoldSeed, reshape
+    from solver.bifurcation.orbits import MotorFlow
+
+    sets = {"initial.tilt_curvature": 0.0}
+    old = api.scene("sweeps/scenes/whirling.toml", sets)
+    Q = Rotation.from_rotvec([2.0 * np.pi / 3.0, 0.0, 0.0]).as_matrix()
+    XA, DA = MotorFlow(old).initial_state()
+    for key, value in (("rod.radius", 0.1), ("rod.pitch", 1.5)):
+        new = api.scene("sweeps/scenes/whirling.toml", {**sets, key: value})
+        XB, DB = MotorFlow(new).initial_state()
+        r = reshape(FoldSeed(XA, DA, 1.0, 1.0), old, new)
+        assert np.abs(r.X - XB).max() < 1e-12 and np.abs(r.D - DB).max() < 1e-12
+        assert np.abs(XB - XA).max() > 0.01  # the helices differ (0.018 um for the pitch)
+        turned = reshape(FoldSeed(XA[0] + (XA - XA[0]) @ Q.T, DA @ Q.T, 1.0, 1.0), old, new)
+        assert np.abs(turned.X - (XB[0] + (XB - XB[0]) @ Q.T)).max() < 1e-12
+        assert np.abs(turned.D - DB @ Q.T).max() < 1e-12
+    tilted = MotorFlow(api.scene("sweeps/scenes/whirling.toml")).initial_state()
+    new = api.scene("sweeps/scenes/whirling.toml", {"rod.radius": 0.1})
+    there = reshape(FoldSeed(*tilted, 1.0, 1.0), old, new)
+    back = reshape(there, new, old)
+    assert np.abs(there.X - tilted[0]).max() > 0.03
+    assert np.abs(back.X - tilted[0]).max() < 1e-9 and np.abs(back.D - tilted[1]).max() < 1e-9
+
+
+def _coarse_diagram(coarse_fold, tmp_path):
+    """The coarse branch written as a diagram cube (its orbits a down segment, its CF)."""
+    path, br = coarse_fold
+    with xr.open_dataset(path) as ds:
+        d = ds.load()
+    d["segment"] = ("orbit", np.ones(d.sizes["orbit"], np.int8))
+    d.attrs["cf"] = br.folds[0].value
+    write_atomic(d, tmp_path / "diagram-coarse.nc")
+
+
+def test_cf_curve_via_another_scene(coarse_fold, tmp_path):
+    """A curve whose scene is not the diagram's (CurveSpec.via: Fig. 4's curves): the fold
+    carried to mu x 1.1 first (base_task), then a step in r0 (states carried by reshape).
+    The viscosity scaling is exact, so the base's CF must be CF / 1.1 and the r0 point must
+    equal the same r0 step taken from the diagram's own fold, divided by 1.1 (the two paths
+    commute); the base's CF is the down segment's first point."""
+    import dataclasses
+
+    from pipeline.studies.cf_curve import CurveSpec, base_task, segment_task
+    from solver.bifurcation.fold_curve import follow
+
+    _coarse_diagram(coarse_fold, tmp_path)
+    _, br = coarse_fold
+    mu0, r0 = br.scene.fluid.mu, br.scene.rod.radius
+    spec = CurveSpec("coarse-r0", "rod.radius", down=(0.95 * r0,), up=(), diagram="coarse",
+                     steps=STEPS, via=(("fluid.mu", 1.1 * mu0),))
+    base = base_task(dataclasses.asdict(spec), str(tmp_path))
+    assert len(base["rows"]) == 1
+    assert base["rows"][0]["omega_cf"] * 1.1 == pytest.approx(br.folds[0].value, rel=1e-6)
+    seg = segment_task(dataclasses.asdict(spec), "down", str(tmp_path))
+    assert seg["end"] == "" and [r["p"] for r in seg["rows"]] == pytest.approx([r0, 0.95 * r0])
+    assert seg["rows"][0]["omega_cf"] == base["rows"][0]["omega_cf"]
+    direct, end = follow(br.scene, "rod.radius", _bracket(br), r0, [0.95 * r0], steps=STEPS,
+                         fold_check=0)
+    assert end == ""
+    assert seg["rows"][1]["omega_cf"] * 1.1 == pytest.approx(direct[0].cf, rel=1e-5)
+    assert abs(direct[0].cf / br.folds[0].value - 1.0) > 1e-3  # r0 moved CF
+
+
 def test_cf_curve_segment_resumes_and_cube(coarse_fold, tmp_path):
     """A CF-curve segment from a diagram cube's fold (here the coarse branch, labelled as a
     diagram's down segment): the diagram's own value first (the diagram's CF again), then
@@ -226,11 +297,7 @@ def test_cf_curve_segment_resumes_and_cube(coarse_fold, tmp_path):
     from pipeline.studies.cf_curve import CurveSpec, segment_task, write_cube
 
     path, br = coarse_fold
-    with xr.open_dataset(path) as ds:
-        d = ds.load()
-    d["segment"] = ("orbit", np.ones(d.sizes["orbit"], np.int8))
-    d.attrs["cf"] = br.folds[0].value
-    write_atomic(d, tmp_path / "diagram-coarse.nc")
+    _coarse_diagram(coarse_fold, tmp_path)
     mu0 = br.scene.fluid.mu
     spec = CurveSpec("coarse", "fluid.mu", down=(0.95 * mu0,), up=(), diagram="coarse",
                      steps=STEPS)

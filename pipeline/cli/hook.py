@@ -125,6 +125,30 @@ def cmd_branch(args) -> int:
     return 0
 
 
+def cmd_length_branches(args) -> int:
+    from pipeline.studies.hook_bifurcation import length_branches_study
+
+    checks.in_dir(args.results, "--results")
+    if args.workers is not None:
+        checks.at_least(args.workers, 1, "--workers")
+    out = length_branches_study(args.scene, _lengths(args.lengths), args.results,
+                                args.scheduler, args.workers)
+    print(f"{out}: written")
+    return 0
+
+
+def cmd_protocol(args) -> int:
+    from pipeline.studies.hook_bifurcation import protocol_study
+
+    checks.out_file(args.out)
+    for path, opt in ((args.run, "--run"), (args.branch, "--branch")):
+        if not Path(path).is_file():
+            raise ConfigError(f"{opt} {path}: no such file")
+    out = protocol_study(args.run, args.branch, args.out)
+    print(f"{out}: written")
+    return 0
+
+
 def cmd_validate(args) -> int:
     from pipeline.studies.hook_bifurcation import validate_study
 
@@ -164,9 +188,12 @@ def register(sub) -> None:
     fg.add_argument("--results", default="results")
     fg.set_defaults(func=cmd_figure)
     from pipeline.studies.hook_bifurcation import (
+        BRANCH_512_OUT,
+        BRANCH_LENGTHS,
         BRANCH_OUT,
         BRANCH_RANGE,
         BRANCH_STEPS,
+        PROTOCOL_OUT,
         SCENE,
         THRESHOLDS_OUT,
         VALIDATION_OUT,
@@ -197,6 +224,22 @@ def register(sub) -> None:
                     help="end where the orbit's largest axis angle passes this (degree)")
     hb.add_argument("--out", default=str(BRANCH_OUT))
     hb.set_defaults(func=cmd_branch)
+    lb = sub.add_parser("hook-length-branches",
+                        help="the buckled branch at each hook length (Fig. 8b as a diagram)")
+    lb.add_argument("--scene", default=str(SCENE))
+    lb.add_argument("--lengths", default=",".join(str(n) for n in BRANCH_LENGTHS),
+                    help="hook lengths in segments besides the paper's 3: N..M or N1,N2")
+    from pipeline.cli.maps import _cluster_options
+
+    _cluster_options(lb, "2")
+    lb.set_defaults(func=cmd_length_branches)
+    pr = sub.add_parser("hook-protocol",
+                        help="the Fig. 6 run's relaxed phase against twirling's basin edge")
+    pr.add_argument("--run", default="results/fig6.nc", help="the Fig. 6 run (full output)")
+    pr.add_argument("--branch", default=str(BRANCH_512_OUT),
+                    help="branch cube with an orbit at the run's a_relax")
+    pr.add_argument("--out", default=str(PROTOCOL_OUT))
+    pr.set_defaults(func=cmd_protocol)
     va = sub.add_parser("hook-validate", help="+-1 % time-domain check of one branch orbit")
     va.add_argument("--branch", default=str(BRANCH_OUT))
     va.add_argument("--index", type=int, default=None,

@@ -8,8 +8,8 @@ start) until three orbits past a fold, the axis angle --angle-max, a_relax = --h
         [--hi 4e-4] [--angle-max 170] [--max-orbits 80]
 
 Why: `make hook-branch` (256 steps) ends at 67.86 degrees, where the trivial multiplier
-leaves 1 by more than TRIVIAL_MAX; whether the branch folds beyond needs a finer map. This
-is the exploration behind issue 30's note, not a make target: its cube is not committed.
+leaves 1 by more than TRIVIAL_MAX; whether the branch folds beyond needs a finer map.
+`make hook-branch-512` runs it into results/hook-branch-512.nc (committed).
 
 Measured (orbit 40, 512 steps, 5aacb08's code, 686 s on a quiet 2-core host: shooting 463 s,
 Floquet 222 s): orbit 40 (a_relax = 1.65979e-4) re-solved at 512 steps has a largest axis
@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 
-def continue_branch(orbit: int = 40, steps: int = 512, out: str = "results/scratch/hook-512.nc",
+def continue_branch(orbit: int = 40, steps: int = 512, out: str = "results/hook-branch-512.nc",
                     cube: str = "results/hook-branch.nc", max_orbits: int = 80,
                     hi: float = 4e-4, angle_max: float = 170.0, log=print):
     import xarray as xr
@@ -68,7 +68,7 @@ def main(argv=None) -> int:
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--orbit", type=int, default=40, help="orbit index in the cube")
     ap.add_argument("--steps", type=int, default=512, help="flow steps per period")
-    ap.add_argument("--out", default="results/scratch/hook-512.nc", help="branch cube")
+    ap.add_argument("--out", default="results/hook-branch-512.nc", help="branch cube")
     ap.add_argument("--max-orbits", type=int, default=80, help="orbits at most")
     ap.add_argument("--hi", type=float, default=4e-4, help="a_relax's upper end (g um^3/s^2)")
     ap.add_argument("--angle-max", type=float, default=170.0,

@@ -24,7 +24,14 @@ curve's omega_HB at each p where the curve cube results/curve-<study>.nc covers 
 Studies (CURVES): "bending" (moduli.a, the Fig. 3a grid 0.0025-0.02 on its values), "twist"
 (moduli.a3, the Fig. 3b grid 0.0125-0.1 on its values) and "length" (rod.filament_length,
 3.5-6.5 um in steps of 8 ds: the point count changes with L_f, and the bracket's states are
-carried to each count by continuing the tip's helix, fold_curve.resample).
+carried to each count by continuing the tip's helix, fold_curve.resample); and rod.radius for
+Fig. 4 ("radius-a-0.005", "radius-a-0.01", "radius-length-5.5", "radius-length-6.5"). Fig. 4's
+scenes are not the diagram's (a = 0.005 or 0.01, pitch 1.5 um, L_f 4.5-6.5 um), so such a curve
+first carries the diagram's fold to its scene along CurveSpec.via, one re-location per step
+(base_task, stored in results/cf-<study>/base.nc; base_of: continue another study's carried
+fold), and its segments start there. A change of r0 or pitch moves the rest helix: the
+bracket's states go to the new helix with their deformation kept in the material frame
+(fold_curve.reshape).
 """
 
 from __future__ import annotations
@@ -60,6 +67,7 @@ class CurveSpec:
     via: tuple = ()  # ((key, value), ...): the diagram's fold carried to the curve's scene
     hb_curve: str = ""  # the HB curve's study (results/curve-<hb_curve>.nc; default: study)
     hb_sel: tuple = ()  # ((dimension, value), ...): which of that cube's curves
+    base_of: str = ""  # another CF study whose base (its via's end) this via continues
 
     def out(self, results=RESULTS) -> Path:
         return Path(results) / f"cf-{self.study}.nc"
@@ -71,6 +79,8 @@ class CurveSpec:
 DS = 0.03125  # um: the whirling scene's ds
 R0_DOWN = (0.12, 0.1, 0.085, 0.07)  # um: Fig. 4's grid (0.07, 0.1, 0.14, 0.2) and between
 R0_UP = (0.17, 0.2)
+R0_DOWN_4B = (0.12, 0.1)  # Fig. 4b's HB curves start at 0.05 um; its grid's 0.07 left out
+                          # for cost (rods of 177 and 209 points)
 TO_FIG4 = (("moduli.a", 0.006), ("moduli.a", 0.005), ("rod.pitch", 1.5))  # Fig. 4's a, pitch
 CURVES = {
     "bending": CurveSpec("bending", "moduli.a",
@@ -89,6 +99,20 @@ CURVES = {
                                via=(("moduli.a", 0.0085), ("moduli.a", 0.01),
                                     ("rod.pitch", 1.5)),
                                hb_curve="radius-a", hb_sel=(("a", 0.01),)),
+    # Fig. 4b (r0 at a = 0.005, pitch 1.5 um, L_f = 5.5 and 6.5 um; 4.5 um is radius-a-0.005):
+    # the fold carried on from radius-a-0.005's base in L_f steps of 8 ds
+    "radius-length-5.5": CurveSpec("radius-length-5.5", "rod.radius", down=R0_DOWN_4B,
+                                   up=R0_UP, quantum=None,
+                                   via=tuple(("rod.filament_length", 4.5 + k * 8 * DS)
+                                             for k in range(1, 5)),
+                                   hb_curve="radius-length", hb_sel=(("L_f", 5.5),),
+                                   base_of="radius-a-0.005"),
+    "radius-length-6.5": CurveSpec("radius-length-6.5", "rod.radius", down=R0_DOWN_4B,
+                                   up=R0_UP,
+                                   via=tuple(("rod.filament_length", 5.5 + k * 8 * DS)
+                                             for k in range(1, 5)),
+                                   hb_curve="radius-length", hb_sel=(("L_f", 6.5),),
+                                   base_of="radius-length-5.5"),
 }
 # the CF curve drawn with each curve of an HB curve cube: (HB study, its selection) -> CF study
 CF_OF_HB = {(c.hb_curve or c.study, c.hb_sel): c.study for c in CURVES.values()}
@@ -178,7 +202,23 @@ def _spec_json(spec: CurveSpec, segment: str) -> str:
          "segment": segment}
     if spec.via:
         d["via"] = [list(v) for v in spec.via]
+    if spec.base_of:
+        d["base_of"] = spec.base_of
     return json.dumps(d)
+
+
+def full_via(spec: CurveSpec) -> tuple:
+    """The steps from the diagram's scene to the curve's: base_of's, then its own."""
+    return (*full_via(CURVES[spec.base_of]), *spec.via) if spec.base_of else tuple(spec.via)
+
+
+def _complete_base(spec: CurveSpec, results):
+    """(rows, seeds) of a study's finished base store; ConfigError if it is not finished."""
+    rows, seeds, _ = _read_store(spec.store("base", results), spec, "base")
+    if len(rows) != len(spec.via):
+        raise ConfigError(f"cf curve {spec.study}: its base ({spec.store('base', results)}) "
+                          f"has {len(rows)} of {len(spec.via)} steps")
+    return rows, seeds
 
 
 def _via_scene(scene, via):
@@ -204,6 +244,10 @@ def base_task(spec_d: dict, results: str = str(RESULTS)) -> dict:
 
     t0 = _time.perf_counter()
     scene, seeds, cf0 = diagram_seeds(Path(results) / f"diagram-{spec.diagram}.nc")
+    if spec.base_of:  # continue from the other study's carried fold
+        other = CURVES[spec.base_of]
+        _, seeds = _complete_base(other, results)
+        scene = _via_scene(scene, full_via(other))
     store = spec.store("base", results)
     rows, stored, made_by = _read_store(store, spec, "base")
     if rows:
@@ -243,11 +287,8 @@ def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dic
     scene, seeds, cf0 = diagram_seeds(Path(results) / f"diagram-{spec.diagram}.nc")
     base = []
     if spec.via:  # start from the fold carried to the curve's scene (base_task, run first)
-        base, seeds, _ = _read_store(spec.store("base", results), spec, "base")
-        if len(base) != len(spec.via):
-            raise ConfigError(f"cf curve {spec.study}: its base ({spec.store('base', results)})"
-                              f" has {len(base)} of {len(spec.via)} steps")
-        scene = _via_scene(scene, spec.via)
+        base, seeds = _complete_base(spec, results)
+        scene = _via_scene(scene, full_via(spec))
     p0 = float(value_of(scene, spec.key))
     values = list(getattr(spec, segment))
     if segment == "down":
@@ -298,11 +339,15 @@ def run_curve(spec: CurveSpec, scheduler: str | None = None, workers: int | None
             f"({len(r['rows'])} points{'; ' + r['end'] if r['end'] else ''})")
 
     with open_client(scheduler, workers or 2) as client:
-        if spec.via:
-            say(f"cf-{spec.study}: the fold carried along {spec.via} first")
-            base = client.submit(base_task, spec_d, str(results), key=f"cf-{spec.study}-base",
-                                 pure=False).result()
-            say(f"cf-{spec.study}: base done in {base['wall_s']:.0f} s")
+        chain, s = [], spec
+        while s.via:  # the bases this one continues, first to last (each resumes if stored)
+            chain.insert(0, s)
+            s = CURVES[s.base_of] if s.base_of else dataclasses.replace(s, via=())
+        for s in chain:
+            say(f"cf-{spec.study}: the fold carried along {s.via} first ({s.study}'s base)")
+            base = client.submit(base_task, dataclasses.asdict(s), str(results),
+                                 key=f"cf-{s.study}-base", pure=False).result()
+            say(f"cf-{spec.study}: {s.study}'s base done in {base['wall_s']:.0f} s")
         out = gather_named(client, segment_task, SEGMENTS, (spec_d, str(results)),
                            key=f"cf-{spec.study}", label=f"cf curve {spec.study} segment",
                            on_done=done)
@@ -410,8 +455,9 @@ def _via_rows(spec: CurveSpec, results) -> list:
     if not spec.via:
         return []
     rows, _, _ = _read_store(spec.store("base", results), spec, "base")
-    return [[k, v, r["omega_cf"], r["omega_cf_tol"]]
-            for (k, v), r in zip(spec.via, rows, strict=False)]
+    before = _via_rows(CURVES[spec.base_of], results) if spec.base_of else []
+    return before + [[k, v, r["omega_cf"], r["omega_cf_tol"]]
+                     for (k, v), r in zip(spec.via, rows, strict=False)]
 
 
 # ---- time-domain check: ramp-down runs at CF(p) +- 1 % ----------------------------------------
@@ -526,7 +572,7 @@ def reproduction_lines(results=RESULTS) -> list[str]:
     from pipeline.sweeps.query import load_if_exists
     from pipeline.sweeps.spec import alias
 
-    rows, ramps = [], []
+    rows, ramps, vias = [], [], []
     for study, spec in CURVES.items():
         cube = load_if_exists(spec.out(results))
         if cube is None:
@@ -538,7 +584,10 @@ def reproduction_lines(results=RESULTS) -> list[str]:
         mh = _fit(p[ok], hb[ok])
         band = cube["band_percent"].values[ok]
         pm = cube["pair_mean"].values
-        td = load_if_exists(Path(results) / f"{study}.nc")
+        td = load_if_exists(Path(results) / f"{spec.hb_curve or study}.nc")
+        if td is not None and spec.hb_sel:
+            sel = {k: v for k, v in spec.hb_sel if k in td.dims}
+            td = td.sel(sel, method="nearest") if sel else td
         ends = json.loads(a["segment_ends_json"])
         rows.append(
             f"| {study} ({pname}) | {p.min():.4g}-{p.max():.4g} ({p.size}) | {w.min():.1f}-"
@@ -548,6 +597,10 @@ def reproduction_lines(results=RESULTS) -> list[str]:
             f"{_in_band(cube, pname, td)} | "
             f"{'; '.join(f'{k}: {v}' for k, v in ends.items() if v) or 'all values reached'} |")
         ramps += _ramp_lines(spec, results)
+        via = json.loads(a.get("via_json", "[]"))
+        if via:
+            vias.append(f"- {study}: " + ", ".join(f"{alias(k)} = {v:g} (CF {cf:.2f} +- {t:.2g})"
+                                                   for k, v, cf, t in via))
     if not rows:
         return []
     return [
@@ -569,6 +622,8 @@ def reproduction_lines(results=RESULTS) -> list[str]:
         "tol (Hz) | fold pair | omega_c in the band | ends |",
         "|---|---|---|---|---|---|---|---|---|---|",
         *rows,
+        *(["", "Curves on another scene than the diagram's (Fig. 4): the diagram's fold carried "
+               "there first, step by step (CF in Hz at each step):"] + vias if vias else []),
         *([""] + ["Ramp-down checks at CF(p) +- 1 % (the paper's procedure carried to p on HB's "
                   "time scale: overwhirled at 1.03 HB(p), then switched):"] + ramps
           if ramps else []),

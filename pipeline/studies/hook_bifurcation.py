@@ -533,6 +533,238 @@ def branch_study(scene_path: str | Path = SCENE, out: str | Path = BRANCH_OUT, s
     return path
 
 
+# ---- the buckled branch at each hook length (Fig. 8b) ----------------------------------------
+
+BRANCH_LENGTHS = (2, 4, 5, 6, 7, 8)  # L_h / ds besides the paper's 3 (results/hook-branch.nc)
+LENGTH_BRANCH_DIR = Path("results/hook-branches")  # one branch cube per length
+LENGTH_BRANCHES_OUT = Path("results/hook-length-branches.nc")
+EDGE_FACTOR = 1.1  # the basin's edge compared across lengths at a_relax = 1.1 a_HB(L_h)
+LENGTH_ANGLE_MAX = 40.0  # degree: each length's branch ends here (the comparison needs ~35)
+
+
+def edge_angles(b, a_hb: float) -> dict:
+    """From one branch cube: the buckling angle (largest axis angle along the orbit) of the
+    unstable buckled orbit at a_relax = EDGE_FACTOR a_HB and at the paper's 2e-4, linear in
+    a_relax between the orbits (nan where the branch does not reach the value), and the
+    largest a_relax and angle reached."""
+    p, am = b["value"].values, b["axis_angle_max"].values
+    grow = np.concatenate([[True], np.diff(p) > 0])
+    k = int(np.argmin(grow)) if not grow.all() else p.size  # the branch up to its first turn
+    p, am = p[:k], am[:k]
+
+    def at(x):
+        return float(np.interp(x, p, am)) if p[0] <= x <= p[-1] else math.nan
+
+    return {"angle_edge": at(EDGE_FACTOR * a_hb), "angle_paper": at(A_PAPER),
+            "p_start": float(p[0]), "p_reached": float(p[-1]), "angle_reached": float(am[-1])}
+
+
+def length_branch_task(scene_path: str, n: int, a_hb: float, results: str = "results",
+                       steps: int = BRANCH_STEPS, angle_max: float = LENGTH_ANGLE_MAX,
+                       sets=(), max_orbits: int = 40) -> dict:
+    """The buckled branch at L_h = n ds from its HB (near a_hb, the threshold cube's) up in
+    a_relax to angle_max degree or max(1.3 a_hb, 1.05 x 2e-4), Floquet every 4th orbit,
+    stored in results/hook-branches/L<n>.nc (a rerun resumes); returns its summary."""
+    from pipeline.studies.branch import run_branch
+    from solver.bifurcation.continuation import BranchError
+
+    def say(msg):
+        sys.stderr.write(f"[hook branch {n} ds] {msg}\n")
+
+    t0 = time.perf_counter()
+    scene = with_segments(hook_scene(scene_path, sets), n)
+    hi = max(1.3 * a_hb, 1.05 * A_PAPER) if a_hb < A_PAPER else 1.3 * a_hb
+    out = Path(results) / LENGTH_BRANCH_DIR.name / f"L{n}.nc"
+    try:
+        path, br = run_branch(scene, KEY, lo=0.8 * a_hb, hi=hi, guess=a_hb, out=out,
+                              steps=steps, max_orbits=max_orbits, stop_after_fold=3,
+                              floquet_every=4,
+                              angle_range=(0.0, angle_max), log=say)
+    except BranchError as exc:
+        raise HookBifurcationError(f"hook branch at {n} ds: {exc}") from None
+    import xarray as xr
+
+    with xr.open_dataset(path) as b:
+        b = b.load()
+    st = _stability(b)
+    return {"n": n, "a_hb": float(b.attrs["p_hb"]), "lyapunov": float(b.attrs["lyapunov"]),
+            **edge_angles(b, float(b.attrs["p_hb"])), "orbits": int(b.sizes["orbit"]),
+            "unstable_from": _first_unstable_angle(b, st),
+            "end_reason": str(b.attrs.get("end_reason", "")),
+            "folds": len(json.loads(b.attrs.get("folds_json", "[]"))),
+            "wall_s": time.perf_counter() - t0, "path": str(path)}
+
+
+def _first_unstable_angle(b, st) -> float:
+    """The smallest buckling angle of an orbit computed unstable (nan: none)."""
+    k = np.nonzero(st == 0)[0] if st.size else []
+    return float(b["axis_angle_max"].values[k[0]]) if len(k) else math.nan
+
+
+def length_branches_study(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS,
+                          results: str | Path = "results", scheduler=None, workers=None,
+                          log=None) -> Path:
+    """One buckled branch per hook length (Dask tasks on the sweep engine's client), with
+    the paper's 3 ds branch read from results/hook-branch.nc, summarised per length in
+    results/hook-length-branches.nc: a_HB, l1, the unstable orbit's buckling angle at
+    1.1 a_HB and at 2e-4 (twirling's basin edge there), where each branch ended."""
+    import xarray as xr
+
+    from pipeline.sweeps.execute import gather_named, open_client
+    from pipeline.sweeps.store import provenance, write_atomic
+
+    say = _say(log)
+    results = Path(results)
+    tp, bp = results / THRESHOLDS_OUT.name, results / BRANCH_OUT.name
+    if not tp.is_file() or not bp.is_file():
+        raise HookBifurcationError(f"{tp} and {bp} are needed first (make hook-thresholds "
+                                   "hook-branch)")
+    with xr.open_dataset(tp) as t:
+        hb = dict(zip((int(x) for x in t.hook_segments.values),
+                      (float(x) for x in t.a_relax_hb.values), strict=True))
+    missing = [n for n in lengths if n not in hb or not math.isfinite(hb[n])]
+    if missing:
+        raise HookBifurcationError(f"no threshold in {tp} at L_h = {missing} ds")
+    t0 = time.perf_counter()
+    names = [str(n) for n in lengths]
+
+    def task(scene_path, name, results):
+        return length_branch_task(scene_path, int(name), hb[int(name)], results)
+
+    with open_client(scheduler, workers or 2) as client:
+        out = gather_named(client, task, names, (str(scene_path), str(results)),
+                           key="hook-length-branch", label="hook branch at L_h / ds =",
+                           on_done=lambda n, r: say(
+                               f"{n} ds: {r['orbits']} orbits, edge angle "
+                               f"{r['angle_edge']:.1f} deg, {r['wall_s']:.0f} s ({r['end_reason']})"))
+    with xr.open_dataset(bp) as b:
+        b = b.load()
+    three = {"n": N_PAPER, "a_hb": float(b.attrs["p_hb"]), "lyapunov": float(b.attrs["lyapunov"]),
+             **edge_angles(b, float(b.attrs["p_hb"])), "orbits": int(b.sizes["orbit"]),
+             "unstable_from": _first_unstable_angle(b, _stability(b)),
+             "end_reason": str(b.attrs.get("end_reason", "")),
+             "folds": len(json.loads(b.attrs.get("folds_json", "[]"))),
+             "wall_s": float(b.attrs.get("study_wall_time_s", math.nan)), "path": str(bp)}
+    rows = sorted([three, *out.values()], key=lambda r: r["n"])
+    meta = {
+        "a_relax_hb": ("g um^3/s^2", "HB of twirling in a_relax (the branch's start)"),
+        "lyapunov": ("g^-1 um^-2 s", "first Lyapunov coefficient at the HB (> 0: subcritical)"),
+        "angle_edge": ("degree", f"buckling angle of the unstable buckled orbit at a_relax = "
+                                 f"{EDGE_FACTOR} a_HB (twirling's basin edge there)"),
+        "angle_paper": ("degree", "the same at the paper's a_relax = 2e-4 (nan: not reached, or "
+                                  "twirling unstable there)"),
+        "p_reached": ("g um^3/s^2", "a_relax reached (the last orbit before any turn in a_relax)"),
+        "angle_reached": ("degree", "buckling angle of the branch's last orbit"),
+        "unstable_from": ("degree", "smallest buckling angle of an orbit computed unstable"),
+        "orbits": ("1", "orbits on the branch"),
+        "folds": ("1", "folds found on the branch"),
+        "wall_time": ("s", "wall time of the branch"),
+    }
+    key = {"a_relax_hb": "a_hb", "wall_time": "wall_s"}
+    ds = xr.Dataset({k: ("hook_segments", np.array([r[key.get(k, k)] for r in rows], float),
+                         {"units": u, "long_name": ln}) for k, (u, ln) in meta.items()},
+                    coords={"hook_segments": ("hook_segments", [r["n"] for r in rows],
+                                              {"units": "1", "long_name": "L_h / ds"})})
+    ds.attrs.update(provenance(hook_scene(scene_path)))
+    ds.attrs.update({"title": "the hook's buckled branch per hook length (issue 30)",
+                     "end_reasons_json": json.dumps({r["n"]: r["end_reason"] for r in rows}),
+                     "branch_cubes_json": json.dumps({r["n"]: r["path"] for r in rows}),
+                     "steps_per_period": BRANCH_STEPS, "edge_factor": EDGE_FACTOR,
+                     "wall_time_s": time.perf_counter() - t0})
+    out_path = results / LENGTH_BRANCHES_OUT.name
+    write_atomic(ds, out_path)
+    return out_path
+
+
+# ---- the paper's protocol (Fig. 6) on the diagram --------------------------------------------
+
+PROTOCOL_OUT = Path("results/hook-protocol.json")
+BRANCH_512_OUT = Path("results/hook-branch-512.nc")  # pipeline.reports.hook_continue's cube
+
+
+def protocol_study(run: str | Path = "results/fig6.nc", branch: str | Path = BRANCH_512_OUT,
+                   out: str | Path = PROTOCOL_OUT, log=None) -> Path:
+    """Where the paper's protocol (the Fig. 6 run: CW loaded, then CCW relaxed at t_switch)
+    puts the state relative to twirling's basin in the relaxed phase. In the motor's frame
+    (the lab state turned by -theta(t)), the rms distance over the free points from the
+    relaxed phase's twirling steady state, d(t), after the reversal; beside it the unstable
+    buckled orbit at the relaxed phase's a_relax (the basin's edge, from ``branch``: the
+    orbit nearest that a_relax) at its distance from the same steady state, and both as
+    buckling angles. JSON at ``out``."""
+    import xarray as xr
+
+    from pipeline.sweeps.store import provenance
+    from solver.bifurcation.from_run import motor_frame_state, scene_in_force
+    from solver.bifurcation.steady import steady_state
+    from solver.config import scene_from_toml
+
+    say = _say(log)
+    run, branch = Path(run), Path(branch)
+    if not run.is_file():
+        raise HookBifurcationError(f"{run}: no Fig. 6 run (make fig6)")
+    with xr.open_dataset(run) as ds:
+        ds = ds.load()
+    if "X" not in ds:
+        raise HookBifurcationError(f"{run}: no full output (X) to place on the diagram")
+    sc = scene_from_toml(ds.attrs["config_toml"])
+    sched = sc.motor.schedule or []
+    relaxed = [e for e in sched if e.get("hook") == "relaxed"]
+    if not relaxed:
+        raise HookBifurcationError(f"{run}: its schedule has no relaxed phase")
+    t_on = float(relaxed[0]["start"])
+    later = [float(e["start"]) for e in sched if float(e["start"]) > t_on]
+    t_off = min(later) if later else float(ds["time"].values[-1])
+    rs = scene_in_force(sc, t_on)
+    t0 = time.perf_counter()
+    ss = steady_state(rs)
+    say(f"twirling in the relaxed phase ({rs.motor.schedule[0]['frequency']:g} Hz, a_relax "
+        f"{rs.moduli.hook_a_relaxed:g}): steady state by '{ss.start}' in "
+        f"{time.perf_counter() - t0:.1f} s")
+    t = ds["time"].values
+    k = np.nonzero((t >= t_on - 1e-12) & (t <= t_off + 1e-12))[0]
+    eye = np.broadcast_to(np.eye(3), (ds.sizes["point"], 3, 3))
+    d = np.array([_rms_free(motor_frame_state(sc, ds["X"].values[i], eye, t[i])[0], ss.X)
+                  for i in k])
+    ang = ds["axis_angle"].values[k]
+    res = {"run": str(run), "run_code_version": ds.attrs.get("code_version", ""),
+           "t_switch_s": t_on, "t_relaxed_end_s": t_off,
+           "a_relax": float(rs.moduli.hook_a_relaxed),
+           "frequency_hz": float(rs.motor.schedule[0]["frequency"]),
+           "distance_at_switch_um": float(d[0]), "distance_max_um": float(d.max()),
+           "t_distance_max_s": float(t[k][int(np.argmax(d))]),
+           "distance_end_um": float(d[-1]), "angle_max_deg": float(ang.max()),
+           "angle_end_deg": float(ang[-1])}
+    if branch.is_file():
+        with xr.open_dataset(branch) as b:
+            b = b.load()
+        j = int(np.argmin(np.abs(b["value"].values - res["a_relax"])))
+        if abs(b["value"].values[j] / res["a_relax"] - 1.0) > 0.01:
+            raise HookBifurcationError(
+                f"{branch}: no orbit within 1 % of a_relax = {res['a_relax']:g} (nearest "
+                f"{b['value'].values[j]:.4g}): continue the branch there first")
+        res.update({"branch": str(branch), "edge_orbit": j,
+                    "edge_a_relax": float(b["value"].values[j]),
+                    "edge_angle_deg": float(b["axis_angle_max"].values[j]),
+                    "edge_stability": int(_stability(b)[j]),
+                    "edge_distance_um": float(_rms_free(b["X"].values[j], ss.X)),
+                    "edge_steps_per_period": int(b.attrs.get("steps_per_period", 0))})
+        res["distance_fraction"] = res["distance_max_um"] / res["edge_distance_um"]
+    res.update(provenance(rs))
+    write_json_atomic(res, Path(out))
+    return Path(out)
+
+
+def _rms_free(X, X0) -> float:
+    """rms distance (um) over the free points (the motor's point excluded)."""
+    return float(np.sqrt(np.mean(np.sum((np.asarray(X)[1:] - X0[1:]) ** 2, axis=1))))
+
+
+def write_json_atomic(obj: dict, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=1, default=float) + "\n")
+    tmp.replace(path)
+
+
 # ---- summary, REPRODUCTION.md lines, figure ---------------------------------------------------
 
 def _stability(ds) -> np.ndarray:
@@ -542,21 +774,13 @@ def _stability(ds) -> np.ndarray:
     return np.where(has_mu, ds["stability"].values.astype(int), -2)
 
 
-def branch_summary(path: str | Path = BRANCH_OUT) -> dict:
-    """The branch cube's figures: HB, folds (a_relax, angle, tolerance), the stability along
-    the branch as segments [(a_from, a_to, stability)], the largest a_relax and angle reached,
-    the largest-angle orbit and the end reason."""
-    import xarray as xr
-
+def _stability_segments(ds) -> list:
+    """[[a_from, a_to, stability name, angle_from, angle_to], ...] along a branch cube (orbits
+    without multipliers skipped)."""
     from pipeline.studies.branch import STAB
 
     names = {code: name or "not computed" for name, code in STAB.items()}
-    with xr.open_dataset(path) as ds:
-        ds = ds.load()
-    p = ds["value"].values
-    amax = ds["axis_angle_max"].values
-    amin = ds["axis_angle_min"].values
-    st = _stability(ds)
+    p, amax, st = ds["value"].values, ds["axis_angle_max"].values, _stability(ds)
     segs = []
     for i in range(len(p)):
         s = names.get(int(st[i]), "?")
@@ -567,6 +791,21 @@ def branch_summary(path: str | Path = BRANCH_OUT) -> dict:
             segs[-1][4] = float(amax[i])
         else:
             segs.append([float(p[i]), float(p[i]), s, float(amax[i]), float(amax[i])])
+    return segs
+
+
+def branch_summary(path: str | Path = BRANCH_OUT) -> dict:
+    """The branch cube's figures: HB, folds (a_relax, angle, tolerance), the stability along
+    the branch as segments [(a_from, a_to, stability)], the largest a_relax and angle reached,
+    the largest-angle orbit and the end reason."""
+    import xarray as xr
+
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    p = ds["value"].values
+    amax = ds["axis_angle_max"].values
+    amin = ds["axis_angle_min"].values
+    segs = _stability_segments(ds)
     folds = json.loads(ds.attrs.get("folds_json", "[]"))
     checks = json.loads(ds.attrs.get("fold_check_json", "[]"))
     timings = json.loads(ds.attrs.get("timings_json", "{}"))
@@ -676,6 +915,92 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
                  f"{v['rtol']:g}): " + "; ".join(
                      f"{k}: {v[k]['outcome']} (envelope ratio {v[k]['ratio']:.3g} after "
                      f"{v[k]['t_end']:.3g} s)" for k in ("+", "-") if k in v))
+    L += _fine_branch_lines(results) + _length_lines(results) + _protocol_lines(results)
+    return L
+
+
+def _fine_branch_lines(results: Path) -> list[str]:
+    """The branch continued at more steps per period (pipeline.reports.hook_continue)."""
+    import xarray as xr
+
+    fp = results / BRANCH_512_OUT.name
+    if not fp.is_file():
+        return []
+    with xr.open_dataset(fp) as f:
+        f = f.load()
+    p, am = f["value"].values, f["axis_angle_max"].values
+    folds = json.loads(f.attrs.get("folds_json", "[]"))
+    L = ["", f"Continued past that end at {int(f.attrs.get('steps_per_period', 0))} steps per "
+         f"period (`make hook-branch-512`, `results/{fp.name}`, from "
+         f"{f.attrs.get('start_source', '')}; code {f.attrs.get('code_version', '')}, "
+         f"{float(f.attrs.get('wall_time_s', math.nan)):.0f} s): {p.size} orbits, a_relax "
+         f"{p.min():.5g} .. {p.max():.5g}, buckling angle {am.min():.2f} .. {am.max():.2f} "
+         f"degree, ending: {f.attrs.get('end_reason', '')}."]
+    for fo in folds:
+        L.append(f"- **fold** at a_relax = {fo['value']:.6g} +- {fo.get('tol', math.nan):.1g} "
+                 f"(buckling angle {fo.get('amplitude', math.nan):.2f} degree)")
+    if not folds:
+        L.append("- no fold on it")
+    for a, b, st, ga, gb in _stability_segments(f):
+        L.append(f"- a_relax {a:.5g} .. {b:.5g}: {st} (axis angle {ga:.2f} .. {gb:.2f} deg)")
+    if p.min() <= A_PAPER <= p.max():
+        k = np.nonzero(np.diff(np.sign(p - A_PAPER)))[0]
+        angles = [float(np.interp(A_PAPER, p[j:j + 2][::np.sign(p[j + 1] - p[j]).astype(int)],
+                                  am[j:j + 2][::np.sign(p[j + 1] - p[j]).astype(int)]))
+                  for j in k]
+        L.append("- at the paper's a_relax = 2e-4: buckled orbit(s) of "
+                 + ", ".join(f"{x:.1f}" for x in angles) + " degree")
+    return L
+
+
+def _length_lines(results: Path) -> list[str]:
+    """The branch per hook length (length_branches_study)."""
+    import xarray as xr
+
+    lp = results / LENGTH_BRANCHES_OUT.name
+    if not lp.is_file():
+        return []
+    with xr.open_dataset(lp) as g:
+        g = g.load()
+    ends = json.loads(g.attrs.get("end_reasons_json", "{}"))
+    L = ["", f"The buckled branch at each hook length (`make hook-length-branches`, "
+         f"`results/{lp.name}`, {int(g.attrs.get('steps_per_period', 0))} steps per period; "
+         f"the 3 ds row is `results/hook-branch.nc`): the unstable buckled orbit's buckling "
+         f"angle at a_relax = {float(g.attrs['edge_factor']):g} a_HB (twirling's basin edge "
+         "10 % above its threshold) and at 2e-4 where twirling is stable there:", "",
+         "| L_h | a_HB | l1 | angle at 1.1 a_HB (deg) | angle at 2e-4 (deg) | unstable from "
+         "(deg) | reached: a_relax, angle | orbits | end |", "|---|---|---|---|---|---|---|---|---|"]
+    for i, n in enumerate(g.hook_segments.values):
+        v = {k: float(g[k].values[i]) for k in g.data_vars}
+        at_paper = f"{v['angle_paper']:.1f}" if math.isfinite(v["angle_paper"]) else "-"
+        L.append(f"| {int(n)} ds | {v['a_relax_hb']:.4g} | {v['lyapunov']:.3g} | "
+                 f"{v['angle_edge']:.1f} | {at_paper} | "
+                 f"{v['unstable_from']:.1f} | {v['p_reached']:.4g}, {v['angle_reached']:.1f} | "
+                 f"{int(v['orbits'])} | {ends.get(str(int(n)), '')[:80]} |")
+    return L
+
+
+def _protocol_lines(results: Path) -> list[str]:
+    """The Fig. 6 run placed against twirling's basin (protocol_study)."""
+    pp = results / PROTOCOL_OUT.name
+    if not pp.is_file():
+        return []
+    r = json.loads(pp.read_text())
+    L = ["", f"The paper's protocol on the diagram (`make hook-protocol`, `results/{pp.name}`): "
+         f"the Fig. 6 run ({r['run']}, code {r['run_code_version']}) reverses to CCW with the "
+         f"hook relaxed at {r['t_switch_s']:g} s ({r['frequency_hz']:g} Hz, a_relax "
+         f"{r['a_relax']:g}). In the motor's frame the reversal leaves the state "
+         f"{r['distance_at_switch_um']:.3g} um (rms over the free points) from that phase's "
+         f"twirling state, the largest distance in the phase "
+         f"({r['distance_max_um']:.3g} um at {r['t_distance_max_s']:g} s); it decays to "
+         f"{r['distance_end_um']:.2g} um by {r['t_relaxed_end_s']:g} s, the buckling angle "
+         f"never above {r['angle_max_deg']:.2f} degree."]
+    if "edge_distance_um" in r:
+        L[-1] += (f" The basin's edge there, the unstable buckled orbit at a_relax "
+                  f"{r['edge_a_relax']:.5g} ({r['edge_steps_per_period']} steps per period), "
+                  f"lies {r['edge_distance_um']:.3g} um from twirling (buckling angle "
+                  f"{r['edge_angle_deg']:.1f} degree): the reversal reaches "
+                  f"{100 * r['distance_fraction']:.1f} % of the way to it.")
     return L
 
 
@@ -719,6 +1044,26 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
         for f in json.loads(b.attrs.get("folds_json", "[]")):
             ax.plot(f["value"] * 1e4, f.get("amplitude", np.nan), "s", color="C3",
                     label=f"fold {f['value']:.4g}")
+    fp = results / BRANCH_512_OUT.name
+    if fp.is_file():
+        with xr.open_dataset(fp) as f:
+            f = f.load()
+        st = _stability(f)
+        p, am = f["value"].values * 1e4, f["axis_angle_max"].values
+        for i in range(len(p) - 1):
+            s = st[i] if st[i] >= 0 else st[i + 1]
+            ax.plot(p[i:i + 2], am[i:i + 2], "-" if s == 1 else "--", color="C4")
+        ax.plot([], [], "--", color="C4",
+                label=f"the same at {int(f.attrs.get('steps_per_period', 0))} steps per period "
+                      "(unstable; solid: stable)")
+        for fo in json.loads(f.attrs.get("folds_json", "[]")):
+            ax.plot(fo["value"] * 1e4, fo.get("amplitude", np.nan), "s", color="C3",
+                    label=f"fold {fo['value']:.4g}")
+    pp = results / PROTOCOL_OUT.name
+    if pp.is_file():
+        pr = json.loads(pp.read_text())
+        ax.plot(pr["a_relax"] * 1e4, pr["angle_max_deg"], "*", color="C2", ms=10,
+                label=f"Fig. 6 run, relaxed phase: max {pr['angle_max_deg']:.2f} deg")
     rp = results / "hook-bending-relax.nc"
     if rp.is_file():
         with xr.open_dataset(rp) as r:
@@ -749,7 +1094,16 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
             x = h["L_h"].values / 0.03125
             cx.plot(x, h["bk_max_angle"].values.ravel(), "o", color="C2", ms=4,
                     label="time domain at 2e-4, max angle")
-        cx.set_ylabel("max buckling angle in the runs (deg)", color="C2")
+        cx.set_ylabel("buckling angle (deg)", color="C2")
+    lp = results / LENGTH_BRANCHES_OUT.name
+    if lp.is_file():
+        cx = cx if hp.is_file() else bx.twinx()
+        with xr.open_dataset(lp) as g:
+            cx.plot(g.hook_segments.values, g.angle_edge.values, "v--", color="C4",
+                    label=f"unstable buckled orbit at {EDGE_FACTOR:g} a_HB (basin edge)")
+            cx.plot(g.hook_segments.values, g.angle_paper.values, "^", color="C4", mfc="none",
+                    label="the same at a_relax 2e-4 (where twirling is stable)")
+    if hp.is_file() or lp.is_file():
         cx.legend(fontsize=7, loc="lower right")
     bx.legend(fontsize=7, loc="upper left")
     fig.tight_layout()

@@ -98,8 +98,7 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
             if np.any(spec == code):
                 ax.plot(p[spec == code], w[spec == code], mk, color="k", ms=9, label=name)
         _draw_points(ax, hopf, td, sel, pname, c, i == 0)
-        if i == 0:
-            _draw_cf(ax, ds, cf_cube(ds, study_dir), pname, c)
+        _draw_cf(ax, ds, cf_cube(ds, study_dir, sel), pname, c, sel, first=i == 0)
     unit = key_meta(key)[0]
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -114,13 +113,30 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
     ax.legend(fontsize=6, loc="best")
 
 
-def cf_cube(ds, study_dir=RESULTS):
-    """The CF curve beside a curve cube ds: results/cf-<study>.nc, or for the viscosity curve
-    the diagram's CF carried by the exact scaling; None where there is neither."""
+def cf_study(study: str, sel: dict | None = None) -> str | None:
+    """The CF curve's study for the HB curve ``study`` at the selection ``sel`` of its cube
+    (cf_curve.CF_OF_HB: e.g. radius-a at a = 0.01 -> radius-a-0.01); for a cube of one curve
+    the study itself; None where no CF curve is defined for that curve."""
+    from pipeline.studies.cf_curve import CF_OF_HB
+
+    sel = dict(sel or {})
+    for (hb, hsel), cf in CF_OF_HB.items():
+        h = dict(hsel)
+        if hb == study and h.keys() == sel.keys() and all(
+                math.isclose(float(sel[k]), float(v), rel_tol=1e-9) for k, v in h.items()):
+            return cf
+    return study if not sel else None
+
+
+def cf_cube(ds, study_dir=RESULTS, sel: dict | None = None):
+    """The CF curve beside the curve of a curve cube ds at ``sel`` (cf_study), or for the
+    viscosity curve the diagram's CF carried by the exact scaling; None where there is
+    neither."""
     from pipeline.sweeps.spec import alias
 
-    cf = load_if_exists(Path(study_dir) / f"cf-{study_of(ds)}.nc")
-    if cf is None and ds.attrs.get("curve_key") == "fluid.mu":
+    name = cf_study(study_of(ds), sel)
+    cf = load_if_exists(Path(study_dir) / f"cf-{name}.nc") if name else None
+    if cf is None and not sel and ds.attrs.get("curve_key") == "fluid.mu":
         cf = _cf_by_viscosity_scaling(ds, alias("fluid.mu"), study_dir)
     return cf
 
@@ -150,22 +166,25 @@ def _cf_by_viscosity_scaling(ds, pname: str, study_dir):
     return out
 
 
-def _draw_cf(ax, ds, cf, pname, color) -> None:
-    """CF(p) of results/cf-<study>.nc (pipeline/studies/cf_curve.py): the cyclic fold as a
-    dashed line through its points (bars: its tolerance), the bistable band between CF and
-    HB shaded, the CF fit in the legend."""
+def _draw_cf(ax, ds, cf, pname, color, sel=None, first=True) -> None:
+    """CF(p) of results/cf-<study>.nc (pipeline/studies/cf_curve.py) for the HB curve at sel:
+    the cyclic fold as a dashed line through its points (bars: its tolerance), the bistable
+    band between CF and HB shaded, the CF fit in the legend."""
     if cf is None or pname not in cf:
         return
     p, w, tol = cf[pname].values, cf["omega_cf"].values, cf["omega_cf_tol"].values
     a = cf.attrs
-    label = (f"CF (m = {a['fit_m']:.3f} [{a['fit_m_lo']:.3f}, {a['fit_m_hi']:.3f}])"
+    which = ", ".join(f"{k} = {v:g}" for k, v in (sel or {}).items())
+    which = f" {which}" if which else ""
+    label = (f"CF{which} (m = {a['fit_m']:.3f} [{a['fit_m_lo']:.3f}, {a['fit_m_hi']:.3f}])"
              if not a.get("by_scaling") else
              f"CF = CF({a['mu0']:g}) x {a['mu0']:g} / mu (exact scaling, the diagram's CF)")
     ax.errorbar(p, w, yerr=tol, fmt="v--", color=color, ms=4, lw=1.2, capsize=2, label=label)
-    hb = omega_hb_at(ds, {}, p)
+    hb = omega_hb_at(ds, dict(sel or {}), p)
     ok = np.isfinite(hb)
     ax.fill_between(p[ok], w[ok], hb[ok], color=color, alpha=0.25, lw=0,
-                    label="bistable band: twirling or overwhirling (CF to HB)")
+                    label="bistable band: twirling or overwhirling (CF to HB)" if first
+                    else None)
 
 
 def _plain_minor(ax) -> None:
@@ -237,10 +256,15 @@ def draw_ratio(ax, ds, study_dir=RESULTS) -> None:
             h = _at(hopf, sel)
             x = h[pname].values
             ax.plot(x, h["omega_hb"].values / omega_hb_at(ds, sel, x), "D", mfc="none", mec=c)
-    cf = cf_cube(ds, study_dir)
-    if cf is not None and pname in cf:
-        ax.plot(cf[pname].values, 1.0 - cf["band_percent"].values / 100.0, "v--", color="k",
-                ms=4, lw=1.0, label="CF / HB (the band's lower edge)")
+    drawn = False
+    for i, (_, sel) in enumerate(_curves(ds)):
+        cf = cf_cube(ds, study_dir, sel)
+        if cf is not None and pname in cf:
+            ax.plot(cf[pname].values, 1.0 - cf["band_percent"].values / 100.0, "v--",
+                    color=COLORS[i % len(COLORS)] if sel else "k", ms=4, lw=1.0,
+                    label=None if drawn else "CF / HB (the band's lower edge)")
+            drawn = True
+    if drawn:
         ax.legend(fontsize=6, loc="best")
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xscale("log")

@@ -66,7 +66,7 @@ hook-branch-512: $(STAMP) | clean-tree
 	$(VENV)/bin/python -m pipeline.reports.hook_continue --orbit 40 --steps 512 --out results/hook-branch-512.nc
 
 ## make hook-length-branches: the buckled branch at L_h = 2, 4-8 ds from each threshold up to
-## 40 degree (Dask tasks; results/hook-branches/L<n>.nc, summary results/hook-length-branches.nc).
+## 32 degree (Dask tasks; results/hook-branches/L<n>.nc, summary results/hook-length-branches.nc).
 hook-length-branches: $(STAMP) | clean-tree
 	$(HOOK) hook-length-branches $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 

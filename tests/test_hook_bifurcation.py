@@ -129,7 +129,8 @@ def test_edge_angles_interpolate_up_to_the_branch_turn():
     b = xr.Dataset({"value": ("orbit", [1e-4, 1.5e-4, 2.2e-4, 2.1e-4]),
                     "axis_angle_max": ("orbit", [1.0, 11.0, 25.0, 40.0])})
     e = hb.edge_angles(b, 1e-4)
-    assert e["angle_edge"] == pytest.approx(1.0 + 10.0 * 0.1 / 0.5)  # at 1.1e-4
+    x = hb.EDGE_FACTOR * 1e-4
+    assert e["angle_edge"] == pytest.approx(1.0 + 10.0 * (x - 1e-4) / 0.5e-4)
     assert e["angle_paper"] == pytest.approx(11.0 + 14.0 * 0.5 / 0.7)  # at 2e-4
     assert e["p_reached"] == 2.2e-4 and e["angle_reached"] == 25.0
     short = hb.edge_angles(b.isel(orbit=[0, 1]), 1e-4)

@@ -538,8 +538,8 @@ def branch_study(scene_path: str | Path = SCENE, out: str | Path = BRANCH_OUT, s
 BRANCH_LENGTHS = (2, 4, 5, 6, 7, 8)  # L_h / ds besides the paper's 3 (results/hook-branch.nc)
 LENGTH_BRANCH_DIR = Path("results/hook-branches")  # one branch cube per length
 LENGTH_BRANCHES_OUT = Path("results/hook-length-branches.nc")
-EDGE_FACTOR = 1.1  # the basin's edge compared across lengths at a_relax = 1.1 a_HB(L_h)
-LENGTH_ANGLE_MAX = 40.0  # degree: each length's branch ends here (the comparison needs ~35)
+EDGE_FACTOR = 1.05  # the basin's edge compared across lengths at a_relax = 1.05 a_HB(L_h)
+LENGTH_ANGLE_MAX = 32.0  # degree: each length's branch ends here (3 ds: 25 degree at 1.05 a_HB)
 
 
 def edge_angles(b, a_hb: float) -> dict:
@@ -607,7 +607,7 @@ def length_branches_study(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS
     """One buckled branch per hook length (Dask tasks on the sweep engine's client), with
     the paper's 3 ds branch read from results/hook-branch.nc, summarised per length in
     results/hook-length-branches.nc: a_HB, l1, the unstable orbit's buckling angle at
-    1.1 a_HB and at 2e-4 (twirling's basin edge there), where each branch ended."""
+    EDGE_FACTOR a_HB and at 2e-4 (twirling's basin edge there), where each branch ended."""
     import xarray as xr
 
     from pipeline.sweeps.execute import gather_named, open_client
@@ -967,8 +967,10 @@ def _length_lines(results: Path) -> list[str]:
          f"`results/{lp.name}`, {int(g.attrs.get('steps_per_period', 0))} steps per period; "
          f"the 3 ds row is `results/hook-branch.nc`): the unstable buckled orbit's buckling "
          f"angle at a_relax = {float(g.attrs['edge_factor']):g} a_HB (twirling's basin edge "
-         "10 % above its threshold) and at 2e-4 where twirling is stable there:", "",
-         "| L_h | a_HB | l1 | angle at 1.1 a_HB (deg) | angle at 2e-4 (deg) | unstable from "
+         f"{100 * (float(g.attrs['edge_factor']) - 1):.0f} % above its threshold) and at 2e-4 "
+         "where twirling is stable there:", "",
+         f"| L_h | a_HB | l1 | angle at {float(g.attrs['edge_factor']):g} a_HB (deg) | angle at "
+         "2e-4 (deg) | unstable from "
          "(deg) | reached: a_relax, angle | orbits | end |", "|---|---|---|---|---|---|---|---|---|"]
     for i, n in enumerate(g.hook_segments.values):
         v = {k: float(g[k].values[i]) for k in g.data_vars}

@@ -187,3 +187,14 @@ def test_protocol_distance_in_the_motor_frame(tmp_path):
     with pytest.raises(hb.HookBifurcationError, match="no orbit within 1 %"):
         hb.protocol_study(run, tmp_path / "b.nc", tmp_path / "p2.json")
     assert not (tmp_path / "p2.json").exists()
+
+
+def test_mobility_conditioning_falls_with_eps_over_ds():
+    """The reason given for the missing ds/4 threshold: the regularized force mobility of a
+    line stays positive definite but its short modes vanish as eps / ds grows (a wider blob
+    averages them out), to round-off by eps / ds = 10."""
+    from pipeline.reports.mobility_condition import condition
+
+    c = [condition(r, 60) for r in (2.5, 5.0, 10.0)]
+    assert 0.0 < c[2] < c[1] < c[0] < 1e-3
+    assert c[2] < 1e-12 and c[0] > 1e-5  # measured 7e-15 and 1.2e-4 (60 points)

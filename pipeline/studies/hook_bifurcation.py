@@ -932,8 +932,8 @@ def _fine_branch_lines(results: Path) -> list[str]:
     folds = json.loads(f.attrs.get("folds_json", "[]"))
     L = ["", f"Continued past that end at {int(f.attrs.get('steps_per_period', 0))} steps per "
          f"period (`make hook-branch-512`, `results/{fp.name}`, from "
-         f"{f.attrs.get('start_source', '')}; code {f.attrs.get('code_version', '')}, "
-         f"{float(f.attrs.get('wall_time_s', math.nan)):.0f} s): {p.size} orbits, a_relax "
+         f"{f.attrs.get('start_source', '')}; code {f.attrs.get('code_version', '')}; "
+         f"{_orbit_seconds(f):.0f} s of shooting and Floquet): {p.size} orbits, a_relax "
          f"{p.min():.5g} .. {p.max():.5g}, buckling angle {am.min():.2f} .. {am.max():.2f} "
          f"degree, ending: {f.attrs.get('end_reason', '')}."]
     for fo in folds:
@@ -951,6 +951,11 @@ def _fine_branch_lines(results: Path) -> list[str]:
         L.append("- at the paper's a_relax = 2e-4: buckled orbit(s) of "
                  + ", ".join(f"{x:.1f}" for x in angles) + " degree")
     return L
+
+
+def _orbit_seconds(b) -> float:
+    """The orbits' own wall time (s): shooting plus Floquet, summed over a branch cube."""
+    return float(np.nansum(b["wall_time"].values) + np.nansum(b["floquet_wall_time"].values))
 
 
 def _length_lines(results: Path) -> list[str]:

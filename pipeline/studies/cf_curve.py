@@ -109,8 +109,9 @@ CURVES = {
                                    base_of="radius-a-0.005"),
     "radius-length-6.5": CurveSpec("radius-length-6.5", "rod.radius", down=R0_DOWN_4B,
                                    up=R0_UP,
-                                   via=tuple(("rod.filament_length", 5.5 + k * 8 * DS)
-                                             for k in range(1, 5)),
+                                   # 16 ds steps (8 where one fails: follow halves)
+                                   via=(("rod.filament_length", 6.0),
+                                        ("rod.filament_length", 6.5)),
                                    hb_curve="radius-length", hb_sel=(("L_f", 6.5),),
                                    base_of="radius-length-5.5"),
 }

@@ -132,7 +132,7 @@ def cmd_length_branches(args) -> int:
     if args.workers is not None:
         checks.at_least(args.workers, 1, "--workers")
     out = length_branches_study(args.scene, _lengths(args.lengths), args.results,
-                                args.scheduler, args.workers)
+                                args.scheduler, args.workers, stored_only=args.stored_only)
     print(f"{out}: written")
     return 0
 
@@ -232,6 +232,8 @@ def register(sub) -> None:
     from pipeline.cli.maps import _cluster_options
 
     _cluster_options(lb, "2")
+    lb.add_argument("--stored-only", action="store_true",
+                    help="only the summary cube, from the stored branches")
     lb.set_defaults(func=cmd_length_branches)
     pr = sub.add_parser("hook-protocol",
                         help="the Fig. 6 run's relaxed phase against twirling's basin edge")

@@ -539,6 +539,7 @@ BRANCH_LENGTHS = (2, 4, 5, 6, 7, 8)  # L_h / ds besides the paper's 3 (results/h
 LENGTH_BRANCH_DIR = Path("results/hook-branches")  # one branch cube per length
 LENGTH_BRANCHES_OUT = Path("results/hook-length-branches.nc")
 EDGE_FACTOR = 1.05  # the basin's edge compared across lengths at a_relax = 1.05 a_HB(L_h)
+TURN_REL = 1e-4  # a fall of a_relax by more than this (relative) is a turn of the branch
 LENGTH_ANGLE_MAX = 32.0  # degree: each length's branch ends here (3 ds: 25 degree at 1.05 a_HB)
 
 
@@ -548,9 +549,13 @@ def edge_angles(b, a_hb: float) -> dict:
     a_relax between the orbits (nan where the branch does not reach the value), and the
     largest a_relax and angle reached."""
     p, am = b["value"].values, b["axis_angle_max"].values
-    grow = np.concatenate([[True], np.diff(p) > 0])
-    k = int(np.argmin(grow)) if not grow.all() else p.size  # the branch up to its first turn
+    # the branch up to its first turn in a_relax; next to the HB the orbits sit at one a_relax
+    # to ~1e-6 (relative) with that much jitter, so a turn is a fall of more than TURN_REL
+    fall = np.nonzero(np.diff(p) < -TURN_REL * np.abs(p[:-1]))[0]
+    k = int(fall[0]) + 1 if fall.size else p.size
     p, am = p[:k], am[:k]
+    keep = np.concatenate([[True], np.diff(p) > 0])  # np.interp needs increasing abscissae
+    p, am = p[keep], am[keep]
 
     def at(x):
         return float(np.interp(x, p, am)) if p[0] <= x <= p[-1] else math.nan
@@ -582,17 +587,21 @@ def length_branch_task(scene_path: str, n: int, a_hb: float, results: str = "res
                               angle_range=(0.0, angle_max), log=say)
     except BranchError as exc:
         raise HookBifurcationError(f"hook branch at {n} ds: {exc}") from None
+    return {**length_row(path, n), "wall_s": time.perf_counter() - t0}
+
+
+def length_row(path: Path, n: int) -> dict:
+    """One hook length's summary from its branch cube (edge_angles and the cube's HB)."""
     import xarray as xr
 
     with xr.open_dataset(path) as b:
         b = b.load()
-    st = _stability(b)
     return {"n": n, "a_hb": float(b.attrs["p_hb"]), "lyapunov": float(b.attrs["lyapunov"]),
             **edge_angles(b, float(b.attrs["p_hb"])), "orbits": int(b.sizes["orbit"]),
-            "unstable_from": _first_unstable_angle(b, st),
+            "unstable_from": _first_unstable_angle(b, _stability(b)),
             "end_reason": str(b.attrs.get("end_reason", "")),
             "folds": len(json.loads(b.attrs.get("folds_json", "[]"))),
-            "wall_s": time.perf_counter() - t0, "path": str(path)}
+            "wall_s": _orbit_seconds(b), "path": str(path)}
 
 
 def _first_unstable_angle(b, st) -> float:
@@ -603,15 +612,13 @@ def _first_unstable_angle(b, st) -> float:
 
 def length_branches_study(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS,
                           results: str | Path = "results", scheduler=None, workers=None,
-                          log=None) -> Path:
-    """One buckled branch per hook length (Dask tasks on the sweep engine's client), with
-    the paper's 3 ds branch read from results/hook-branch.nc, summarised per length in
-    results/hook-length-branches.nc: a_HB, l1, the unstable orbit's buckling angle at
-    EDGE_FACTOR a_HB and at 2e-4 (twirling's basin edge there), where each branch ended."""
+                          stored_only: bool = False, log=None) -> Path:
+    """One buckled branch per hook length (Dask tasks on the sweep engine's client; each
+    resumes from results/hook-branches/L<n>.nc), then their summary cube
+    (length_branches_cube). stored_only: only the cube, from the stored branches."""
     import xarray as xr
 
     from pipeline.sweeps.execute import gather_named, open_client
-    from pipeline.sweeps.store import provenance, write_atomic
 
     say = _say(log)
     results = Path(results)
@@ -626,26 +633,38 @@ def length_branches_study(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS
     if missing:
         raise HookBifurcationError(f"no threshold in {tp} at L_h = {missing} ds")
     t0 = time.perf_counter()
-    names = [str(n) for n in lengths]
+    if not stored_only:
+        def task(scene_path, name, results):
+            return length_branch_task(scene_path, int(name), hb[int(name)], results)
 
-    def task(scene_path, name, results):
-        return length_branch_task(scene_path, int(name), hb[int(name)], results)
+        with open_client(scheduler, workers or 2) as client:
+            gather_named(client, task, [str(n) for n in lengths],
+                         (str(scene_path), str(results)), key="hook-length-branch",
+                         label="hook branch at L_h / ds =",
+                         on_done=lambda n, r: say(
+                             f"{n} ds: {r['orbits']} orbits, edge angle {r['angle_edge']:.1f} "
+                             f"deg, {r['wall_s']:.0f} s ({r['end_reason']})"))
+    return length_branches_cube(scene_path, lengths, results, time.perf_counter() - t0)
 
-    with open_client(scheduler, workers or 2) as client:
-        out = gather_named(client, task, names, (str(scene_path), str(results)),
-                           key="hook-length-branch", label="hook branch at L_h / ds =",
-                           on_done=lambda n, r: say(
-                               f"{n} ds: {r['orbits']} orbits, edge angle "
-                               f"{r['angle_edge']:.1f} deg, {r['wall_s']:.0f} s ({r['end_reason']})"))
-    with xr.open_dataset(bp) as b:
-        b = b.load()
-    three = {"n": N_PAPER, "a_hb": float(b.attrs["p_hb"]), "lyapunov": float(b.attrs["lyapunov"]),
-             **edge_angles(b, float(b.attrs["p_hb"])), "orbits": int(b.sizes["orbit"]),
-             "unstable_from": _first_unstable_angle(b, _stability(b)),
-             "end_reason": str(b.attrs.get("end_reason", "")),
-             "folds": len(json.loads(b.attrs.get("folds_json", "[]"))),
-             "wall_s": float(b.attrs.get("study_wall_time_s", math.nan)), "path": str(bp)}
-    rows = sorted([three, *out.values()], key=lambda r: r["n"])
+
+def length_branches_cube(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS,
+                         results: str | Path = "results", wall_s: float = math.nan) -> Path:
+    """results/hook-length-branches.nc from the stored branch per length (length_row) and
+    the paper's 3 ds branch (results/hook-branch.nc): per L_h, a_HB, l1, the unstable
+    buckled orbit's angle at EDGE_FACTOR a_HB and at 2e-4 (twirling's basin edge there),
+    where each branch ended and its cost."""
+    import xarray as xr
+
+    from pipeline.sweeps.store import provenance, write_atomic
+
+    results = Path(results)
+    paths = {n: results / LENGTH_BRANCH_DIR.name / f"L{n}.nc" for n in lengths}
+    paths[N_PAPER] = results / BRANCH_OUT.name
+    absent = [str(p) for p in paths.values() if not p.is_file()]
+    if absent:
+        raise HookBifurcationError(f"no branch cube {', '.join(absent)} (make "
+                                   "hook-length-branches)")
+    rows = [length_row(paths[n], n) for n in sorted(paths)]
     meta = {
         "a_relax_hb": ("g um^3/s^2", "HB of twirling in a_relax (the branch's start)"),
         "lyapunov": ("g^-1 um^-2 s", "first Lyapunov coefficient at the HB (> 0: subcritical)"),
@@ -658,7 +677,7 @@ def length_branches_study(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS
         "unstable_from": ("degree", "smallest buckling angle of an orbit computed unstable"),
         "orbits": ("1", "orbits on the branch"),
         "folds": ("1", "folds found on the branch"),
-        "wall_time": ("s", "wall time of the branch"),
+        "wall_time": ("s", "the branch's orbits: shooting and Floquet wall time"),
     }
     key = {"a_relax_hb": "a_hb", "wall_time": "wall_s"}
     ds = xr.Dataset({k: ("hook_segments", np.array([r[key.get(k, k)] for r in rows], float),
@@ -670,7 +689,7 @@ def length_branches_study(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS
                      "end_reasons_json": json.dumps({r["n"]: r["end_reason"] for r in rows}),
                      "branch_cubes_json": json.dumps({r["n"]: r["path"] for r in rows}),
                      "steps_per_period": BRANCH_STEPS, "edge_factor": EDGE_FACTOR,
-                     "wall_time_s": time.perf_counter() - t0})
+                     "wall_time_s": wall_s})
     out_path = results / LENGTH_BRANCHES_OUT.name
     write_atomic(ds, out_path)
     return out_path

@@ -1030,6 +1030,19 @@ def _protocol_lines(results: Path) -> list[str]:
     return L
 
 
+def _stable_dashed(ax, x, y, st, color) -> None:
+    """A branch as one line: solid where its orbits are stable (code 1), dashed elsewhere
+    (unstable or undetermined); orbits without multipliers take the previous one's code."""
+    known = np.array(st, int)
+    for i in range(1, len(known)):
+        if known[i] < 0:
+            known[i] = known[i - 1]
+    stable = known == 1
+    solid = stable | np.concatenate([stable[1:], [False]])  # the joining segment too
+    ax.plot(x, np.where(solid, y, np.nan), "-", color=color)
+    ax.plot(x, np.where(stable, np.nan, y), "--", color=color)
+
+
 def diagram_figure(results: str | Path = "results", out: str | Path | None = None) -> Path:
     """results/figures/hook-diagram.{png,pdf}: (a) Fig. 7b redrawn: the buckling angle (largest
     axis angle along the orbit) of the branch against a_relax, stable solid, unstable dashed,
@@ -1053,11 +1066,7 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
             b = b.load()
         p = b["value"].values
         am = b["axis_angle_max"].values
-        st = _stability(b)
-        known = np.where(st >= 0, st, -1)
-        for i in range(len(p) - 1):
-            s = known[i] if known[i] >= 0 else known[i + 1]  # -1: undetermined / no Floquet
-            ax.plot(p[i:i + 2] * 1e4, am[i:i + 2], "-" if s == 1 else "--", color="C0")
+        _stable_dashed(ax, p * 1e4, am, _stability(b), "C0")
         ax.plot([], [], "-", color="C0", label="buckled orbits, stable (largest angle)")
         ax.plot([], [], "--", color="C0", label="buckled orbits, unstable (or undetermined near HB)")
         ax.plot(p * 1e4, b["axis_angle_min"].values, ":", color="C0", lw=0.8,
@@ -1074,11 +1083,8 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
     if fp.is_file():
         with xr.open_dataset(fp) as f:
             f = f.load()
-        st = _stability(f)
-        p, am = f["value"].values * 1e4, f["axis_angle_max"].values
-        for i in range(len(p) - 1):
-            s = st[i] if st[i] >= 0 else st[i + 1]
-            ax.plot(p[i:i + 2], am[i:i + 2], "-" if s == 1 else "--", color="C4")
+        _stable_dashed(ax, f["value"].values * 1e4, f["axis_angle_max"].values,
+                       _stability(f), "C4")
         ax.plot([], [], "--", color="C4",
                 label=f"the same at {int(f.attrs.get('steps_per_period', 0))} steps per period "
                       "(unstable; solid: stable)")
@@ -1112,7 +1118,7 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
         bx.axhline(A_PAPER * 1e4, color="C1", label="paper's a_relax 2e-4")
     bx.set_xlabel("hook length L_h / ds")
     bx.set_ylabel("a_relax (1e-4 g um^3/s^2)")
-    bx.set_title("Fig. 8b: thresholds per hook length")
+    bx.set_title("Fig. 8b: thresholds per hook length, and the basin edge")
     hp = results / "hook-length.nc"
     if hp.is_file():
         cx = bx.twinx()

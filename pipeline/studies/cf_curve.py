@@ -296,12 +296,13 @@ def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dic
         values = [p0, *values]  # the diagram's own value first: the re-location's check
     store = spec.store(segment, results)
     rows, stored, made_by = _read_store(store, spec, segment)
-    if base and segment == "down" and not rows:  # p0's point is the base's last step
+    if rows:
+        say(f"resuming after {len(rows)} stored points")
+    elif base and segment == "down":  # p0's point is the base's last step
         rows = [{k: v for k, v in {**base[-1], "p": p0}.items() if k != "via_step"}]
         stored = seeds
     p_start = p0
     if rows:
-        say(f"resuming after {len(rows)} stored points")
         seeds, p_start = stored, rows[-1]["p"]
         values = values[len(rows):]
     attrs = {"spec_json": _spec_json(spec, segment), "code_version": code_version(),

@@ -538,9 +538,10 @@ def branch_study(scene_path: str | Path = SCENE, out: str | Path = BRANCH_OUT, s
 BRANCH_LENGTHS = (2, 4, 5, 6, 7, 8)  # L_h / ds besides the paper's 3 (results/hook-branch.nc)
 LENGTH_BRANCH_DIR = Path("results/hook-branches")  # one branch cube per length
 LENGTH_BRANCHES_OUT = Path("results/hook-length-branches.nc")
-EDGE_FACTOR = 1.05  # the basin's edge compared across lengths at a_relax = 1.05 a_HB(L_h)
+EDGE_FACTOR = 1.03  # the basin's edge compared across lengths at a_relax = 1.03 a_HB(L_h)
+# (measured: the 7 and 8 ds branches pass 32 degree by 1.046 and 1.044 a_HB)
 TURN_REL = 1e-4  # a fall of a_relax by more than this (relative) is a turn of the branch
-LENGTH_ANGLE_MAX = 32.0  # degree: each length's branch ends here (3 ds: 25 degree at 1.05 a_HB)
+LENGTH_ANGLE_MAX = 32.0  # degree: each length's branch ends here (past 1.03 a_HB at every length)
 
 
 def edge_angles(b, a_hb: float) -> dict:
@@ -991,16 +992,14 @@ def _length_lines(results: Path) -> list[str]:
          f"`results/{lp.name}`, {int(g.attrs.get('steps_per_period', 0))} steps per period; "
          f"the 3 ds row is `results/hook-branch.nc`): the unstable buckled orbit's buckling "
          f"angle at a_relax = {float(g.attrs['edge_factor']):g} a_HB (twirling's basin edge "
-         f"{100 * (float(g.attrs['edge_factor']) - 1):.0f} % above its threshold) and at 2e-4 "
-         "where twirling is stable there:", "",
-         f"| L_h | a_HB | l1 | angle at {float(g.attrs['edge_factor']):g} a_HB (deg) | angle at "
-         "2e-4 (deg) | unstable from "
-         "(deg) | reached: a_relax, angle | orbits | end |", "|---|---|---|---|---|---|---|---|---|"]
+         f"{100 * (float(g.attrs['edge_factor']) - 1):.0f} % above its threshold):", "",
+         f"| L_h | a_HB | l1 | angle at {float(g.attrs['edge_factor']):g} a_HB (deg) | unstable "
+         "from (deg) | reached: a_relax, angle | orbits | end |",
+         "|---|---|---|---|---|---|---|---|"]
     for i, n in enumerate(g.hook_segments.values):
         v = {k: float(g[k].values[i]) for k in g.data_vars}
-        at_paper = f"{v['angle_paper']:.1f}" if math.isfinite(v["angle_paper"]) else "-"
         L.append(f"| {int(n)} ds | {v['a_relax_hb']:.4g} | {v['lyapunov']:.3g} | "
-                 f"{v['angle_edge']:.1f} | {at_paper} | "
+                 f"{v['angle_edge']:.1f} | "
                  f"{v['unstable_from']:.1f} | {v['p_reached']:.4g}, {v['angle_reached']:.1f} | "
                  f"{int(v['orbits'])} | {ends.get(str(int(n)), '')[:80]} |")
     return L
@@ -1133,8 +1132,6 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
         with xr.open_dataset(lp) as g:
             cx.plot(g.hook_segments.values, g.angle_edge.values, "v--", color="C4",
                     label=f"unstable buckled orbit at {EDGE_FACTOR:g} a_HB (basin edge)")
-            cx.plot(g.hook_segments.values, g.angle_paper.values, "^", color="C4", mfc="none",
-                    label="the same at a_relax 2e-4 (where twirling is stable)")
     if hp.is_file() or lp.is_file():
         cx.legend(fontsize=7, loc="lower right")
     bx.legend(fontsize=7, loc="upper left")

@@ -109,7 +109,7 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
     p_all = ds[pname].values[np.isfinite(ds[pname].values)]
     w_all = ds["omega_hb"].values[np.isfinite(ds["omega_hb"].values)]
     ax.set_xlim(p_all.min() / 1.1, p_all.max() * 1.1)
-    ax.set_ylim(w_all.min() / 2.0, w_all.max() * 2.0)
+    ax.set_ylim(w_all.min() / 3.0, w_all.max() * 2.0)  # room for the legend below the curves
     ax.legend(fontsize=6, loc="best")
 
 

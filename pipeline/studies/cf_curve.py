@@ -574,7 +574,7 @@ def reproduction_lines(results=RESULTS) -> list[str]:
     from pipeline.sweeps.query import load_if_exists
     from pipeline.sweeps.spec import alias
 
-    rows, ramps, vias = [], [], []
+    rows, ramps, vias, ends_of_band = [], [], [], []
     for study, spec in CURVES.items():
         cube = load_if_exists(spec.out(results))
         if cube is None:
@@ -599,6 +599,11 @@ def reproduction_lines(results=RESULTS) -> list[str]:
             f"{_in_band(cube, pname, td)} | "
             f"{'; '.join(f'{k}: {v}' for k, v in ends.items() if v) or 'all values reached'} |")
         ramps += _ramp_lines(spec, results)
+        if ok.sum() >= 2:
+            pk, bk = p[ok], cube["band_percent"].values[ok]
+            lo, hi = int(np.argmin(pk)), int(np.argmax(pk))
+            ends_of_band.append(f"{study}: {bk[lo]:.1f} % at {pname} = {pk[lo]:g} -> "
+                                f"{bk[hi]:.1f} % at {pk[hi]:g}")
         via = json.loads(a.get("via_json", "[]"))
         if via:
             vias.append(f"- {study}: " + ", ".join(f"{alias(k)} = {v:g} (CF {cf:.2f} +- {t:.2g})"
@@ -624,6 +629,9 @@ def reproduction_lines(results=RESULTS) -> list[str]:
         "tol (Hz) | fold pair | omega_c in the band | ends |",
         "|---|---|---|---|---|---|---|---|---|---|",
         *rows,
+        "",
+        "The band's width against p, (HB - CF) / HB from the smallest to the largest p of each "
+        "curve (in mu it is constant: the exact scaling): " + "; ".join(ends_of_band) + ".",
         *(["", "Curves on another scene than the diagram's (Fig. 4): the diagram's fold carried "
                "there first, step by step (CF in Hz at each step):"] + vias if vias else []),
         *([""] + ["Ramp-down checks at CF(p) +- 1 % (the paper's procedure carried to p on HB's "

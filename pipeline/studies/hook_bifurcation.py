@@ -700,6 +700,7 @@ def length_branches_cube(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS,
 
 PROTOCOL_OUT = Path("results/hook-protocol.json")
 BRANCH_512_OUT = Path("results/hook-branch-512.nc")  # pipeline.reports.hook_continue's cube
+VALIDATION_512_OUT = Path("results/hook-branch-512-validation.json")  # its orbit 12 (2e-4)
 
 
 def protocol_study(run: str | Path = "results/fig6.nc", branch: str | Path = BRANCH_512_OUT,
@@ -926,17 +927,24 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
             L.append(f"- a_relax {a:.5g} .. {b:.5g}: {st} (axis angle {ga:.2f} .. {gb:.2f} deg)")
         L.append(f"- largest axis angle {s['angle_max']:.2f} degree at a_relax = "
                  f"{s['p_at_angle_max']:.5g}; largest a_relax on the branch {s['p_max']:.5g}")
-    vp = results / VALIDATION_OUT.name
-    if vp.is_file():
-        v = json.loads(vp.read_text())
-        L.append(f"- +-{100 * v['frac']:g} % time-domain check of orbit {v['index']} (a_relax "
-                 f"{v['value']:.5g} after its re-solve at {v['steps_per_period']} steps per "
-                 f"period, which moved it by {v['value_shift']:.3g}; {v['integrator']} rtol "
-                 f"{v['rtol']:g}): " + "; ".join(
-                     f"{k}: {v[k]['outcome']} (envelope ratio {v[k]['ratio']:.3g} after "
-                     f"{v[k]['t_end']:.3g} s)" for k in ("+", "-") if k in v))
-    L += _fine_branch_lines(results) + _length_lines(results) + _protocol_lines(results)
+    L += _validation_lines(results / VALIDATION_OUT.name)
+    L += _fine_branch_lines(results)
+    L += _validation_lines(results / VALIDATION_512_OUT.name)
+    L += _length_lines(results) + _protocol_lines(results)
     return L
+
+
+def _validation_lines(vp: Path) -> list[str]:
+    """The +-frac time-domain check of one branch orbit (validate_study's JSON)."""
+    if not vp.is_file():
+        return []
+    v = json.loads(vp.read_text())
+    return [f"- +-{100 * v['frac']:g} % time-domain check of orbit {v['index']} of "
+            f"`{Path(v.get('branch', '')).name}` (a_relax {v['value']:.5g} after its re-solve at "
+            f"{v['steps_per_period']} steps per period, which moved it by "
+            f"{v['value_shift']:.3g}; {v['integrator']} rtol {v['rtol']:g}): " + "; ".join(
+                f"{k}: {v[k]['outcome']} (envelope ratio {v[k]['ratio']:.3g} after "
+                f"{v[k]['t_end']:.3g} s)" for k in ("+", "-") if k in v)]
 
 
 def _fine_branch_lines(results: Path) -> list[str]:

@@ -148,10 +148,20 @@ def test_length_branch_task_from_its_threshold_and_resumes(hopf, tmp_path):
     # (the 64-step map puts the first orbits ~0.3 % below the eigenvalue's HB)
     assert r["orbits"] == 3 and r["p_reached"] > r["p_start"] and r["angle_reached"] > 0.0
     assert abs(r["p_reached"] / r["a_hb"] - 1.0) < 0.01
-    assert (tmp_path / "hook-branches" / "L3.nc").is_file()
+    cube = tmp_path / "hook-branches" / "L3.nc"
+
+    def stored_times():
+        import xarray as xr
+
+        with xr.open_dataset(cube) as b:
+            return b["wall_time"].values.copy()
+
+    first = stored_times()
     again = hb.length_branch_task(*args, **kw)
     assert again["orbits"] == 3 and again["p_reached"] == r["p_reached"]
-    assert again["wall_s"] < r["wall_s"]
+    # resumed, not recomputed: each stored orbit keeps the wall time it was computed in (a
+    # recomputed orbit gets a new one); was a comparison of the two calls' durations
+    assert np.array_equal(stored_times(), first)
 
 
 def test_protocol_distance_in_the_motor_frame(tmp_path):

@@ -80,10 +80,11 @@ def _diagram(what):
 
 def _cf(study, what):
     """Figures of the CF curves (results/cf-<study>.nc, pipeline/studies/cf_curve.py)."""
-    from pipeline.studies.cf_curve import _fit
+    from pipeline.studies.cf_curve import CURVES, _fit
+    from pipeline.sweeps.spec import alias
 
     with xr.open_dataset(ROOT / "results" / f"cf-{study}.nc") as ds:
-        p = ds[{"bending": "a", "length": "L_f", "twist": "a3"}[study]].values
+        p = ds[alias(CURVES[study].key)].values
         w, hb, band = (ds[v].values for v in ("omega_cf", "omega_hb", "band_percent"))
         a = ds.attrs
     m = f"{a['fit_m']:.3f} [{a['fit_m_lo']:.3f}, {a['fit_m_hi']:.3f}]"

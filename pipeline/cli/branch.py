@@ -157,9 +157,9 @@ def cmd_branch_validate(args) -> int:
                   f"{sgn}{args.frac:g}: {o['outcome']} (decided at {o['t_decided']} s, ran "
                   f"{o['t_end']:.3g} s, envelope ratio {o['ratio']:.3g}, {o['wall_s']:.0f} s)")
     if args.out:
-        from pathlib import Path
+        from pipeline.sweeps.store import write_json_atomic
 
-        Path(args.out).write_text(json.dumps(res, indent=1) + "\n")
+        write_json_atomic(res, args.out)
         print(f"{args.out}: validation (JSON)")
     return 0
 

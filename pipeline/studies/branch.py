@@ -37,6 +37,7 @@ import numpy as np
 import xarray as xr
 
 from solver.bifurcation.continuation import Branch, BranchError, BranchStart, hopf_start
+from solver.bifurcation.from_run import rms_free_distance
 from solver.bifurcation.orbits import COROT, STEPS_PER_PERIOD, PeriodicOrbit, refresh_steps
 from solver.config import SECTIONS, ConfigError, Scene, scene_from_toml
 from solver.version import code_version
@@ -600,10 +601,7 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
         mf = MotorFlow(sc, steps=int(steps))
     _, _, traj = mf.flow(Xo, Do, T, record=True)
 
-    def dist(X):
-        return float(np.sqrt(np.mean(np.sum((X[1:] - ss.X[1:]) ** 2, axis=1))))
-
-    d_orb = max(dist(X) for X, _ in traj)
+    d_orb = max(rms_free_distance(X, ss.X) for X, _ in traj)
     out = {"index": int(index), "value": p, "period": T, "orbit_distance_um": d_orb,
            "steps_per_period": mf.steps, "value_shift": dp,
            "orbit_axis_angle_max": float(ds["axis_angle_max"].values[index]), "frac": frac,
@@ -640,7 +638,7 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
                 Xm, _ = from_lab(prob.X, prob.D, t_next, mf.omega)
             t = t_next
             k += 1
-            env = max(env, dist(Xm))
+            env = max(env, rms_free_distance(Xm, ss.X))
             ang = max(ang, mf.axis_angle(Xm))
             if k % 8 == 0:
                 ratio = env / d_orb
@@ -740,7 +738,7 @@ def rerun_orbit(path, where=None, log=None) -> str:
     except OrbitError as exc:
         raise ConfigError(f"{path}: orbit {i} did not re-solve: {exc}") from None
     X1, _ = mf.state(X0, D0, z[:-2])
-    dist = float(np.sqrt(np.mean(np.sum((X1[1:] - X0[1:]) ** 2, axis=1))))
+    dist = rms_free_distance(X1, X0)
     dT = (float(z[-2]) - T) / T
     ok = abs(dT) < 1e-6 and dist < 1e-5
     return (f"{path}: orbit {i} at {param} = {p:.8g} ({ds.attrs.get('code_version', '?')}), "

@@ -208,9 +208,20 @@ def _spec_json(spec: CurveSpec, segment: str) -> str:
     return json.dumps(d)
 
 
+def bases(spec: CurveSpec) -> list[CurveSpec]:
+    """The specs whose base this curve starts from, first to last (base_of's chain, then the
+    curve itself); [] for a curve on the diagram's own scene."""
+    chain = []
+    s = spec if spec.via else None
+    while s is not None:
+        chain.insert(0, s)
+        s = CURVES[s.base_of] if s.base_of else None
+    return chain
+
+
 def full_via(spec: CurveSpec) -> tuple:
     """The steps from the diagram's scene to the curve's: base_of's, then its own."""
-    return (*full_via(CURVES[spec.base_of]), *spec.via) if spec.base_of else tuple(spec.via)
+    return tuple(step for s in bases(spec) for step in s.via)
 
 
 def _complete_base(spec: CurveSpec, results):
@@ -259,11 +270,12 @@ def base_task(spec_d: dict, results: str = str(RESULTS)) -> dict:
     for key, value in spec.via[len(rows):]:
         def on_point(fp, key=key, value=value):
             if fp.p == value:  # not a midpoint that follow inserted after a failed step
-                rows.append({**_point_row(fp), "via_step": float(len(rows))})
+                rows.append(_point_row(fp))
                 _write_store(store, rows, fp.seeds, attrs)
 
         pts, end = follow(scene, key, seeds, float(value_of(scene, key)), [value],
-                          quantum=DS if key in POINT_KEYS else None, steps=spec.steps,
+                          quantum=scene.rod.ds if key in POINT_KEYS else None,
+                          steps=spec.steps,
                           on_point=on_point, log=say)
         if end:
             raise FoldCurveError(f"cf curve {spec.study}: carrying the fold to {key} = "
@@ -299,7 +311,7 @@ def segment_task(spec_d: dict, segment: str, results: str = str(RESULTS)) -> dic
     if rows:
         say(f"resuming after {len(rows)} stored points")
     elif base and segment == "down":  # p0's point is the base's last step
-        rows = [{k: v for k, v in {**base[-1], "p": p0}.items() if k != "via_step"}]
+        rows = [dict(base[-1], p=p0)]
         stored = seeds
     p_start = p0
     if rows:
@@ -341,11 +353,7 @@ def run_curve(spec: CurveSpec, scheduler: str | None = None, workers: int | None
             f"({len(r['rows'])} points{'; ' + r['end'] if r['end'] else ''})")
 
     with open_client(scheduler, workers or 2) as client:
-        chain, s = [], spec
-        while s.via:  # the bases this one continues, first to last (each resumes if stored)
-            chain.insert(0, s)
-            s = CURVES[s.base_of] if s.base_of else dataclasses.replace(s, via=())
-        for s in chain:
+        for s in bases(spec):  # first to last; each resumes from its store
             say(f"cf-{spec.study}: the fold carried along {s.via} first ({s.study}'s base)")
             base = client.submit(base_task, dataclasses.asdict(s), str(results),
                                  key=f"cf-{s.study}-base", pure=False).result()
@@ -454,12 +462,12 @@ def write_cube(spec: CurveSpec, segs: dict, wall_s: float = math.nan, load=None,
 
 def _via_rows(spec: CurveSpec, results) -> list:
     """[[key, value, CF (Hz), tolerance (Hz)], ...]: the fold carried to the curve's scene."""
-    if not spec.via:
-        return []
-    rows, _, _ = _read_store(spec.store("base", results), spec, "base")
-    before = _via_rows(CURVES[spec.base_of], results) if spec.base_of else []
-    return before + [[k, v, r["omega_cf"], r["omega_cf_tol"]]
-                     for (k, v), r in zip(spec.via, rows, strict=False)]
+    out = []
+    for s in bases(spec):
+        rows, _, _ = _read_store(s.store("base", results), s, "base")
+        out += [[k, v, r["omega_cf"], r["omega_cf_tol"]]
+                for (k, v), r in zip(s.via, rows, strict=False)]
+    return out
 
 
 # ---- time-domain check: ramp-down runs at CF(p) +- 1 % ----------------------------------------

@@ -215,6 +215,7 @@ def _open(path):
 def connection(hopf: xr.Dataset, down: xr.Dataset, lo: float, hi: float) -> dict:
     """The two segments compared where they overlap (module doc): relative parameter and
     period differences at equal amplitude, and the rms distance between orbit states."""
+    from solver.bifurcation.from_run import rms_free_distance
     from solver.bifurcation.orbits import MotorFlow
     from solver.config import scene_from_toml
 
@@ -237,10 +238,10 @@ def connection(hopf: xr.Dataset, down: xr.Dataset, lo: float, hi: float) -> dict
         mf = MotorFlow(sc, "motor.frequency", float(pv[j]), steps=int(hopf.attrs["steps_per_period"]))
         _, _, traj = mf.flow(hopf["X"].values[j], hopf["D"].values[j], float(Tv[j]), record=True)
         Xd = down["X"].values[i]
-        rmsd = lambda A, B: float(np.sqrt(np.mean(np.sum((A[1:] - B[1:]) ** 2, axis=1))))  # noqa: E731
-        dist = min(rmsd(X, Xd) for X, _ in traj)
+        dist = min(rms_free_distance(X, Xd) for X, _ in traj)
         # the recorded states' own spacing bounds how close the nearest one can be
-        step = float(np.median([rmsd(a[0], b[0]) for a, b in zip(traj[:-1], traj[1:])]))
+        step = float(np.median([rms_free_distance(a[0], b[0])
+                                for a, b in zip(traj[:-1], traj[1:])]))
         rows.append({"axis_angle": a, "value_down": p_d, "value_hopf": p_h,
                      "dvalue_rel": (p_d - p_h) / p_h, "period_down": T_d, "period_hopf": T_h,
                      "dperiod_rel": (T_d - T_h) / T_h, "nearest_hopf_orbit": j,

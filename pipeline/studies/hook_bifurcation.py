@@ -577,7 +577,6 @@ def length_branch_task(scene_path: str, n: int, a_hb: float, results: str = "res
     def say(msg):
         sys.stderr.write(f"[hook branch {n} ds] {msg}\n")
 
-    t0 = time.perf_counter()
     scene = with_segments(hook_scene(scene_path, sets), n)
     hi = max(1.3 * a_hb, 1.05 * A_PAPER) if a_hb < A_PAPER else 1.3 * a_hb
     out = Path(results) / LENGTH_BRANCH_DIR.name / f"L{n}.nc"
@@ -588,7 +587,7 @@ def length_branch_task(scene_path: str, n: int, a_hb: float, results: str = "res
                               angle_range=(0.0, angle_max), log=say)
     except BranchError as exc:
         raise HookBifurcationError(f"hook branch at {n} ds: {exc}") from None
-    return {**length_row(path, n), "wall_s": time.perf_counter() - t0}
+    return length_row(path, n)
 
 
 def length_row(path: Path, n: int) -> dict:
@@ -714,8 +713,8 @@ def protocol_study(run: str | Path = "results/fig6.nc", branch: str | Path = BRA
     buckling angles. JSON at ``out``."""
     import xarray as xr
 
-    from pipeline.sweeps.store import provenance
-    from solver.bifurcation.from_run import motor_frame_state, scene_in_force
+    from pipeline.sweeps.store import provenance, write_json_atomic
+    from solver.bifurcation.from_run import motor_frame_state, rms_free_distance, scene_in_force
     from solver.bifurcation.steady import steady_state
     from solver.config import scene_from_toml
 
@@ -744,8 +743,8 @@ def protocol_study(run: str | Path = "results/fig6.nc", branch: str | Path = BRA
     t = ds["time"].values
     k = np.nonzero((t >= t_on - 1e-12) & (t <= t_off + 1e-12))[0]
     eye = np.broadcast_to(np.eye(3), (ds.sizes["point"], 3, 3))
-    d = np.array([_rms_free(motor_frame_state(sc, ds["X"].values[i], eye, t[i])[0], ss.X)
-                  for i in k])
+    d = rms_free_distance(np.array([motor_frame_state(sc, ds["X"].values[i], eye, t[i])[0]
+                                    for i in k]), ss.X)
     ang = ds["axis_angle"].values[k]
     res = {"run": str(run), "run_code_version": ds.attrs.get("code_version", ""),
            "t_switch_s": t_on, "t_relaxed_end_s": t_off,
@@ -767,23 +766,11 @@ def protocol_study(run: str | Path = "results/fig6.nc", branch: str | Path = BRA
                     "edge_a_relax": float(b["value"].values[j]),
                     "edge_angle_deg": float(b["axis_angle_max"].values[j]),
                     "edge_stability": int(_stability(b)[j]),
-                    "edge_distance_um": float(_rms_free(b["X"].values[j], ss.X)),
+                    "edge_distance_um": float(rms_free_distance(b["X"].values[j], ss.X)),
                     "edge_steps_per_period": int(b.attrs.get("steps_per_period", 0))})
         res["distance_fraction"] = res["distance_max_um"] / res["edge_distance_um"]
     res.update(provenance(rs))
-    write_json_atomic(res, Path(out))
-    return Path(out)
-
-
-def _rms_free(X, X0) -> float:
-    """rms distance (um) over the free points (the motor's point excluded)."""
-    return float(np.sqrt(np.mean(np.sum((np.asarray(X)[1:] - X0[1:]) ** 2, axis=1))))
-
-
-def write_json_atomic(obj: dict, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=1, default=float) + "\n")
-    tmp.replace(path)
+    return write_json_atomic(res, out)
 
 
 # ---- summary, REPRODUCTION.md lines, figure ---------------------------------------------------
@@ -916,15 +903,12 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
               f"{s['steps']} steps per period): periodic orbits in the motor's frame (Im lambda "
               f"= {s['crossing_frequency']:.1f} rad/s at the HB, a_relax = {s['p_hb']:.5g}; "
               f"nearly static in the lab), {s['orbits']} orbits, ending: {s['end_reason']}."]
-        for f in s["folds"]:
-            L.append(f"- fold at a_relax = {f['value']:.6g} +- {f.get('tol', math.nan):.1g} "
-                     f"(buckling angle {f.get('amplitude', math.nan):.2f} degree)")
+        L += _fold_lines(s["folds"])
         for c in s["fold_checks"]:
             if "dvalue" in c:
                 L.append(f"- fold orbit at {c['steps']} steps: a_relax changes by "
                          f"{c['dvalue']:.2g}, T by {c['dT']:.2g} s")
-        for a, b, st, ga, gb in s["segments"]:
-            L.append(f"- a_relax {a:.5g} .. {b:.5g}: {st} (axis angle {ga:.2f} .. {gb:.2f} deg)")
+        L += _segment_lines(s["segments"])
         L.append(f"- largest axis angle {s['angle_max']:.2f} degree at a_relax = "
                  f"{s['p_at_angle_max']:.5g}; largest a_relax on the branch {s['p_max']:.5g}")
     L += _validation_lines(results / VALIDATION_OUT.name)
@@ -964,21 +948,25 @@ def _fine_branch_lines(results: Path) -> list[str]:
          f"{_orbit_seconds(f):.0f} s of shooting and Floquet): {p.size} orbits, a_relax "
          f"{p.min():.5g} .. {p.max():.5g}, buckling angle {am.min():.2f} .. {am.max():.2f} "
          f"degree, ending: {f.attrs.get('end_reason', '')}."]
-    for fo in folds:
-        L.append(f"- **fold** at a_relax = {fo['value']:.6g} +- {fo.get('tol', math.nan):.1g} "
-                 f"(buckling angle {fo.get('amplitude', math.nan):.2f} degree)")
-    if not folds:
-        L.append("- no fold on it")
-    for a, b, st, ga, gb in _stability_segments(f):
-        L.append(f"- a_relax {a:.5g} .. {b:.5g}: {st} (axis angle {ga:.2f} .. {gb:.2f} deg)")
+    L += _fold_lines(folds) or ["- no fold on it"]
+    L += _segment_lines(_stability_segments(f))
     if p.min() <= A_PAPER <= p.max():
+        # every crossing of 2e-4 (a folded branch crosses it more than once), linear in a_relax
         k = np.nonzero(np.diff(np.sign(p - A_PAPER)))[0]
-        angles = [float(np.interp(A_PAPER, p[j:j + 2][::np.sign(p[j + 1] - p[j]).astype(int)],
-                                  am[j:j + 2][::np.sign(p[j + 1] - p[j]).astype(int)]))
-                  for j in k]
+        angles = [am[j] + (A_PAPER - p[j]) * (am[j + 1] - am[j]) / (p[j + 1] - p[j]) for j in k]
         L.append("- at the paper's a_relax = 2e-4: buckled orbit(s) of "
                  + ", ".join(f"{x:.1f}" for x in angles) + " degree")
     return L
+
+
+def _fold_lines(folds) -> list[str]:
+    return [f"- fold at a_relax = {fo['value']:.6g} +- {fo.get('tol', math.nan):.1g} "
+            f"(buckling angle {fo.get('amplitude', math.nan):.2f} degree)" for fo in folds]
+
+
+def _segment_lines(segs) -> list[str]:
+    return [f"- a_relax {a:.5g} .. {b:.5g}: {st} (axis angle {ga:.2f} .. {gb:.2f} deg)"
+            for a, b, st, ga, gb in segs]
 
 
 def _orbit_seconds(b) -> float:
@@ -1180,6 +1168,7 @@ def validate_study(path: str | Path = BRANCH_OUT, index: int | None = None, frac
     orbit's deviation (pipeline.studies.branch.validate_orbit). An unstable orbit separates:
     + grows ("large"), - returns ("twirling"). Writes the result as JSON to ``out``."""
     from pipeline.studies.branch import validate_orbit
+    from pipeline.sweeps.store import write_json_atomic
 
     say = _say(log)
     if not Path(path).is_file():
@@ -1191,6 +1180,6 @@ def validate_study(path: str | Path = BRANCH_OUT, index: int | None = None, frac
     res = validate_orbit(path, index, frac=frac, t_max=t_max, integrator=integrator, rtol=rtol,
                          steps=steps, log=say)
     res.update(wall_time_s=time.perf_counter() - t0, branch=str(path))  # code_version: its own
-    Path(out).write_text(json.dumps(res, indent=1, default=float) + "\n")
+    write_json_atomic(res, out)
     say(f"{out}: written ({res['wall_time_s']:.0f} s)")
     return Path(out)

@@ -115,8 +115,8 @@ def draw_state(ax, ds, study_dir=RESULTS) -> None:
 
 def cf_study(study: str, sel: dict | None = None) -> str | None:
     """The CF curve's study for the HB curve ``study`` at the selection ``sel`` of its cube
-    (cf_curve.CF_OF_HB: e.g. radius-a at a = 0.01 -> radius-a-0.01); for a cube of one curve
-    the study itself; None where no CF curve is defined for that curve."""
+    (cf_curve.CF_OF_HB: e.g. radius-a at a = 0.01 -> radius-a-0.01, bending -> bending);
+    None where no CF curve is defined for that curve."""
     from pipeline.studies.cf_curve import CF_OF_HB
 
     sel = dict(sel or {})
@@ -125,7 +125,7 @@ def cf_study(study: str, sel: dict | None = None) -> str | None:
         if hb == study and h.keys() == sel.keys() and all(
                 math.isclose(float(sel[k]), float(v), rel_tol=1e-9) for k, v in h.items()):
             return cf
-    return study if not sel else None
+    return None
 
 
 def cf_cube(ds, study_dir=RESULTS, sel: dict | None = None):

@@ -6,6 +6,7 @@ killed run never leaves a partial file behind.
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import tempfile
@@ -111,4 +112,15 @@ def write_atomic(ds: xr.Dataset, path: str | Path) -> Path:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    return path
+
+
+def write_json_atomic(obj: dict, path: str | Path) -> Path:
+    """Write obj as indented JSON to path through a temporary file and a rename (values JSON
+    does not know, such as numpy floats, as float)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=1, default=float) + "\n")
+    tmp.replace(path)
     return path

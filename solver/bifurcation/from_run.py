@@ -78,8 +78,12 @@ def motor_frame_state(scene: Scene, X, D, t: float):
     return np.ascontiguousarray(X @ R.T), np.ascontiguousarray(D @ R.T)
 
 
-def _rms_distance(Xs, X0) -> np.ndarray:
-    return np.sqrt(np.mean(np.sum((Xs[:, 1:] - X0[None, 1:]) ** 2, axis=2), axis=1))
+def rms_free_distance(X, X0):
+    """rms distance (um) over the free points (the motor's point 0 excluded) of a state X
+    (M, 3) or a stack of states (..., M, 3) from X0 (M, 3): a float, or one per state."""
+    X = np.asarray(X)
+    d = np.sqrt(np.mean(np.sum((X[..., 1:, :] - X0[1:]) ** 2, axis=-1), axis=-1))
+    return float(d) if d.ndim == 0 else d
 
 
 def return_time(mf: MotorFlow, X, D, steps: int | None = None, settle: int = SETTLE,
@@ -97,7 +101,7 @@ def return_time(mf: MotorFlow, X, D, steps: int | None = None, settle: int = SET
     n = max(4, int(math.ceil(periods * steps)))
     _, _, traj = mf.flow(X, D, periods * Tm, steps=n, record=True)
     Xs = np.array([x for x, _ in traj])
-    d = _rms_distance(Xs, Xs[0])
+    d = rms_free_distance(Xs, Xs[0])
     h = periods * Tm / n
     out = {"X": X, "D": D, "d_max": float(d.max()), "settle_s": settle * Tm, "T": None,
            "d_return": math.nan, "steady": bool(d.max() < STEADY_UM)}

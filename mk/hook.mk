@@ -36,7 +36,7 @@ hook-studies: fig6 hook-bending hook-twist hook-length
 
 # The hook's instability as a bifurcation diagram (issue 30, pipeline/studies/hook_bifurcation.py),
 # in the frame turning with the motor (570 Hz, hook relaxed: the schedule's first entry).
-.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol hook-validate-512
+.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol hook-validate-512 hook-floquet-512
 
 ## make hook-thresholds: Hopf points of twirling in a_relax at L_h = 2..13 ds, in omega at
 ## a_relax = 2e-4 (3 ds), the ds/2 check with eps held; Greenhill's M_t L_h / 2 pi beside each
@@ -79,3 +79,9 @@ hook-protocol: $(STAMP) | clean-tree
 ## next to the paper's 2e-4; re-solved at 1024 steps; results/hook-branch-512-validation.json).
 hook-validate-512: $(STAMP) | clean-tree
 	$(HOOK) hook-validate --branch results/hook-branch-512.nc --index 12 --out results/hook-branch-512-validation.json
+
+## make hook-floquet-512: the same orbit started +-1 % (of its deviation from twirling) along
+## its unstable Floquet direction, the flow's component removed, where the radial +-1 % cannot
+## cross its stable manifold (results/hook-branch-512-floquet.json; ~15 min on 2 cores).
+hook-floquet-512: $(STAMP) | clean-tree
+	$(HOOK) hook-validate --branch results/hook-branch-512.nc --index 12 --along floquet --out results/hook-branch-512-floquet.json

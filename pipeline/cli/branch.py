@@ -149,7 +149,7 @@ def cmd_branch_validate(args) -> int:
     for i in args.index:
         r = validate_orbit(args.cube, i, frac=args.frac, t_max=args.t_max,
                            integrator=args.integrator, rtol=args.rtol, steps=args.steps,
-                           log=lambda s: sys.stderr.write(s + "\n"))
+                           along=args.along, log=lambda s: sys.stderr.write(s + "\n"))
         res.append(r)
         for sgn in "+-":
             o = r[sgn]
@@ -285,6 +285,9 @@ def register(sub) -> None:
                    help="the lab integrator's relative tolerance (default 1e-7)")
     v.add_argument("--steps", type=int, default=None,
                    help="re-solve the orbit with this many flow steps per period first")
+    v.add_argument("--along", choices=("deviation", "floquet"), default="deviation",
+                   help="perturb by +-frac x the orbit's deviation from the steady state, or "
+                        "by frac |deviation| along its unstable Floquet direction")
     v.add_argument("--out", default=None, help="write the results as JSON")
     v.set_defaults(func=cmd_branch_validate)
     d = sub.add_parser("diagram", help="the complete diagram of periodic orbits (HB branch, "

@@ -155,7 +155,7 @@ def cmd_validate(args) -> int:
     checks.out_file(args.out)
     checks.within(args.frac, 0.0, 0.5, "--frac")
     out = validate_study(args.branch, args.index, args.frac, args.steps, args.integrator,
-                         args.rtol, args.t_max, args.out)
+                         args.rtol, args.t_max, args.out, along=args.along)
     print(f"{out}: written")
     return 0
 
@@ -251,5 +251,8 @@ def register(sub) -> None:
     va.add_argument("--integrator", default="rosw")
     va.add_argument("--rtol", type=float, default=1e-6)
     va.add_argument("--t-max", type=float, default=0.15)
+    va.add_argument("--along", choices=("deviation", "floquet"), default="deviation",
+                    help="perturb by +-frac x the orbit's deviation from twirling, or by "
+                         "frac |deviation| along its unstable Floquet direction")
     va.add_argument("--out", default=str(VALIDATION_OUT))
     va.set_defaults(func=cmd_validate)

@@ -524,9 +524,17 @@ def _steady_at(sc: Scene, param: str, p: float, p_ref: float, ref):
 
 def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
                    integrator: str = "rkc2", rtol: float = 1e-6, grow: float = 5.0,
-                   steps: int | None = None, log=None) -> dict:
+                   steps: int | None = None, along: str = "deviation", nev: int = 4,
+                   log=None) -> dict:
     """From orbit ``index`` of a branch cube, runs in the lab from the steady state plus
-    (1 + frac) and (1 - frac) times the orbit's deviation from it (chart coordinates).
+    (1 + frac) and (1 - frac) times the orbit's deviation from it (chart coordinates), or
+    (along "floquet") from the orbit plus and minus frac |y_o| times its unstable Floquet
+    eigenvector v (|v| = 1 in the chart about the orbit, y_o the orbit's deviation from the
+    steady state), "+" the side whose start lies farther from the steady state.
+    Why both: an orbit's stable manifold is a hypersurface through it, and at a large
+    amplitude the radial direction y_o can lie nearly in it (measured on the hook's 83-degree
+    orbit: both +-1 % radial starts returned to twirling), while the unstable eigenvector
+    crosses it by construction, so an unstable orbit's two sides must part along v.
     integrator: a lab-frame integrator of solver.integrators (at rtol), or "motorflow":
     the shooting's own fixed-step motor-frame flow (a consistency check, not independent).
 
@@ -548,7 +556,7 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     import dataclasses
 
     from solver.bifurcation.frame import from_lab
-    from solver.bifurcation.orbits import MotorFlow, scene_with
+    from solver.bifurcation.orbits import STEPS_PER_PERIOD, MotorFlow, scene_with
     from solver.bifurcation.steady import steady_state
     from solver.integrators import REGISTRY, Stats
     from solver.run import Problem
@@ -575,7 +583,8 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
             raise BranchError(f"the steady state at {param} = {p:.6g}: {exc}") from None
     else:
         ss = _steady_at(sc, param, p, float(ds.attrs["p_hb"]), (Xr, Dr))
-    mf = MotorFlow(sc) if steps is None else MotorFlow(sc, steps=int(steps))
+    # without a re-solve, the cube's own map (the orbit is a fixed point of that one only)
+    mf = MotorFlow(sc, steps=int(steps or ds.attrs.get("steps_per_period", STEPS_PER_PERIOD)))
     dp = 0.0
     Xo, Do = mf.state(Xr, Dr, y)
     if steps is not None:
@@ -602,17 +611,28 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     _, _, traj = mf.flow(Xo, Do, T, record=True)
 
     d_orb = max(rms_free_distance(X, ss.X) for X, _ in traj)
+    yo = mf.chart(ss.X, ss.D, Xo, Do)
     out = {"index": int(index), "value": p, "period": T, "orbit_distance_um": d_orb,
-           "steps_per_period": mf.steps, "value_shift": dp,
+           "steps_per_period": mf.steps, "value_shift": dp, "along": along,
            "orbit_axis_angle_max": float(ds["axis_angle_max"].values[index]), "frac": frac,
            "integrator": integrator, "rtol": rtol, "cube": str(path),
            "cube_code_version": ds.attrs.get("code_version", ""), "code_version": code_version()}
+    if along == "floquet":
+        v, info_v = _unstable_direction(mf, Xo, Do, ss.X, T, frac * np.linalg.norm(yo), nev)
+        out.update(info_v)
+        say(f"unstable multiplier {info_v['multiplier_re']:.5f}"
+            f"{info_v['multiplier_im']:+.2g}j at {mf.steps} steps "
+            f"({info_v['floquet_wall_s']:.0f} s); start offset {info_v['offset']:.3g}")
+    elif along != "deviation":
+        raise BranchError(f"along {along!r}: 'deviation' or 'floquet'")
     for sign, name in ((1.0, "+"), (-1.0, "-")):
         t_wall = _time.perf_counter()
-        # (1 +- frac) times the orbit's deviation from twirling, in the chart about the
-        # steady state (rotations about it stay below pi however far the helix folds)
-        yo = mf.chart(ss.X, ss.D, Xo, Do)
-        X0, D0 = mf.state(ss.X, ss.D, (1.0 + sign * frac) * yo)
+        if along == "floquet":
+            X0, D0 = mf.state(Xo, Do, sign * v)
+        else:
+            # (1 +- frac) times the orbit's deviation from twirling, in the chart about the
+            # steady state (rotations about it stay below pi however far the helix folds)
+            X0, D0 = mf.state(ss.X, ss.D, (1.0 + sign * frac) * yo)
         own = integrator == "motorflow"  # the shooting's own flow map, as a consistency check
         prob = Problem(sc)
         prob.X[:] = X0
@@ -659,6 +679,42 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
         say(f"{name}{frac:g}: {outcome} (decided at {t_dec} s; ran {t:.4g} s, envelope ratio "
             f"{ratio:.3g}, {out[name]['wall_s']:.1f} s wall)")
     return out
+
+
+def _unstable_direction(mf, Xo, Do, Xss, T, size: float, nev: int = 4):
+    """The orbit's most unstable Floquet direction: the eigenvector of the largest |mu| but
+    the trivial one (its real part if complex) with its component along the flow removed,
+    scaled to length ``size`` in the chart about the orbit and turned so that +v leads away
+    from the steady state Xss (its start farther from Xss, rms over the free points).
+    Returns (v, info) with the multiplier and the cost.
+
+    Why the flow's component goes: next to 1 the unstable eigenvector v_u = a f + b n lies
+    close to the flow direction f (measured: |cos| 0.992 on the 84-degree orbit of
+    branch-coarse.nc, mu = 1.047), and a perturbation along f is only a phase shift. Since
+    M f = f, M (b n) = mu b n + (mu - 1) a f: the transverse part grows by mu per period,
+    which is the Poincare map's eigenvector on a section through the orbit."""
+    from solver.bifurcation.orbits import floquet
+
+    t0 = _time.perf_counter()
+    vecs = []
+    mu, itr, nfl = floquet(mf, (Xo, Do), np.zeros(6 * mf.n), T, mf.steps, nev=nev,
+                           eigvecs=vecs)
+    j = max((i for i in range(len(mu)) if i != itr), key=lambda i: abs(mu[i]))
+    v = np.real(vecs[0][:, j])
+    f = mf.flow_direction(Xo, Do, np.zeros(6 * mf.n))
+    f /= np.linalg.norm(f) + 1e-300
+    cos_flow = float(abs(f @ v) / (np.linalg.norm(v) + 1e-300))
+    v = v - (f @ v) * f
+    v *= size / (np.linalg.norm(v) + 1e-300)
+    d_plus = rms_free_distance(mf.state(Xo, Do, v)[0], Xss)
+    d_minus = rms_free_distance(mf.state(Xo, Do, -v)[0], Xss)
+    if d_minus > d_plus:
+        v = -v
+    return v, {"multiplier_re": float(mu[j].real), "multiplier_im": float(mu[j].imag),
+               "trivial_multiplier": float(abs(mu[itr])), "offset": float(size),
+               "eigenvector_flow_cos": cos_flow,
+               "start_distance_change_um": float(abs(d_plus - d_minus) / 2.0),
+               "floquet_flows": int(nfl), "floquet_wall_s": _time.perf_counter() - t0}
 
 
 def recompute_floquet(path, indices, nev: int = 6, log=None) -> Path:

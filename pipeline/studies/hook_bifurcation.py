@@ -700,6 +700,8 @@ def length_branches_cube(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS,
 PROTOCOL_OUT = Path("results/hook-protocol.json")
 BRANCH_512_OUT = Path("results/hook-branch-512.nc")  # pipeline.reports.hook_continue's cube
 VALIDATION_512_OUT = Path("results/hook-branch-512-validation.json")  # its orbit 12 (2e-4)
+# the same orbit started off along its unstable Floquet direction (not its deviation)
+FLOQUET_512_OUT = Path("results/hook-branch-512-floquet.json")
 
 
 def protocol_study(run: str | Path = "results/fig6.nc", branch: str | Path = BRANCH_512_OUT,
@@ -914,6 +916,7 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
     L += _validation_lines(results / VALIDATION_OUT.name)
     L += _fine_branch_lines(results)
     L += _validation_lines(results / VALIDATION_512_OUT.name)
+    L += _validation_lines(results / FLOQUET_512_OUT.name)
     L += _length_lines(results) + _protocol_lines(results)
     return L
 
@@ -923,7 +926,10 @@ def _validation_lines(vp: Path) -> list[str]:
     if not vp.is_file():
         return []
     v = json.loads(vp.read_text())
-    return [f"- +-{100 * v['frac']:g} % time-domain check of orbit {v['index']} of "
+    where = ("along its unstable Floquet direction (multiplier "
+             f"{v['multiplier_re']:.4f} at {v['steps_per_period']} steps)"
+             if v.get("along") == "floquet" else "of its deviation from twirling")
+    return [f"- +-{100 * v['frac']:g} % ({where}) time-domain check of orbit {v['index']} of "
             f"`{Path(v.get('branch', '')).name}` (a_relax {v['value']:.5g} after its re-solve at "
             f"{v['steps_per_period']} steps per period, which moved it by "
             f"{v['value_shift']:.3g}; {v['integrator']} rtol {v['rtol']:g}): " + "; ".join(
@@ -1161,12 +1167,15 @@ def pick_orbit(path: str | Path = BRANCH_OUT, angle: float | None = None) -> int
 
 def validate_study(path: str | Path = BRANCH_OUT, index: int | None = None, frac: float = 0.01,
                    steps: int = 4 * BRANCH_STEPS, integrator: str = "rosw", rtol: float = 1e-6,
-                   t_max: float = 0.15, out: str | Path = VALIDATION_OUT, log=None) -> Path:
+                   t_max: float = 0.15, out: str | Path = VALIDATION_OUT,
+                   along: str = "deviation", log=None) -> Path:
     """The +-frac time-domain check of one orbit of the branch (item 4 of issue 30): the orbit
     re-solved at ``steps`` per period first (its position along the unstable direction has
     condition number 1/(mu - 1)), then lab-frame runs from twirling + (1 +- frac) x the
-    orbit's deviation (pipeline.studies.branch.validate_orbit). An unstable orbit separates:
-    + grows ("large"), - returns ("twirling"). Writes the result as JSON to ``out``."""
+    orbit's deviation (pipeline.studies.branch.validate_orbit), or (along "floquet") from
+    the orbit +- frac |deviation| along its unstable Floquet direction. An unstable orbit
+    separates: + grows ("large"), - returns ("twirling"). Writes the result as JSON to
+    ``out``."""
     from pipeline.studies.branch import validate_orbit
     from pipeline.sweeps.store import write_json_atomic
 
@@ -1175,10 +1184,11 @@ def validate_study(path: str | Path = BRANCH_OUT, index: int | None = None, frac
         raise HookBifurcationError(f"{path}: no branch cube (run make hook-branch first)")
     index = pick_orbit(path) if index is None else int(index)
     t0 = time.perf_counter()
-    say(f"validating orbit {index} of {path} at +-{frac:g} ({integrator} rtol {rtol:g}, "
+    say(f"validating orbit {index} of {path} at +-{frac:g} along the {along} "
+        f"({integrator} rtol {rtol:g}, "
         f"{steps} steps per period for the re-solve, t_max {t_max:g} s) ...")
     res = validate_orbit(path, index, frac=frac, t_max=t_max, integrator=integrator, rtol=rtol,
-                         steps=steps, log=say)
+                         steps=steps, along=along, log=say)
     res.update(wall_time_s=time.perf_counter() - t0, branch=str(path))  # code_version: its own
     write_json_atomic(res, out)
     say(f"{out}: written ({res['wall_time_s']:.0f} s)")

@@ -560,7 +560,7 @@ def fixed_parameter(n6: int) -> np.ndarray:
 # ---- Floquet multipliers -----------------------------------------------------------------
 
 def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6,
-            base_flow=None, fresh=True, v0=None, vectors=None):
+            base_flow=None, fresh=True, v0=None, vectors=None, eigvecs=None):
     """The nev largest Floquet multipliers of the orbit through chart point y (about ref).
 
     base_flow: (factors, (X_T, D_T)) of the flow from y already computed (shoot's
@@ -578,7 +578,11 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6,
     v0: ARPACK's start vector (default a fixed random one); a previous orbit's dominant
     vectors make a branch's Arnoldi runs shorter. vectors: a list that receives the real
     start vector for the next orbit (the sum of the real and imaginary parts of the
-    eigenvectors, which spans the dominant subspace).
+    eigenvectors, which spans the dominant subspace). eigvecs: a list that receives the
+    eigenvectors themselves, (N, nev) complex in chart coordinates about ref, columns in the
+    order of mu (M V[:, i] = mu[i] V[:, i], but for a pair re-split at the trivial one, below:
+    the directions a perturbation of the orbit grows or decays along, which start an unstable
+    orbit's neighbours off along its unstable manifold).
 
     Returns (mu (complex, by decreasing modulus), i_trivial, flows): i_trivial is the index
     of the multiplier whose eigenvector lies closest to the flow direction (the phase
@@ -622,6 +626,8 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6,
     mu, V = mu[order], V[:, order]
     if vectors is not None:
         vectors.append(np.sum(V.real + V.imag, axis=1))
+    if eigvecs is not None:
+        eigvecs.append(V)
     fn = mf.flow_direction(Xr, Dr, y)  # the flow direction at the start (chart about ref)
     overlap = [abs(np.vdot(V[:, i] / np.linalg.norm(V[:, i]), fn)) for i in range(len(mu))]
     i_triv = int(np.argmax([ov if abs(m - 1.0) < NEAR_ONE else -1.0

@@ -324,3 +324,43 @@ def test_cf_curve_bad_input(tmp_path):
     assert r.returncode == 2 and "diagram-whirling.nc" in r.stderr and "Traceback" not in r.stderr
     r = _whirl("cf-check", "bending", "--at", "0.0035", "--results", str(tmp_path))
     assert r.returncode == 2 and "cf-bending.nc" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_unstable_orbit_parts_along_its_floquet_direction():
+    """The 84-degree orbit of results/branch-coarse.nc (unstable, |mu| 1.046 in the cube, 256
+    steps per period): the eigenvector Arnoldi returns satisfies M v = mu v by a flow of its
+    own (not the operator Arnoldi saw), and the orbit started +-1 % of its deviation along
+    the unstable direction (its flow component removed) parts: + leaves past 90 degrees, -
+    returns towards twirling. The likely mistakes change the outcome: at the default 64
+    steps the orbit is no fixed point (mu came out 0.90); with the flow component kept (cos
+    0.992 with the flow) + stayed undecided for 0.1 s, the start being mostly a phase shift."""
+    from pipeline.studies.branch import validate_orbit
+    from solver.bifurcation.orbits import MotorFlow, floquet, scene_with
+    from solver.config import scene_from_toml
+
+    path, i = "results/branch-coarse.nc", 14
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    sc = scene_with(scene_from_toml(ds.attrs["config_toml"]), ds.attrs["param"],
+                    float(ds["value"].values[i]))
+    mf = MotorFlow(sc, steps=int(ds.attrs["steps_per_period"]))
+    Xo, Do = mf.state(ds["X_ref"].values, ds["D_ref"].values, ds["y"].values[i])
+    T = float(ds["period"].values[i])
+    vecs = []
+    mu, itr, _ = floquet(mf, (Xo, Do), np.zeros(6 * mf.n), T, mf.steps, nev=4, eigvecs=vecs)
+    j = max((k for k in range(len(mu)) if k != itr), key=lambda k: abs(mu[k]))
+    assert abs(mu[j].imag) < 1e-12 and mu[j].real > 1.02
+    v = np.real(vecs[0][:, j])
+    v /= np.linalg.norm(v)
+    eps = 1e-2
+    X1, D1, _ = mf.flow(*mf.state(Xo, Do, eps * v), T)
+    assert np.linalg.norm(mf.chart(Xo, Do, X1, D1) / eps - mu[j].real * v) < 0.02
+    r = validate_orbit(path, i, frac=0.01, t_max=0.1, integrator="motorflow", along="floquet")
+    assert r["steps_per_period"] == 256
+    # the multipliers do not depend on the chart: about the branch's reference as about the
+    # orbit itself (the cube's own 1.0363 came from an older, frozen-factor product)
+    mu_ref, itr_ref, _ = floquet(mf, (ds["X_ref"].values, ds["D_ref"].values),
+                                 ds["y"].values[i], T, mf.steps, nev=4)
+    big = max(abs(m) for k, m in enumerate(mu_ref) if k != itr_ref)
+    assert r["multiplier_re"] == pytest.approx(big, abs=1e-3)
+    assert r["+"]["outcome"] == "large" and r["-"]["outcome"] == "twirling"

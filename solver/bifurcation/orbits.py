@@ -85,6 +85,7 @@ from .frame import MotorFrame, value_of, with_value
 
 NEAR_ONE = 0.05  # multipliers within this of 1 are the trivial one's partners (floquet)
 FD_REL = 1e-7  # relative step of the flow differences (of |y| + 1e-3)
+FLOQUET_SCALE = 1.0  # the Floquet products' step is FD_REL x max(rms y, this) (um, rad)
 REUSE_CONTRACTION = 0.01  # reused factors in the products while Newton contracts this fast
 STEPS_PER_PERIOD = 64  # fixed Rosenbrock steps per period (measured: module doc, report)
 REBUILDS = 12  # Jacobian rebuilds per flow (period): every max(1, round(steps / 12)) steps
@@ -602,7 +603,11 @@ def floquet(mf: MotorFlow, ref, y, T, steps=STEPS_PER_PERIOD, nev=6, tol=1e-6,
         count = [0]
     base = mf.chart(Xr, Dr, X1, D1)
     N = y.size
-    yn = np.linalg.norm(y) / math.sqrt(N) + 1e-3
+    # the step's scale: the chart's own O(1) size (um and rad), not |y| alone: in a chart
+    # about the orbit itself (y = 0) |y| + 1e-3 gave steps of 1e-10, whose round-off moved
+    # the unstable multiplier of branch-coarse.nc's 84-degree orbit from 1.0363 (the value
+    # in the branch's chart, where |y| ~ 0.7) to 1.0467, the trivial one to 0.992
+    yn = max(np.linalg.norm(y) / math.sqrt(N), FLOQUET_SCALE)
 
     def mv(v):
         nv = np.linalg.norm(v)

@@ -40,9 +40,9 @@ hook-studies: fig6 hook-bending hook-twist hook-length
 
 ## make hook-thresholds: Hopf points of twirling in a_relax at L_h = 2..13 ds, in omega at
 ## a_relax = 2e-4 (3 ds), the ds/2 check with eps held; Greenhill's M_t L_h / 2 pi beside each
-## (results/hook-thresholds.nc, a few minutes).
+## (results/hook-thresholds.nc; one Dask task per part, a few minutes).
 hook-thresholds: $(STAMP) | clean-tree
-	$(HOOK) hook-thresholds --out results/hook-thresholds.nc
+	$(HOOK) hook-thresholds --out results/hook-thresholds.nc $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 ## make hook-branch: the buckled branch (periodic orbits in the motor's frame) from the HB in
 ## a_relax, continued over 0.6e-4..2.5e-4 at 256 steps per period, Floquet stability, fold(s)

@@ -107,6 +107,26 @@ def test_bad_input_one_line_exit_2(capsys, tmp_path):
     assert not (tmp_path / "t.nc").exists()
 
 
+def test_thresholds_as_dask_tasks(hopf, tmp_path):
+    """Two lengths as two Dask tasks on a 2-worker LocalCluster: the 3 ds row is the
+    threshold computed here in the test's own process (the same search from the same range),
+    the 2 ds one lies below it (Greenhill: a_G ~ M_t L_h, a shorter hook buckles only when
+    softer), and the cube says what each task cost."""
+    import json
+
+    import xarray as xr
+
+    out = hb.thresholds_study(hb.SCENE, tmp_path / "t.nc", (2, 3), SETS, 5e-5, 1e-3,
+                              omega=False, resolution=False, workers=2)
+    with xr.open_dataset(out) as ds:
+        a = dict(zip(ds.hook_segments.values.tolist(), ds.a_relax_hb.values.tolist()))
+        parts = json.loads(ds.attrs["parts_wall_time_json"])
+        assert ds.attrs["workers"] == 2
+    assert a[3] == pytest.approx(hopf["value"], rel=1e-9)
+    assert a[2] < a[3]
+    assert sorted(parts) == ["2", "3"] and all(v > 0 for v in parts.values())
+
+
 def test_thresholds_cube_has_units_and_long_names(tmp_path):
     row = {"value": 1e-4, "crossing_frequency": 3500.0, "precession_frequency": 3.0,
            "growth_slope": -1e5, "lyapunov": 2e-6, "lyapunov_error": 1e-8,

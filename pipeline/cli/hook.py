@@ -107,8 +107,11 @@ def cmd_thresholds(args) -> int:
     checks.out_file(args.out)
     lengths = _lengths(args.lengths)
     lo, hi = (args.range if args.range else (None, None))
+    if args.workers is not None:
+        checks.at_least(args.workers, 1, "--workers")
     out = thresholds_study(args.scene, args.out, lengths, args.set, lo, hi,
-                           omega=not args.no_omega, resolution=not args.no_resolution)
+                           omega=not args.no_omega, resolution=not args.no_resolution,
+                           scheduler=args.scheduler, workers=args.workers)
     print(f"{out}: written")
     return 0
 
@@ -211,6 +214,11 @@ def register(sub) -> None:
     th.add_argument("--no-omega", action="store_true", help="skip the Hopf point in omega")
     th.add_argument("--no-resolution", action="store_true", help="skip the ds/2 check")
     th.add_argument("--out", default=str(THRESHOLDS_OUT))
+    th.add_argument("--scheduler", default=None, metavar="ADDR",
+                    help="address of an existing Dask scheduler (default: "
+                    "$DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
+    th.add_argument("--workers", type=int, default=None, metavar="N",
+                    help="LocalCluster worker processes (default: 2; 1: in turn, here)")
     th.set_defaults(func=cmd_thresholds)
     hb = sub.add_parser("hook-branch", help="the buckled branch from the HB in a_relax")
     hb.add_argument("--scene", default=str(SCENE))

@@ -460,19 +460,63 @@ def thresholds_dataset(rows, omega_row=None, resolution=None, scene: Scene | Non
     return ds
 
 
+def threshold_part(scene_path: str, name: str, sets=(), lo: float | None = None,
+                   hi: float | None = None, log=None):
+    """One independent part of thresholds_study (one Dask task): "resolution" (the check's
+    rows), "omega" (the HB in omega) or a hook length n (its row of thresholds()).
+    Returns (result, wall time in s)."""
+    t0 = time.perf_counter()
+    scene = hook_scene(scene_path, sets)
+    if name == "resolution":
+        r = resolution_check(scene, log=log)
+    elif name == "omega":
+        r = omega_threshold(scene, log=log)
+    else:
+        r = thresholds(scene, [int(name)], lo, hi, log=log)[0]
+    return r, time.perf_counter() - t0
+
+
 def thresholds_study(scene_path: str | Path = SCENE, out: str | Path = THRESHOLDS_OUT,
                      lengths=LENGTHS, sets=(), lo: float | None = None, hi: float | None = None,
-                     omega: bool = True, resolution: bool = True, log=None) -> Path:
-    """Thresholds per length, the HB in omega and the resolution check -> ``out`` (netCDF)."""
+                     omega: bool = True, resolution: bool = True, scheduler=None, workers=None,
+                     log=None) -> Path:
+    """Thresholds per length, the HB in omega and the resolution check -> ``out`` (netCDF).
+
+    Each length, the omega HB and the resolution check are independent: one Dask task each on
+    the sweep engine's client (scheduler, or a LocalCluster of ``workers``, default 2; 1 runs
+    them here in turn). Measured: 703 s in turn at 14b400b, the parts 7-78 s per length."""
+    from pipeline.sweeps.execute import gather_named, open_client
     from pipeline.sweeps.store import write_atomic
 
     say = _say(log)
     t0 = time.perf_counter()
     scene = hook_scene(scene_path, sets)
-    rows = thresholds(scene, lengths, lo, hi, log=say)  # require_hook first
-    om = omega_threshold(scene, log=say) if omega else None
-    res = resolution_check(scene, log=say) if resolution else None
-    ds = thresholds_dataset(rows, om, res, scene, time.perf_counter() - t0)
+    require_hook(scene)
+    bad = [n for n in lengths if int(n) < 1]
+    if bad:
+        raise HookBifurcationError(f"hook length {bad[0]} ds: need >= 1 segment")
+    # the longest first (the resolution check's failing ds / 2 start, then omega)
+    names = (["resolution"] if resolution else []) + (["omega"] if omega else []) + [
+        str(int(n)) for n in lengths]
+    args = (str(scene_path), tuple(sets), lo, hi)
+    if (workers == 1 and scheduler is None) or len(names) == 1:
+        parts = {n: threshold_part(args[0], n, *args[1:], log=say) for n in names}
+    else:
+        def done(name, r):
+            row = r[0][-1] if isinstance(r[0], list) else r[0]
+            say(f"threshold part {name}: {'omega' if name == 'omega' else KEY} = "
+                f"{row.get('value', math.nan):.6g} ({r[1]:.0f} s)")
+
+        with open_client(scheduler, workers or 2) as client:
+            parts = gather_named(client, threshold_part, names, args, key="hook-threshold",
+                                 label="hook threshold", on_done=done)
+    rows = [parts[str(int(n))][0] for n in lengths]
+    ds = thresholds_dataset(rows, parts.get("omega", (None,))[0],
+                            parts.get("resolution", (None,))[0], scene, time.perf_counter() - t0)
+    # where the time goes: each task's own wall time (s)
+    ds.attrs["parts_wall_time_json"] = json.dumps({n: v[1] for n, v in parts.items()})
+    ds.attrs["workers"] = 1 if (workers == 1 and scheduler is None) else (
+        scheduler or int(workers or 2))
     out = write_atomic(ds, out)  # its folder made
     say(f"{out}: {len(rows)} thresholds ({time.perf_counter() - t0:.0f} s)")
     return out

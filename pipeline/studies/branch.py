@@ -618,7 +618,8 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
            "integrator": integrator, "rtol": rtol, "cube": str(path),
            "cube_code_version": ds.attrs.get("code_version", ""), "code_version": code_version()}
     if along == "floquet":
-        v, info_v = _unstable_direction(mf, Xo, Do, ss.X, T, frac * np.linalg.norm(yo), nev)
+        v, f_dir, info_v = _unstable_direction(mf, Xo, Do, ss.X, T, frac * np.linalg.norm(yo),
+                                               nev)
         out.update(info_v)
         say(f"unstable multiplier {info_v['multiplier_re']:.5f}"
             f"{info_v['multiplier_im']:+.2g}j at {mf.steps} steps "
@@ -644,6 +645,10 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
         dt = T / 8.0
         env, ratio, outcome, t_dec, ang, ang_last = 0.0, 1.0, "undecided", None, 0.0, 0.0
         k = 0
+        # per period: the envelope ratio, the largest axis angle and (along "floquet") the
+        # offset from the orbit along v in units of the start's (+-1 at t = 0; grows by mu
+        # per period while linear), which shows which way each side left
+        series = {"t": [], "ratio": [], "axis_angle_max": [], "along_v": []}
         while t < t_max:
             t_next = t + dt
             if own:
@@ -655,13 +660,20 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
                 if code:
                     outcome = outcome if outcome != "undecided" else "diverged"
                     break
-                Xm, _ = from_lab(prob.X, prob.D, t_next, mf.omega)
+                Xm, Dm = from_lab(prob.X, prob.D, t_next, mf.omega)
             t = t_next
             k += 1
             env = max(env, rms_free_distance(Xm, ss.X))
             ang = max(ang, mf.axis_angle(Xm))
             if k % 8 == 0:
                 ratio = env / d_orb
+                series["t"].append(t)
+                series["ratio"].append(ratio)
+                series["axis_angle_max"].append(ang)
+                if along == "floquet":
+                    w = mf.chart(Xo, Do, Xm, Dm)
+                    w -= (f_dir @ w) * f_dir
+                    series["along_v"].append(float(w @ v / (v @ v)))
                 if t_dec is None and ratio > 1.0 + grow * frac:
                     outcome, t_dec = "large", t
                 elif t_dec is None and ratio < 1.0 - grow * frac:
@@ -675,7 +687,7 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
         out[name] = {"outcome": outcome, "t_decided": t_dec, "t_end": t, "ratio": ratio,
                      "axis_angle_last_period": ang if k % 8 else ang_last,
                      "steps": stats.steps, "rhs_evals": stats.rhs_evals,
-                     "wall_s": _time.perf_counter() - t_wall}
+                     "wall_s": _time.perf_counter() - t_wall, "series": series}
         say(f"{name}{frac:g}: {outcome} (decided at {t_dec} s; ran {t:.4g} s, envelope ratio "
             f"{ratio:.3g}, {out[name]['wall_s']:.1f} s wall)")
     return out
@@ -686,7 +698,8 @@ def _unstable_direction(mf, Xo, Do, Xss, T, size: float, nev: int = 4):
     the trivial one (its real part if complex) with its component along the flow removed,
     scaled to length ``size`` in the chart about the orbit and turned so that +v leads away
     from the steady state Xss (its start farther from Xss, rms over the free points).
-    Returns (v, info) with the multiplier and the cost.
+    Returns (v, f, info): f the unit flow direction (chart about the orbit), info the
+    multiplier and the cost.
 
     Why the flow's component goes: next to 1 the unstable eigenvector v_u = a f + b n lies
     close to the flow direction f (measured: |cos| 0.992 on the 84-degree orbit of
@@ -710,7 +723,7 @@ def _unstable_direction(mf, Xo, Do, Xss, T, size: float, nev: int = 4):
     d_minus = rms_free_distance(mf.state(Xo, Do, -v)[0], Xss)
     if d_minus > d_plus:
         v = -v
-    return v, {"multiplier_re": float(mu[j].real), "multiplier_im": float(mu[j].imag),
+    return v, f, {"multiplier_re": float(mu[j].real), "multiplier_im": float(mu[j].imag),
                "trivial_multiplier": float(abs(mu[itr])), "offset": float(size),
                "eigenvector_flow_cos": cos_flow,
                "start_distance_change_um": float(abs(d_plus - d_minus) / 2.0),

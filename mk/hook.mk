@@ -50,9 +50,12 @@ hook-thresholds: $(STAMP) | clean-tree
 hook-branch: $(STAMP) | clean-tree
 	$(HOOK) hook-branch --out results/hook-branch.nc
 
-## make hook-diagram: both, and Figs. 7b/8b redrawn from them (results/figures/hook-diagram.png).
-hook-diagram: hook-thresholds hook-branch | clean-tree
-	$(HOOK) hook-figure diagram
+## make hook-diagram: the whole diagram in one go: the thresholds' parts, the branch and its
+## 512-step continuation past 2e-4 as Dask tasks, then Figs. 7b/8b redrawn from them
+## (results/figures/hook-diagram.png; where the time went: results/hook-diagram-cost.json).
+## A stored results/hook-thresholds.nc is kept; the branches resume.
+hook-diagram: $(STAMP) | clean-tree
+	$(HOOK) hook-diagram $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 ## make hook-validate: the +-1 % time-domain check of the most unstable branch orbit (re-solved
 ## at 1024 steps per period first; rosw rtol 1e-6 in the lab; results/hook-branch-validation.json).

@@ -127,6 +127,39 @@ def test_thresholds_as_dask_tasks(hopf, tmp_path):
     assert sorted(parts) == ["2", "3"] and all(v > 0 for v in parts.values())
 
 
+def test_whole_diagram_as_dask_tasks_and_rerun(hopf, tmp_path):
+    """`whirl hook-diagram` on the small scene, cut short (2 lengths, 4 orbits at 64 steps,
+    no 512-step continuation: from an orbit this close to HB its second orbit does not
+    converge): the thresholds and the branch from its HB come back from the workers, the
+    figure is drawn, and a rerun keeps the thresholds and recomputes no orbit."""
+    import json
+
+    import xarray as xr
+
+    kw = {"sets": SETS, "lengths": (2, 3), "omega": False, "resolution": False,
+          "branch_kw": {"steps": 64, "max_orbits": 4, "floquet_every": 1, "hi": 1e-3,
+                        "flow_check": False},
+          "continuation_kw": False, "workers": 2}
+    out = hb.diagram_study(hb.SCENE, tmp_path, **kw)
+    cost = json.loads(out.read_text())
+    assert sorted(cost["threshold_parts_s"]) == ["2", "3"] and not cost["thresholds_kept"]
+    assert cost["branch_256_s"] > 0.0
+    with xr.open_dataset(tmp_path / hb.BRANCH_OUT.name) as b:
+        assert b.sizes["orbit"] == 4
+        assert b["value"].values[0] == pytest.approx(hopf["value"], rel=1e-2)
+        walls = b["wall_time"].values.copy()
+    # the last orbit with its trivial multiplier still within 0.01 of 1 (all, next to HB)
+    assert hb.continuation_orbit(tmp_path / hb.BRANCH_OUT.name) == 3
+    assert (tmp_path / "figures" / "hook-diagram.png").is_file()
+    with xr.open_dataset(tmp_path / hb.THRESHOLDS_OUT.name) as t:
+        assert t["hook_segments"].values.tolist() == [2, 3]
+        assert t["a_relax_hb"].values[1] == pytest.approx(hopf["value"], rel=1e-9)
+    cost2 = json.loads(hb.diagram_study(hb.SCENE, tmp_path, **kw).read_text())
+    assert cost2["thresholds_kept"] and cost2["threshold_parts_s"] == {}
+    with xr.open_dataset(tmp_path / hb.BRANCH_OUT.name) as b:
+        assert b["wall_time"].values.tolist() == walls.tolist()  # resumed, not recomputed
+
+
 def test_thresholds_cube_has_units_and_long_names(tmp_path):
     row = {"value": 1e-4, "crossing_frequency": 3500.0, "precession_frequency": 3.0,
            "growth_slope": -1e5, "lyapunov": 2e-6, "lyapunov_error": 1e-8,

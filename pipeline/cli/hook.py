@@ -140,6 +140,19 @@ def cmd_length_branches(args) -> int:
     return 0
 
 
+def cmd_diagram(args) -> int:
+    from pipeline.studies.hook_bifurcation import diagram_study
+
+    checks.in_dir(args.results, "--results")
+    checks.out_dir(Path(args.results) / "figures", "--results")
+    if args.workers is not None:
+        checks.at_least(args.workers, 1, "--workers")
+    checks.positive(args.hi_512, "--hi-512")
+    out = diagram_study(args.scene, args.results, args.scheduler, args.workers, args.hi_512)
+    print(f"{out}: written")
+    return 0
+
+
 def cmd_protocol(args) -> int:
     from pipeline.studies.hook_bifurcation import protocol_study
 
@@ -196,6 +209,7 @@ def register(sub) -> None:
         BRANCH_OUT,
         BRANCH_RANGE,
         BRANCH_STEPS,
+        DIAGRAM_HI_512,
         PROTOCOL_OUT,
         SCENE,
         THRESHOLDS_OUT,
@@ -232,13 +246,21 @@ def register(sub) -> None:
                     help="end where the orbit's largest axis angle passes this (degree)")
     hb.add_argument("--out", default=str(BRANCH_OUT))
     hb.set_defaults(func=cmd_branch)
+    dg = sub.add_parser("hook-diagram",
+                        help="the whole hook diagram: thresholds, the branch and its 512-step "
+                        "continuation as Dask tasks, then the figure")
+    dg.add_argument("--scene", default=str(SCENE))
+    dg.add_argument("--hi-512", type=float, default=DIAGRAM_HI_512,
+                    help="a_relax where the 512-step continuation stops (g um^3/s^2)")
+    from pipeline.cli.maps import _cluster_options
+
+    _cluster_options(dg, "2")
+    dg.set_defaults(func=cmd_diagram)
     lb = sub.add_parser("hook-length-branches",
                         help="the buckled branch at each hook length (Fig. 8b as a diagram)")
     lb.add_argument("--scene", default=str(SCENE))
     lb.add_argument("--lengths", default=",".join(str(n) for n in BRANCH_LENGTHS),
                     help="hook lengths in segments besides the paper's 3: N..M or N1,N2")
-    from pipeline.cli.maps import _cluster_options
-
     _cluster_options(lb, "2")
     lb.add_argument("--stored-only", action="store_true",
                     help="only the summary cube, from the stored branches")

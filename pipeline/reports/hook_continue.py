@@ -5,6 +5,7 @@ start) until three orbits past a fold, the axis angle --angle-max, a_relax = --h
 --max-orbits. A rerun with the same --out resumes (in the stored chart).
 
     python -m pipeline.reports.hook_continue [--orbit 40] [--steps 512] [--out FILE.nc]
+        [--cube results/hook-branch.nc]
         [--hi 4e-4] [--angle-max 170] [--max-orbits 80]
 
 Why: `make hook-branch` (256 steps) ends at 67.86 degrees, where the trivial multiplier
@@ -35,15 +36,22 @@ def continue_branch(orbit: int = 40, steps: int = 512, out: str = "results/hook-
     import xarray as xr
 
     from pipeline.studies.branch import run_branch
-    from pipeline.studies.hook_bifurcation import BRANCH_RANGE, KEY, hook_scene
+    from pipeline.studies.hook_bifurcation import BRANCH_RANGE, KEY
     from solver.bifurcation.continuation import orbit_start
     from solver.bifurcation.from_run import OrbitSeed
     from solver.bifurcation.orbits import FrameCache, fixed_parameter, scene_with, shoot_from
+    from solver.config import scene_from_toml
 
     with xr.open_dataset(cube) as ds:
+        if not 0 <= orbit < ds.sizes.get("orbit", 0):
+            from pipeline.studies.hook_bifurcation import HookBifurcationError
+
+            raise HookBifurcationError(f"--orbit {orbit}: {cube} has {ds.sizes.get('orbit', 0)} "
+                                       "orbits")
         X, D = ds["X"].values[orbit], ds["D"].values[orbit]
         T, p = float(ds["period"].values[orbit]), float(ds["value"].values[orbit])
-    sc = scene_with(hook_scene(), KEY, p)
+        base = scene_from_toml(ds.attrs["config_toml"])  # the cube's own scene
+    sc = scene_with(base, KEY, p)
     frames = FrameCache(sc, KEY, steps)
     mf = frames.own()
     n6 = 6 * mf.n
@@ -69,6 +77,8 @@ def main(argv=None) -> int:
     ap.add_argument("--orbit", type=int, default=40, help="orbit index in the cube")
     ap.add_argument("--steps", type=int, default=512, help="flow steps per period")
     ap.add_argument("--out", default="results/hook-branch-512.nc", help="branch cube")
+    ap.add_argument("--cube", default="results/hook-branch.nc",
+                    help="the 256-step branch cube the orbit is taken from")
     ap.add_argument("--max-orbits", type=int, default=80, help="orbits at most")
     ap.add_argument("--hi", type=float, default=4e-4, help="a_relax's upper end (g um^3/s^2)")
     ap.add_argument("--angle-max", type=float, default=170.0,
@@ -76,8 +86,18 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if not (a.steps > 0 and a.max_orbits > 0 and a.hi > 0 and 0 < a.angle_max <= 180):
         ap.error("--steps, --max-orbits and --hi must be positive, --angle-max in (0, 180]")
-    _, br = continue_branch(a.orbit, a.steps, a.out, max_orbits=a.max_orbits, hi=a.hi,
-                            angle_max=a.angle_max, log=lambda s: print(s, flush=True))
+    from pathlib import Path
+
+    if not Path(a.cube).is_file():
+        ap.error(f"--cube {a.cube}: no such file")
+    from solver.config import ConfigError
+
+    try:
+        _, br = continue_branch(a.orbit, a.steps, a.out, cube=a.cube, max_orbits=a.max_orbits,
+                                hi=a.hi, angle_max=a.angle_max,
+                                log=lambda s: print(s, flush=True))
+    except ConfigError as exc:  # a bad orbit index, a branch that cannot start
+        ap.error(str(exc))
     print(f"end: {br.end_reason}; folds: {[f.value for f in br.folds]}")
     return 0
 

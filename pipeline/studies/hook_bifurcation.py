@@ -53,6 +53,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import platform
 import sys
 import time
 from pathlib import Path
@@ -486,7 +488,6 @@ def thresholds_study(scene_path: str | Path = SCENE, out: str | Path = THRESHOLD
     the sweep engine's client (scheduler, or a LocalCluster of ``workers``, default 2; 1 runs
     them here in turn). Measured: 703 s in turn at 14b400b, the parts 7-78 s per length."""
     from pipeline.sweeps.execute import gather_named, open_client
-    from pipeline.sweeps.store import write_atomic
 
     say = _say(log)
     t0 = time.perf_counter()
@@ -495,9 +496,7 @@ def thresholds_study(scene_path: str | Path = SCENE, out: str | Path = THRESHOLD
     bad = [n for n in lengths if int(n) < 1]
     if bad:
         raise HookBifurcationError(f"hook length {bad[0]} ds: need >= 1 segment")
-    # the longest first (the resolution check's failing ds / 2 start, then omega)
-    names = (["resolution"] if resolution else []) + (["omega"] if omega else []) + [
-        str(int(n)) for n in lengths]
+    names = threshold_names(lengths, omega, resolution)
     args = (str(scene_path), tuple(sets), lo, hi)
     if (workers == 1 and scheduler is None) or len(names) == 1:
         parts = {n: threshold_part(args[0], n, *args[1:], log=say) for n in names}
@@ -510,16 +509,31 @@ def thresholds_study(scene_path: str | Path = SCENE, out: str | Path = THRESHOLD
         with open_client(scheduler, workers or 2) as client:
             parts = gather_named(client, threshold_part, names, args, key="hook-threshold",
                                  label="hook threshold", on_done=done)
+    workers_attr = 1 if (workers == 1 and scheduler is None) else (scheduler or int(workers or 2))
+    out = write_thresholds(parts, lengths, scene, time.perf_counter() - t0, workers_attr, out)
+    say(f"{out}: {len(lengths)} thresholds ({time.perf_counter() - t0:.0f} s)")
+    return out
+
+
+def threshold_names(lengths, omega: bool = True, resolution: bool = True) -> list[str]:
+    """thresholds_study's task names, the longest first (the resolution check's failing
+    ds / 2 start, then omega), then the lengths."""
+    return (["resolution"] if resolution else []) + (["omega"] if omega else []) + [
+        str(int(n)) for n in lengths]
+
+
+def write_thresholds(parts: dict, lengths, scene: Scene, wall_s: float, workers,
+                     out: str | Path) -> Path:
+    """The thresholds cube from threshold_part's results {name: (result, wall s)}."""
+    from pipeline.sweeps.store import write_atomic
+
     rows = [parts[str(int(n))][0] for n in lengths]
     ds = thresholds_dataset(rows, parts.get("omega", (None,))[0],
-                            parts.get("resolution", (None,))[0], scene, time.perf_counter() - t0)
+                            parts.get("resolution", (None,))[0], scene, wall_s)
     # where the time goes: each task's own wall time (s)
     ds.attrs["parts_wall_time_json"] = json.dumps({n: v[1] for n, v in parts.items()})
-    ds.attrs["workers"] = 1 if (workers == 1 and scheduler is None) else (
-        scheduler or int(workers or 2))
-    out = write_atomic(ds, out)  # its folder made
-    say(f"{out}: {len(rows)} thresholds ({time.perf_counter() - t0:.0f} s)")
-    return out
+    ds.attrs["workers"] = workers
+    return write_atomic(ds, out)  # its folder made
 
 
 # ---- the buckled branch ----------------------------------------------------------------------
@@ -746,6 +760,115 @@ BRANCH_512_OUT = Path("results/hook-branch-512.nc")  # pipeline.reports.hook_con
 VALIDATION_512_OUT = Path("results/hook-branch-512-validation.json")  # its orbit 12 (2e-4)
 # the same orbit started off along its unstable Floquet direction (not its deviation)
 FLOQUET_512_OUT = Path("results/hook-branch-512-floquet.json")
+
+
+# ---- the whole diagram as Dask tasks ---------------------------------------------------------
+
+DIAGRAM_COST_OUT = Path("results/hook-diagram-cost.json")
+DIAGRAM_HI_512 = 2.1e-4  # the 512-step continuation of `make hook-diagram` goes past the paper's
+# 2e-4 (make hook-branch-512 goes on to 4e-4)
+TRIVIAL_OK = 0.01  # the continuation starts at the last orbit whose trivial multiplier is this
+# close to 1 (orbit 40 of 45 on hook-branch.nc: 0.0029; orbit 42: 0.017)
+
+
+def continuation_orbit(path: str | Path) -> int:
+    """The orbit of a 256-step branch cube the 512-step continuation starts from: the last
+    with multipliers whose trivial one lies within TRIVIAL_OK of 1 (still resolved)."""
+    import xarray as xr
+
+    with xr.open_dataset(path) as ds:
+        itr = ds["trivial_index"].values.astype(int)
+        mu = ds["multiplier_re"].values + 1j * ds["multiplier_im"].values
+    ok = [i for i in range(len(itr)) if itr[i] >= 0 and abs(mu[i, itr[i]] - 1.0) < TRIVIAL_OK]
+    if not ok:
+        raise HookBifurcationError(f"{path}: no orbit with its trivial multiplier within "
+                                   f"{TRIVIAL_OK:g} of 1 to continue from")
+    return ok[-1]
+
+
+def diagram_branch_task(scene_path: str, name: str, results: str,
+                        hi_512: float = DIAGRAM_HI_512, sets=(), branch_kw=None,
+                        continuation_kw=None) -> dict:
+    """One Dask task, the diagram's chain: the 256-step branch from the HB (branch_study,
+    resumes), then its 512-step continuation (pipeline.reports.hook_continue, resumes) from
+    continuation_orbit up to a_relax = hi_512. branch_kw, continuation_kw: more keywords of
+    branch_study and continue_branch (a small test's limits; continuation_kw False: no
+    continuation). Returns each part's wall time
+    (s) and the orbit continued from."""
+    from pipeline.reports.hook_continue import continue_branch
+
+    results = Path(results)
+    t0 = time.perf_counter()
+    bp = branch_study(scene_path, results / BRANCH_OUT.name, sets, **(branch_kw or {}))
+    t1 = time.perf_counter()
+    if continuation_kw is False:  # the thresholds and the 256-step branch only
+        return {"branch": t1 - t0, "continuation": math.nan, "orbit": -1}
+    orbit = continuation_orbit(bp)
+    kw = {"steps": 512, **(continuation_kw or {})}
+    continue_branch(orbit, out=str(results / BRANCH_512_OUT.name), cube=str(bp), hi=hi_512,
+                    log=_say(None), **kw)
+    return {"branch": t1 - t0, "continuation": time.perf_counter() - t1, "orbit": orbit}
+
+
+def diagram_study(scene_path: str | Path = SCENE, results: str | Path = "results",
+                  scheduler=None, workers=None, hi_512: float = DIAGRAM_HI_512, sets=(),
+                  lengths=LENGTHS, omega: bool = True, resolution: bool = True,
+                  branch_kw=None, continuation_kw=None, log=None) -> Path:
+    """The whole hook diagram (`make hook-diagram`): the thresholds' parts (threshold_part)
+    and the branch chain (diagram_branch_task) as Dask tasks on one client (scheduler, or a
+    LocalCluster of ``workers``, default 2), then results/figures/hook-diagram. The chain is
+    the longest task and goes first; the thresholds fill the other worker. A stored
+    thresholds cube is kept (delete it to recompute); the branches resume. Writes where the
+    time went to results/hook-diagram-cost.json. sets, lengths, omega, resolution,
+    branch_kw, continuation_kw: as thresholds_study and diagram_branch_task take them (the
+    defaults are the committed diagram's)."""
+    from pipeline.sweeps.execute import gather_named, open_client
+    from pipeline.sweeps.store import write_json_atomic
+    from solver.version import code_version
+
+    say = _say(log)
+    results = Path(results)
+    scene = hook_scene(scene_path, sets)
+    require_hook(scene)
+    if not hi_512 > BRANCH_RANGE[0]:
+        raise HookBifurcationError(f"--hi-512 {hi_512:g}: must lie above {BRANCH_RANGE[0]:g}")
+    t0 = time.perf_counter()
+    tp = results / THRESHOLDS_OUT.name
+    names = [] if tp.is_file() else threshold_names(lengths, omega, resolution)
+    if not names:
+        say(f"{tp}: kept (delete it to recompute the thresholds)")
+    say(f"hook diagram: the branch chain and {len(names)} threshold parts as Dask tasks ...")
+    with open_client(scheduler, workers or 2) as client:
+        chain = client.submit(diagram_branch_task, str(scene_path), "chain", str(results),
+                              hi_512, tuple(sets), branch_kw, continuation_kw,
+                              key="hook-diagram-chain", pure=False)
+        parts = gather_named(
+            client, threshold_part, names, (str(scene_path), tuple(sets), None, None),
+            key="hook-threshold", label="hook threshold",
+            on_done=lambda n, r: say(f"threshold part {n}: {r[1]:.0f} s")) if names else {}
+        if parts:
+            write_thresholds(parts, lengths, scene, time.perf_counter() - t0,
+                             scheduler or int(workers or 2), tp)
+            say(f"{tp}: written ({time.perf_counter() - t0:.0f} s)")
+        try:
+            times = chain.result()
+        except ConfigError as exc:
+            raise HookBifurcationError(f"hook diagram branch: {exc}") from None
+    say(f"branch {times['branch']:.0f} s, 512-step continuation from orbit {times['orbit']} "
+        f"{times['continuation']:.0f} s")
+    t_fig = time.perf_counter()
+    fig = diagram_figure(results)
+    cost = {"wall_time_s": time.perf_counter() - t0, "workers": scheduler or int(workers or 2),
+            "threshold_parts_s": {n: v[1] for n, v in parts.items()},
+            "thresholds_kept": not names, "branch_256_s": times["branch"],
+            "continuation_512_s": times["continuation"], "continuation_from_orbit":
+            times["orbit"], "continuation_hi": hi_512, "figure_s": time.perf_counter() - t_fig,
+            "figure": str(fig), "code_version": code_version(),
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "host": platform.node(),
+            "cpus": os.cpu_count()}
+    out = write_json_atomic(cost, results / DIAGRAM_COST_OUT.name)
+    say(f"{out}: the diagram in {cost['wall_time_s']:.0f} s")
+    return Path(out)
 
 
 def protocol_study(run: str | Path = "results/fig6.nc", branch: str | Path = BRANCH_512_OUT,

@@ -36,7 +36,7 @@ hook-studies: fig6 hook-bending hook-twist hook-length
 
 # The hook's instability as a bifurcation diagram (issue 30, pipeline/studies/hook_bifurcation.py),
 # in the frame turning with the motor (570 Hz, hook relaxed: the schedule's first entry).
-.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol hook-validate-512 hook-floquet-512
+.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol hook-validate-512 hook-floquet-512 hook-floquet-512-sizes
 
 ## make hook-thresholds: Hopf points of twirling in a_relax at L_h = 2..13 ds, in omega at
 ## a_relax = 2e-4 (3 ds), the ds/2 check with eps held; Greenhill's M_t L_h / 2 pi beside each
@@ -88,3 +88,10 @@ hook-validate-512: $(STAMP) | clean-tree
 ## cross its stable manifold (results/hook-branch-512-floquet.json; ~15 min on 2 cores).
 hook-floquet-512: $(STAMP) | clean-tree
 	$(HOOK) hook-validate --branch results/hook-branch-512.nc --index 12 --along floquet --out results/hook-branch-512-floquet.json
+
+## make hook-floquet-512-sizes: the same at +-0.1 % and +-5 % (the lab flow's own orbit lies
+## ~2.7 % along +v from the 1024-step one: +-1 % and +-0.1 % both start on its twirling side;
+## results/hook-branch-512-floquet-{0.001,0.05}.json; ~10 min each).
+hook-floquet-512-sizes: $(STAMP) | clean-tree
+	$(HOOK) hook-validate --branch results/hook-branch-512.nc --index 12 --along floquet --frac 0.001 --out results/hook-branch-512-floquet-0.001.json
+	$(HOOK) hook-validate --branch results/hook-branch-512.nc --index 12 --along floquet --frac 0.05 --out results/hook-branch-512-floquet-0.05.json

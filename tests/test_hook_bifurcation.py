@@ -261,3 +261,19 @@ def test_mobility_conditioning_falls_with_eps_over_ds():
     c = [condition(r, 60) for r in (2.5, 5.0, 10.0)]
     assert 0.0 < c[2] < c[1] < c[0] < 1e-3
     assert c[2] < 1e-12 and c[0] > 1e-5  # measured 7e-15 and 1.2e-4 (60 points)
+
+
+def test_separation_recovers_the_rate_and_the_orbit_offset():
+    """Two sides started at +-1 start offsets about a re-solved orbit whose lab-flow orbit
+    lies at x (start offsets) along v: linear dynamics offset_k - x = mu^k (offset_0 - x).
+    The sides part by mu per period, whatever x is, and their mean's first step gives x back
+    (x = 2.3, mu = 1.08: both starts lie on the same side of the lab orbit, as on the hook)."""
+    mu, x, frac = 1.08, 2.3, 0.01
+    k = np.arange(1, 15)
+    series = {s: {"series": {"along_v": (x + mu ** k * (s0 - x)).tolist()}}
+              for s, s0 in (("+", 1.0), ("-", -1.0))}
+    r = hb.separation({**series, "frac": frac})
+    assert r["rate"] == pytest.approx(mu, rel=1e-12)
+    assert r["orbit_offset"] == pytest.approx(x * frac, rel=1e-9)
+    assert r["drift"] == pytest.approx(-(mu - 1.0) * x)
+    assert hb.separation({"+": {}, "-": {}, "frac": frac}) == {}

@@ -758,8 +758,11 @@ def length_branches_cube(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS,
 PROTOCOL_OUT = Path("results/hook-protocol.json")
 BRANCH_512_OUT = Path("results/hook-branch-512.nc")  # pipeline.reports.hook_continue's cube
 VALIDATION_512_OUT = Path("results/hook-branch-512-validation.json")  # its orbit 12 (2e-4)
-# the same orbit started off along its unstable Floquet direction (not its deviation)
+# the same orbit started off along its unstable Floquet direction (not its deviation), at
+# +-1 % and (make hook-floquet-512-sizes) +-0.1 % and +-5 %
 FLOQUET_512_OUT = Path("results/hook-branch-512-floquet.json")
+FLOQUET_512_SIZES = (Path("results/hook-branch-512-floquet-0.001.json"),
+                     Path("results/hook-branch-512-floquet-0.05.json"))
 
 
 # ---- the whole diagram as Dask tasks ---------------------------------------------------------
@@ -1083,7 +1086,8 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
     L += _validation_lines(results / VALIDATION_OUT.name)
     L += _fine_branch_lines(results)
     L += _validation_lines(results / VALIDATION_512_OUT.name)
-    L += _validation_lines(results / FLOQUET_512_OUT.name)
+    for p in (FLOQUET_512_OUT, *FLOQUET_512_SIZES):
+        L += _validation_lines(results / p.name)
     L += _length_lines(results) + _protocol_lines(results)
     return L
 
@@ -1096,12 +1100,41 @@ def _validation_lines(vp: Path) -> list[str]:
     where = ("along its unstable Floquet direction (multiplier "
              f"{v['multiplier_re']:.4f} at {v['steps_per_period']} steps)"
              if v.get("along") == "floquet" else "of its deviation from twirling")
-    return [f"- +-{100 * v['frac']:g} % ({where}) time-domain check of orbit {v['index']} of "
-            f"`{Path(v.get('branch', '')).name}` (a_relax {v['value']:.5g} after its re-solve at "
-            f"{v['steps_per_period']} steps per period, which moved it by "
-            f"{v['value_shift']:.3g}; {v['integrator']} rtol {v['rtol']:g}): " + "; ".join(
-                f"{k}: {v[k]['outcome']} (envelope ratio {v[k]['ratio']:.3g} after "
-                f"{v[k]['t_end']:.3g} s)" for k in ("+", "-") if k in v)]
+    L = [f"- +-{100 * v['frac']:g} % ({where}) time-domain check of orbit {v['index']} of "
+         f"`{Path(v.get('branch', '')).name}` (a_relax {v['value']:.5g} after its re-solve at "
+         f"{v['steps_per_period']} steps per period, which moved it by "
+         f"{v['value_shift']:.3g}; {v['integrator']} rtol {v['rtol']:g}): " + "; ".join(
+             f"{k}: {v[k]['outcome']} (envelope ratio {v[k]['ratio']:.3g} after "
+             f"{v[k]['t_end']:.3g} s)" for k in ("+", "-") if k in v)]
+    sep = separation(v)
+    if sep:
+        L.append(f"  - the two sides part by {sep['rate']:.4f} per period over the first "
+                 f"{sep['periods']} periods (the multiplier: {v['multiplier_re']:.4f}); their "
+                 f"mean moves by {sep['drift']:+.3g} start offsets in the first period, which "
+                 f"puts the lab flow's own orbit {100 * sep['orbit_offset']:+.2g} % of the "
+                 "deviation along +v from the re-solved one")
+    return L
+
+
+def separation(v: dict, periods: int = 10) -> dict:
+    """From a validate_study JSON along "floquet": the rate at which its two sides part (the
+    difference of their offsets along v, a least-squares slope of its log over the first
+    ``periods`` periods: the lab flow's own multiplier, independent of where the orbit lies),
+    and where the lab flow's orbit lies along v. The sides' mean m moves as
+    m_1 - x = rate (m_0 - x) with m_0 = 0, so x = -m_1 / (rate - 1) start offsets, i.e.
+    orbit_offset = frac x of the orbit's deviation. {} without the series."""
+    try:
+        a, b = (np.asarray(v[k]["series"]["along_v"], dtype=float) for k in "+-")
+    except (KeyError, TypeError):
+        return {}
+    n = min(periods, len(a), len(b))
+    if n < 3:
+        return {}
+    sep = np.concatenate([[2.0], a[:n] - b[:n]])
+    rate = float(np.exp(np.polyfit(np.arange(n + 1), np.log(np.abs(sep)), 1)[0]))
+    drift = float((a[0] + b[0]) / 2.0)
+    return {"rate": rate, "periods": int(n), "drift": drift,
+            "orbit_offset": float(-drift / (rate - 1.0) * v["frac"]) if rate != 1.0 else math.nan}
 
 
 def _fine_branch_lines(results: Path) -> list[str]:

@@ -649,6 +649,7 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
         # offset from the orbit along v in units of the start's (+-1 at t = 0; grows by mu
         # per period while linear), which shows which way each side left
         series = {"t": [], "ratio": [], "axis_angle_max": [], "along_v": []}
+        status = 0
         while t < t_max:
             t_next = t + dt
             if own:
@@ -657,8 +658,9 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
             else:
                 prob.sync(t)
                 _, code = integ.advance(prob, t, t_next, stats)
-                if code:
+                if code:  # the integrator's status (solver.integrators.base codes)
                     outcome = outcome if outcome != "undecided" else "diverged"
+                    status = int(code)
                     break
                 Xm, Dm = from_lab(prob.X, prob.D, t_next, mf.omega)
             t = t_next
@@ -687,7 +689,8 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
         out[name] = {"outcome": outcome, "t_decided": t_dec, "t_end": t, "ratio": ratio,
                      "axis_angle_last_period": ang if k % 8 else ang_last,
                      "steps": stats.steps, "rhs_evals": stats.rhs_evals,
-                     "wall_s": _time.perf_counter() - t_wall, "series": series}
+                     "wall_s": _time.perf_counter() - t_wall, "series": series,
+                     "status": status}
         say(f"{name}{frac:g}: {outcome} (decided at {t_dec} s; ran {t:.4g} s, envelope ratio "
             f"{ratio:.3g}, {out[name]['wall_s']:.1f} s wall)")
     return out

@@ -1106,7 +1106,7 @@ def _validation_lines(vp: Path) -> list[str]:
          f"{v['value_shift']:.3g}; {v['integrator']} rtol {v['rtol']:g}): " + "; ".join(
              f"{k}: {v[k]['outcome']} (envelope ratio {v[k]['ratio']:.3g} after "
              f"{v[k]['t_end']:.3g} s)" for k in ("+", "-") if k in v)]
-    sep = separation(v)
+    sep = separation(v) if v["frac"] <= 0.01 else {}  # its linear estimates: small starts only
     if sep:
         L.append(f"  - the two sides part by {sep['rate']:.4f} per period over the first "
                  f"{sep['periods']} periods (the multiplier: {v['multiplier_re']:.4f}); their "

@@ -134,8 +134,11 @@ def cmd_length_branches(args) -> int:
     checks.in_dir(args.results, "--results")
     if args.workers is not None:
         checks.at_least(args.workers, 1, "--workers")
+    checks.within(args.angle_max, 0.0, 180.0, "--angle-max")
+    checks.at_least(args.max_orbits, 1, "--max-orbits")
     out = length_branches_study(args.scene, _lengths(args.lengths), args.results,
-                                args.scheduler, args.workers, stored_only=args.stored_only)
+                                args.scheduler, args.workers, stored_only=args.stored_only,
+                                angle_max=args.angle_max, max_orbits=args.max_orbits)
     print(f"{out}: written")
     return 0
 
@@ -210,6 +213,7 @@ def register(sub) -> None:
         BRANCH_RANGE,
         BRANCH_STEPS,
         DIAGRAM_HI_512,
+        LENGTH_ANGLE_MAX,
         PROTOCOL_OUT,
         SCENE,
         THRESHOLDS_OUT,
@@ -262,6 +266,9 @@ def register(sub) -> None:
     lb.add_argument("--lengths", default=",".join(str(n) for n in BRANCH_LENGTHS),
                     help="hook lengths in segments besides the paper's 3: N..M or N1,N2")
     _cluster_options(lb, "2")
+    lb.add_argument("--angle-max", type=float, default=LENGTH_ANGLE_MAX,
+                    help="each branch ends past this largest axis angle (degree)")
+    lb.add_argument("--max-orbits", type=int, default=40, help="orbits per branch at most")
     lb.add_argument("--stored-only", action="store_true",
                     help="only the summary cube, from the stored branches")
     lb.set_defaults(func=cmd_length_branches)

@@ -670,10 +670,12 @@ def _first_unstable_angle(b, st) -> float:
 
 def length_branches_study(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS,
                           results: str | Path = "results", scheduler=None, workers=None,
-                          stored_only: bool = False, log=None) -> Path:
+                          stored_only: bool = False, angle_max: float = LENGTH_ANGLE_MAX,
+                          max_orbits: int = 40, log=None) -> Path:
     """One buckled branch per hook length (Dask tasks on the sweep engine's client; each
-    resumes from results/hook-branches/L<n>.nc), then their summary cube
-    (length_branches_cube). stored_only: only the cube, from the stored branches."""
+    resumes from results/hook-branches/L<n>.nc, up to angle_max degree or max_orbits), then
+    their summary cube (length_branches_cube over ``lengths``). stored_only: only the cube,
+    from the stored branches."""
     import xarray as xr
 
     from pipeline.sweeps.execute import gather_named, open_client
@@ -693,7 +695,8 @@ def length_branches_study(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS
     t0 = time.perf_counter()
     if not stored_only:
         def task(scene_path, name, results):
-            return length_branch_task(scene_path, int(name), hb[int(name)], results)
+            return length_branch_task(scene_path, int(name), hb[int(name)], results,
+                                      angle_max=angle_max, max_orbits=max_orbits)
 
         with open_client(scheduler, workers or 2) as client:
             gather_named(client, task, [str(n) for n in lengths],
@@ -772,6 +775,11 @@ DIAGRAM_HI_512 = 2.1e-4  # the 512-step continuation of `make hook-diagram` goes
 # 2e-4 (make hook-branch-512 goes on to 4e-4)
 TRIVIAL_OK = 0.01  # the continuation starts at the last orbit whose trivial multiplier is this
 # close to 1 (orbit 40 of 45 on hook-branch.nc: 0.0029; orbit 42: 0.017)
+HANDOVER_ANGLE = 65.0  # degree: the diagram's 256-step branch hands over to 512 steps here.
+# Measured (fresh run at 772ff95's successor): past 65.6 degrees the 256-step corrector slows
+# (5-8 Newton iterations, steps halved to 0.009) and the branch crawls, 67.84 -> 67.90 degrees
+# in 4 orbits of 25-48 s each, while its trivial multiplier stays within 0.02 of 1 (the
+# TRIVIAL_MAX end no longer fires since floquet's step fix)
 
 
 def continuation_orbit(path: str | Path) -> int:
@@ -792,17 +800,18 @@ def continuation_orbit(path: str | Path) -> int:
 def diagram_branch_task(scene_path: str, name: str, results: str,
                         hi_512: float = DIAGRAM_HI_512, sets=(), branch_kw=None,
                         continuation_kw=None) -> dict:
-    """One Dask task, the diagram's chain: the 256-step branch from the HB (branch_study,
-    resumes), then its 512-step continuation (pipeline.reports.hook_continue, resumes) from
-    continuation_orbit up to a_relax = hi_512. branch_kw, continuation_kw: more keywords of
-    branch_study and continue_branch (a small test's limits; continuation_kw False: no
-    continuation). Returns each part's wall time
+    """One Dask task, the diagram's chain: the 256-step branch from the HB up to
+    HANDOVER_ANGLE (branch_study, resumes), then its 512-step continuation
+    (pipeline.reports.hook_continue, resumes) from continuation_orbit up to a_relax = hi_512.
+    branch_kw, continuation_kw: more keywords of branch_study and continue_branch (a small
+    test's limits; continuation_kw False: no continuation). Returns each part's wall time
     (s) and the orbit continued from."""
     from pipeline.reports.hook_continue import continue_branch
 
     results = Path(results)
     t0 = time.perf_counter()
-    bp = branch_study(scene_path, results / BRANCH_OUT.name, sets, **(branch_kw or {}))
+    bp = branch_study(scene_path, results / BRANCH_OUT.name, sets,
+                      **{"angle_max": HANDOVER_ANGLE, **(branch_kw or {})})
     t1 = time.perf_counter()
     if continuation_kw is False:  # the thresholds and the 256-step branch only
         return {"branch": t1 - t0, "continuation": math.nan, "orbit": -1}

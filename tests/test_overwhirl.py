@@ -364,3 +364,27 @@ def test_unstable_orbit_parts_along_its_floquet_direction():
     big = max(abs(m) for k, m in enumerate(mu_ref) if k != itr_ref)
     assert r["multiplier_re"] == pytest.approx(big, abs=1e-3)
     assert r["+"]["outcome"] == "large" and r["-"]["outcome"] == "twirling"
+
+
+def test_branch_floquet_recomputes_in_place(tmp_path):
+    """`whirl branch-floquet` on a copy of branch-coarse.nc, one orbit: its multipliers come
+    back from the chart the cube stores (the 84-degree orbit's 1.0363, as floquet gives in
+    either chart), the others are untouched, and the cube says which code did it."""
+    import json
+    import shutil
+
+    from pipeline.cli.main import main
+
+    cube = tmp_path / "b.nc"
+    shutil.copy("results/branch-coarse.nc", cube)
+    with xr.open_dataset(cube) as ds:
+        before = ds["multiplier_max"].values.copy()
+    assert main(["branch-floquet", str(cube), "--index", "14", "--nev", "4"]) == 0
+    with xr.open_dataset(cube) as ds:
+        after = ds["multiplier_max"].values
+        rec = json.loads(ds.attrs["floquet_recomputed_json"])
+        assert int(ds["stability"].values[14]) == 0  # unstable
+    assert after[14] == pytest.approx(1.0363, abs=2e-4)
+    others = np.arange(len(before)) != 14
+    np.testing.assert_array_equal(after[others], before[others])
+    assert rec["orbits"] == [14] and rec["code_version"]

@@ -229,6 +229,35 @@ def cmd_diagram_check(args) -> int:
     return 0
 
 
+def cmd_branch_floquet(args) -> int:
+    from pathlib import Path
+
+    import xarray as xr
+
+    from pipeline.studies.branch import recompute_floquet
+    from solver.config import ConfigError
+
+    if not Path(args.cube).is_file():
+        raise ConfigError(f"{args.cube}: no such file")
+    checks.at_least(args.nev, 2, "--nev")
+    try:
+        with xr.open_dataset(args.cube) as ds:
+            n = ds.sizes.get("orbit", 0)
+            st = ds["stability"].values.astype(int) if "stability" in ds else None
+    except Exception as exc:  # noqa: BLE001 - netCDF/HDF5 raise many types on a bad file
+        raise ConfigError(f"{args.cube}: not a readable branch cube ({type(exc).__name__})"
+                          ) from None
+    if st is None:
+        raise ConfigError(f"{args.cube}: not a branch cube (no stability)")
+    idx = args.index if args.index else [i for i in range(n) if st[i] > -2]
+    bad = [i for i in idx if not 0 <= i < n]
+    if bad:
+        raise ConfigError(f"--index: {bad[0]} outside the cube's {n} orbits")
+    recompute_floquet(args.cube, idx, nev=args.nev, log=lambda s: print(s, flush=True))
+    print(f"{args.cube}: multipliers of {len(idx)} orbits recomputed")
+    return 0
+
+
 def register(sub) -> None:
     """Add `whirl branch` and `whirl branch-figure` to the `whirl` parser's subparsers."""
     p = sub.add_parser("branch", help="periodic orbits from the Hopf point: continuation, "
@@ -273,6 +302,13 @@ def register(sub) -> None:
     p.add_argument("--figure", default=None, help="also draw the diagram to FIGURE(.png/.pdf)")
     p.add_argument("--json", action="store_true", help="last line: the summary as JSON")
     p.set_defaults(func=cmd_branch)
+    fq = sub.add_parser("branch-floquet", help="recompute the Floquet multipliers (and "
+                        "stability) of stored orbits in place")
+    fq.add_argument("cube")
+    fq.add_argument("--index", type=int, nargs="+", default=None,
+                    help="orbit indices (default: every orbit that has multipliers)")
+    fq.add_argument("--nev", type=int, default=6, help="multipliers per orbit")
+    fq.set_defaults(func=cmd_branch_floquet)
     v = sub.add_parser("branch-validate", help="time-domain check of stored orbits: +-1 %% of "
                        "the amplitude leaves outwards / towards twirling")
     v.add_argument("cube")

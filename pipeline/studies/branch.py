@@ -764,7 +764,11 @@ def recompute_floquet(path, indices, nev: int = 6, log=None) -> Path:
         ds["floquet_wall_time"].values[i] = _time.perf_counter() - t0
         say(f"orbit {i}: |mu|max {ds['multiplier_max'].values[i]:.5f} "
             f"({stability_of(mu, itr)}), {nfl} flows")
-    write_atomic(ds, path)
+        # stored after each orbit (a long recomputation resumes nothing, but keeps its work)
+        ds.attrs["floquet_recomputed_json"] = json.dumps(
+            {"code_version": code_version(), "orbits": [int(j) for j in indices],
+             "done_through": int(i)})
+        write_atomic(ds, path)
     return path
 
 

@@ -1097,8 +1097,26 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
     L += _validation_lines(results / VALIDATION_512_OUT.name)
     for p in (FLOQUET_512_OUT, *FLOQUET_512_SIZES):
         L += _validation_lines(results / p.name)
-    L += _length_lines(results) + _protocol_lines(results)
+    L += _length_lines(results) + _protocol_lines(results) + _cost_lines(results)
     return L
+
+
+def _cost_lines(results: Path) -> list[str]:
+    """Where the time of `make hook-diagram` went (diagram_study's JSON)."""
+    cp = results / DIAGRAM_COST_OUT.name
+    if not cp.is_file():
+        return []
+    c = json.loads(cp.read_text())
+    parts = c.get("threshold_parts_s", {})
+    thr = (f"the {len(parts)} threshold parts {sum(parts.values()):.0f} s in all "
+           f"({min(parts.values()):.0f}-{max(parts.values()):.0f} s each) beside the chain"
+           if parts else "the stored thresholds kept")
+    return [f"- the whole diagram (`make hook-diagram`, code {c['code_version']}, "
+            f"{c['workers']} workers on {c.get('cpus', '?')} cores, {c.get('created', '')}): "
+            f"{c['wall_time_s']:.0f} s wall: {thr}; the 256-step branch "
+            f"{c['branch_256_s']:.0f} s, its 512-step continuation from orbit "
+            f"{c['continuation_from_orbit']} to a_relax {c['continuation_hi']:.3g} "
+            f"{c['continuation_512_s']:.0f} s, the figure {c['figure_s']:.1f} s"]
 
 
 def _validation_lines(vp: Path) -> list[str]:

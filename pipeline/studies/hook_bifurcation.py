@@ -1010,7 +1010,21 @@ def branch_summary(path: str | Path = BRANCH_OUT) -> dict:
         "wall_time_s": float(ds.attrs.get("study_wall_time_s", ds.attrs.get("wall_time_s",
                                                                              math.nan))),
         "timings": timings, "code_version": ds.attrs.get("code_version", ""),
+        "recomputed": _recomputed(ds),
     }
+
+
+def _recomputed(ds) -> dict:
+    """whirl branch-floquet's record on a cube (its code, and the last orbit's trivial
+    multiplier's distance from 1 after it), or {}."""
+    rec = json.loads(ds.attrs.get("floquet_recomputed_json", "{}"))
+    if not rec:
+        return {}
+    itr = ds["trivial_index"].values.astype(int)
+    mu = ds["multiplier_re"].values + 1j * ds["multiplier_im"].values
+    last = max(i for i in rec["orbits"])
+    return {"code_version": rec["code_version"], "orbits": len(rec["orbits"]), "last": last,
+            "trivial_off": float(abs(mu[last, itr[last]] - 1.0))}
 
 
 def reproduction_lines(results: str | Path = "results") -> list[str]:
@@ -1084,6 +1098,17 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
               f"{s['steps']} steps per period): periodic orbits in the motor's frame (Im lambda "
               f"= {s['crossing_frequency']:.1f} rad/s at the HB, a_relax = {s['p_hb']:.5g}; "
               f"nearly static in the lab), {s['orbits']} orbits, ending: {s['end_reason']}."]
+        r = s["recomputed"]
+        if r:
+            from solver.bifurcation.continuation import TRIVIAL_MAX
+
+            why = (", so the end above came from the old step's round-off, not from the "
+                   "map's resolution" if r["trivial_off"] < TRIVIAL_MAX
+                   and "no longer resolves" in s["end_reason"] else "")
+            L.append(f"- multipliers of its {r['orbits']} orbits with multipliers recomputed "
+                     f"(`whirl branch-floquet`, code {r['code_version']}, the difference step "
+                     f"of the Floquet products fixed): the last orbit's trivial multiplier is "
+                     f"now {r['trivial_off']:.2g} from 1{why}")
         L += _fold_lines(s["folds"])
         for c in s["fold_checks"]:
             if "dvalue" in c:

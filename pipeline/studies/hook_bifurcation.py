@@ -1136,7 +1136,7 @@ def _cost_lines(results: Path) -> list[str]:
     thr = (f"the {len(parts)} threshold parts {sum(parts.values()):.0f} s in all "
            f"({min(parts.values()):.0f}-{max(parts.values()):.0f} s each) beside the chain"
            if parts else "the stored thresholds kept")
-    return [f"- the whole diagram (`make hook-diagram`, code {c['code_version']}, "
+    return ["", f"The whole diagram (`make hook-diagram`, code {c['code_version']}, "
             f"{c['workers']} workers on {c.get('cpus', '?')} cores, {c.get('created', '')}): "
             f"{c['wall_time_s']:.0f} s wall: {thr}; the 256-step branch "
             f"{c['branch_256_s']:.0f} s, its 512-step continuation from orbit "
@@ -1149,8 +1149,8 @@ def _validation_lines(vp: Path) -> list[str]:
     if not vp.is_file():
         return []
     v = json.loads(vp.read_text())
-    where = ("along its unstable Floquet direction (multiplier "
-             f"{v['multiplier_re']:.4f} at {v['steps_per_period']} steps)"
+    where = ("along its unstable Floquet direction, multiplier "
+             f"{v['multiplier_re']:.4f} at {v['steps_per_period']} steps"
              if v.get("along") == "floquet" else "of its deviation from twirling")
     L = [f"- +-{100 * v['frac']:g} % ({where}) time-domain check of orbit {v['index']} of "
          f"`{Path(v.get('branch', '')).name}` (a_relax {v['value']:.5g} after its re-solve at "

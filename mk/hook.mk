@@ -36,7 +36,7 @@ hook-studies: fig6 hook-bending hook-twist hook-length
 
 # The hook's instability as a bifurcation diagram (issue 30, pipeline/studies/hook_bifurcation.py),
 # in the frame turning with the motor (570 Hz, hook relaxed: the schedule's first entry).
-.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol hook-validate-512 hook-floquet-512 hook-floquet-512-sizes hook-length-4ds-paper
+.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol hook-validate-512 hook-floquet-512 hook-floquet-512-sizes hook-length-4ds-paper hook-branch-1024
 
 ## make hook-thresholds: Hopf points of twirling in a_relax at L_h = 2..13 ds, in omega at
 ## a_relax = 2e-4 (3 ds), the ds/2 check with eps held; Greenhill's M_t L_h / 2 pi beside each
@@ -101,3 +101,9 @@ hook-floquet-512-sizes: $(STAMP) | clean-tree
 hook-length-4ds-paper: $(STAMP) | clean-tree
 	$(HOOK) hook-length-branches --lengths 4 --angle-max 75 --max-orbits 70
 	$(HOOK) hook-length-branches --stored-only
+
+## make hook-branch-1024: the 512-step branch's orbit 43 (112.6 degree, where its corrector
+## stalls one orbit later) re-solved at 1024 steps and followed on up to a_relax 4e-4 or 40
+## orbits (results/hook-branch-1024.nc; resumes; ~1 min per orbit on 2 cores).
+hook-branch-1024: $(STAMP) | clean-tree
+	$(VENV)/bin/python -m pipeline.reports.hook_continue --cube results/hook-branch-512.nc --orbit 43 --steps 1024 --out results/hook-branch-1024.nc --hi 4e-4 --max-orbits 40

@@ -760,6 +760,7 @@ def length_branches_cube(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS,
 
 PROTOCOL_OUT = Path("results/hook-protocol.json")
 BRANCH_512_OUT = Path("results/hook-branch-512.nc")  # pipeline.reports.hook_continue's cube
+BRANCH_1024_OUT = Path("results/hook-branch-1024.nc")  # the same from the 512-step one's end
 VALIDATION_512_OUT = Path("results/hook-branch-512-validation.json")  # its orbit 12 (2e-4)
 # the same orbit started off along its unstable Floquet direction (not its deviation), at
 # +-1 % and (make hook-floquet-512-sizes) +-0.1 % and +-5 %
@@ -1190,10 +1191,15 @@ def separation(v: dict, periods: int = 10) -> dict:
 
 
 def _fine_branch_lines(results: Path) -> list[str]:
-    """The branch continued at more steps per period (pipeline.reports.hook_continue)."""
+    """The branch continued at more steps per period (pipeline.reports.hook_continue): 512
+    steps from the 256-step branch, 1024 from the 512-step branch's end."""
+    return (_continued_lines(results / BRANCH_512_OUT.name, "hook-branch-512")
+            + _continued_lines(results / BRANCH_1024_OUT.name, "hook-branch-1024"))
+
+
+def _continued_lines(fp: Path, target: str) -> list[str]:
     import xarray as xr
 
-    fp = results / BRANCH_512_OUT.name
     if not fp.is_file():
         return []
     with xr.open_dataset(fp) as f:
@@ -1201,7 +1207,7 @@ def _fine_branch_lines(results: Path) -> list[str]:
     p, am = f["value"].values, f["axis_angle_max"].values
     folds = json.loads(f.attrs.get("folds_json", "[]"))
     L = ["", f"Continued past that end at {int(f.attrs.get('steps_per_period', 0))} steps per "
-         f"period (`make hook-branch-512`, `results/{fp.name}`, from "
+         f"period (`make {target}`, `results/{fp.name}`, from "
          f"{f.attrs.get('start_source', '')}; code {f.attrs.get('code_version', '')}; "
          f"{_orbit_seconds(f):.0f} s of shooting and Floquet): {p.size} orbits, a_relax "
          f"{p.min():.5g} .. {p.max():.5g}, buckling angle {am.min():.2f} .. {am.max():.2f} "

@@ -1338,13 +1338,15 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
         for f in json.loads(b.attrs.get("folds_json", "[]")):
             ax.plot(f["value"] * 1e4, f.get("amplitude", np.nan), "s", color="C3",
                     label=f"fold {f['value']:.4g}")
-    fp = results / BRANCH_512_OUT.name
-    if fp.is_file():
+    for fp, color in ((results / BRANCH_512_OUT.name, "C4"), (results / BRANCH_1024_OUT.name,
+                                                              "C5")):
+        if not fp.is_file():
+            continue
         with xr.open_dataset(fp) as f:
             f = f.load()
         _stable_dashed(ax, f["value"].values * 1e4, f["axis_angle_max"].values,
-                       _stability(f), "C4")
-        ax.plot([], [], "--", color="C4",
+                       _stability(f), color)
+        ax.plot([], [], "--", color=color,
                 label=f"the same at {int(f.attrs.get('steps_per_period', 0))} steps per period "
                       "(unstable; solid: stable)")
         for fo in json.loads(f.attrs.get("folds_json", "[]")):

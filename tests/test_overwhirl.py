@@ -377,6 +377,14 @@ def test_branch_floquet_recomputes_in_place(tmp_path):
 
     cube = tmp_path / "b.nc"
     shutil.copy("results/branch-coarse.nc", cube)
+    # blank orbit 14's stored multipliers first: the cube already holds 1.0363 there, so a
+    # recomputation that wrote nothing back would otherwise pass
+    with xr.open_dataset(cube) as ds:
+        ds = ds.load()
+    for name in ("multiplier_re", "multiplier_im", "multiplier_max"):
+        ds[name].values[14] = np.nan
+    ds["stability"].values[14] = -2
+    write_atomic(ds, cube)
     with xr.open_dataset(cube) as ds:
         before = ds["multiplier_max"].values.copy()
     assert main(["branch-floquet", str(cube), "--index", "14", "--nev", "4"]) == 0

@@ -114,10 +114,37 @@ def cmd_branch_figure(args) -> int:
     return 0
 
 
-def cmd_branch_validate(args) -> int:
+def _branch_cube(path, indices, negative: bool = False):
+    """A stored branch cube's orbits' stability codes (STAB: -2 where no multipliers), after
+    the checks every command on one makes: the file exists, is a branch cube, and has the
+    orbits ``indices`` (counted from the end too when ``negative``). Bad input raises
+    ConfigError (one line, exit 2)."""
     from pathlib import Path
 
     import xarray as xr
+
+    from solver.config import ConfigError
+
+    if not Path(path).is_file():
+        raise ConfigError(f"{path}: no such file")
+    try:
+        with xr.open_dataset(path) as ds:
+            ok = "param" in ds.attrs and "y" in ds and "stability" in ds
+            st = ds["stability"].values.astype(int) if ok else None
+    except Exception as exc:  # noqa: BLE001 - netCDF/HDF5 raise many types on a bad file
+        raise ConfigError(f"{path}: not a readable branch cube ({type(exc).__name__})"
+                          ) from None
+    if not ok:
+        raise ConfigError(f"{path}: not a branch cube (no orbits)")
+    n = len(st)
+    bad = [i for i in indices if not (-n if negative else 0) <= i < n]
+    if bad:
+        raise ConfigError(f"--index: {bad[0]} outside the cube's {n} orbits")
+    return st
+
+
+def cmd_branch_validate(args) -> int:
+
 
     from pipeline.studies.branch import validate_orbit
     from solver.config import ConfigError
@@ -131,20 +158,7 @@ def cmd_branch_validate(args) -> int:
         raise ConfigError(f"--integrator: one of {', '.join(sorted(REGISTRY))} or motorflow")
     if args.out:
         checks.out_file(args.out)
-    if not Path(args.cube).is_file():
-        raise ConfigError(f"{args.cube}: no such file")
-    try:
-        with xr.open_dataset(args.cube) as ds:
-            n = ds.sizes.get("orbit", 0)
-            ok = "param" in ds.attrs and "y" in ds
-    except Exception as exc:  # noqa: BLE001 - netCDF/HDF5 raise many types on a bad file
-        raise ConfigError(f"{args.cube}: not a readable branch cube ({type(exc).__name__})"
-                          ) from None
-    if not ok:
-        raise ConfigError(f"{args.cube}: not a branch cube (no orbits)")
-    bad = [i for i in args.index if not -n <= i < n]
-    if bad:
-        raise ConfigError(f"--index: {bad[0]} outside the cube's {n} orbits")
+    _branch_cube(args.cube, args.index, negative=True)
     res = []
     for i in args.index:
         r = validate_orbit(args.cube, i, frac=args.frac, t_max=args.t_max,
@@ -230,29 +244,11 @@ def cmd_diagram_check(args) -> int:
 
 
 def cmd_branch_floquet(args) -> int:
-    from pathlib import Path
-
-    import xarray as xr
-
     from pipeline.studies.branch import recompute_floquet
-    from solver.config import ConfigError
 
-    if not Path(args.cube).is_file():
-        raise ConfigError(f"{args.cube}: no such file")
     checks.at_least(args.nev, 2, "--nev")
-    try:
-        with xr.open_dataset(args.cube) as ds:
-            n = ds.sizes.get("orbit", 0)
-            st = ds["stability"].values.astype(int) if "stability" in ds else None
-    except Exception as exc:  # noqa: BLE001 - netCDF/HDF5 raise many types on a bad file
-        raise ConfigError(f"{args.cube}: not a readable branch cube ({type(exc).__name__})"
-                          ) from None
-    if st is None:
-        raise ConfigError(f"{args.cube}: not a branch cube (no stability)")
-    idx = args.index if args.index else [i for i in range(n) if st[i] > -2]
-    bad = [i for i in idx if not 0 <= i < n]
-    if bad:
-        raise ConfigError(f"--index: {bad[0]} outside the cube's {n} orbits")
+    st = _branch_cube(args.cube, args.index or [])
+    idx = args.index if args.index else [i for i in range(len(st)) if st[i] > -2]
     recompute_floquet(args.cube, idx, nev=args.nev, log=lambda s: print(s, flush=True))
     print(f"{args.cube}: multipliers of {len(idx)} orbits recomputed")
     return 0

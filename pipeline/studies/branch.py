@@ -562,6 +562,8 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
     from solver.run import Problem
 
     say = log or (lambda s: None)
+    if along not in ("deviation", "floquet"):  # before the re-solve, not after it
+        raise BranchError(f"along {along!r}: 'deviation' or 'floquet'")
     with xr.open_dataset(path) as ds:
         ds = ds.load()
     scene = scene_from_toml(ds.attrs["config_toml"])
@@ -624,8 +626,6 @@ def validate_orbit(path, index: int, frac: float = 0.01, t_max: float = 1.0,
         say(f"unstable multiplier {info_v['multiplier_re']:.5f}"
             f"{info_v['multiplier_im']:+.2g}j at {mf.steps} steps "
             f"({info_v['floquet_wall_s']:.0f} s); start offset {info_v['offset']:.3g}")
-    elif along != "deviation":
-        raise BranchError(f"along {along!r}: 'deviation' or 'floquet'")
     for sign, name in ((1.0, "+"), (-1.0, "-")):
         t_wall = _time.perf_counter()
         if along == "floquet":
@@ -764,11 +764,9 @@ def recompute_floquet(path, indices, nev: int = 6, log=None) -> Path:
         ds["floquet_wall_time"].values[i] = _time.perf_counter() - t0
         say(f"orbit {i}: |mu|max {ds['multiplier_max'].values[i]:.5f} "
             f"({stability_of(mu, itr)}), {nfl} flows")
-        # stored after each orbit (a long recomputation resumes nothing, but keeps its work)
-        ds.attrs["floquet_recomputed_json"] = json.dumps(
-            {"code_version": code_version(), "orbits": [int(j) for j in indices],
-             "done_through": int(i)})
-        write_atomic(ds, path)
+    ds.attrs["floquet_recomputed_json"] = json.dumps(
+        {"code_version": code_version(), "orbits": [int(j) for j in indices]})
+    write_atomic(ds, path)
     return path
 
 

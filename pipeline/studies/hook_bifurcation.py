@@ -487,7 +487,7 @@ def thresholds_study(scene_path: str | Path = SCENE, out: str | Path = THRESHOLD
     Each length, the omega HB and the resolution check are independent: one Dask task each on
     the sweep engine's client (scheduler, or a LocalCluster of ``workers``, default 2; 1 runs
     them here in turn). Measured: 703 s in turn at 14b400b, the parts 7-78 s per length."""
-    from pipeline.sweeps.execute import gather_named, open_client
+    from pipeline.sweeps.execute import open_client
 
     say = _say(log)
     t0 = time.perf_counter()
@@ -497,22 +497,36 @@ def thresholds_study(scene_path: str | Path = SCENE, out: str | Path = THRESHOLD
     if bad:
         raise HookBifurcationError(f"hook length {bad[0]} ds: need >= 1 segment")
     names = threshold_names(lengths, omega, resolution)
-    args = (str(scene_path), tuple(sets), lo, hi)
     if (workers == 1 and scheduler is None) or len(names) == 1:
-        parts = {n: threshold_part(args[0], n, *args[1:], log=say) for n in names}
+        parts = {n: threshold_part(str(scene_path), n, tuple(sets), lo, hi, log=say)
+                 for n in names}
     else:
-        def done(name, r):
-            row = r[0][-1] if isinstance(r[0], list) else r[0]
-            say(f"threshold part {name}: {'omega' if name == 'omega' else KEY} = "
-                f"{row.get('value', math.nan):.6g} ({r[1]:.0f} s)")
-
         with open_client(scheduler, workers or 2) as client:
-            parts = gather_named(client, threshold_part, names, args, key="hook-threshold",
-                                 label="hook threshold", on_done=done)
-    workers_attr = 1 if (workers == 1 and scheduler is None) else (scheduler or int(workers or 2))
-    out = write_thresholds(parts, lengths, scene, time.perf_counter() - t0, workers_attr, out)
+            parts = gather_thresholds(client, scene_path, names, sets, lo, hi, say)
+    out = write_thresholds(parts, lengths, scene, time.perf_counter() - t0,
+                           workers_label(scheduler, workers), out)
     say(f"{out}: {len(lengths)} thresholds ({time.perf_counter() - t0:.0f} s)")
     return out
+
+
+def gather_thresholds(client, scene_path, names, sets, lo, hi, say) -> dict:
+    """threshold_part for each name as one Dask task on ``client``, each reported as it
+    comes back: {name: (result, wall s)}."""
+    from pipeline.sweeps.execute import gather_named
+
+    def done(name, r):
+        row = r[0][-1] if isinstance(r[0], list) else r[0]
+        say(f"threshold part {name}: {'omega' if name == 'omega' else KEY} = "
+            f"{row.get('value', math.nan):.6g} ({r[1]:.0f} s)")
+
+    return gather_named(client, threshold_part, names, (str(scene_path), tuple(sets), lo, hi),
+                        key="hook-threshold", label="hook threshold", on_done=done)
+
+
+def workers_label(scheduler, workers) -> str | int:
+    """What ran a study's tasks, for its outputs: the scheduler's address, else the
+    LocalCluster's worker count (default 2; 1 also when they ran here in turn)."""
+    return scheduler or int(workers or 2)
 
 
 def threshold_names(lengths, omega: bool = True, resolution: bool = True) -> list[str]:
@@ -835,7 +849,7 @@ def diagram_study(scene_path: str | Path = SCENE, results: str | Path = "results
     time went to results/hook-diagram-cost.json. sets, lengths, omega, resolution,
     branch_kw, continuation_kw: as thresholds_study and diagram_branch_task take them (the
     defaults are the committed diagram's)."""
-    from pipeline.sweeps.execute import gather_named, open_client
+    from pipeline.sweeps.execute import open_client
     from pipeline.sweeps.store import write_json_atomic
     from solver.version import code_version
 
@@ -855,13 +869,11 @@ def diagram_study(scene_path: str | Path = SCENE, results: str | Path = "results
         chain = client.submit(diagram_branch_task, str(scene_path), "chain", str(results),
                               hi_512, tuple(sets), branch_kw, continuation_kw,
                               key="hook-diagram-chain", pure=False)
-        parts = gather_named(
-            client, threshold_part, names, (str(scene_path), tuple(sets), None, None),
-            key="hook-threshold", label="hook threshold",
-            on_done=lambda n, r: say(f"threshold part {n}: {r[1]:.0f} s")) if names else {}
+        parts = gather_thresholds(client, scene_path, names, sets, None, None,
+                                  say) if names else {}
         if parts:
             write_thresholds(parts, lengths, scene, time.perf_counter() - t0,
-                             scheduler or int(workers or 2), tp)
+                             workers_label(scheduler, workers), tp)
             say(f"{tp}: written ({time.perf_counter() - t0:.0f} s)")
         try:
             times = chain.result()
@@ -871,7 +883,7 @@ def diagram_study(scene_path: str | Path = SCENE, results: str | Path = "results
         f"{times['continuation']:.0f} s")
     t_fig = time.perf_counter()
     fig = diagram_figure(results)
-    cost = {"wall_time_s": time.perf_counter() - t0, "workers": scheduler or int(workers or 2),
+    cost = {"wall_time_s": time.perf_counter() - t0, "workers": workers_label(scheduler, workers),
             "threshold_parts_s": {n: v[1] for n, v in parts.items()},
             "thresholds_kept": not names, "branch_256_s": times["branch"],
             "continuation_512_s": times["continuation"], "continuation_from_orbit":
@@ -1023,7 +1035,7 @@ def _recomputed(ds) -> dict:
         return {}
     itr = ds["trivial_index"].values.astype(int)
     mu = ds["multiplier_re"].values + 1j * ds["multiplier_im"].values
-    last = max(i for i in rec["orbits"])
+    last = max(rec["orbits"])
     return {"code_version": rec["code_version"], "orbits": len(rec["orbits"]), "last": last,
             "trivial_off": float(abs(mu[last, itr[last]] - 1.0))}
 
@@ -1127,12 +1139,16 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
     return L
 
 
+def _stored_json(path: Path) -> dict | None:
+    """A study's JSON result (the report's blocks read these), or None before it ran."""
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
 def _cost_lines(results: Path) -> list[str]:
     """Where the time of `make hook-diagram` went (diagram_study's JSON)."""
-    cp = results / DIAGRAM_COST_OUT.name
-    if not cp.is_file():
+    c = _stored_json(results / DIAGRAM_COST_OUT.name)
+    if c is None:
         return []
-    c = json.loads(cp.read_text())
     parts = c.get("threshold_parts_s", {})
     thr = (f"the {len(parts)} threshold parts {sum(parts.values()):.0f} s in all "
            f"({min(parts.values()):.0f}-{max(parts.values()):.0f} s each) beside the chain"
@@ -1147,9 +1163,9 @@ def _cost_lines(results: Path) -> list[str]:
 
 def _validation_lines(vp: Path) -> list[str]:
     """The +-frac time-domain check of one branch orbit (validate_study's JSON)."""
-    if not vp.is_file():
+    v = _stored_json(vp)
+    if v is None:
         return []
-    v = json.loads(vp.read_text())
     where = ("along its unstable Floquet direction, multiplier "
              f"{v['multiplier_re']:.4f} at {v['steps_per_period']} steps"
              if v.get("along") == "floquet" else "of its deviation from twirling")
@@ -1268,9 +1284,9 @@ def _length_lines(results: Path) -> list[str]:
 def _protocol_lines(results: Path) -> list[str]:
     """The Fig. 6 run placed against twirling's basin (protocol_study)."""
     pp = results / PROTOCOL_OUT.name
-    if not pp.is_file():
+    r = _stored_json(pp)
+    if r is None:
         return []
-    r = json.loads(pp.read_text())
     L = ["", f"The paper's protocol on the diagram (`make hook-protocol`, `results/{pp.name}`): "
          f"the Fig. 6 run ({r['run']}, code {r['run_code_version']}) reverses to CCW with the "
          f"hook relaxed at {r['t_switch_s']:g} s ({r['frequency_hz']:g} Hz, a_relax "
@@ -1352,9 +1368,8 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
         for fo in json.loads(f.attrs.get("folds_json", "[]")):
             ax.plot(fo["value"] * 1e4, fo.get("amplitude", np.nan), "s", color="C3",
                     label=f"fold {fo['value']:.4g}")
-    pp = results / PROTOCOL_OUT.name
-    if pp.is_file():
-        pr = json.loads(pp.read_text())
+    pr = _stored_json(results / PROTOCOL_OUT.name)
+    if pr is not None:
         ax.plot(pr["a_relax"] * 1e4, pr["angle_max_deg"], "*", color="C2", ms=10,
                 label=f"Fig. 6 run, relaxed phase: max {pr['angle_max_deg']:.2f} deg")
     rp = results / "hook-bending-relax.nc"

@@ -84,7 +84,7 @@ from ..rotations import relative_quaternion
 from .frame import MotorFrame, value_of, with_value
 
 NEAR_ONE = 0.05  # multipliers within this of 1 are the trivial one's partners (floquet)
-FD_REL = 1e-7  # relative step of the flow differences (of |y| + 1e-3)
+FD_REL = 1e-7  # relative step of the flow differences (shoot: of rms y + 1e-3; floquet below)
 FLOQUET_SCALE = 1.0  # the Floquet products' step is FD_REL x max(rms y, this) (um, rad)
 REUSE_CONTRACTION = 0.01  # reused factors in the products while Newton contracts this fast
 STEPS_PER_PERIOD = 64  # fixed Rosenbrock steps per period (measured: module doc, report)

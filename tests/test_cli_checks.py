@@ -125,6 +125,8 @@ BAD = [
     (["branch-floquet", "results/none.nc"], "no such file"),
     (["branch-floquet", "results/branch-coarse.nc", "--index", "999"], "--index"),
     (["branch-floquet", "results/branch-coarse.nc", "--nev", "1"], "--nev"),
+    (["branch-measures", "results/none.nc"], "no such file"),
+    (["branch-measures", "results/branch-coarse.nc", "--index", "-1"], "--index"),
     (["hook-protocol", "--run", "results/none.nc"], "--run"),
     (["hook-protocol", "--branch", "results/none.nc"], "--branch"),
     (["hook-protocol", "--out", "README.md/x.json"], "--out"),

@@ -171,3 +171,46 @@ def test_resume_continues_in_the_stored_chart(start, tmp_path, monkeypatch):
     assert b.value == pytest.approx(a.value, rel=1e-12)
     assert b.T == pytest.approx(a.T, rel=1e-12)
     assert np.abs(b.X - a.X).max() < 1e-10
+
+
+def _bent_rod(theta, ds):
+    """A discrete rod bent about its first director: neighbouring triads turn by theta[k]
+    about d1, each chord along its half-point triad's d3 (so gamma = (0, 0, 1) exactly)."""
+    M = len(theta) + 1
+    phi = np.concatenate([[0.0], np.cumsum(theta)])
+    D = np.zeros((M, 3, 3))
+    for k, f in enumerate(phi):  # rows: the directors R_x(phi) e_i
+        c, s = np.cos(f), np.sin(f)
+        D[k] = [[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]]
+    half = phi[:-1] + 0.5 * np.asarray(theta)
+    X = np.zeros((M, 3))
+    X[1:, 1] = np.cumsum(-ds * np.sin(half))
+    X[1:, 2] = np.cumsum(ds * np.cos(half))
+    return X, D
+
+
+def test_strain_extremes_of_a_bent_and_stretched_rod():
+    """bend_max is the per-segment turn 2 sin(theta/2) less the intrinsic Omega ds, at the
+    half point where it is largest; shear_max is a stretched segment's strain. theta up to
+    0.9 rad, where 2 sin(theta/2) = 0.8709 and theta itself differ by 0.03; the intrinsic
+    curvature (a 0.4 rad turn per segment about d1, Omega ds = 2 sin 0.2) is subtracted, so
+    a bend read without Omega comes out 0.40 too large."""
+    from types import SimpleNamespace
+
+    from solver.bifurcation.orbits import strain_extremes
+
+    ds, n = 0.05, 12
+    theta = np.linspace(0.45, 0.2, n)
+    theta[7] = 0.9  # the largest turn, at half point 7
+    X, D = _bent_rod(theta, ds)
+    body = SimpleNamespace(Omega=np.tile([2 * np.sin(0.2) / ds, 0.0, 0.0], (n, 1)),
+                           gam0=np.tile([0.0, 0.0, 1.0], (n, 1)))
+    straight = _bent_rod(np.full(n, 0.4), ds)  # the reference itself: no strain at all
+    r = strain_extremes(body, ds, [straight, (X, D)])
+    assert r["bend_max"] == pytest.approx(2 * np.sin(0.45) - 2 * np.sin(0.2), abs=1e-12)
+    assert r["bend_max_s"] == pytest.approx(7.5 * ds)
+    assert r["shear_max"] < 1e-12
+    assert strain_extremes(body, ds, [straight])["bend_max"] < 1e-12
+    Xs = X.copy()
+    Xs[4:] += 0.03 * ds * (X[4] - X[3]) / np.linalg.norm(X[4] - X[3])  # chord 3 stretched 3 %
+    assert strain_extremes(body, ds, [(Xs, D)])["shear_max"] == pytest.approx(0.03, abs=1e-12)

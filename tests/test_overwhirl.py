@@ -396,3 +396,41 @@ def test_branch_floquet_recomputes_in_place(tmp_path):
     others = np.arange(len(before)) != 14
     np.testing.assert_array_equal(after[others], before[others])
     assert rec["orbits"] == [14] and rec["code_version"]
+
+
+def test_branch_measures_recomputes_in_place(tmp_path):
+    """`whirl branch-measures` on a copy of branch-coarse.nc (written before the strain
+    extremes existed), one orbit: its amplitudes come back as the branch computed them (the
+    recorded period at the cube's own steps, not the flow's default), the strain extremes
+    are added (at least the stored start state's own, below the bend bound the flow kept),
+    the other orbits get NaN, and the code is recorded."""
+    import json
+    import shutil
+
+    from pipeline.cli.main import main
+    from solver.config import scene_from_toml
+    from solver.elastic import strains_of
+    from solver.geometry import build_body
+
+    cube = tmp_path / "b.nc"
+    shutil.copy("results/branch-coarse.nc", cube)
+    with xr.open_dataset(cube) as ds:
+        assert "bend_max" not in ds
+        ds = ds.load()
+    stored = float(ds["axis_angle_max"].values[14])
+    ds["axis_angle_max"].values[14] = np.nan
+    write_atomic(ds, cube)
+    assert main(["branch-measures", str(cube), "--index", "14"]) == 0
+    with xr.open_dataset(cube) as ds:
+        assert ds["axis_angle_max"].values[14] == pytest.approx(stored, rel=1e-9)
+        bend, shear = float(ds["bend_max"].values[14]), float(ds["shear_max"].values[14])
+        assert ds["bend_max"].attrs["units"] == "rad"
+        assert np.isnan(ds["bend_max"].values[13])
+        assert json.loads(ds.attrs["measures_recomputed_json"])["orbits"] == [14]
+        scene = scene_from_toml(ds.attrs["config_toml"])
+        X, D = ds["X"].values[14], ds["D"].values[14]
+    body = build_body(scene)
+    _, kap, gam = strains_of(X, D, scene.rod.ds)
+    at0 = np.abs(kap - body.Omega).max() * scene.rod.ds
+    assert at0 <= bend < scene.limits.bend_bound
+    assert np.abs(gam - body.gam0).max() <= shear < scene.limits.strain_bound

@@ -254,6 +254,16 @@ def cmd_branch_floquet(args) -> int:
     return 0
 
 
+def cmd_branch_measures(args) -> int:
+    from pipeline.studies.branch import recompute_measures
+
+    _branch_cube(args.cube, args.index or [])
+    recompute_measures(args.cube, args.index, log=lambda s: print(s, flush=True))
+    print(f"{args.cube}: measures of {len(args.index) if args.index else 'all'} orbits "
+          "recomputed")
+    return 0
+
+
 def register(sub) -> None:
     """Add `whirl branch` and `whirl branch-figure` to the `whirl` parser's subparsers."""
     p = sub.add_parser("branch", help="periodic orbits from the Hopf point: continuation, "
@@ -305,6 +315,13 @@ def register(sub) -> None:
                     help="orbit indices (default: every orbit that has multipliers)")
     fq.add_argument("--nev", type=int, default=6, help="multipliers per orbit")
     fq.set_defaults(func=cmd_branch_floquet)
+    bm = sub.add_parser("branch-measures", help="recompute the per-orbit measures (axis "
+                        "angles, amplitude, tip, the strain extremes bend_max/shear_max) of "
+                        "stored orbits in place, one recorded period each")
+    bm.add_argument("cube")
+    bm.add_argument("--index", type=int, nargs="+", default=None,
+                    help="orbit indices (default: every orbit)")
+    bm.set_defaults(func=cmd_branch_measures)
     v = sub.add_parser("branch-validate", help="time-domain check of stored orbits: +-1 %% of "
                        "the amplitude leaves outwards / towards twirling")
     v.add_argument("cube")

@@ -13,7 +13,9 @@ on top (pipeline.studies.whirling.bifurcation_summary).
 The cube (dimension ``orbit``, in the order along the branch; every variable has units and
 long_name): ``value`` (the parameter), ``omega`` (Hz), ``period`` (s), ``axis_angle_max``,
 ``axis_angle_min`` (degree), ``axis_curvature_max``/``_min`` (1/um), ``amplitude_um``,
-``tip_radius_max`` (um), ``multiplier_re``/``_im`` (orbit, multiplier), ``multiplier_max``
+``tip_radius_max``, ``tip_z_min``/``_max`` (um), ``bend_max`` (rad: the largest turn per
+segment against limits.bend_bound), ``bend_max_s`` (um: where), ``shear_max`` (1),
+``multiplier_re``/``_im`` (orbit, multiplier), ``multiplier_max``
 (the largest non-trivial modulus), ``trivial_index``, ``stability`` (int8: 1 stable,
 0 unstable, -1 undetermined), ``residual``, ``newton``, ``gmres_total``, ``gmres_max``,
 ``flows``, ``floquet_flows``, ``wall_time``, ``floquet_wall_time``, ``is_fold``, the orbit's
@@ -48,6 +50,28 @@ STAB = {"stable": 1, "unstable": 0, "undetermined": -1, None: -2}  # None: not c
 # branch, LP a fold of cycles (CF), RUN the orbit solved from a run's state
 SPECIAL_CODES = {"none": 0, "HB": 1, "LP": 2, "PD": 3, "TR": 4, "RUN": 5}
 PARAM_UNITS = {"motor.frequency": "Hz"}
+# the per-orbit measures of solver.bifurcation.orbits.orbit_measures the cube stores:
+# (units, long_name)
+MEASURE_ATTRS = {
+    "axis_angle_max": ("degree", "largest axis angle along the orbit (the amplitude)"),
+    "axis_angle_min": ("degree", "smallest axis angle along the orbit"),
+    "axis_curvature_max": ("um-1", "largest mean axis curvature along the orbit (the "
+                           "initial-tilt measure)"),
+    "axis_curvature_min": ("um-1", "smallest mean axis curvature along the orbit"),
+    "amplitude_um": ("um", "largest rms distance of the free points from the orbit's mean "
+                     "shape"),
+    "tip_radius_max": ("um", "largest distance of the free end from the z axis along the "
+                       "orbit"),
+    "tip_z_min": ("um", "lowest height of the free end above the motor along the orbit "
+                  "(< 0: below it)"),
+    "tip_z_max": ("um", "largest height of the free end above the motor along the orbit"),
+    "bend_max": ("rad", "largest |kappa - Omega| ds along the orbit (the turn per segment "
+                 "that limits.bend_bound caps)"),
+    "bend_max_s": ("um", "arclength from the motor of the half point where bend_max occurs"),
+    "shear_max": ("1", "largest |gamma - gamma0| along the orbit (the strain that "
+                  "limits.strain_bound caps)"),
+}
+MEASURES = tuple(MEASURE_ATTRS)
 
 
 def _param_units(key: str) -> str:
@@ -100,22 +124,7 @@ def branch_dataset(branch: Branch, wall_s: float = math.nan) -> xr.Dataset:
         v("value", [o.value for o in orbs], pu, f"continuation parameter {branch.param}"),
         v("omega", [o.omega for o in orbs], "Hz", "motor frequency"),
         v("period", [o.T for o in orbs], "s", "period of the orbit in the motor's frame"),
-        v("axis_angle_max", meas("axis_angle_max"), "degree",
-          "largest axis angle along the orbit (the amplitude)"),
-        v("axis_angle_min", meas("axis_angle_min"), "degree",
-          "smallest axis angle along the orbit"),
-        v("axis_curvature_max", meas("axis_curvature_max"), "um-1",
-          "largest mean axis curvature along the orbit (the initial-tilt measure)"),
-        v("axis_curvature_min", meas("axis_curvature_min"), "um-1",
-          "smallest mean axis curvature along the orbit"),
-        v("amplitude_um", meas("amplitude_um"), "um",
-          "largest rms distance of the free points from the orbit's mean shape"),
-        v("tip_radius_max", meas("tip_radius_max"), "um",
-          "largest distance of the free end from the z axis along the orbit"),
-        v("tip_z_min", meas("tip_z_min"), "um",
-          "lowest height of the free end above the motor along the orbit (< 0: below it)"),
-        v("tip_z_max", meas("tip_z_max"), "um",
-          "largest height of the free end above the motor along the orbit"),
+        *[v(k, meas(k), *MEASURE_ATTRS[k]) for k in MEASURES],
         v("special_point", [SPECIAL_CODES[o.special or "none"] for o in orbs],
           "1",
           "special point on the branch (AUTO-style labels; flag_meanings)", dtype=np.int8),
@@ -253,10 +262,8 @@ def load_orbits(path: Path, start: BranchStart, steps: int | None = None
                 gmres=[int(ds["gmres_max"].values[i]),
                        int(ds["gmres_total"].values[i]) - int(ds["gmres_max"].values[i])],
                 flows=int(ds["flows"].values[i]), wall_s=float(ds["wall_time"].values[i]),
-                measures={k: float(ds[k].values[i]) if k in ds else math.nan for k in (
-                    "axis_angle_max", "axis_angle_min", "axis_curvature_max",
-                    "axis_curvature_min", "amplitude_um", "tip_radius_max", "tip_z_min",
-                    "tip_z_max")},
+                measures={k: float(ds[k].values[i]) if k in ds else math.nan
+                          for k in MEASURES},
                 special=_special_name(ds, i),
                 multipliers=mu if mu.size else None,
                 trivial=int(ds["trivial_index"].values[i]),
@@ -766,6 +773,41 @@ def recompute_floquet(path, indices, nev: int = 6, log=None) -> Path:
             f"({stability_of(mu, itr)}), {nfl} flows")
     ds.attrs["floquet_recomputed_json"] = json.dumps(
         {"code_version": code_version(), "orbits": [int(j) for j in indices]})
+    write_atomic(ds, path)
+    return path
+
+
+def recompute_measures(path, indices=None, log=None) -> Path:
+    """Recompute the per-orbit measures (MEASURES: the amplitudes and the strain extremes) of
+    stored orbits in place: one recorded flow of a period from each stored start state, with
+    the cube's steps per period (a cube written before a measure existed gets it this way;
+    its orbits are not re-solved). The code is recorded in ``measures_recomputed_json``."""
+    from pipeline.sweeps.store import write_atomic
+    from solver.bifurcation.orbits import MotorFlow, orbit_measures
+
+    say = log or (lambda s: None)
+    path = Path(path)
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    scene = scene_from_toml(ds.attrs["config_toml"])
+    steps = int(ds.attrs["steps_per_period"])
+    n = ds.sizes["orbit"]
+    indices = list(range(n)) if indices is None else [int(i) for i in indices]
+    for key in MEASURES:
+        if key not in ds:  # an older cube: the variable as branch_dataset declares it
+            ds[key] = xr.full_like(ds["axis_angle_max"], np.nan)
+            ds[key].attrs = dict(zip(("units", "long_name"), MEASURE_ATTRS[key]))
+    for i in indices:
+        mf = MotorFlow(scene, ds.attrs["param"], float(ds["value"].values[i]), steps=steps)
+        _, _, traj = mf.flow(ds["X"].values[i], ds["D"].values[i],
+                             float(ds["period"].values[i]), steps, record=True)
+        m = orbit_measures(mf, traj)
+        for key in MEASURES:
+            ds[key].values[i] = m[key]
+        say(f"orbit {i}: axis angle {m['axis_angle_max']:.2f} deg, bend {m['bend_max']:.3f} "
+            f"rad at s = {m['bend_max_s']:.4f} um, shear {m['shear_max']:.3g}")
+    ds.attrs["measures_recomputed_json"] = json.dumps(
+        {"code_version": code_version(), "orbits": indices})
     write_atomic(ds, path)
     return path
 

@@ -59,7 +59,8 @@ MotorFlow(scene, param="motor.frequency", value=None): the compiled problem at a
 PeriodicOrbit: the dataclass of one converged orbit (state, T, parameter, residual, cost, ...).
 shoot(mf_at, z0, ref, phase, k, c, ...) -> (z, info): the Newton-Krylov solve.
 floquet(mf, ref, y, T, steps, nev, base_flow=None) -> (multipliers, trivial index, flows).
-orbit_measures(mf, traj) -> dict: axis angle (max/min), amplitude in um along the orbit.
+orbit_measures(mf, traj) -> dict: axis angle (max/min), amplitude in um along the orbit,
+    and how near the orbit comes to the rod's strain limits (strain_extremes).
 OrbitError: a shooting that fails (Newton stalls, the flow diverges) with a one-line reason.
 """
 
@@ -75,6 +76,7 @@ import scipy.sparse.linalg as spla
 from numba import njit
 
 from ..config import ConfigError, Scene
+from ..elastic import strains_of
 from ..integrators.chart import chart_state, jinv_apply
 from ..integrators.rosw import TABLEAU, frame_rotations, lin_of, transformed, w_solve
 from ..jacobian import motor_frame_jacobian
@@ -664,7 +666,8 @@ def orbit_measures(mf: MotorFlow, traj) -> dict:
     tip_radius_max (um): the free end's largest distance from the motor axis z;
     tip_z_min/max (um): the free end's height above the motor (negative once the filament
     points below the motor: the measure that stays monotonic past 90 degrees, where the
-    tip's radius shrinks again as the helix folds back).
+    tip's radius shrinks again as the helix folds back);
+    bend_max (rad), bend_max_s (um), shear_max (1): strain_extremes along the orbit.
     """
     Xs = np.array([X for X, _ in traj[:-1]])
     ang = np.array([mf.axis_angle(X) for X in Xs])
@@ -676,7 +679,29 @@ def orbit_measures(mf: MotorFlow, traj) -> dict:
             "axis_curvature_max": float(curv.max()), "axis_curvature_min": float(curv.min()),
             "amplitude_um": float(dev.max()), "tip_radius_max": float(np.max(np.hypot(
                 Xs[:, -1, 0], Xs[:, -1, 1]))),
-            "tip_z_min": float(Xs[:, -1, 2].min()), "tip_z_max": float(Xs[:, -1, 2].max())}
+            "tip_z_min": float(Xs[:, -1, 2].min()), "tip_z_max": float(Xs[:, -1, 2].max()),
+            **strain_extremes(mf.body, mf.scene.rod.ds, traj[:-1])}
+
+
+def strain_extremes(body, ds: float, states) -> dict:
+    """How close a sequence of states (X, D) comes to the rod's strain limits.
+
+    bend_max (rad): the largest |kappa_i - Omega_i| ds over the states, half points and
+    components: the turn per segment that limits.bend_bound caps (for a bend about one
+    director by theta between neighbouring triads it is 2 sin(theta/2)); bend_max_s (um):
+    the arclength of the half point where it occurs ((k + 1/2) ds), so that a kink in a
+    compliant hook shows as s < L_h; shear_max (1): the largest |gamma_i - gamma0_i|, the
+    shear/stretch strain that limits.strain_bound caps.
+    """
+    bend, shear, k_bend = 0.0, 0.0, 0
+    for X, D in states:
+        _, kap, gam = strains_of(X, D, ds)
+        dev = np.abs(kap - body.Omega).max(axis=1) * ds
+        k = int(np.argmax(dev))
+        if dev[k] > bend:
+            bend, k_bend = float(dev[k]), k
+        shear = max(shear, float(np.abs(gam - body.gam0).max()))
+    return {"bend_max": bend, "bend_max_s": (k_bend + 0.5) * ds, "shear_max": shear}
 
 
 @dataclass

@@ -213,4 +213,6 @@ def test_strain_extremes_of_a_bent_and_stretched_rod():
     assert strain_extremes(body, ds, [straight])["bend_max"] < 1e-12
     Xs = X.copy()
     Xs[4:] += 0.03 * ds * (X[4] - X[3]) / np.linalg.norm(X[4] - X[3])  # chord 3 stretched 3 %
-    assert strain_extremes(body, ds, [(Xs, D)])["shear_max"] == pytest.approx(0.03, abs=1e-12)
+    r = strain_extremes(body, ds, [(Xs, D)])
+    assert r["shear_max"] == pytest.approx(0.03, abs=1e-12)
+    assert r["shear_max_s"] == pytest.approx(3.5 * ds)

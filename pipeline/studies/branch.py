@@ -14,9 +14,9 @@ The cube (dimension ``orbit``, in the order along the branch; every variable has
 long_name): ``value`` (the parameter), ``omega`` (Hz), ``period`` (s), ``axis_angle_max``,
 ``axis_angle_min`` (degree), ``axis_curvature_max``/``_min`` (1/um), ``amplitude_um``,
 ``tip_radius_max``, ``tip_z_min``/``_max`` (um), ``bend_max`` (rad: the largest turn per
-segment against limits.bend_bound), ``bend_max_s`` (um: where), ``shear_max`` (1),
-``multiplier_re``/``_im`` (orbit, multiplier), ``multiplier_max``
-(the largest non-trivial modulus), ``trivial_index``, ``stability`` (int8: 1 stable,
+segment against limits.bend_bound), ``bend_max_s`` (um: where), ``shear_max`` (1: against
+limits.strain_bound), ``shear_max_s`` (um), ``multiplier_re``/``_im`` (orbit, multiplier),
+``multiplier_max`` (the largest non-trivial modulus), ``trivial_index``, ``stability`` (int8: 1 stable,
 0 unstable, -1 undetermined), ``residual``, ``newton``, ``gmres_total``, ``gmres_max``,
 ``flows``, ``floquet_flows``, ``wall_time``, ``floquet_wall_time``, ``is_fold``, the orbit's
 start state ``X`` (orbit, point, xyz) and ``D`` (orbit, point, director, xyz) (the motor
@@ -70,6 +70,7 @@ MEASURE_ATTRS = {
     "bend_max_s": ("um", "arclength from the motor of the half point where bend_max occurs"),
     "shear_max": ("1", "largest |gamma - gamma0| along the orbit (the strain that "
                   "limits.strain_bound caps)"),
+    "shear_max_s": ("um", "arclength from the motor of the half point where shear_max occurs"),
 }
 MEASURES = tuple(MEASURE_ATTRS)
 

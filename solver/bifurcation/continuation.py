@@ -570,9 +570,6 @@ class Branch:
                 p3 = [o.value for o in self.orbits[-3:]]
                 if (p3[1] - p3[0]) * (p3[2] - p3[1]) < 0.0 and self._fold_new(len(self.orbits) - 2):
                     self._fold(store, say)
-                    if self.stop_after_fold is not None and \
-                            len(self.orbits) - self.folds[-1].orbit_index > self.stop_after_fold:
-                        pass
             if self.folds and self.stop_after_fold is not None and \
                     len(self.orbits) - 1 - self.folds[-1].orbit_index >= self.stop_after_fold:
                 self.end_reason = (f"stopped {self.stop_after_fold} orbits past the fold at "

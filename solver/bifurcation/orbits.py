@@ -667,7 +667,8 @@ def orbit_measures(mf: MotorFlow, traj) -> dict:
     tip_z_min/max (um): the free end's height above the motor (negative once the filament
     points below the motor: the measure that stays monotonic past 90 degrees, where the
     tip's radius shrinks again as the helix folds back);
-    bend_max (rad), bend_max_s (um), shear_max (1): strain_extremes along the orbit.
+    bend_max (rad), bend_max_s (um), shear_max (1), shear_max_s (um): strain_extremes along
+    the orbit.
     """
     Xs = np.array([X for X, _ in traj[:-1]])
     ang = np.array([mf.axis_angle(X) for X in Xs])
@@ -691,17 +692,21 @@ def strain_extremes(body, ds: float, states) -> dict:
     director by theta between neighbouring triads it is 2 sin(theta/2)); bend_max_s (um):
     the arclength of the half point where it occurs ((k + 1/2) ds), so that a kink in a
     compliant hook shows as s < L_h; shear_max (1): the largest |gamma_i - gamma0_i|, the
-    shear/stretch strain that limits.strain_bound caps.
+    shear/stretch strain that limits.strain_bound caps, and shear_max_s (um) where.
     """
-    bend, shear, k_bend = 0.0, 0.0, 0
+    bend, shear, k_bend, k_shear = 0.0, 0.0, 0, 0
     for X, D in states:
         _, kap, gam = strains_of(X, D, ds)
         dev = np.abs(kap - body.Omega).max(axis=1) * ds
         k = int(np.argmax(dev))
         if dev[k] > bend:
             bend, k_bend = float(dev[k]), k
-        shear = max(shear, float(np.abs(gam - body.gam0).max()))
-    return {"bend_max": bend, "bend_max_s": (k_bend + 0.5) * ds, "shear_max": shear}
+        sh = np.abs(gam - body.gam0).max(axis=1)
+        k = int(np.argmax(sh))
+        if sh[k] > shear:
+            shear, k_shear = float(sh[k]), k
+    return {"bend_max": bend, "bend_max_s": (k_bend + 0.5) * ds, "shear_max": shear,
+            "shear_max_s": (k_shear + 0.5) * ds}
 
 
 @dataclass

@@ -36,7 +36,7 @@ hook-studies: fig6 hook-bending hook-twist hook-length
 
 # The hook's instability as a bifurcation diagram (issue 30, pipeline/studies/hook_bifurcation.py),
 # in the frame turning with the motor (570 Hz, hook relaxed: the schedule's first entry).
-.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol hook-validate-512 hook-floquet-512 hook-floquet-512-sizes hook-length-4ds-paper hook-branch-1024
+.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol hook-validate-512 hook-floquet-512 hook-floquet-512-sizes hook-length-4ds-paper hook-branch-1024 hook-branch-2048 hook-branch-measures
 
 ## make hook-thresholds: Hopf points of twirling in a_relax at L_h = 2..13 ds, in omega at
 ## a_relax = 2e-4 (3 ds), the ds/2 check with eps held; Greenhill's M_t L_h / 2 pi beside each
@@ -107,3 +107,15 @@ hook-length-4ds-paper: $(STAMP) | clean-tree
 ## orbits (results/hook-branch-1024.nc; resumes; ~1 min per orbit on 2 cores).
 hook-branch-1024: $(STAMP) | clean-tree
 	$(VENV)/bin/python -m pipeline.reports.hook_continue --cube results/hook-branch-512.nc --orbit 43 --steps 1024 --out results/hook-branch-1024.nc --hi 4e-4 --max-orbits 40
+
+## make hook-branch-2048: the 1024-step branch's orbit 15 (126.1 degree, before its steps shrink)
+## re-solved at 2048 steps and followed on up to a_relax 5e-4 or 30 orbits
+## (results/hook-branch-2048.nc; resumes; ~3 min per orbit on 2 cores).
+hook-branch-2048: $(STAMP) | clean-tree
+	$(VENV)/bin/python -m pipeline.reports.hook_continue --cube results/hook-branch-1024.nc --orbit 15 --steps 2048 --out results/hook-branch-2048.nc --hi 5e-4 --max-orbits 30
+
+## make hook-branch-measures: the per-orbit measures, the strain extremes included, of the
+## committed hook branches recomputed in place (one recorded period per orbit, ~5 min).
+hook-branch-measures: $(STAMP) | clean-tree
+	for c in hook-branch hook-branch-512 hook-branch-1024 hook-branch-2048; do \
+	  test ! -f results/$$c.nc || $(HOOK) branch-measures results/$$c.nc; done

@@ -434,3 +434,9 @@ def test_branch_measures_recomputes_in_place(tmp_path):
     at0 = np.abs(kap - body.Omega).max() * scene.rod.ds
     assert at0 <= bend < scene.limits.bend_bound
     assert np.abs(gam - body.gam0).max() <= shear < scene.limits.strain_bound
+    # the report's line reads the one orbit that has them
+    from pipeline.studies.hook_bifurcation import _strain_lines
+
+    with xr.open_dataset(cube) as ds:
+        line, = _strain_lines(ds.load())
+    assert f"{bend:.3f} -> {bend:.3f} rad" in line and f"{shear:.3f} -> {shear:.3f}" in line

@@ -61,7 +61,7 @@ from pathlib import Path
 
 import numpy as np
 
-from solver.config import ConfigError, Scene
+from solver.config import ConfigError, Scene, scene_from_toml
 
 SCENE = Path("sweeps/scenes/vibrio.toml")
 THRESHOLDS_OUT = Path("results/hook-thresholds.nc")
@@ -775,6 +775,7 @@ def length_branches_cube(scene_path: str | Path = SCENE, lengths=BRANCH_LENGTHS,
 PROTOCOL_OUT = Path("results/hook-protocol.json")
 BRANCH_512_OUT = Path("results/hook-branch-512.nc")  # pipeline.reports.hook_continue's cube
 BRANCH_1024_OUT = Path("results/hook-branch-1024.nc")  # the same from the 512-step one's end
+BRANCH_2048_OUT = Path("results/hook-branch-2048.nc")  # the same from the 1024-step one's end
 VALIDATION_512_OUT = Path("results/hook-branch-512-validation.json")  # its orbit 12 (2e-4)
 # the same orbit started off along its unstable Floquet direction (not its deviation), at
 # +-1 % and (make hook-floquet-512-sizes) +-0.1 % and +-5 %
@@ -910,7 +911,6 @@ def protocol_study(run: str | Path = "results/fig6.nc", branch: str | Path = BRA
     from pipeline.sweeps.store import provenance, write_json_atomic
     from solver.bifurcation.from_run import motor_frame_state, rms_free_distance, scene_in_force
     from solver.bifurcation.steady import steady_state
-    from solver.config import scene_from_toml
 
     say = _say(log)
     run, branch = Path(run), Path(branch)
@@ -1130,6 +1130,8 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
         L += _segment_lines(s["segments"])
         L.append(f"- largest axis angle {s['angle_max']:.2f} degree at a_relax = "
                  f"{s['p_at_angle_max']:.5g}; largest a_relax on the branch {s['p_max']:.5g}")
+        with xr.open_dataset(bp) as f:
+            L += _strain_lines(f.load())
     L += _validation_lines(results / VALIDATION_OUT.name)
     L += _fine_branch_lines(results)
     L += _validation_lines(results / VALIDATION_512_OUT.name)
@@ -1208,9 +1210,10 @@ def separation(v: dict, periods: int = 10) -> dict:
 
 def _fine_branch_lines(results: Path) -> list[str]:
     """The branch continued at more steps per period (pipeline.reports.hook_continue): 512
-    steps from the 256-step branch, 1024 from the 512-step branch's end."""
-    return (_continued_lines(results / BRANCH_512_OUT.name, "hook-branch-512")
-            + _continued_lines(results / BRANCH_1024_OUT.name, "hook-branch-1024"))
+    steps from the 256-step branch, 1024 from the 512-step branch's end, 2048 from the
+    1024-step one's."""
+    return [x for out in (BRANCH_512_OUT, BRANCH_1024_OUT, BRANCH_2048_OUT)
+            for x in _continued_lines(results / out.name, out.stem)]
 
 
 def _continued_lines(fp: Path, target: str) -> list[str]:
@@ -1236,7 +1239,29 @@ def _continued_lines(fp: Path, target: str) -> list[str]:
         angles = [am[j] + (A_PAPER - p[j]) * (am[j + 1] - am[j]) / (p[j + 1] - p[j]) for j in k]
         L.append("- at the paper's a_relax = 2e-4: buckled orbit(s) of "
                  + ", ".join(f"{x:.1f}" for x in angles) + " degree")
-    return L
+    return L + _strain_lines(f)
+
+
+def _strain_lines(f) -> list[str]:
+    """How close a branch cube's orbits come to the rod's strain limits (the strain extremes
+    of solver.bifurcation.orbits.strain_extremes; `whirl branch-measures` adds them to an
+    older cube); [] when the cube has none."""
+    if "bend_max" not in f or not np.isfinite(f["bend_max"].values).any():
+        return []
+    sc = scene_from_toml(f.attrs["config_toml"])
+    b, bs = f["bend_max"].values, f["bend_max_s"].values
+    g, gs = f["shear_max"].values, f["shear_max_s"].values
+    am = f["axis_angle_max"].values
+    ok = np.flatnonzero(np.isfinite(b))
+    ends = (ok[0], ok[-1])  # the first and last orbits with strains
+    where = ", ".join(sorted({f"{x:.3g}" for x in bs[ok]}))
+    return [f"- strains along the orbits: the largest turn per segment |kappa - Omega| ds "
+            f"{' -> '.join(f'{b[i]:.3f}' for i in ends)} rad from {am[ends[0]]:.1f} to "
+            f"{am[ends[1]]:.1f} degree (at s = {where} um; the hook is 0 .. "
+            f"{sc.rod.hook_length:g} um, limits.bend_bound {sc.limits.bend_bound:g} rad), the "
+            f"largest shear/stretch |gamma - gamma0| "
+            f"{' -> '.join(f'{g[i]:.3f}' for i in ends)} (at s = {gs[ends[1]]:.3g} um; "
+            f"limits.strain_bound {sc.limits.strain_bound:g})"]
 
 
 def _fold_lines(folds) -> list[str]:

@@ -1294,16 +1294,33 @@ def _length_lines(results: Path) -> list[str]:
          f"the 3 ds row is `results/hook-branch.nc`): the unstable buckled orbit's buckling "
          f"angle at a_relax = {float(g.attrs['edge_factor']):g} a_HB (twirling's basin edge "
          f"{100 * (float(g.attrs['edge_factor']) - 1):.0f} % above its threshold):", "",
-         f"| L_h | a_HB | l1 | angle at {float(g.attrs['edge_factor']):g} a_HB (deg) | unstable "
-         "from (deg) | reached: a_relax, angle | orbits | end |",
-         "|---|---|---|---|---|---|---|---|"]
+         f"| L_h | a_HB | l1 | angle at {float(g.attrs['edge_factor']):g} a_HB (deg) | angle at "
+         "2e-4 (deg) | unstable from (deg) | reached: a_relax, angle | orbits | end |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    fine = _fine_paper_angle(results)
     for i, n in enumerate(g.hook_segments.values):
         v = {k: float(g[k].values[i]) for k in g.data_vars}
+        paper = (f"{v['angle_paper']:.1f}" if math.isfinite(v.get("angle_paper", math.nan))
+                 else "twirling unstable" if v["a_relax_hb"] > A_PAPER else
+                 fine if int(n) == N_PAPER and fine else "not reached")
         L.append(f"| {int(n)} ds | {v['a_relax_hb']:.4g} | {v['lyapunov']:.3g} | "
-                 f"{v['angle_edge']:.1f} | "
+                 f"{v['angle_edge']:.1f} | {paper} | "
                  f"{v['unstable_from']:.1f} | {v['p_reached']:.4g}, {v['angle_reached']:.1f} | "
                  f"{int(v['orbits'])} | {ends.get(str(int(n)), '')[:80]} |")
     return L
+
+
+def _fine_paper_angle(results: Path) -> str:
+    """The 3 ds branch's angle at 2e-4 from its 512-step continuation (the 256-step branch
+    ends below 2e-4), as a table cell; '' without it."""
+    import xarray as xr
+
+    fp = results / BRANCH_512_OUT.name
+    if not fp.is_file():
+        return ""
+    with xr.open_dataset(fp) as b:
+        a = edge_angles(b.load(), A_PAPER)["angle_paper"]
+    return f"{a:.1f} (512 steps)" if math.isfinite(a) else ""
 
 
 def _protocol_lines(results: Path) -> list[str]:
@@ -1380,7 +1397,8 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
             ax.plot(f["value"] * 1e4, f.get("amplitude", np.nan), "s", color="C3",
                     label=f"fold {f['value']:.4g}")
     for fp, color in ((results / BRANCH_512_OUT.name, "C4"), (results / BRANCH_1024_OUT.name,
-                                                              "C5")):
+                                                              "C5"),
+                      (results / BRANCH_2048_OUT.name, "C6")):
         if not fp.is_file():
             continue
         with xr.open_dataset(fp) as f:
@@ -1434,9 +1452,21 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
         with xr.open_dataset(lp) as g:
             cx.plot(g.hook_segments.values, g.angle_edge.values, "v--", color="C4",
                     label=f"unstable buckled orbit at {EDGE_FACTOR:g} a_HB (basin edge)")
+            n_p, a_p = g.hook_segments.values, g.angle_paper.values.copy()
+        fine = _fine_paper_angle(results)
+        if fine:  # the 3 ds branch reaches 2e-4 only in its 512-step continuation
+            a_p[n_p == N_PAPER] = float(fine.split()[0])
+        ok = np.isfinite(a_p)
+        if ok.any():
+            cx.plot(n_p[ok], a_p[ok], "^", mfc="none", color="C4",
+                    label="unstable buckled orbit at 2e-4 (basin edge)")
+            cx.set_ylim(0.0, 1.8 * np.nanmax(a_p))  # room for the legend above the points
+    # one legend for both axes, top left, where the thresholds are lowest
+    h, lab = bx.get_legend_handles_labels()
     if hp.is_file() or lp.is_file():
-        cx.legend(fontsize=7, loc="lower right")
-    bx.legend(fontsize=7, loc="upper left")
+        h2, lab2 = cx.get_legend_handles_labels()
+        h, lab = h + h2, lab + lab2
+    bx.legend(h, lab, fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(str(out) + ".png", dpi=130)
     fig.savefig(str(out) + ".pdf")

@@ -277,3 +277,22 @@ def test_separation_recovers_the_rate_and_the_orbit_offset():
     assert r["orbit_offset"] == pytest.approx(x * frac, rel=1e-9)
     assert r["drift"] == pytest.approx(-(mu - 1.0) * x)
     assert hb.separation({"+": {}, "-": {}, "frac": frac}) == {}
+
+
+def test_chain_lines_compare_a_source_orbit_with_its_re_solve(tmp_path):
+    """The resolution line of the continuation chain reads the source orbit named in the
+    finer cube's start_source (orbit 1 here, not 0) against the finer cube's orbit 0."""
+    import xarray as xr
+
+    def cube(name, steps, angles, shears, source=""):
+        xr.Dataset({"axis_angle_max": ("orbit", angles), "shear_max": ("orbit", shears)},
+                   attrs={"steps_per_period": steps, "start_source": source}).to_netcdf(
+            tmp_path / name)
+
+    cube(hb.BRANCH_OUT.name, 256, [50.0, 60.0, 70.0], [0.09, 0.10, 0.11])
+    cube(hb.BRANCH_512_OUT.name, 512, [60.5, 61.0], [0.04, 0.05],
+         "results/hook-branch.nc orbit 1 at 512 steps")
+    line = hb._chain_lines(tmp_path)[-1]
+    assert "+0.50 degree (256 -> 512 steps, at 60.0)" in line
+    assert "0.100 -> 0.040 (x 0.40)" in line
+    assert hb._chain_lines(tmp_path / "none") == []

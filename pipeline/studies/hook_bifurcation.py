@@ -1213,7 +1213,43 @@ def _fine_branch_lines(results: Path) -> list[str]:
     steps from the 256-step branch, 1024 from the 512-step branch's end, 2048 from the
     1024-step one's."""
     return [x for out in (BRANCH_512_OUT, BRANCH_1024_OUT, BRANCH_2048_OUT)
-            for x in _continued_lines(results / out.name, out.stem)]
+            for x in _continued_lines(results / out.name, out.stem)] + _chain_lines(results)
+
+
+def _chain_lines(results: Path) -> list[str]:
+    """What each doubling of the steps per period did to the orbit it started from (the
+    continuations' orbit 0 is their source orbit re-solved at a_relax fixed): the buckling
+    angle's and the largest shear's change, the resolution of the chain."""
+    import re
+
+    import xarray as xr
+
+    chain = [results / p.name for p in (BRANCH_OUT, BRANCH_512_OUT, BRANCH_1024_OUT,
+                                        BRANCH_2048_OUT)]
+    rows = []
+    for src, dst in zip(chain[:-1], chain[1:], strict=True):
+        if not (src.is_file() and dst.is_file()):
+            continue
+        with xr.open_dataset(src) as a, xr.open_dataset(dst) as b:
+            m = re.search(r"orbit (\d+)", b.attrs.get("start_source", ""))
+            if m is None or "shear_max" not in a or "shear_max" not in b:
+                continue
+            i = int(m.group(1))
+            rows.append((int(a.attrs["steps_per_period"]), int(b.attrs["steps_per_period"]),
+                         float(a["axis_angle_max"].values[i]),
+                         float(b["axis_angle_max"].values[0]),
+                         float(a["shear_max"].values[i]), float(b["shear_max"].values[0])))
+    if not rows:
+        return []
+    return ["", "Each continuation's first orbit is its source orbit re-solved with twice the "
+            "steps per period (a_relax fixed): the buckling angle moves by "
+            + ", ".join(f"{b1 - a1:+.2f} degree ({n0} -> {n1} steps, at {a1:.1f})"
+                        for n0, n1, a1, b1, _, _ in rows)
+            + "; the largest shear/stretch |gamma - gamma0| along the orbit goes "
+            + ", ".join(f"{g0:.3f} -> {g1:.3f} (x {g1 / g0:.2f})" for *_, g0, g1 in rows)
+            + ". A shear that falls when the steps double is the coarser map's error (a stiff "
+            "mode near the hook's end that the fixed steps do not "
+            "resolve), not the rod's strain."]
 
 
 def _continued_lines(fp: Path, target: str) -> list[str]:

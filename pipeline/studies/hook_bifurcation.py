@@ -1461,7 +1461,7 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
     ax.set_xlabel("a_relax (1e-4 g um^3/s^2)")
     ax.set_ylabel("buckling angle (deg)")
     ax.set_title("Fig. 7b as a bifurcation diagram (3 ds, 570 Hz)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6.5, loc="lower right", bbox_to_anchor=(1.0, 0.07))  # above twirling
     tp = results / THRESHOLDS_OUT.name
     if tp.is_file():
         with xr.open_dataset(tp) as t:

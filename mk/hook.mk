@@ -36,7 +36,7 @@ hook-studies: fig6 hook-bending hook-twist hook-length
 
 # The hook's instability as a bifurcation diagram (issue 30, pipeline/studies/hook_bifurcation.py),
 # in the frame turning with the motor (570 Hz, hook relaxed: the schedule's first entry).
-.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol hook-validate-512 hook-floquet-512 hook-floquet-512-sizes hook-length-4ds-paper hook-branch-1024 hook-branch-2048 hook-branch-measures
+.PHONY: hook-thresholds hook-branch hook-diagram hook-validate hook-branch-512 hook-length-branches hook-protocol hook-validate-512 hook-floquet-512 hook-floquet-512-sizes hook-length-4ds-paper hook-branch-1024 hook-branch-2048 hook-branch-measures hook-floquet-512-2048
 
 ## make hook-thresholds: Hopf points of twirling in a_relax at L_h = 2..13 ds, in omega at
 ## a_relax = 2e-4 (3 ds), the ds/2 check with eps held; Greenhill's M_t L_h / 2 pi beside each
@@ -95,6 +95,13 @@ hook-floquet-512: $(STAMP) | clean-tree
 hook-floquet-512-sizes: $(STAMP) | clean-tree
 	$(HOOK) hook-validate --branch results/hook-branch-512.nc --index 12 --along floquet --frac 0.001 --out results/hook-branch-512-floquet-0.001.json
 	$(HOOK) hook-validate --branch results/hook-branch-512.nc --index 12 --along floquet --frac 0.05 --out results/hook-branch-512-floquet-0.05.json
+
+## make hook-floquet-512-2048: +-1 % along the unstable Floquet direction with the orbit
+## re-solved at 2048 steps (the lab flow's orbit then lies +0.4 % along v from it, inside
+## the +-1 %: the + side leaves, the - side twirls; results/hook-branch-512-floquet-2048.json,
+## ~10 min on 2 cores).
+hook-floquet-512-2048: $(STAMP) | clean-tree
+	$(HOOK) hook-validate --branch results/hook-branch-512.nc --index 12 --along floquet --steps 2048 --out results/hook-branch-512-floquet-2048.json
 
 ## make hook-length-4ds-paper: the 4 ds branch continued past 32 degree to the paper's 2e-4
 ## (its basin edge there), then the summary cube of all lengths rebuilt (~10 min).

@@ -266,16 +266,27 @@ def test_mobility_conditioning_falls_with_eps_over_ds():
 def test_separation_recovers_the_rate_and_the_orbit_offset():
     """Two sides started at +-1 start offsets about a re-solved orbit whose lab-flow orbit
     lies at x (start offsets) along v: linear dynamics offset_k - x = mu^k (offset_0 - x).
-    The sides part by mu per period, whatever x is, and their mean's first step gives x back
-    (x = 2.3, mu = 1.08: both starts lie on the same side of the lab orbit, as on the hook)."""
+    The sides part by mu per period, whatever x is, and each side's one-period recurrence
+    gives x back (x = 2.3, mu = 1.08: both starts on the same side of the lab orbit, as at
+    1024 steps on the hook). With a decaying stable component on top (multiplier 0.05,
+    0.5 start offsets), the first period is off: an estimate from it (the mean's first
+    step) misses x by 0.3, the estimate from periods 2-7 by < 0.01."""
     mu, x, frac = 1.08, 2.3, 0.01
     k = np.arange(1, 15)
-    series = {s: {"series": {"along_v": (x + mu ** k * (s0 - x)).tolist()}}
-              for s, s0 in (("+", 1.0), ("-", -1.0))}
-    r = hb.separation({**series, "frac": frac})
-    assert r["rate"] == pytest.approx(mu, rel=1e-12)
-    assert r["orbit_offset"] == pytest.approx(x * frac, rel=1e-9)
-    assert r["drift"] == pytest.approx(-(mu - 1.0) * x)
+    for fast in (0.0, 0.5):
+        series = {s: {"series": {"along_v": (x + mu ** k * (s0 - x) + fast * 0.05 ** k
+                                             ).tolist()}}
+                  for s, s0 in (("+", 1.0), ("-", -1.0))}
+        r = hb.separation({**series, "frac": frac})
+        assert r["rate"] == pytest.approx(mu, rel=1e-12 if fast == 0.0 else 1e-3)
+        tol = 1e-9 if fast == 0.0 else 0.01
+        for key in ("orbit_plus", "orbit_minus", "orbit_offset"):
+            assert r[key] / frac == pytest.approx(x, abs=tol)
+        if fast:  # the bias it avoids: x from the sides' mean after the first period
+            first = (series["+"]["series"]["along_v"][0]
+                     + series["-"]["series"]["along_v"][0]) / 2
+            assert abs(-first / (mu - 1.0) - x) > 0.3
+    assert r["window"] == (2, 7)
     assert hb.separation({"+": {}, "-": {}, "frac": frac}) == {}
 
 

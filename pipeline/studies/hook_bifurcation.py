@@ -782,6 +782,8 @@ VALIDATION_512_OUT = Path("results/hook-branch-512-validation.json")  # its orbi
 FLOQUET_512_OUT = Path("results/hook-branch-512-floquet.json")
 FLOQUET_512_SIZES = (Path("results/hook-branch-512-floquet-0.001.json"),
                      Path("results/hook-branch-512-floquet-0.05.json"))
+# +-1 % along v with the orbit re-solved at 2048 steps, whose orbit lies within the +-1 %
+FLOQUET_512_2048 = Path("results/hook-branch-512-floquet-2048.json")
 
 
 # ---- the whole diagram as Dask tasks ---------------------------------------------------------
@@ -1135,7 +1137,7 @@ def reproduction_lines(results: str | Path = "results") -> list[str]:
     L += _validation_lines(results / VALIDATION_OUT.name)
     L += _fine_branch_lines(results)
     L += _validation_lines(results / VALIDATION_512_OUT.name)
-    for p in (FLOQUET_512_OUT, *FLOQUET_512_SIZES):
+    for p in (FLOQUET_512_OUT, *FLOQUET_512_SIZES, FLOQUET_512_2048):
         L += _validation_lines(results / p.name)
     L += _length_lines(results) + _protocol_lines(results) + _cost_lines(results)
     return L
@@ -1178,34 +1180,50 @@ def _validation_lines(vp: Path) -> list[str]:
              f"{k}: {v[k]['outcome']} (envelope ratio {v[k]['ratio']:.3g} after "
              f"{v[k]['t_end']:.3g} s)" for k in ("+", "-") if k in v)]
     sep = separation(v) if v["frac"] <= 0.01 else {}  # its linear estimates: small starts only
-    if sep:
+    if "orbit_offset" in sep:
+        p0, p1 = sep["window"]
         L.append(f"  - the two sides part by {sep['rate']:.4f} per period over the first "
-                 f"{sep['periods']} periods (the multiplier: {v['multiplier_re']:.4f}); their "
-                 f"mean moves by {sep['drift']:+.3g} start offsets in the first period, which "
-                 f"puts the lab flow's own orbit {100 * sep['orbit_offset']:+.2g} % of the "
-                 "deviation along +v from the re-solved one")
+                 f"{sep['periods']} periods (the multiplier: {v['multiplier_re']:.4f}); each "
+                 f"side's recurrence over periods {p0}-{p1} puts the lab flow's own orbit "
+                 f"{100 * sep['orbit_plus']:+.2f} % (+) and {100 * sep['orbit_minus']:+.2f} % "
+                 "(-) of the deviation along +v from the re-solved one")
     return L
 
 
-def separation(v: dict, periods: int = 10) -> dict:
-    """From a validate_study JSON along "floquet": the rate at which its two sides part (the
-    difference of their offsets along v, a least-squares slope of its log over the first
-    ``periods`` periods: the lab flow's own multiplier, independent of where the orbit lies),
-    and where the lab flow's orbit lies along v. The sides' mean m moves as
-    m_1 - x = rate (m_0 - x) with m_0 = 0, so x = -m_1 / (rate - 1) start offsets, i.e.
-    orbit_offset = frac x of the orbit's deviation. {} without the series."""
+def separation(v: dict, periods: int = 10, skip: int = 1, window: int = 5) -> dict:
+    """From a validate_study JSON along "floquet": the rate at which its two sides part and
+    where the lab flow's own orbit lies along v.
+
+    rate: a least-squares slope of log|a_k - b_k| (the sides' offsets along v, in start
+    units, after k periods) over the first ``periods`` periods: the lab flow's multiplier,
+    whatever the orbit's offset. Orbit: near it each side follows a_{k+1} - x = rate (a_k - x),
+    so x = (a_{k+1} - rate a_k) / (1 - rate) per period, averaged over ``window`` periods
+    after the first ``skip`` (in the first period the start's components along the stable
+    directions are still decaying: they bias a first-period estimate, by 0.04 start units
+    on the hook's orbit, and later periods add the sides' nonlinearity). orbit_plus/minus:
+    x from each side, orbit_offset: their mean, as fractions of the orbit's deviation
+    (frac x). {} without the series."""
     try:
         a, b = (np.asarray(v[k]["series"]["along_v"], dtype=float) for k in "+-")
     except (KeyError, TypeError):
         return {}
     n = min(periods, len(a), len(b))
-    if n < 3:
+    w = min(window, n - 1 - skip)
+    if n < 3 or w < 1:
         return {}
-    sep = np.concatenate([[2.0], a[:n] - b[:n]])
-    rate = float(np.exp(np.polyfit(np.arange(n + 1), np.log(np.abs(sep)), 1)[0]))
-    drift = float((a[0] + b[0]) / 2.0)
-    return {"rate": rate, "periods": int(n), "drift": drift,
-            "orbit_offset": float(-drift / (rate - 1.0) * v["frac"]) if rate != 1.0 else math.nan}
+    k = np.arange(1, n + 1)
+    rate = float(np.exp(np.polyfit(k, np.log(np.abs(a[:n] - b[:n])), 1)[0]))
+    if rate == 1.0:
+        return {"rate": rate, "periods": int(n)}
+
+    def x_of(s):
+        j = np.arange(skip, skip + w)
+        return float(np.mean((s[j + 1] - rate * s[j]) / (1.0 - rate)))
+
+    xp, xm = x_of(a), x_of(b)
+    return {"rate": rate, "periods": int(n), "window": (skip + 1, skip + w + 1),
+            "orbit_plus": xp * v["frac"], "orbit_minus": xm * v["frac"],
+            "orbit_offset": 0.5 * (xp + xm) * v["frac"]}
 
 
 def _fine_branch_lines(results: Path) -> list[str]:

@@ -90,7 +90,7 @@ hook-floquet-512: $(STAMP) | clean-tree
 	$(HOOK) hook-validate --branch results/hook-branch-512.nc --index 12 --along floquet --out results/hook-branch-512-floquet.json
 
 ## make hook-floquet-512-sizes: the same at +-0.1 % and +-5 % (the lab flow's own orbit lies
-## ~2.7 % along +v from the 1024-step one: +-1 % and +-0.1 % both start on its twirling side;
+## ~1.1 % along +v from the 1024-step one: +-1 % and +-0.1 % both start on its twirling side;
 ## results/hook-branch-512-floquet-{0.001,0.05}.json; ~10 min each).
 hook-floquet-512-sizes: $(STAMP) | clean-tree
 	$(HOOK) hook-validate --branch results/hook-branch-512.nc --index 12 --along floquet --frac 0.001 --out results/hook-branch-512-floquet-0.001.json

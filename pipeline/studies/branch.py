@@ -784,7 +784,7 @@ def recompute_measures(path, indices=None, log=None) -> Path:
     the cube's steps per period (a cube written before a measure existed gets it this way;
     its orbits are not re-solved). The code is recorded in ``measures_recomputed_json``."""
     from pipeline.sweeps.store import write_atomic
-    from solver.bifurcation.orbits import MotorFlow, orbit_measures
+    from solver.bifurcation.orbits import MotorFlow, OrbitError, orbit_measures
 
     say = log or (lambda s: None)
     path = Path(path)
@@ -800,8 +800,12 @@ def recompute_measures(path, indices=None, log=None) -> Path:
             ds[key].attrs = dict(zip(("units", "long_name"), MEASURE_ATTRS[key]))
     for i in indices:
         mf = MotorFlow(scene, ds.attrs["param"], float(ds["value"].values[i]), steps=steps)
-        _, _, traj = mf.flow(ds["X"].values[i], ds["D"].values[i],
-                             float(ds["period"].values[i]), steps, record=True)
+        try:
+            _, _, traj = mf.flow(ds["X"].values[i], ds["D"].values[i],
+                                 float(ds["period"].values[i]), steps, record=True)
+        except OrbitError as exc:  # a stored orbit that no longer flows: say so, keep going
+            say(f"orbit {i}: not recomputed ({exc})")
+            continue
         m = orbit_measures(mf, traj)
         for key in MEASURES:
             ds[key].values[i] = m[key]

@@ -33,7 +33,7 @@ maps: $(addprefix map-,$(MAP_STUDIES))
 #                                  # (at 0.0035 also about CF with 2 x steps: its tol is 1.4 %)
 CF_STUDIES := bending twist length radius-a-0.005 radius-a-0.01 radius-length-5.5 radius-length-6.5
 
-.PHONY: cf-curves cf-checks $(addprefix cf-curve-,$(CF_STUDIES))
+.PHONY: cf-curves cf-checks cf-pair-recheck $(addprefix cf-curve-,$(CF_STUDIES))
 
 $(addprefix cf-curve-,$(CF_STUDIES)): cf-curve-%: $(STAMP) | clean-tree
 	$(WHIRL) cf-curve $* $(SWEEP_OPTS)
@@ -42,6 +42,12 @@ $(addprefix cf-curve-,$(CF_STUDIES)): cf-curve-%: $(STAMP) | clean-tree
 cf-curves: $(addprefix cf-curve-,$(CF_STUDIES))
 	$(MAKE) map-figures
 	$(WHIRL) reproduction-report
+
+## make cf-pair-recheck: the fold pairs recomputed with the fixed Floquet step at the stored
+## fold orbits of the segment ends (results/cf-<study>/*.nc, left by make cf-curves and not
+## committed; results/cf-pair-recheck.json, about 10 min on 2 cores).
+cf-pair-recheck: $(STAMP) | clean-tree
+	$(VENV)/bin/python -m pipeline.reports.cf_pair_recheck
 
 ## make cf-checks: the time-domain check of two CF points (about 10 min on 2 cores).
 cf-checks: $(STAMP) | clean-tree

@@ -317,6 +317,36 @@ def test_cf_curve_segment_resumes_and_cube(coarse_fold, tmp_path):
     assert r.returncode == 0 and f"{cf1:.6g}"[:6] in r.stdout, r.stdout + r.stderr
 
 
+def test_cf_pair_recheck_reads_the_fold_orbit(coarse_fold, tmp_path):
+    """pipeline.reports.cf_pair_recheck on a CF-curve segment computed here (with the fixed
+    Floquet step): its stored fold orbit's pair, recomputed in the chart about that orbit,
+    equals the stored one (computed in the chart about the bracket's middle orbit; the
+    multipliers do not depend on the chart) to 2e-3, and lies within 0.05 of 1 (a Jordan
+    pair at +1). The bracket's outer orbits, two places off the fold, would not match. The
+    report's table then marks the point (r)."""
+    import dataclasses
+
+    from pipeline.reports.cf_pair_recheck import fold_pair, recheck
+    from pipeline.studies.cf_curve import CurveSpec, _pair_summary, segment_task, write_cube
+
+    path, br = coarse_fold
+    _coarse_diagram(coarse_fold, tmp_path)
+    mu0 = br.scene.fluid.mu
+    spec = CurveSpec("coarse", "fluid.mu", down=(0.95 * mu0,), up=(), diagram="coarse",
+                     steps=STEPS)
+    seg = segment_task(dataclasses.asdict(spec), "down", str(tmp_path))
+    write_cube(spec, {"down": seg, "up": {**seg, "rows": []}}, results=tmp_path)
+    e, = recheck(tmp_path, curves={"coarse": spec})
+    assert e["segment"] == "down" and e["p"] == pytest.approx(0.95 * mu0)
+    assert e["pair_mean"] == pytest.approx(e["pair_mean_stored"], abs=2e-3)
+    assert abs(e["pair_mean"] - 1.0) < 0.05
+    # the fold multiplier is the non-trivial one nearest 1, not the largest
+    assert fold_pair([1.002, 0.8579, 0.9970, 0.812], 0) == pytest.approx((1.002, 0.997, 0.9995))
+    p, pm = np.array([0.1, 0.2]), np.array([14.0, 1.001])
+    assert _pair_summary(p, pm) == "1.001-1.001; not resolved at 0.1 (14)"
+    assert _pair_summary(p, pm, {0.1: 0.9990}) == "0.999-1.001; (r) at 0.1"
+
+
 def test_cf_curve_bad_input(tmp_path):
     r = _whirl("cf-curve", "nope")
     assert r.returncode == 2 and "no such study" in r.stderr

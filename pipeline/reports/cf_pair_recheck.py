@@ -7,7 +7,9 @@ bracket's middle orbit, with the Floquet products' old difference step FD_REL x 
 Each segment store (results/cf-<study>/<segment>.nc) keeps the fold orbit of its last point;
 here its multipliers are recomputed with the fixed step (solver.bifurcation.orbits.floquet,
 FD_REL x max(rms y, FLOQUET_SCALE)) at the curve's steps per period, and written, beside the
-stored values, to results/cf-pair-recheck.json, which REPRODUCTION's CF table reads.
+stored values, to results/cf-pair-recheck.json, which REPRODUCTION's CF table reads. The
+stores are `make cf-curves`'s resume state and not committed: on a fresh clone the curves
+run first.
 
     python -m pipeline.reports.cf_pair_recheck [--results results] [--out FILE]
 
@@ -47,8 +49,9 @@ def _stored_pair(cube, pname: str, p: float) -> float:
     return float(cube["pair_mean"].values[k[0]]) if k.size else math.nan
 
 
-def recheck(results: str | Path = "results", log=None) -> list[dict]:
-    """One entry per stored segment end of every CF curve with a cube (module doc)."""
+def recheck(results: str | Path = "results", log=None, curves=None) -> list[dict]:
+    """One entry per stored segment end of every CF curve with a cube (module doc);
+    curves: {study: CurveSpec} (default pipeline.studies.cf_curve.CURVES)."""
     from pipeline.studies.cf_curve import CURVES, _read_store
     from pipeline.sweeps.query import load_if_exists
     from pipeline.sweeps.spec import alias
@@ -58,7 +61,7 @@ def recheck(results: str | Path = "results", log=None) -> list[dict]:
 
     say = log or (lambda s: None)
     out = []
-    for study, spec in CURVES.items():
+    for study, spec in (CURVES if curves is None else curves).items():
         cube = load_if_exists(spec.out(results))
         if cube is None:
             continue

@@ -565,16 +565,56 @@ def _ramp_lines(spec: CurveSpec, results) -> list[str]:
 PAIR_OK = 0.05  # |pair mean - 1| beyond this: the fold orbit's multipliers are not resolved
 
 
-def _pair_summary(p, pm) -> str:
+def _pair_summary(p, pm, rechecked=None) -> str:
     """The fold pair's mean where it is within PAIR_OK of 1, and the points where it is not
     (there the flow map at this many steps does not resolve the fold orbit's multipliers,
-    though CF itself carries its 2 x steps tolerance)."""
+    though CF itself carries its 2 x steps tolerance). rechecked: {p: pair mean} recomputed
+    with the fixed Floquet step (pipeline.reports.cf_pair_recheck), which replaces the stored
+    value at those p and is marked "(r)"."""
+    rechecked = rechecked or {}
+    pm = np.array([rechecked.get(float(x), y) for x, y in zip(p, pm, strict=True)], float)
     ok = np.abs(pm - 1.0) <= PAIR_OK
     out = f"{np.nanmin(pm[ok]):.3f}-{np.nanmax(pm[ok]):.3f}" if ok.any() else "-"
     if not ok.all():
         out += "; not resolved at " + ", ".join(f"{x:g} ({y:.3g})"
                                                 for x, y in zip(p[~ok], pm[~ok], strict=True))
+    if rechecked:
+        out += "; (r) at " + ", ".join(f"{x:g}" for x in sorted(rechecked))
     return out
+
+
+def _rechecked_pairs(results) -> dict:
+    """{study: {p: pair mean}} from results/cf-pair-recheck.json ({} without it)."""
+    from pipeline.reports.cf_pair_recheck import OUT
+
+    path = Path(results) / OUT.name
+    if not path.is_file():
+        return {}
+    out: dict = {}
+    for e in json.loads(path.read_text())["entries"]:
+        out.setdefault(e["study"], {})[float(e["p"])] = float(e["pair_mean"])
+    return out
+
+
+def _recheck_lines(results) -> list[str]:
+    """The recheck's own line under the CF table (stored -> recomputed, per segment end)."""
+    from pipeline.reports.cf_pair_recheck import OUT
+
+    path = Path(results) / OUT.name
+    if not path.is_file():
+        return []
+    r = json.loads(path.read_text())
+    es = r["entries"]
+    return ["", f"(r): the fold pair recomputed at the stored fold orbit of a segment end "
+            f"(`python -m pipeline.reports.cf_pair_recheck`, `results/{OUT.name}`, code "
+            f"{r['code_version']}, {r['wall_time_s']:.0f} s) with the Floquet products' "
+            "difference step fixed (the old step, ~1e-10 in the chart about the bracket's "
+            "middle orbit, let round-off into the multipliers): "
+            + "; ".join(f"{e['study']} at {e['p']:g}: {e['pair_mean_stored']:.4g} -> "
+                        f"{e['pair_mean']:.4f} (trivial {e['trivial']:.4f}, fold "
+                        f"{e['fold']:.4f})" for e in es)
+            + ". The other points' fold orbits are not stored, so their pairs stand as "
+            "computed; where they are far from 1 they are likely the same round-off."]
 
 
 def reproduction_lines(results=RESULTS) -> list[str]:
@@ -583,6 +623,7 @@ def reproduction_lines(results=RESULTS) -> list[str]:
     from pipeline.sweeps.spec import alias
 
     rows, ramps, vias, ends_of_band = [], [], [], []
+    rechecked = _rechecked_pairs(results)
     for study, spec in CURVES.items():
         cube = load_if_exists(spec.out(results))
         if cube is None:
@@ -603,7 +644,7 @@ def reproduction_lines(results=RESULTS) -> list[str]:
             f"| {study} ({pname}) | {p.min():.4g}-{p.max():.4g} ({p.size}) | {w.min():.1f}-"
             f"{w.max():.1f} | {a['fit_m']:.4f} [{a['fit_m_lo']:.4f}, {a['fit_m_hi']:.4f}] | "
             f"{mh[0]:.4f} [{mh[1]:.4f}, {mh[2]:.4f}] | {band.min():.2f}-{band.max():.2f} | "
-            f"{np.nanmax(cube['omega_cf_tol'].values):.2g} | {_pair_summary(p, pm)} | "
+            f"{np.nanmax(cube['omega_cf_tol'].values):.2g} | {_pair_summary(p, pm, rechecked.get(study))} | "
             f"{_in_band(cube, pname, td)} | "
             f"{'; '.join(f'{k}: {v}' for k, v in ends.items() if v) or 'all values reached'} |")
         ramps += _ramp_lines(spec, results)
@@ -637,6 +678,7 @@ def reproduction_lines(results=RESULTS) -> list[str]:
         "tol (Hz) | fold pair | omega_c in the band | ends |",
         "|---|---|---|---|---|---|---|---|---|---|",
         *rows,
+        *_recheck_lines(results),
         "",
         "The band's width against p, (HB - CF) / HB from the smallest to the largest p of each "
         "curve (in mu it is constant: the exact scaling): " + "; ".join(ends_of_band) + ".",

@@ -342,6 +342,13 @@ def test_cf_pair_recheck_reads_the_fold_orbit(coarse_fold, tmp_path):
     assert abs(e["pair_mean"] - 1.0) < 0.05
     # the fold multiplier is the non-trivial one nearest 1, not the largest
     assert fold_pair([1.002, 0.8579, 0.9970, 0.812], 0) == pytest.approx((1.002, 0.997, 0.9995))
+    # bad input: one line, exit 2, nothing written
+    from pipeline.reports.cf_pair_recheck import main as recheck_main
+
+    assert recheck_main(["--results", str(tmp_path / "none")]) == 2
+    (tmp_path / "empty").mkdir()
+    assert recheck_main(["--results", str(tmp_path / "empty")]) == 2
+    assert not (tmp_path / "empty" / "cf-pair-recheck.json").exists()
     p, pm = np.array([0.1, 0.2]), np.array([14.0, 1.001])
     assert _pair_summary(p, pm) == "1.001-1.001; not resolved at 0.1 (14)"
     assert _pair_summary(p, pm, {0.1: 0.9990}) == "0.999-1.001; (r) at 0.1"

@@ -287,21 +287,34 @@ def test_cf_curve_via_another_scene(coarse_fold, tmp_path):
     assert abs(direct[0].cf / br.folds[0].value - 1.0) > 1e-3  # r0 moved CF
 
 
-def test_cf_curve_segment_resumes_and_cube(coarse_fold, tmp_path):
+@pytest.fixture(scope="module")
+def coarse_cf_segment(coarse_fold, tmp_path_factory):
+    """A CF-curve segment from the coarse branch's fold (labelled as a diagram's down
+    segment): the diagram's own value, then mu x 0.95; (spec, segment, results folder)."""
+    import dataclasses
+
+    from pipeline.studies.cf_curve import CurveSpec, segment_task
+
+    tmp_path = tmp_path_factory.mktemp("cf")
+    _coarse_diagram(coarse_fold, tmp_path)
+    mu0 = coarse_fold[1].scene.fluid.mu
+    spec = CurveSpec("coarse", "fluid.mu", down=(0.95 * mu0,), up=(), diagram="coarse",
+                     steps=STEPS)
+    return spec, segment_task(dataclasses.asdict(spec), "down", str(tmp_path)), tmp_path
+
+
+def test_cf_curve_segment_resumes_and_cube(coarse_fold, coarse_cf_segment):
     """A CF-curve segment from a diagram cube's fold (here the coarse branch, labelled as a
     diagram's down segment): the diagram's own value first (the diagram's CF again), then
     mu x 0.95, whose CF is CF / 0.95 (the viscosity scaling); a rerun resumes with nothing
     left to do; the cube has units, the CF fit and reads with whirl query."""
     import dataclasses
 
-    from pipeline.studies.cf_curve import CurveSpec, segment_task, write_cube
+    from pipeline.studies.cf_curve import segment_task, write_cube
 
     path, br = coarse_fold
-    _coarse_diagram(coarse_fold, tmp_path)
+    spec, seg, tmp_path = coarse_cf_segment
     mu0 = br.scene.fluid.mu
-    spec = CurveSpec("coarse", "fluid.mu", down=(0.95 * mu0,), up=(), diagram="coarse",
-                     steps=STEPS)
-    seg = segment_task(dataclasses.asdict(spec), "down", str(tmp_path))
     assert seg["end"] == "" and len(seg["rows"]) == 2
     cf0, cf1 = (r["omega_cf"] for r in seg["rows"])
     assert cf0 == pytest.approx(br.folds[0].value, rel=1e-6)
@@ -317,26 +330,20 @@ def test_cf_curve_segment_resumes_and_cube(coarse_fold, tmp_path):
     assert r.returncode == 0 and f"{cf1:.6g}"[:6] in r.stdout, r.stdout + r.stderr
 
 
-def test_cf_pair_recheck_reads_the_fold_orbit(coarse_fold, tmp_path):
+def test_cf_pair_recheck_reads_the_fold_orbit(coarse_fold, coarse_cf_segment, tmp_path):
     """pipeline.reports.cf_pair_recheck on a CF-curve segment computed here (with the fixed
     Floquet step): its stored fold orbit's pair, recomputed in the chart about that orbit,
     equals the stored one (computed in the chart about the bracket's middle orbit; the
     multipliers do not depend on the chart) to 2e-3, and lies within 0.05 of 1 (a Jordan
     pair at +1). The bracket's outer orbits, two places off the fold, would not match. The
     report's table then marks the point (r)."""
-    import dataclasses
-
     from pipeline.reports.cf_pair_recheck import fold_pair, recheck
-    from pipeline.studies.cf_curve import CurveSpec, _pair_summary, segment_task, write_cube
+    from pipeline.studies.cf_curve import _pair_summary, write_cube
 
-    path, br = coarse_fold
-    _coarse_diagram(coarse_fold, tmp_path)
-    mu0 = br.scene.fluid.mu
-    spec = CurveSpec("coarse", "fluid.mu", down=(0.95 * mu0,), up=(), diagram="coarse",
-                     steps=STEPS)
-    seg = segment_task(dataclasses.asdict(spec), "down", str(tmp_path))
-    write_cube(spec, {"down": seg, "up": {**seg, "rows": []}}, results=tmp_path)
-    e, = recheck(tmp_path, curves={"coarse": spec})
+    spec, seg, res = coarse_cf_segment
+    mu0 = coarse_fold[1].scene.fluid.mu
+    write_cube(spec, {"down": seg, "up": {**seg, "rows": []}}, results=res)
+    e, = recheck(res, curves={"coarse": spec})
     assert e["segment"] == "down" and e["p"] == pytest.approx(0.95 * mu0)
     assert e["pair_mean"] == pytest.approx(e["pair_mean_stored"], abs=2e-3)
     assert abs(e["pair_mean"] - 1.0) < 0.05

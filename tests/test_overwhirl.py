@@ -347,8 +347,8 @@ def test_cf_pair_recheck_reads_the_fold_orbit(coarse_fold, coarse_cf_segment, tm
     assert e["segment"] == "down" and e["p"] == pytest.approx(0.95 * mu0)
     assert e["pair_mean"] == pytest.approx(e["pair_mean_stored"], abs=2e-3)
     assert abs(e["pair_mean"] - 1.0) < 0.05
-    # the fold multiplier is the non-trivial one nearest 1, not the largest
-    assert fold_pair([1.002, 0.8579, 0.9970, 0.812], 0) == pytest.approx((1.002, 0.997, 0.9995))
+    # the fold multiplier is the non-trivial one nearest 1, not the largest (here 1.08)
+    assert fold_pair([1.002, 1.08, 0.9970, 0.8579], 0) == pytest.approx((1.002, 0.997, 0.9995))
     # bad input: one line, exit 2, nothing written
     from pipeline.reports.cf_pair_recheck import main as recheck_main
 

@@ -278,7 +278,9 @@ def test_separation_recovers_the_rate_and_the_orbit_offset():
                                              ).tolist()}}
                   for s, s0 in (("+", 1.0), ("-", -1.0))}
         r = hb.separation({**series, "frac": frac})
-        assert r["rate"] == pytest.approx(mu, rel=1e-12 if fast == 0.0 else 1e-3)
+        # the stable component is common to both sides, so their difference (the rate's
+        # series) is exact either way
+        assert r["rate"] == pytest.approx(mu, rel=1e-12)
         tol = 1e-9 if fast == 0.0 else 0.01
         for key in ("orbit_plus", "orbit_minus", "orbit_offset"):
             assert r[key] / frac == pytest.approx(x, abs=tol)

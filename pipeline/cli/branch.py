@@ -144,8 +144,6 @@ def _branch_cube(path, indices, negative: bool = False):
 
 
 def cmd_branch_validate(args) -> int:
-
-
     from pipeline.studies.branch import validate_orbit
     from solver.config import ConfigError
     from solver.integrators import REGISTRY

@@ -741,24 +741,41 @@ def _unstable_direction(mf, Xo, Do, Xss, T, size: float, nev: int = 4):
                "floquet_flows": int(nfl), "floquet_wall_s": _time.perf_counter() - t0}
 
 
-def recompute_floquet(path, indices, nev: int = 6, log=None) -> Path:
-    """Recompute the Floquet multipliers (and stability) of stored orbits, in place."""
+def _update_orbits(path, indices, attr: str, per_orbit) -> Path:
+    """The frame of an in-place recomputation on a stored branch cube: load it, call
+    per_orbit(ds, i, mf) for each orbit index with a MotorFlow at the orbit's parameter and
+    the cube's steps per period, record the code and orbits in attrs[attr], write it once
+    (atomically)."""
     from pipeline.sweeps.store import write_atomic
-    from solver.bifurcation.continuation import stability_of
-    from solver.bifurcation.orbits import MotorFlow, floquet
+    from solver.bifurcation.orbits import MotorFlow
 
-    say = log or (lambda s: None)
     path = Path(path)
     with xr.open_dataset(path) as ds:
         ds = ds.load()
     scene = scene_from_toml(ds.attrs["config_toml"])
-    ref = (ds["X_ref"].values, ds["D_ref"].values)
     steps = int(ds.attrs["steps_per_period"])
+    indices = list(range(ds.sizes["orbit"])) if indices is None else [int(i) for i in indices]
     for i in indices:
-        mf = MotorFlow(scene, ds.attrs["param"], float(ds["value"].values[i]), steps=steps)
+        per_orbit(ds, i, MotorFlow(scene, ds.attrs["param"], float(ds["value"].values[i]),
+                                   steps=steps))
+    ds.attrs[attr] = json.dumps({"code_version": code_version(), "orbits": indices})
+    write_atomic(ds, path)
+    return path
+
+
+def recompute_floquet(path, indices, nev: int = 6, log=None) -> Path:
+    """Recompute the Floquet multipliers (and stability) of stored orbits, in place."""
+    from solver.bifurcation.continuation import stability_of
+    from solver.bifurcation.orbits import floquet
+
+    say = log or (lambda s: None)
+    with xr.open_dataset(path) as ds:
+        ref = (ds["X_ref"].values, ds["D_ref"].values)
+
+    def one(ds, i, mf):
         t0 = _time.perf_counter()
         mu, itr, nfl = floquet(mf, ref, ds["y"].values[i], float(ds["period"].values[i]),
-                               steps, nev=min(nev, ds.sizes["multiplier"]))
+                               mf.steps, nev=min(nev, ds.sizes["multiplier"]))
         k = len(mu)
         ds["multiplier_re"].values[i, :] = np.nan
         ds["multiplier_im"].values[i, :] = np.nan
@@ -772,10 +789,8 @@ def recompute_floquet(path, indices, nev: int = 6, log=None) -> Path:
         ds["floquet_wall_time"].values[i] = _time.perf_counter() - t0
         say(f"orbit {i}: |mu|max {ds['multiplier_max'].values[i]:.5f} "
             f"({stability_of(mu, itr)}), {nfl} flows")
-    ds.attrs["floquet_recomputed_json"] = json.dumps(
-        {"code_version": code_version(), "orbits": [int(j) for j in indices]})
-    write_atomic(ds, path)
-    return path
+
+    return _update_orbits(path, indices, "floquet_recomputed_json", one)
 
 
 def recompute_measures(path, indices=None, log=None) -> Path:
@@ -783,38 +798,28 @@ def recompute_measures(path, indices=None, log=None) -> Path:
     stored orbits in place: one recorded flow of a period from each stored start state, with
     the cube's steps per period (a cube written before a measure existed gets it this way;
     its orbits are not re-solved). The code is recorded in ``measures_recomputed_json``."""
-    from pipeline.sweeps.store import write_atomic
-    from solver.bifurcation.orbits import MotorFlow, OrbitError, orbit_measures
+    from solver.bifurcation.orbits import OrbitError, orbit_measures
 
     say = log or (lambda s: None)
-    path = Path(path)
-    with xr.open_dataset(path) as ds:
-        ds = ds.load()
-    scene = scene_from_toml(ds.attrs["config_toml"])
-    steps = int(ds.attrs["steps_per_period"])
-    n = ds.sizes["orbit"]
-    indices = list(range(n)) if indices is None else [int(i) for i in indices]
-    for key in MEASURES:
-        if key not in ds:  # an older cube: the variable as branch_dataset declares it
-            ds[key] = xr.full_like(ds["axis_angle_max"], np.nan)
-            ds[key].attrs = dict(zip(("units", "long_name"), MEASURE_ATTRS[key]))
-    for i in indices:
-        mf = MotorFlow(scene, ds.attrs["param"], float(ds["value"].values[i]), steps=steps)
+
+    def one(ds, i, mf):
+        for key in MEASURES:
+            if key not in ds:  # an older cube: the variable as branch_dataset declares it
+                ds[key] = xr.full_like(ds["axis_angle_max"], np.nan)
+                ds[key].attrs = dict(zip(("units", "long_name"), MEASURE_ATTRS[key]))
         try:
             _, _, traj = mf.flow(ds["X"].values[i], ds["D"].values[i],
-                                 float(ds["period"].values[i]), steps, record=True)
+                                 float(ds["period"].values[i]), mf.steps, record=True)
         except OrbitError as exc:  # a stored orbit that no longer flows: say so, keep going
             say(f"orbit {i}: not recomputed ({exc})")
-            continue
+            return
         m = orbit_measures(mf, traj)
         for key in MEASURES:
             ds[key].values[i] = m[key]
         say(f"orbit {i}: axis angle {m['axis_angle_max']:.2f} deg, bend {m['bend_max']:.3f} "
             f"rad at s = {m['bend_max_s']:.4f} um, shear {m['shear_max']:.3g}")
-    ds.attrs["measures_recomputed_json"] = json.dumps(
-        {"code_version": code_version(), "orbits": indices})
-    write_atomic(ds, path)
-    return path
+
+    return _update_orbits(path, indices, "measures_recomputed_json", one)
 
 
 def rerun_orbit(path, where=None, log=None) -> str:

@@ -583,27 +583,28 @@ def _pair_summary(p, pm, rechecked=None) -> str:
     return out
 
 
-def _rechecked_pairs(results) -> dict:
-    """{study: {p: pair mean}} from results/cf-pair-recheck.json ({} without it)."""
+def _stored_recheck(results) -> dict | None:
+    """results/cf-pair-recheck.json (pipeline.reports.cf_pair_recheck), or None."""
     from pipeline.reports.cf_pair_recheck import OUT
 
     path = Path(results) / OUT.name
-    if not path.is_file():
-        return {}
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _rechecked_pairs(r) -> dict:
+    """{study: {p: pair mean}} from the recheck's JSON ({} without it)."""
     out: dict = {}
-    for e in json.loads(path.read_text())["entries"]:
+    for e in (r or {}).get("entries", []):
         out.setdefault(e["study"], {})[float(e["p"])] = float(e["pair_mean"])
     return out
 
 
-def _recheck_lines(results) -> list[str]:
+def _recheck_lines(r) -> list[str]:
     """The recheck's own line under the CF table (stored -> recomputed, per segment end)."""
     from pipeline.reports.cf_pair_recheck import OUT
 
-    path = Path(results) / OUT.name
-    if not path.is_file():
+    if r is None:
         return []
-    r = json.loads(path.read_text())
     es = r["entries"]
     return ["", f"(r): the fold pair recomputed at the stored fold orbit of a segment end "
             f"(`python -m pipeline.reports.cf_pair_recheck`, `results/{OUT.name}`, code "
@@ -623,7 +624,8 @@ def reproduction_lines(results=RESULTS) -> list[str]:
     from pipeline.sweeps.spec import alias
 
     rows, ramps, vias, ends_of_band = [], [], [], []
-    rechecked = _rechecked_pairs(results)
+    recheck = _stored_recheck(results)
+    rechecked = _rechecked_pairs(recheck)
     for study, spec in CURVES.items():
         cube = load_if_exists(spec.out(results))
         if cube is None:
@@ -678,7 +680,7 @@ def reproduction_lines(results=RESULTS) -> list[str]:
         "tol (Hz) | fold pair | omega_c in the band | ends |",
         "|---|---|---|---|---|---|---|---|---|---|",
         *rows,
-        *_recheck_lines(results),
+        *_recheck_lines(recheck),
         "",
         "The band's width against p, (HB - CF) / HB from the smallest to the largest p of each "
         "curve (in mu it is constant: the exact scaling): " + "; ".join(ends_of_band) + ".",

@@ -1356,7 +1356,8 @@ def _length_lines(results: Path) -> list[str]:
         v = {k: float(g[k].values[i]) for k in g.data_vars}
         paper = (f"{v['angle_paper']:.1f}" if math.isfinite(v.get("angle_paper", math.nan))
                  else "twirling unstable" if v["a_relax_hb"] > A_PAPER else
-                 fine if int(n) == N_PAPER and fine else "not reached")
+                 f"{fine:.1f} (512 steps)" if int(n) == N_PAPER and math.isfinite(fine)
+                 else "not reached")
         L.append(f"| {int(n)} ds | {v['a_relax_hb']:.4g} | {v['lyapunov']:.3g} | "
                  f"{v['angle_edge']:.1f} | {paper} | "
                  f"{v['unstable_from']:.1f} | {v['p_reached']:.4g}, {v['angle_reached']:.1f} | "
@@ -1364,17 +1365,16 @@ def _length_lines(results: Path) -> list[str]:
     return L
 
 
-def _fine_paper_angle(results: Path) -> str:
-    """The 3 ds branch's angle at 2e-4 from its 512-step continuation (the 256-step branch
-    ends below 2e-4), as a table cell; '' without it."""
+def _fine_paper_angle(results: Path) -> float:
+    """The 3 ds branch's angle at 2e-4 (degree) from its 512-step continuation (the 256-step
+    branch ends below 2e-4); nan without it."""
     import xarray as xr
 
     fp = results / BRANCH_512_OUT.name
     if not fp.is_file():
-        return ""
+        return math.nan
     with xr.open_dataset(fp) as b:
-        a = edge_angles(b.load(), A_PAPER)["angle_paper"]
-    return f"{a:.1f} (512 steps)" if math.isfinite(a) else ""
+        return edge_angles(b.load(), A_PAPER)["angle_paper"]
 
 
 def _protocol_lines(results: Path) -> list[str]:
@@ -1508,8 +1508,8 @@ def diagram_figure(results: str | Path = "results", out: str | Path | None = Non
                     label=f"unstable buckled orbit at {EDGE_FACTOR:g} a_HB (basin edge)")
             n_p, a_p = g.hook_segments.values, g.angle_paper.values.copy()
         fine = _fine_paper_angle(results)
-        if fine:  # the 3 ds branch reaches 2e-4 only in its 512-step continuation
-            a_p[n_p == N_PAPER] = float(fine.split()[0])
+        if math.isfinite(fine):  # the 3 ds branch reaches 2e-4 only in its 512-step one
+            a_p[n_p == N_PAPER] = fine
         ok = np.isfinite(a_p)
         if ok.any():
             cx.plot(n_p[ok], a_p[ok], "^", mfc="none", color="C4",

@@ -692,7 +692,9 @@ def strain_extremes(body, ds: float, states) -> dict:
     director by theta between neighbouring triads it is 2 sin(theta/2)); bend_max_s (um):
     the arclength of the half point where it occurs ((k + 1/2) ds), so that a kink in a
     compliant hook shows as s < L_h; shear_max (1): the largest |gamma_i - gamma0_i|, the
-    shear/stretch strain that limits.strain_bound caps, and shear_max_s (um) where.
+    shear/stretch strain that limits.strain_bound caps, and shear_max_s (um) where. The
+    values are those the integrators check per state (solver.elastic.bend_deviation and
+    point_loads' worst strain); this NumPy pass over a recorded orbit adds where they occur.
     """
     bend, shear, k_bend, k_shear = 0.0, 0.0, 0, 0
     for X, D in states:
